@@ -1,0 +1,61 @@
+# mmcal: calibration and bundle adjustment for a rotating-2D-lidar + stereo rig.
+cmake_minimum_required(VERSION 3.16)
+project(mmcal VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(MMCAL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MMCAL_BUILD_BENCH "Build the benchmarks in bench/" ON)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(MMCAL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Ceres 2.1 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(yaml-cpp REQUIRED)
+find_package(apriltag REQUIRED)
+find_package(gflags REQUIRED)
+find_package(glog REQUIRED)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+
+enable_testing()
+include(GoogleTest)
+
+# mmcal_add_test(NAME SOURCES... LIBS lib...) builds one gtest binary and
+# registers every TEST in it with ctest. LABELS lets CI pick subsets
+# ("unit" runs under the sanitizers, "system" is the heavier end-to-end set).
+function(mmcal_add_test name)
+  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  if(NOT ARG_LABEL)
+    set(ARG_LABEL unit)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
+                       DISCOVERY_TIMEOUT 60)
+endfunction()
+
+include_directories(${PROJECT_SOURCE_DIR})
+
+add_subdirectory(calib)
+add_subdirectory(residuals)
+add_subdirectory(datasets)
+add_subdirectory(solvers)
+add_subdirectory(tools)
+add_subdirectory(tests)
+if(MMCAL_BUILD_BENCH)
+  find_package(benchmark QUIET)
+  add_subdirectory(bench)
+endif()

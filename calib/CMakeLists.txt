@@ -1,0 +1,10 @@
+add_library(mmcal_calib
+  camera_model.cc
+  rigid.cc
+)
+target_link_libraries(mmcal_calib PUBLIC Eigen3::Eigen glog::glog ${OpenCV_LIBS}
+                      yaml-cpp apriltag::apriltag)
+target_include_directories(mmcal_calib PUBLIC ${OpenCV_INCLUDE_DIRS})
+
+mmcal_add_test(calib_camera_model_test SOURCES camera_model_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_rigid_test SOURCES rigid_test.cc LIBS mmcal_calib)
