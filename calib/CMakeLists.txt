@@ -1,6 +1,11 @@
 add_library(mmcal_calib
+  atomic_file.cc
+  camera_io.cc
   camera_model.cc
   rigid.cc
+  target.cc
+  target_detector.cc
+  zhang.cc
 )
 target_link_libraries(mmcal_calib PUBLIC Eigen3::Eigen glog::glog ${OpenCV_LIBS}
                       yaml-cpp apriltag::apriltag)
@@ -8,3 +13,7 @@ target_include_directories(mmcal_calib PUBLIC ${OpenCV_INCLUDE_DIRS})
 
 mmcal_add_test(calib_camera_model_test SOURCES camera_model_test.cc LIBS mmcal_calib)
 mmcal_add_test(calib_rigid_test SOURCES rigid_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_atomic_file_test SOURCES atomic_file_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_camera_io_test SOURCES camera_io_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_target_test SOURCES target_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_target_detector_test SOURCES target_detector_test.cc LIBS mmcal_calib)

@@ -1,1 +1,6 @@
-# solvers
+add_library(mmcal_solvers
+  covariance.cc
+  stereo_calibration.cc
+  stereo_report.cc
+)
+target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_calib Ceres::ceres)

@@ -1,0 +1,78 @@
+// Calibration-target description: the board's geometry, the id of every
+// corner and its position in the board frame, and the YAML file that
+// describes a target (docs/targets.md).
+//
+// Board frames and corner ids (metres, z = 0 on the printed face):
+//
+// Chessboard (OpenCV's layout). rows x cols INNER corners, square edge s.
+//   corner id = row * cols + col,  p_in_board = (col * s, row * s, 0).
+//   x runs along a row of `cols` corners (OpenCV's patternSize is
+//   (cols, rows)), y along the `rows` direction; seen from the printed side
+//   with corner 0 top-left, x points right and y down (z into the board).
+//   Colour: the square bounded by corners 0, 1, cols and cols + 1 is black,
+//   and so is the outer square diagonally outside corner 0 (OpenCV's
+//   pattern.png). A board whose rows + cols is even looks the same after a
+//   180 degree turn; see target_detector.h for how ids are then assigned.
+//
+// AprilGrid (Kalibr's layout). rows x cols tag36h11 tags, tag edge s (the
+// black square, not counting the white border), gap g = tag_spacing * s
+// between neighbouring black squares, pitch = s + g.
+//   tag id = row * cols + col; tag 0's origin corner is the board origin.
+//   The tag's origin corner sits at (col * pitch, row * pitch, 0).
+//   corner id = 4 * tag_id + k, with k = 0..3 at
+//     k=0: origin + (0, 0)   k=1: origin + (s, 0)
+//     k=2: origin + (s, s)   k=3: origin + (0, s)
+//   Seen from the printed side with the tags upright, x points right and y
+//   UP (z out of the board towards the viewer), tag 0 is the bottom-left tag
+//   and k = 0..3 runs bottom-left, bottom-right, top-right, top-left: the
+//   order in which Kalibr stores a tag's corners. Kalibr's own point index
+//   interleaves the tags' corners in a (2 rows) x (2 cols) grid; it maps to
+//   ours as kalibr = (2 row + (k >= 2)) * 2 cols + 2 col + (k == 1 || k == 2).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/StdVector>
+
+namespace mmcal {
+
+enum class TargetType { kChessboard, kAprilGrid };
+
+// "chessboard" or "aprilgrid", the spelling used in target YAML files.
+const char* TargetTypeName(TargetType type);
+
+struct TargetSpec {
+  TargetType type = TargetType::kChessboard;
+  // chessboard: rows/cols = INNER corners (OpenCV's patternSize is (cols,
+  // rows)); aprilgrid: rows/cols = number of tags (Kalibr's aprilgrid layout).
+  int rows = 0;
+  int cols = 0;
+  double square_size_m = 0.0;  // chessboard: square edge
+  double tag_size_m = 0.0;     // aprilgrid: black tag edge
+  double tag_spacing = 0.0;    // aprilgrid: gap between tags / tag_size
+  std::string tag_family = "tag36h11";  // aprilgrid: only tag36h11
+
+  // rows * cols (chessboard) or 4 * rows * cols (aprilgrid).
+  int NumCorners() const;
+  // Number of tags (aprilgrid), 0 for a chessboard.
+  int NumTags() const;
+  // Index = corner id; z = 0; metres, in the board frame (see above).
+  std::vector<Eigen::Vector3d> CornerPointsInBoard() const;
+  // True when the values describe a usable target; otherwise false and, if
+  // why is not null, *why names the offending field and the valid range.
+  bool Check(std::string* why) const;
+};
+
+// Reads a target YAML file (format in docs/targets.md). Throws InputError
+// naming the file, and the field where one is at fault, when the file is
+// missing or unreadable, a field is missing, has the wrong type or is out of
+// range.
+TargetSpec LoadTargetSpec(const std::string& path);
+
+// Writes `target` in the format LoadTargetSpec reads. Throws InputError when
+// the file cannot be written; CHECK-fails on a target that fails Check().
+void SaveTargetSpec(const TargetSpec& target, const std::string& path);
+
+}  // namespace mmcal

@@ -1,0 +1,542 @@
+// DetectTarget on synthetic views. Each board is rendered by an
+// undistorted pinhole camera in a known pose: every pixel is 4 x 4
+// sub-sampled, each sample mapped to the board plane by the inverse
+// homography (anti-aliasing by area), with a white margin around the board
+// and seeded Gaussian noise. The detected corners are compared with the true
+// projections of TargetSpec::CornerPointsInBoard, which checks the ids and
+// the pixel convention as well as the accuracy.
+#include "calib/target_detector.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <map>
+#include <random>
+#include <set>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+extern "C" {
+#include <apriltag/apriltag.h>
+#include <apriltag/tag36h11.h>
+}
+
+#include "calib/camera_model.h"
+#include "calib/rigid.h"
+
+namespace mmcal {
+namespace {
+
+// Accuracy required of the detected corners against the true projection.
+constexpr double kChessboardRmsTolerancePx = 0.1;
+constexpr double kAprilGridRmsTolerancePx = 0.2;
+// A pixel-convention error would show as a mean offset of 0.5 px.
+constexpr double kMaxMeanBiasPx = 0.05;
+// Printed intensities and sensor noise of the synthetic images.
+constexpr double kBlack = 35.0;
+constexpr double kWhite = 215.0;
+constexpr double kBackground = 120.0;
+constexpr double kNoiseSigma = 2.0;
+constexpr int kSupersampling = 4;
+
+CameraIntrinsics TestCamera() {
+  CameraIntrinsics camera;
+  camera.width = 800;
+  camera.height = 600;
+  camera.params = {620.0, 620.0, 399.5, 299.5, 0.0, 0.0, 0.0, 0.0, 0.0};
+  return camera;
+}
+
+Eigen::Vector2d Project(const CameraIntrinsics& camera,
+                        const Rigid3d& cam_from_board,
+                        const Eigen::Vector3d& p_in_board) {
+  const auto uv = camera.Project(cam_from_board * p_in_board);
+  EXPECT_TRUE(uv.has_value());
+  return uv.value_or(Eigen::Vector2d::Zero());
+}
+
+// Renders a planar target whose printed intensity at board point (x, y),
+// metres, is albedo(x, y). Pixel (u, v) covers [u - 0.5, u + 0.5] x
+// [v - 0.5, v + 0.5] (pixel centres at integers).
+template <typename Albedo>
+cv::Mat Render(const CameraIntrinsics& camera, const Rigid3d& cam_from_board,
+               const Albedo& albedo, uint32_t seed) {
+  const Eigen::Matrix3d R = cam_from_board.rotation.toRotationMatrix();
+  Eigen::Matrix3d H;  // board (x, y, 1) -> image, scaled by the depth
+  H << R.col(0), R.col(1), cam_from_board.translation;
+  H = camera.K() * H;
+  const Eigen::Matrix3d G = H.inverse();  // image -> board (x, y, 1) / depth
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, kNoiseSigma);
+  cv::Mat image(camera.height, camera.width, CV_8UC1);
+  constexpr double kStep = 1.0 / kSupersampling;
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) {
+      double sum = 0.0;
+      for (int i = 0; i < kSupersampling; ++i) {
+        const double y = v - 0.5 + (i + 0.5) * kStep;
+        for (int j = 0; j < kSupersampling; ++j) {
+          const double x = u - 0.5 + (j + 0.5) * kStep;
+          const double bx = G(0, 0) * x + G(0, 1) * y + G(0, 2);
+          const double by = G(1, 0) * x + G(1, 1) * y + G(1, 2);
+          const double bw = G(2, 0) * x + G(2, 1) * y + G(2, 2);
+          // bw = 1 / depth: not positive where the ray misses the plane.
+          sum += bw > 0.0 ? albedo(bx / bw, by / bw) : kBackground;
+        }
+      }
+      const double value =
+          sum / (kSupersampling * kSupersampling) + noise(rng);
+      image.at<uint8_t>(v, u) = static_cast<uint8_t>(
+          std::clamp(std::lround(value), long{0}, long{255}));
+    }
+  }
+  return image;
+}
+
+// A chessboard as target.h describes it: squares (i, j), i in [0, rows],
+// j in [0, cols]; square (i, j) spans x in [(j-1)s, js], y in [(i-1)s, is]
+// and is black when i + j is even. One square of white margin, then
+// background.
+struct ChessboardAlbedo {
+  TargetSpec t;
+  double operator()(double x, double y) const {
+    const double s = t.square_size_m;
+    const int j = static_cast<int>(std::floor(x / s)) + 1;
+    const int i = static_cast<int>(std::floor(y / s)) + 1;
+    if (i < -1 || j < -1 || i > t.rows + 1 || j > t.cols + 1) {
+      return kBackground;
+    }
+    if (i < 0 || j < 0 || i > t.rows || j > t.cols) return kWhite;
+    return (i + j) % 2 == 0 ? kBlack : kWhite;
+  }
+};
+
+// An AprilGrid as target.h describes it. Each tag is libapriltag's own
+// tag36h11 bit layout (codes, bit_x, bit_y): a width_at_border x
+// width_at_border cell square of edge tag_size_m (Kalibr's tag size: the
+// black border square), printed upright with board y pointing up, so the
+// tag's cell row 0 (top of the printed tag) is at the tag's largest board y.
+// White gaps, one tag of white margin, then background.
+class AprilGridAlbedo {
+ public:
+  // Renders tags with ids first_id + row * cols + col (first_id != 0 makes a
+  // board whose ids differ from the spec's).
+  explicit AprilGridAlbedo(const TargetSpec& t, int first_id = 0) : t_(t) {
+    apriltag_family_t* family = tag36h11_create();
+    n_ = family->width_at_border;
+    cells_.assign(static_cast<size_t>(t.NumTags()) * n_ * n_, false);
+    for (int tag = 0; tag < t.NumTags(); ++tag) {
+      const uint64_t code = family->codes[first_id + tag];
+      for (uint32_t i = 0; i < family->nbits; ++i) {
+        const bool white = (code >> (family->nbits - 1 - i)) & 1u;
+        cells_[(tag * n_ + family->bit_y[i]) * n_ + family->bit_x[i]] = white;
+      }
+    }
+    tag36h11_destroy(family);
+  }
+
+  double operator()(double x, double y) const {
+    const double s = t_.tag_size_m;
+    const double pitch = s * (1.0 + t_.tag_spacing);
+    const double width = t_.cols * pitch - (pitch - s);
+    const double height = t_.rows * pitch - (pitch - s);
+    if (x < -s || y < -s || x > width + s || y > height + s) {
+      return kBackground;
+    }
+    const int col = static_cast<int>(std::floor(x / pitch));
+    const int row = static_cast<int>(std::floor(y / pitch));
+    const double lx = x - col * pitch;
+    const double ly = y - row * pitch;
+    if (col < 0 || row < 0 || col >= t_.cols || row >= t_.rows || lx >= s ||
+        ly >= s) {
+      return kWhite;
+    }
+    const int cx = std::min(static_cast<int>(lx / s * n_), n_ - 1);
+    const int cy = n_ - 1 - std::min(static_cast<int>(ly / s * n_), n_ - 1);
+    const int tag = row * t_.cols + col;
+    return cells_[(tag * n_ + cy) * n_ + cx] ? kWhite : kBlack;
+  }
+
+ private:
+  TargetSpec t_;
+  int n_ = 0;
+  std::vector<bool> cells_;  // [tag][printed row][col], true = white
+};
+
+TargetSpec Chessboard(int rows, int cols, double square_size_m) {
+  TargetSpec t;
+  t.type = TargetType::kChessboard;
+  t.rows = rows;
+  t.cols = cols;
+  t.square_size_m = square_size_m;
+  return t;
+}
+
+TargetSpec AprilGrid(int rows, int cols, double tag_size_m, double spacing) {
+  TargetSpec t;
+  t.type = TargetType::kAprilGrid;
+  t.rows = rows;
+  t.cols = cols;
+  t.tag_size_m = tag_size_m;
+  t.tag_spacing = spacing;
+  return t;
+}
+
+Eigen::Vector3d BoardCentre(const TargetSpec& t) {
+  if (t.type == TargetType::kChessboard) {
+    return {0.5 * (t.cols - 1) * t.square_size_m,
+            0.5 * (t.rows - 1) * t.square_size_m, 0.0};
+  }
+  const double pitch = t.tag_size_m * (1.0 + t.tag_spacing);
+  const double gap = pitch - t.tag_size_m;
+  return {0.5 * (t.cols * pitch - gap), 0.5 * (t.rows * pitch - gap), 0.0};
+}
+
+// The camera faces the printed side of the board from `distance_m`, the
+// board's centre `offset_m` off the optical axis (camera x, y), the board
+// turned by `roll_rad` about the viewing direction and then tilted by the
+// rotation vector `tilt_rad` (camera frame). At roll 0 the board's x runs
+// along the image's u; its y along v for a chessboard (y down on paper) and
+// against v for an AprilGrid (y up on paper).
+Rigid3d ViewPose(const TargetSpec& t, double roll_rad,
+                 const Eigen::Vector3d& tilt_rad, double distance_m,
+                 const Eigen::Vector2d& offset_m = Eigen::Vector2d::Zero()) {
+  const Eigen::Quaterniond facing =
+      t.type == TargetType::kAprilGrid
+          ? Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+          : Eigen::Quaterniond::Identity();
+  const Eigen::Quaterniond roll(
+      Eigen::AngleAxisd(roll_rad, Eigen::Vector3d::UnitZ()));
+  const double angle = tilt_rad.norm();
+  const Eigen::Quaterniond tilt =
+      angle > 0.0
+          ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, tilt_rad / angle))
+          : Eigen::Quaterniond::Identity();
+  const Eigen::Quaterniond q = tilt * roll * facing;
+  const Eigen::Vector3d centre_in_cam(offset_m.x(), offset_m.y(), distance_m);
+  return Rigid3d(q, centre_in_cam - q * BoardCentre(t));
+}
+
+struct Errors {
+  double rms_px = 0.0;
+  double max_px = 0.0;
+  Eigen::Vector2d mean_px = Eigen::Vector2d::Zero();
+};
+
+// Detected minus true pixel over all observations.
+Errors CompareWithTruth(const TargetSpec& target,
+                        const CameraIntrinsics& camera,
+                        const Rigid3d& cam_from_board,
+                        const CornerObservations& obs) {
+  const std::vector<Eigen::Vector3d> points = target.CornerPointsInBoard();
+  Errors e;
+  if (obs.empty()) return e;
+  double sum2 = 0.0;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    const Eigen::Vector2d d =
+        obs.pixels[i] -
+        Project(camera, cam_from_board, points.at(obs.corner_ids[i]));
+    sum2 += d.squaredNorm();
+    e.max_px = std::max(e.max_px, d.norm());
+    e.mean_px += d;
+  }
+  e.rms_px = std::sqrt(sum2 / obs.size());
+  e.mean_px /= static_cast<double>(obs.size());
+  return e;
+}
+
+void Report(const char* what, const Errors& e) {
+  std::printf("%s: rms %.4f px, max %.4f px, mean (%+.4f, %+.4f) px\n", what,
+              e.rms_px, e.max_px, e.mean_px.x(), e.mean_px.y());
+}
+
+void ExpectEveryIdOnce(const TargetSpec& target,
+                       const CornerObservations& obs) {
+  ASSERT_EQ(static_cast<int>(obs.size()), target.NumCorners());
+  const std::set<int> ids(obs.corner_ids.begin(), obs.corner_ids.end());
+  EXPECT_EQ(static_cast<int>(ids.size()), target.NumCorners());
+  EXPECT_EQ(*ids.begin(), 0);
+  EXPECT_EQ(*ids.rbegin(), target.NumCorners() - 1);
+}
+
+TEST(DetectTarget, ChessboardAllCornersAccurate) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
+  const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 1);
+  const CornerObservations obs = DetectTarget(target, image);
+  ExpectEveryIdOnce(target, obs);
+  const Errors e = CompareWithTruth(target, camera, pose, obs);
+  Report("chessboard 9x6, tilted", e);
+  EXPECT_LT(e.rms_px, kChessboardRmsTolerancePx);
+  EXPECT_LT(e.mean_px.norm(), kMaxMeanBiasPx);
+
+  // A BGR image gives the same corners.
+  cv::Mat bgr;
+  cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+  const CornerObservations from_bgr = DetectTarget(target, bgr);
+  EXPECT_EQ(from_bgr.corner_ids, obs.corner_ids);
+  ASSERT_EQ(from_bgr.size(), obs.size());
+  for (size_t i = 0; i < obs.size(); ++i) {
+    EXPECT_NEAR((from_bgr.pixels[i] - obs.pixels[i]).norm(), 0.0, 1e-9);
+  }
+}
+
+TEST(DetectTarget, ChessboardRefinementHelps) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, -0.2, {-0.2, 0.25, 0.0}, 0.7);
+  const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 2);
+  DetectorOptions coarse;
+  coarse.subpixel_refine = false;
+  const Errors e_coarse =
+      CompareWithTruth(target, camera, pose, DetectTarget(target, image, coarse));
+  const Errors e_fine =
+      CompareWithTruth(target, camera, pose, DetectTarget(target, image));
+  Report("chessboard 9x6, unrefined", e_coarse);
+  Report("chessboard 9x6, refined", e_fine);
+  EXPECT_LT(e_fine.rms_px, e_coarse.rms_px);
+  EXPECT_LT(e_fine.rms_px, kChessboardRmsTolerancePx);
+}
+
+// 9 x 6 has rows + cols odd: the square colours fix the labelling whichever
+// way up the board is seen.
+TEST(DetectTarget, ChessboardIdsFollowTheBoardInAnyOrientation) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = Chessboard(6, 9, 0.03);
+  for (int quarter = 0; quarter < 4; ++quarter) {
+    SCOPED_TRACE("roll " + std::to_string(90 * quarter) + " deg");
+    const Rigid3d pose =
+        ViewPose(target, quarter * M_PI / 2 + 0.15, {0.2, 0.15, 0.0}, 0.6);
+    const cv::Mat image =
+        Render(camera, pose, ChessboardAlbedo{target}, 10 + quarter);
+    const CornerObservations obs = DetectTarget(target, image);
+    ExpectEveryIdOnce(target, obs);
+    const Errors e = CompareWithTruth(target, camera, pose, obs);
+    EXPECT_LT(e.rms_px, kChessboardRmsTolerancePx);
+  }
+}
+
+// 8 x 6 looks the same turned by 180 degrees: upside down, the ids come from
+// the other end, corner 0 being the corner nearest the image's top-left.
+TEST(DetectTarget, SymmetricChessboardPutsCornerZeroNearestTopLeft) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = Chessboard(6, 8, 0.03);
+  const std::vector<Eigen::Vector3d> points = target.CornerPointsInBoard();
+  const int n = target.NumCorners();
+  for (const bool upside_down : {false, true}) {
+    SCOPED_TRACE(upside_down ? "upside down" : "upright");
+    const Rigid3d pose = ViewPose(target, (upside_down ? M_PI : 0.0) + 0.1,
+                                  {0.15, -0.2, 0.0}, 0.6);
+    const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 20);
+    const CornerObservations obs = DetectTarget(target, image);
+    ExpectEveryIdOnce(target, obs);
+    double sum2 = 0.0;
+    for (size_t i = 0; i < obs.size(); ++i) {
+      const int true_id =
+          upside_down ? n - 1 - obs.corner_ids[i] : obs.corner_ids[i];
+      sum2 += (obs.pixels[i] - Project(camera, pose, points[true_id]))
+                  .squaredNorm();
+    }
+    EXPECT_LT(std::sqrt(sum2 / n), kChessboardRmsTolerancePx);
+    // Corner 0 is the detected corner nearest the image origin.
+    const auto nearest = std::min_element(
+        obs.pixels.begin(), obs.pixels.end(),
+        [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+          return a.squaredNorm() < b.squaredNorm();
+        });
+    EXPECT_EQ(obs.corner_ids[nearest - obs.pixels.begin()], 0);
+  }
+}
+
+TEST(DetectTarget, AprilGridAllCornersAccurate) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
+  const Rigid3d pose = ViewPose(target, 0.2, {0.3, 0.2, 0.0}, 0.55);
+  const cv::Mat image = Render(camera, pose, AprilGridAlbedo(target), 3);
+  const cv::Mat untouched = image.clone();
+  const CornerObservations obs = DetectTarget(target, image);
+  EXPECT_EQ(cv::norm(image, untouched, cv::NORM_INF), 0.0)
+      << "DetectTarget modified the image";
+  ExpectEveryIdOnce(target, obs);
+  EXPECT_TRUE(std::is_sorted(obs.corner_ids.begin(), obs.corner_ids.end()));
+  const Errors e = CompareWithTruth(target, camera, pose, obs);
+  Report("aprilgrid 4x5, refined", e);
+  EXPECT_LT(e.rms_px, kAprilGridRmsTolerancePx);
+  EXPECT_LT(e.mean_px.norm(), kMaxMeanBiasPx);
+
+  // libapriltag's own corners, shifted by its +0.5 pixel-centre offset: no
+  // half-pixel bias remains, and they are within tolerance too.
+  DetectorOptions raw;
+  raw.subpixel_refine = false;
+  const CornerObservations obs_raw = DetectTarget(target, image, raw);
+  ExpectEveryIdOnce(target, obs_raw);
+  const Errors e_raw = CompareWithTruth(target, camera, pose, obs_raw);
+  Report("aprilgrid 4x5, libapriltag corners", e_raw);
+  EXPECT_LT(e_raw.rms_px, kAprilGridRmsTolerancePx);
+  EXPECT_LT(e_raw.mean_px.norm(), kMaxMeanBiasPx);
+  EXPECT_LT(e.rms_px, e_raw.rms_px);
+}
+
+// The tags fix the board's orientation: ids stay right when it is upside
+// down or on its side.
+TEST(DetectTarget, AprilGridIdsFollowTheBoardInAnyOrientation) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
+  for (const double roll_deg : {90.0, 180.0, -100.0}) {
+    SCOPED_TRACE("roll " + std::to_string(roll_deg) + " deg");
+    const Rigid3d pose =
+        ViewPose(target, roll_deg * M_PI / 180, {-0.25, 0.2, 0.0}, 0.6);
+    const cv::Mat image = Render(camera, pose, AprilGridAlbedo(target), 4);
+    const CornerObservations obs = DetectTarget(target, image);
+    ExpectEveryIdOnce(target, obs);
+    const Errors e = CompareWithTruth(target, camera, pose, obs);
+    EXPECT_LT(e.rms_px, kAprilGridRmsTolerancePx);
+  }
+}
+
+// True when all of a tag's corners, pushed `grow_m` outwards, project at
+// least `margin_px` inside the image.
+bool TagInside(const TargetSpec& t, const CameraIntrinsics& camera,
+               const Rigid3d& pose, int tag, double grow_m, double margin_px) {
+  const std::vector<Eigen::Vector3d> points = t.CornerPointsInBoard();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 4; ++k) centre += 0.25 * points[4 * tag + k];
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector3d p = points[4 * tag + k];
+    const Eigen::Vector3d grown =
+        p + grow_m * std::sqrt(2.0) * (p - centre).normalized();
+    const Eigen::Vector2d uv = Project(camera, pose, grown);
+    if (uv.x() < margin_px || uv.y() < margin_px ||
+        uv.x() > camera.width - 1 - margin_px ||
+        uv.y() > camera.height - 1 - margin_px) {
+      return false;
+    }
+  }
+  return true;
+}
+
+TEST(DetectTarget, PartialAprilGridGivesTheVisibleTags) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
+  // The board centre sits on the image's left edge: its left half is out.
+  const double half_width_m = 0.5 * camera.width / camera.fx() * 0.55;
+  const Rigid3d pose =
+      ViewPose(target, 0.1, {0.1, 0.25, 0.0}, 0.55, {-half_width_m, 0.0});
+  const cv::Mat image = Render(camera, pose, AprilGridAlbedo(target), 5);
+  const CornerObservations obs = DetectTarget(target, image);
+
+  std::map<int, int> corners_per_tag;
+  for (const int id : obs.corner_ids) ++corners_per_tag[id / 4];
+  const DetectorOptions defaults;
+  int visible = 0;
+  for (int tag = 0; tag < target.NumTags(); ++tag) {
+    SCOPED_TRACE("tag " + std::to_string(tag));
+    // Fully visible with its white border (one cell): must be found.
+    if (TagInside(target, camera, pose, tag, target.tag_size_m / 8, 2.0)) {
+      ++visible;
+      EXPECT_EQ(corners_per_tag[tag], 4);
+    }
+    // Any corner outside the image (less the border margin): must not.
+    if (!TagInside(target, camera, pose, tag, 0.0,
+                   defaults.min_border_distance_px)) {
+      EXPECT_EQ(corners_per_tag.count(tag), 0u);
+    }
+  }
+  EXPECT_GT(visible, target.NumTags() / 4);
+  EXPECT_LT(static_cast<int>(corners_per_tag.size()), target.NumTags());
+  const Errors e = CompareWithTruth(target, camera, pose, obs);
+  Report("aprilgrid 4x5, half outside the image", e);
+  EXPECT_LT(e.rms_px, kAprilGridRmsTolerancePx);
+}
+
+// Tags whose ids lie beyond rows * cols belong to something else.
+TEST(DetectTarget, AprilGridIgnoresTagsNotOnTheBoard) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec printed = AprilGrid(4, 5, 0.05, 0.3);
+  TargetSpec smaller = printed;
+  smaller.rows = 3;  // tags 15..19 are not part of this board
+  const Rigid3d pose = ViewPose(printed, 0.0, {0.1, 0.1, 0.0}, 0.55);
+  const cv::Mat image = Render(camera, pose, AprilGridAlbedo(printed), 6);
+  const CornerObservations obs = DetectTarget(smaller, image);
+  EXPECT_EQ(static_cast<int>(obs.size()), smaller.NumCorners());
+  for (const int id : obs.corner_ids) EXPECT_LT(id, smaller.NumCorners());
+
+  // A grid printed with other ids (20..39) matches nothing of ours.
+  const cv::Mat other = Render(camera, pose, AprilGridAlbedo(printed, 20), 7);
+  EXPECT_TRUE(DetectTarget(smaller, other).empty());
+}
+
+// A cluttered scene: random grey rectangles and discs, blurred.
+cv::Mat ClutterImage() {
+  std::mt19937 rng(42);
+  std::uniform_int_distribution<int> x(0, 799), y(0, 599), grey(20, 235),
+      r(5, 60);
+  cv::Mat image(600, 800, CV_8UC1, cv::Scalar(128));
+  for (int i = 0; i < 60; ++i) {
+    const cv::Point a(x(rng), y(rng)), b(x(rng), y(rng));
+    if (i % 2 == 0) {
+      cv::rectangle(image, a, a + (b - a) / 4, cv::Scalar(grey(rng)),
+                    cv::FILLED);
+    } else {
+      cv::circle(image, a, r(rng), cv::Scalar(grey(rng)), cv::FILLED);
+    }
+  }
+  cv::GaussianBlur(image, image, cv::Size(0, 0), 1.0);
+  return image;
+}
+
+TEST(DetectTarget, NoBoardGivesNothing) {
+  const cv::Mat clutter = ClutterImage();
+  const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(200));
+  for (const cv::Mat& image : {clutter, blank}) {
+    EXPECT_TRUE(DetectTarget(Chessboard(6, 9, 0.04), image).empty());
+    EXPECT_TRUE(DetectTarget(AprilGrid(6, 6, 0.088, 0.3), image).empty());
+  }
+}
+
+// With sensor noise on a board-less frame findChessboardCorners without
+// CALIB_CB_FAST_CHECK takes seconds (hence the option); with it, ms.
+TEST(DetectTarget, NoisyFrameWithoutBoardWithFastCheck) {
+  cv::Mat noisy, noise(600, 800, CV_32F);
+  ClutterImage().convertTo(noisy, CV_32F);
+  cv::RNG(7).fill(noise, cv::RNG::NORMAL, 0.0, kNoiseSigma);
+  noisy += noise;
+  cv::Mat image;
+  noisy.convertTo(image, CV_8U);
+  DetectorOptions fast;
+  fast.chessboard_fast_check = true;
+  EXPECT_TRUE(DetectTarget(Chessboard(6, 9, 0.04), image, fast).empty());
+  EXPECT_TRUE(DetectTarget(AprilGrid(6, 6, 0.088, 0.3), image, fast).empty());
+
+  // The fast check still accepts a real board.
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
+  const cv::Mat board = Render(camera, pose, ChessboardAlbedo{target}, 1);
+  const CornerObservations obs = DetectTarget(target, board, fast);
+  ExpectEveryIdOnce(target, obs);
+  EXPECT_LT(CompareWithTruth(target, camera, pose, obs).rms_px,
+            kChessboardRmsTolerancePx);
+}
+
+TEST(DetectorOptions, Check) {
+  EXPECT_TRUE(DetectorOptions{}.Check());
+  DetectorOptions o;
+  o.subpixel_window_px = 0;
+  EXPECT_FALSE(o.Check());
+  o = DetectorOptions{};
+  o.apriltag_quad_decimate = 0.5;
+  EXPECT_FALSE(o.Check());
+  o = DetectorOptions{};
+  o.min_border_distance_px = -1.0;
+  EXPECT_FALSE(o.Check());
+}
+
+}  // namespace
+}  // namespace mmcal

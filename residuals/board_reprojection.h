@@ -1,0 +1,92 @@
+// Reprojection residuals of calibration-board corners (design brief, problem
+// 1: stereo bundle adjustment). For a corner X_j in the board frame seen at
+// pixel z_ij in view i the energy is
+//   sum_ij || pi(K_c, c_from_board_i * X_j) - z_ij ||^2          (pixels)
+// with c_from_board_i = left_from_board_i for the left camera and
+// right_from_left * left_from_board_i for the right one. The left camera is
+// the reference frame of the rig, so no gauge freedom remains.
+//
+// Both functors are templated on the camera model (calib/camera_model.h), so a
+// new lens model is one more struct. The residual is predicted minus observed,
+// in pixels, unweighted: the a-posteriori variance factor of the solve scales
+// the covariance.
+#pragma once
+
+#include <ceres/autodiff_cost_function.h>
+#include <Eigen/Core>
+
+#include "residuals/pose.h"
+
+namespace mmcal {
+
+// Parameter blocks: intrinsics [CameraModel::kNumParams],
+//                   cam_from_board [7: qx qy qz qw tx ty tz].
+// Residuals: 2 (u, v) in pixels.
+template <typename CameraModel>
+struct BoardReprojectionError {
+  BoardReprojectionError(const Eigen::Vector2d& observed_px,
+                         const Eigen::Vector3d& corner_in_board)
+      : observed_px(observed_px), corner_in_board(corner_in_board) {}
+
+  template <typename T>
+  bool operator()(const T* intrinsics, const T* cam_from_board,
+                  T* residuals) const {
+    const T corner[3] = {T(corner_in_board.x()), T(corner_in_board.y()),
+                         T(corner_in_board.z())};
+    T corner_in_cam[3];
+    TransformPoint(cam_from_board, corner, corner_in_cam);
+    T uv[2];
+    if (!CameraModel::Project(intrinsics, corner_in_cam, uv)) return false;
+    residuals[0] = uv[0] - T(observed_px.x());
+    residuals[1] = uv[1] - T(observed_px.y());
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& observed_px,
+                                     const Eigen::Vector3d& corner_in_board) {
+    return new ceres::AutoDiffCostFunction<BoardReprojectionError, 2,
+                                           CameraModel::kNumParams, 7>(
+        new BoardReprojectionError(observed_px, corner_in_board));
+  }
+
+  Eigen::Vector2d observed_px;
+  Eigen::Vector3d corner_in_board;
+};
+
+// Parameter blocks: intrinsics of the second camera [CameraModel::kNumParams],
+//                   second_from_first [7], first_from_board [7].
+// Residuals: 2 (u, v) in pixels in the second camera.
+template <typename CameraModel>
+struct ChainedBoardReprojectionError {
+  ChainedBoardReprojectionError(const Eigen::Vector2d& observed_px,
+                                const Eigen::Vector3d& corner_in_board)
+      : observed_px(observed_px), corner_in_board(corner_in_board) {}
+
+  template <typename T>
+  bool operator()(const T* intrinsics, const T* second_from_first,
+                  const T* first_from_board, T* residuals) const {
+    const T corner[3] = {T(corner_in_board.x()), T(corner_in_board.y()),
+                         T(corner_in_board.z())};
+    T corner_in_first[3];
+    T corner_in_second[3];
+    TransformPoint(first_from_board, corner, corner_in_first);
+    TransformPoint(second_from_first, corner_in_first, corner_in_second);
+    T uv[2];
+    if (!CameraModel::Project(intrinsics, corner_in_second, uv)) return false;
+    residuals[0] = uv[0] - T(observed_px.x());
+    residuals[1] = uv[1] - T(observed_px.y());
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& observed_px,
+                                     const Eigen::Vector3d& corner_in_board) {
+    return new ceres::AutoDiffCostFunction<ChainedBoardReprojectionError, 2,
+                                           CameraModel::kNumParams, 7, 7>(
+        new ChainedBoardReprojectionError(observed_px, corner_in_board));
+  }
+
+  Eigen::Vector2d observed_px;
+  Eigen::Vector3d corner_in_board;
+};
+
+}  // namespace mmcal

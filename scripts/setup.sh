@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs mmcal's build dependencies (Debian 12 packages) where missing.
+# Used by scripts/demo.sh and scripts/test.sh; safe to run again.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake pkg-config clang-format
+  libceres-dev libeigen3-dev libsuitesparse-dev
+  libgoogle-glog-dev libgflags-dev
+  libopencv-dev libapriltag-dev libyaml-cpp-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+echo "mmcal setup: installing ${missing[*]}" >&2
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

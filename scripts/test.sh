@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The test command (README; .ci/run calls it): installs what is missing,
+# checks formatting, builds in Release and runs every test, then builds the
+# unit tests with AddressSanitizer + UndefinedBehaviorSanitizer and runs them.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+JOBS=${JOBS:-2}
+
+echo "== clang-format check"
+files=$(git ls-files '*.h' '*.cc' 2>/dev/null || find calib residuals solvers tools datasets tests bench -name '*.h' -o -name '*.cc')
+clang-format --dry-run --Werror $files
+
+echo "== Release build and all tests"
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build build -j"$JOBS"
+ctest --test-dir build --output-on-failure -j"$JOBS"
+
+echo "== ASan+UBSan build of the unit tests"
+cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMMCAL_SANITIZE=ON \
+  -DMMCAL_BUILD_BENCH=OFF > /dev/null
+cmake --build build-asan -j"$JOBS"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build-asan -L unit --output-on-failure -j"$JOBS"

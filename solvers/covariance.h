@@ -1,0 +1,60 @@
+// Covariance reports for every solve: ceres::Covariance over the chosen
+// parameter blocks, in their tangent spaces, scaled by the a-posteriori
+// variance factor sigma0^2 (the residuals are unweighted pixels or metres).
+//
+// Tangent conventions: a Euclidean block's tangent is the block itself (minus
+// the coordinates a SubsetManifold holds constant); a pose block [qx qy qz qw
+// tx ty tz] on EigenQuaternionManifold x EuclideanManifold<3> has the tangent
+// (delta, dt) with q <- Exp(delta) * q, where Exp takes HALF the rotation
+// angle: |delta| is half the angle of the left-multiplied correction. The
+// report converts that to the left full-angle rotation vector (2 * delta, rad)
+// so that rx, ry, rz read as rotation angles (docs/conventions.md).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace ceres {
+class Problem;
+}
+
+namespace mmcal {
+
+struct CovarianceReport {
+  bool ok = false;            // false: see message
+  std::string message;
+  std::vector<std::string> names;   // one per tangent coordinate
+  std::vector<std::string> units;   // "px", "", "rad", "m"
+  Eigen::VectorXd values;           // the estimate, same order
+  Eigen::MatrixXd covariance;       // scaled by variance_factor
+  double variance_factor = 1.0;
+  // Coordinates the data cannot determine (rank-deficient information).
+  std::vector<std::string> unobservable;
+
+  Eigen::VectorXd Sigmas() const;
+  Eigen::MatrixXd Correlation() const;
+  // Index of a named coordinate, -1 when absent.
+  int IndexOf(const std::string& name) const;
+};
+
+// One parameter block of the report.
+struct CovarianceBlock {
+  const double* block = nullptr;
+  bool is_pose = false;  // 7-double pose block with the quaternion manifold
+  // Euclidean blocks: the names of the FREE coordinates in tangent order,
+  // their units, and the indices into the block they correspond to.
+  std::vector<std::string> names;
+  std::vector<std::string> units;
+  std::vector<int> free_indices;
+  std::string pose_prefix;  // pose blocks: names "<prefix>rx" ... "<prefix>tz"
+};
+
+// Computes the joint covariance of the blocks (Ceres's SPARSE_QR on the
+// whole problem; on rank deficiency, DENSE_SVD to name what is unobservable).
+CovarianceReport ComputeCovarianceReport(ceres::Problem* problem,
+                                         const std::vector<CovarianceBlock>& blocks,
+                                         double variance_factor, int num_threads);
+
+}  // namespace mmcal

@@ -1,0 +1,502 @@
+#include "solvers/stereo_calibration.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <map>
+#include <sstream>
+
+#include <ceres/ceres.h>
+#include <ceres/manifold.h>
+#include <ceres/product_manifold.h>
+#include <glog/logging.h>
+
+#include "calib/camera_model.h"
+#include "calib/zhang.h"
+#include "residuals/board_reprojection.h"
+
+namespace mmcal {
+namespace {
+
+using Model = BrownConradyModel;
+using PoseManifold =
+    ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>;
+
+constexpr const char* kIntrinsicNames[9] = {"fx", "fy", "cx", "cy", "k1",
+                                            "k2", "p1", "p2", "k3"};
+constexpr const char* kIntrinsicUnits[9] = {"px", "px", "px", "px", "",
+                                            "",   "",   "",   ""};
+
+// Indices of the intrinsics the config holds constant.
+std::vector<int> FixedIntrinsics(const StereoCalibrationConfig& c) {
+  std::vector<int> fixed;
+  if (!c.estimate_tangential) {
+    fixed.push_back(Model::kP1);
+    fixed.push_back(Model::kP2);
+  }
+  if (!c.estimate_k3) fixed.push_back(Model::kK3);
+  return fixed;
+}
+
+std::vector<int> FreeIntrinsics(const StereoCalibrationConfig& c) {
+  const std::vector<int> fixed = FixedIntrinsics(c);
+  std::vector<int> free;
+  for (int i = 0; i < Model::kNumParams; ++i) {
+    if (std::find(fixed.begin(), fixed.end(), i) == fixed.end()) free.push_back(i);
+  }
+  return free;
+}
+
+ceres::LossFunction* MakeLoss(const std::string& name, double scale) {
+  if (name == "huber") return new ceres::HuberLoss(scale);
+  if (name == "cauchy") return new ceres::CauchyLoss(scale);
+  return nullptr;  // trivial
+}
+
+// One corner observation and where it lives.
+struct CornerRef {
+  int view = 0;
+  bool right = false;
+  int index = 0;  // into the view's CornerObservations
+  bool inlier = true;
+};
+
+// The pieces of one stereo problem, owned here; the ceres::Problem is rebuilt
+// per solve (the inlier set changes) over the same parameter memory.
+struct StereoState {
+  std::array<double, 9> left{};
+  std::array<double, 9> right{};
+  std::array<double, 7> right_from_left{};
+  std::vector<std::array<double, 7>> left_from_board;
+  std::vector<bool> pose_valid;
+};
+
+void SetIntrinsicsManifold(ceres::Problem* problem, double* block,
+                           const StereoCalibrationConfig& config) {
+  const std::vector<int> fixed = FixedIntrinsics(config);
+  if (!fixed.empty()) {
+    problem->SetManifold(block, new ceres::SubsetManifold(Model::kNumParams, fixed));
+  }
+}
+
+// Mono bundle adjustment of one camera over the views it saw (initialiser).
+void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
+                const std::vector<const CornerObservations*>& obs,
+                const StereoCalibrationConfig& config,
+                const StereoCalibrationOptions& options, const std::string& loss_name,
+                double* intrinsics,
+                std::vector<std::array<double, 7>>* cam_from_board) {
+  ceres::Problem problem;
+  for (size_t v = 0; v < obs.size(); ++v) {
+    double* pose = (*cam_from_board)[v].data();
+    for (size_t k = 0; k < obs[v]->size(); ++k) {
+      problem.AddResidualBlock(
+          BoardReprojectionError<Model>::Create(
+              obs[v]->pixels[k], corners_in_board[obs[v]->corner_ids[k]]),
+          loss_name == "trivial" ? nullptr : MakeLoss(loss_name, options.loss_scale_px), intrinsics, pose);
+    }
+    problem.SetManifold(pose, new PoseManifold);
+  }
+  SetIntrinsicsManifold(&problem, intrinsics, config);
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.num_threads = options.num_threads;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, &problem, &summary);
+  VLOG(2) << "mono init: fx " << intrinsics[0] << " k1 " << intrinsics[4] << " cost " << summary.initial_cost << " -> " << summary.final_cost << " " << summary.BriefReport();
+}
+
+// Closed-form + PnP + mono BA for one camera. Returns false with a reason.
+bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
+                      const std::vector<const CornerObservations*>& obs,
+                      int width, int height,
+                      const StereoCalibrationConfig& config,
+                      const StereoCalibrationOptions& options,
+                      double* intrinsics,
+                      std::vector<std::array<double, 7>>* cam_from_board,
+                      std::string* why) {
+  std::vector<Eigen::Matrix3d, Eigen::aligned_allocator<Eigen::Matrix3d>> hs;
+  for (const CornerObservations* o : obs) {
+    if (auto h = BoardToImageHomography(corners_in_board, *o)) hs.push_back(*h);
+  }
+  std::optional<Eigen::Matrix3d> k = ZhangIntrinsics(hs, width, height);
+  if (!k) {
+    *why = "Zhang's closed form found no camera matrix (are all board poses "
+           "parallel to the image?)";
+    return false;
+  }
+  VLOG(2) << "zhang K " << k->row(0) << " " << k->row(1);
+  std::fill(intrinsics, intrinsics + Model::kNumParams, 0.0);
+  intrinsics[Model::kFx] = (*k)(0, 0);
+  intrinsics[Model::kFy] = (*k)(1, 1);
+  intrinsics[Model::kCx] = (*k)(0, 2);
+  intrinsics[Model::kCy] = (*k)(1, 2);
+  // Poses by PnP, mono bundle adjustment (least squares first: it converges
+  // from far; then the robust loss), and once more PnP with the refined lens
+  // so that a view whose first pose fell into the planar ambiguity or a poor
+  // minimum restarts from a good one.
+  cam_from_board->assign(obs.size(), {});
+  for (int pass = 0; pass < 2; ++pass) {
+    CameraIntrinsics camera;
+    std::copy(intrinsics, intrinsics + Model::kNumParams, camera.params.begin());
+    for (size_t v = 0; v < obs.size(); ++v) {
+      std::optional<Rigid3d> pose =
+          BoardPoseFromCorners(camera, corners_in_board, *obs[v]);
+      if (!pose) {
+        *why = "PnP failed on a view";
+        return false;
+      }
+      (*cam_from_board)[v] = pose->ToParams();
+    }
+    RefineMono(corners_in_board, obs, config, options, "trivial", intrinsics,
+               cam_from_board);
+  }
+  RefineMono(corners_in_board, obs, config, options, options.loss, intrinsics,
+             cam_from_board);
+  return true;
+}
+
+}  // namespace
+
+bool StereoCalibrationConfig::Check(std::string* why) const { return true; }
+
+bool StereoCalibrationOptions::Check(std::string* why) const {
+  std::ostringstream s;
+  if (loss != "trivial" && loss != "huber" && loss != "cauchy") {
+    s << "loss must be trivial, huber or cauchy, got '" << loss << "'";
+  } else if (!(loss_scale_px > 0)) {
+    s << "loss_scale_px must be positive";
+  } else if (!(outlier_k_sigma > 1)) {
+    s << "outlier_k_sigma must exceed 1";
+  } else if (max_outlier_rounds < 0 || max_iterations < 1 || num_threads < 1) {
+    s << "max_outlier_rounds >= 0, max_iterations >= 1, num_threads >= 1";
+  } else if (min_corners_per_view < 4 || min_views_per_camera < 3) {
+    s << "min_corners_per_view >= 4 and min_views_per_camera >= 3";
+  }
+  if (why) *why = s.str();
+  return s.str().empty();
+}
+
+std::vector<std::string> StereoParameterNames(const StereoCalibrationConfig& c) {
+  std::vector<std::string> names;
+  for (const char* cam : {"left_", "right_"}) {
+    for (int i : FreeIntrinsics(c)) names.push_back(std::string(cam) + kIntrinsicNames[i]);
+  }
+  for (const char* n : {"rx", "ry", "rz", "tx", "ty", "tz"}) {
+    names.push_back(std::string("right_from_left_") + n);
+  }
+  return names;
+}
+
+StereoCalibrationResult CalibrateStereo(
+    const std::vector<Eigen::Vector3d>& corners_in_board,
+    const std::vector<StereoView>& views, int left_width, int left_height,
+    int right_width, int right_height, const StereoCalibrationConfig& config,
+    const StereoCalibrationOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  const auto start = std::chrono::steady_clock::now();
+  StereoCalibrationResult result;
+  StereoCalibrationSummary& summary = result.summary;
+  summary.num_views_total = static_cast<int>(views.size());
+  result.rig.left.width = left_width;
+  result.rig.left.height = left_height;
+  result.rig.right.width = right_width;
+  result.rig.right.height = right_height;
+  result.left_from_board.assign(views.size(), Rigid3d());
+  result.left_from_board_valid.assign(views.size(), false);
+
+  // Which views each camera can use.
+  std::vector<int> left_views, right_views;
+  for (size_t v = 0; v < views.size(); ++v) {
+    if (static_cast<int>(views[v].left.size()) >= options.min_corners_per_view)
+      left_views.push_back(v);
+    if (static_cast<int>(views[v].right.size()) >= options.min_corners_per_view)
+      right_views.push_back(v);
+  }
+  auto refuse = [&](const std::string& message) {
+    summary.usable = false;
+    summary.message = message;
+    return result;
+  };
+  summary.num_views_left = static_cast<int>(left_views.size());
+  summary.num_views_right = static_cast<int>(right_views.size());
+  for (int v : left_views) {
+    if (std::find(right_views.begin(), right_views.end(), v) != right_views.end())
+      ++summary.num_views_both;
+  }
+  if (summary.num_views_left < options.min_views_per_camera ||
+      summary.num_views_right < options.min_views_per_camera) {
+    std::ostringstream s;
+    s << "too few usable views: left " << summary.num_views_left << ", right "
+      << summary.num_views_right << " (need " << options.min_views_per_camera
+      << " each with at least " << options.min_corners_per_view << " corners)";
+    return refuse(s.str());
+  }
+  if (summary.num_views_both < 1) {
+    return refuse("no view shows the board to both cameras: right_from_left "
+                  "cannot be determined");
+  }
+
+  // Per-camera initialisation.
+  StereoState state;
+  std::vector<const CornerObservations*> left_obs, right_obs;
+  for (int v : left_views) left_obs.push_back(&views[v].left);
+  for (int v : right_views) right_obs.push_back(&views[v].right);
+  std::vector<std::array<double, 7>> left_poses, right_poses;
+  if (!InitialiseCamera(corners_in_board, left_obs, left_width, left_height,
+                        config, options, state.left.data(), &left_poses, &why)) {
+    return refuse("left camera: " + why);
+  }
+  if (!InitialiseCamera(corners_in_board, right_obs, right_width, right_height,
+                        config, options, state.right.data(), &right_poses, &why)) {
+    return refuse("right camera: " + why);
+  }
+  // right_from_left from the views both saw.
+  std::vector<Eigen::Quaterniond, Eigen::aligned_allocator<Eigen::Quaterniond>> qs;
+  std::vector<double> tx, ty, tz;
+  state.left_from_board.assign(views.size(), {});
+  state.pose_valid.assign(views.size(), false);
+  for (size_t a = 0; a < left_views.size(); ++a) {
+    state.left_from_board[left_views[a]] = left_poses[a];
+    state.pose_valid[left_views[a]] = true;
+    for (size_t b = 0; b < right_views.size(); ++b) {
+      if (right_views[b] != left_views[a]) continue;
+      const Rigid3d r_from_l = Rigid3d::FromParams(right_poses[b].data()) *
+                               Inverse(Rigid3d::FromParams(left_poses[a].data()));
+      qs.push_back(r_from_l.rotation);
+      tx.push_back(r_from_l.translation.x());
+      ty.push_back(r_from_l.translation.y());
+      tz.push_back(r_from_l.translation.z());
+    }
+  }
+  auto median = [](std::vector<double> x) {
+    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+    return x[x.size() / 2];
+  };
+  const Rigid3d right_from_left_init(AverageQuaternions(qs),
+                                     Eigen::Vector3d(median(tx), median(ty), median(tz)));
+  state.right_from_left = right_from_left_init.ToParams();
+  // Views seen by the right camera only get their left pose through the rig.
+  for (size_t b = 0; b < right_views.size(); ++b) {
+    const int v = right_views[b];
+    if (state.pose_valid[v]) continue;
+    state.left_from_board[v] =
+        (Inverse(right_from_left_init) * Rigid3d::FromParams(right_poses[b].data()))
+            .ToParams();
+    state.pose_valid[v] = true;
+  }
+
+  // Every corner observation of the usable views.
+  std::vector<CornerRef> corners;
+  for (int v : left_views) {
+    for (size_t k = 0; k < views[v].left.size(); ++k) corners.push_back({v, false, (int)k, true});
+  }
+  for (int v : right_views) {
+    for (size_t k = 0; k < views[v].right.size(); ++k) corners.push_back({v, true, (int)k, true});
+  }
+  const std::vector<int> free_intrinsics = FreeIntrinsics(config);
+  int num_views_with_pose = 0;
+  for (bool b : state.pose_valid) num_views_with_pose += b;
+  const int num_free_params = 2 * static_cast<int>(free_intrinsics.size()) + 6 +
+                              6 * num_views_with_pose;
+
+  auto observation = [&](const CornerRef& c) -> std::pair<Eigen::Vector2d, Eigen::Vector3d> {
+    const CornerObservations& o = c.right ? views[c.view].right : views[c.view].left;
+    return {o.pixels[c.index], corners_in_board[o.corner_ids[c.index]]};
+  };
+  // Residual of one corner at the current parameters (pixels).
+  auto residual = [&](const CornerRef& c) -> Eigen::Vector2d {
+    const auto [uv, x] = observation(c);
+    Eigen::Vector2d r;
+    if (c.right) {
+      ChainedBoardReprojectionError<Model> f(uv, x);
+      if (!f(state.right.data(), state.right_from_left.data(),
+             state.left_from_board[c.view].data(), r.data())) {
+        r.setConstant(1e6);
+      }
+    } else {
+      BoardReprojectionError<Model> f(uv, x);
+      if (!f(state.left.data(), state.left_from_board[c.view].data(), r.data())) {
+        r.setConstant(1e6);
+      }
+    }
+    return r;
+  };
+
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.num_threads = options.num_threads;
+  solver_options.minimizer_progress_to_stdout = options.verbose;
+  solver_options.function_tolerance = 1e-10;
+  solver_options.parameter_tolerance = 1e-10;
+
+  std::unique_ptr<ceres::Problem> problem;
+  ceres::Solver::Summary ceres_summary;
+  auto build_and_solve = [&](const std::string& loss) {
+    problem = std::make_unique<ceres::Problem>();
+    for (const CornerRef& c : corners) {
+      if (!c.inlier) continue;
+      const auto [uv, x] = observation(c);
+      double* pose = state.left_from_board[c.view].data();
+      if (c.right) {
+        problem->AddResidualBlock(
+            ChainedBoardReprojectionError<Model>::Create(uv, x),
+            MakeLoss(loss, options.loss_scale_px), state.right.data(),
+            state.right_from_left.data(), pose);
+      } else {
+        problem->AddResidualBlock(BoardReprojectionError<Model>::Create(uv, x),
+                                  MakeLoss(loss, options.loss_scale_px),
+                                  state.left.data(), pose);
+      }
+    }
+    for (size_t v = 0; v < views.size(); ++v) {
+      double* pose = state.left_from_board[v].data();
+      if (state.pose_valid[v] && problem->HasParameterBlock(pose)) {
+        problem->SetManifold(pose, new PoseManifold);
+      }
+    }
+    problem->SetManifold(state.right_from_left.data(), new PoseManifold);
+    SetIntrinsicsManifold(problem.get(), state.left.data(), config);
+    SetIntrinsicsManifold(problem.get(), state.right.data(), config);
+    ceres::Solve(solver_options, problem.get(), &ceres_summary);
+    summary.iterations += static_cast<int>(ceres_summary.iterations.size());
+  };
+
+  // Robust first solve, then k-sigma rejection and least-squares re-solves.
+  build_and_solve(options.loss);
+  int round = 0;
+  for (; round <= options.max_outlier_rounds; ++round) {
+    double sum_sq = 0.0;
+    int n_inliers = 0;
+    for (const CornerRef& c : corners) {
+      if (!c.inlier) continue;
+      sum_sq += residual(c).squaredNorm();
+      ++n_inliers;
+    }
+    const int dof = 2 * n_inliers - num_free_params;
+    const double sigma2 = dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * n_inliers);
+    const double threshold2 = options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
+    bool changed = false;
+    for (CornerRef& c : corners) {
+      const bool keep = residual(c).squaredNorm() <= threshold2;
+      if (keep != c.inlier) changed = true;
+      c.inlier = keep;
+    }
+    VLOG(1) << "outlier round " << round << ": sigma " << std::sqrt(sigma2)
+            << " px, inliers " << n_inliers << ", cost " << ceres_summary.final_cost
+            << ", " << ceres::TerminationTypeToString(ceres_summary.termination_type);
+    if (!changed && round > 0) break;
+    build_and_solve("trivial");
+    if (!changed) break;
+  }
+  summary.outlier_rounds = round;
+
+  summary.termination = ceres::TerminationTypeToString(ceres_summary.termination_type);
+  const auto solved = std::chrono::steady_clock::now();
+  summary.solve_time_s = std::chrono::duration<double>(solved - start).count();
+
+  // Statistics.
+  double sum_sq = 0, sum_sq_left = 0, sum_sq_right = 0;
+  int n_left = 0, n_right = 0;
+  std::map<std::pair<int, bool>, ViewStatistics> per_view;
+  for (const CornerRef& c : corners) {
+    ViewStatistics& vs = per_view[{c.view, c.right}];
+    vs.name = views[c.view].name;
+    vs.camera = c.right ? "right" : "left";
+    ++vs.num_corners;
+    if (!c.inlier) {
+      ++vs.num_rejected;
+      ++summary.num_corners_rejected;
+      const CornerObservations& o = c.right ? views[c.view].right : views[c.view].left;
+      summary.rejected.push_back(
+          {c.view, c.right, c.index, o.corner_ids[c.index], residual(c).norm()});
+      continue;
+    }
+    const double r2 = residual(c).squaredNorm();
+    vs.rms_reproj_px += r2;  // sum for now
+    sum_sq += r2;
+    (c.right ? sum_sq_right : sum_sq_left) += r2;
+    ++(c.right ? n_right : n_left);
+  }
+  for (auto& [key, vs] : per_view) {
+    const int n = vs.num_corners - vs.num_rejected;
+    vs.rms_reproj_px = n > 0 ? std::sqrt(vs.rms_reproj_px / n) : 0.0;
+    summary.views.push_back(vs);
+  }
+  const int n_used = n_left + n_right;
+  summary.num_corners_used = n_used;
+  summary.rms_reproj_px_per_point = std::sqrt(sum_sq / std::max(1, n_used));
+  summary.rms_reproj_px_per_coordinate = summary.rms_reproj_px_per_point / std::sqrt(2.0);
+  summary.rms_reproj_px_per_point_left = std::sqrt(sum_sq_left / std::max(1, n_left));
+  summary.rms_reproj_px_per_point_right = std::sqrt(sum_sq_right / std::max(1, n_right));
+  summary.degrees_of_freedom = 2 * n_used - num_free_params;
+  summary.variance_factor =
+      summary.degrees_of_freedom > 0 ? sum_sq / summary.degrees_of_freedom : 0.0;
+
+  // The estimate.
+  std::copy(state.left.begin(), state.left.end(), result.rig.left.params.begin());
+  std::copy(state.right.begin(), state.right.end(), result.rig.right.params.begin());
+  result.rig.right_from_left = Rigid3d::FromParams(state.right_from_left.data());
+  for (size_t v = 0; v < views.size(); ++v) {
+    result.left_from_board_valid[v] = state.pose_valid[v];
+    if (state.pose_valid[v]) {
+      result.left_from_board[v] = Rigid3d::FromParams(state.left_from_board[v].data());
+    }
+  }
+
+  const bool converged = ceres_summary.termination_type == ceres::CONVERGENCE;
+  if (!converged) {
+    summary.usable = false;
+    summary.message = "the solver did not converge: " + ceres_summary.message;
+  } else if (summary.degrees_of_freedom <= 0) {
+    summary.usable = false;
+    summary.message = "no redundancy: fewer residuals than parameters";
+  } else {
+    summary.usable = true;
+    summary.message = "ok";
+  }
+  for (const CameraIntrinsics* cam : {&result.rig.left, &result.rig.right}) {
+    const LensMonotonicity m = CheckMonotonicity(*cam);
+    if (!m.monotonic_over_image) {
+      summary.usable = false;
+      summary.message = std::string(cam == &result.rig.left ? "left" : "right") +
+                        " lens estimate is not invertible over the image: " + m.message;
+    }
+  }
+
+  if (options.compute_covariance && summary.degrees_of_freedom > 0) {
+    std::vector<CovarianceBlock> blocks;
+    for (auto [prefix, block] : {std::pair<const char*, const double*>{"left_", state.left.data()},
+                                 {"right_", state.right.data()}}) {
+      CovarianceBlock b;
+      b.block = block;
+      for (int i : free_intrinsics) {
+        b.names.push_back(std::string(prefix) + kIntrinsicNames[i]);
+        b.units.push_back(kIntrinsicUnits[i]);
+        b.free_indices.push_back(i);
+      }
+      blocks.push_back(b);
+    }
+    CovarianceBlock rig;
+    rig.block = state.right_from_left.data();
+    rig.is_pose = true;
+    rig.pose_prefix = "right_from_left_";
+    blocks.push_back(rig);
+    summary.covariance = ComputeCovarianceReport(problem.get(), blocks,
+                                                 summary.variance_factor,
+                                                 options.num_threads);
+    if (!summary.covariance.ok) {
+      summary.usable = false;
+      summary.message = summary.covariance.message;
+    }
+  }
+  summary.covariance_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - solved).count();
+  return result;
+}
+
+}  // namespace mmcal

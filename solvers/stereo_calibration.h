@@ -1,0 +1,124 @@
+// Stereo calibration as one Ceres problem (design brief, problem 1).
+//
+// Unknowns: both cameras' intrinsics (calib/camera_model.h, 9 doubles each,
+// k3 fixed unless configured free), right_from_left, and every view's
+// left_from_board. Energy: the board-corner reprojection errors of
+// residuals/board_reprojection.h in both images, in pixels. The left camera
+// is the rig frame, so there is no gauge freedom.
+//
+// Procedure: Zhang's closed form per camera (calib/zhang.h), PnP per view, a
+// mono bundle adjustment per camera, the stereo pose from the views both
+// cameras saw, then the joint solve with a robust loss, then k-sigma outlier
+// rejection (as mrcal does: a corner whose reprojection error exceeds k times
+// the per-coordinate sigma is dropped) and re-solves with the trivial loss
+// until the inlier set is stable. The covariance (solvers/covariance.h) is
+// that of the final least-squares solve, scaled by the a-posteriori
+// variance factor.
+//
+// Kept apart as COLMAP does: what is free (Config), how to solve (Options),
+// what happened (Summary).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/observations.h"
+#include "calib/rigid.h"
+#include "calib/stereo_rig.h"
+#include "solvers/covariance.h"
+
+namespace mmcal {
+
+// What is free.
+struct StereoCalibrationConfig {
+  bool estimate_k3 = false;       // sixth-order radial term (both cameras)
+  bool estimate_tangential = true;  // p1, p2
+  bool Check(std::string* why) const;
+};
+
+// How to solve.
+struct StereoCalibrationOptions {
+  std::string loss = "huber";   // robust loss of the first solve: trivial|huber|cauchy
+  double loss_scale_px = 1.0;   // where the robust loss departs from quadratic
+  double outlier_k_sigma = 4.0;  // reject |r| > k * sigma (sigma per coordinate)
+  int max_outlier_rounds = 6;    // re-solves after rejection, at most
+  int max_iterations = 200;      // Levenberg-Marquardt iterations per solve
+  int num_threads = 2;           // Ceres threads (this machine has 2 cores)
+  int min_corners_per_view = 8;  // fewer corners: the view is not used
+  int min_views_per_camera = 3;  // fewer usable views: the solve is refused
+  bool compute_covariance = true;
+  bool verbose = false;          // Ceres progress to the log
+  bool Check(std::string* why) const;
+};
+
+// Statistics of one camera in one view.
+struct ViewStatistics {
+  std::string name;
+  std::string camera;  // "left" or "right"
+  int num_corners = 0;
+  int num_rejected = 0;
+  double rms_reproj_px = 0.0;  // per point (norm), inliers only
+};
+
+// A corner observation the k-sigma rejection dropped.
+struct RejectedCorner {
+  int view = 0;         // index into the input views
+  bool right = false;   // camera
+  int index = 0;        // index into that view's CornerObservations
+  int corner_id = 0;    // target corner id
+  double residual_px = 0.0;  // |r| at the final estimate
+};
+
+// What happened.
+struct StereoCalibrationSummary {
+  bool usable = false;   // false: see message; rig holds the best estimate
+  std::string message;   // why it is not usable, or "ok"
+  std::string termination;  // Ceres's termination type of the final solve
+  int iterations = 0;       // summed over all solves
+  double solve_time_s = 0.0;  // all solves, wall time
+  double covariance_time_s = 0.0;
+  int num_views_total = 0;
+  int num_views_left = 0;    // views used by the left camera
+  int num_views_right = 0;
+  int num_views_both = 0;
+  int num_corners_used = 0;  // corner observations (both cameras) in the final solve
+  int num_corners_rejected = 0;
+  int outlier_rounds = 0;
+  // RMS of the inlier reprojection errors, in pixels. Per point is OpenCV's
+  // convention (sqrt(mean |r|^2)); per coordinate is mrcal's (sqrt(mean of
+  // u and v residuals squared)) = per point / sqrt(2).
+  double rms_reproj_px_per_point = 0.0;
+  double rms_reproj_px_per_coordinate = 0.0;
+  double rms_reproj_px_per_point_left = 0.0;
+  double rms_reproj_px_per_point_right = 0.0;
+  // sigma0^2 = 2 * final cost / (residuals - free parameters), px^2.
+  double variance_factor = 0.0;
+  int degrees_of_freedom = 0;
+  std::vector<ViewStatistics> views;
+  std::vector<RejectedCorner> rejected;
+  CovarianceReport covariance;  // rig parameters only (not the board poses)
+};
+
+struct StereoCalibrationResult {
+  StereoRig rig;
+  // Per input view; meaningful where left_from_board_valid is true.
+  std::vector<Rigid3d> left_from_board;
+  std::vector<bool> left_from_board_valid;
+  StereoCalibrationSummary summary;
+};
+
+// image sizes come from the images; corners_in_board from the target.
+StereoCalibrationResult CalibrateStereo(
+    const std::vector<Eigen::Vector3d>& corners_in_board,
+    const std::vector<StereoView>& views, int left_width, int left_height,
+    int right_width, int right_height, const StereoCalibrationConfig& config,
+    const StereoCalibrationOptions& options);
+
+// Names of the rig parameters in the order of the covariance report:
+// left fx fy cx cy k1 k2 p1 p2 [k3], right likewise, then right_from_left as
+// rx ry rz (rad, left full-angle rotation vector) tx ty tz (m).
+std::vector<std::string> StereoParameterNames(const StereoCalibrationConfig& c);
+
+}  // namespace mmcal

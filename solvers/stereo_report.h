@@ -1,0 +1,43 @@
+// The stereo calibration's own file (stereo.yaml) and its printed report.
+//
+// stereo.yaml is self-describing and versioned (as mrcal's .cameramodel is):
+// format name and version, the model and its parameter order, both cameras,
+// right_from_left, the covariance with its tangent convention, the solve
+// summary (including per-view RMS and every rejected corner), and the names
+// of the inputs. docs/formats.md documents every key. The printed table has
+// the shape of the paper's tables 3 and 4: each parameter as value +- 1-sigma.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "calib/stereo_rig.h"
+#include "solvers/stereo_calibration.h"
+
+namespace mmcal {
+
+constexpr const char* kStereoFormatName = "mmcal-stereo";
+constexpr int kStereoFormatVersion = 1;
+
+// Names of the inputs, recorded in the file.
+struct StereoInputs {
+  std::string left;    // directory or glob
+  std::string right;
+  std::string target;  // target YAML
+  std::vector<std::string> view_names;
+};
+
+std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
+                                  const StereoInputs& inputs);
+
+// Reads the rig back from stereo.yaml (the uncertainty is not needed by the
+// later stages' initialisers). Throws InputError naming the file and the key
+// for a missing file, another format or version, or ill-formed values.
+StereoRig ReadStereoCalibrationYaml(const std::string& path);
+
+// The printed summary: parameters with 1-sigma (tables 3 and 4 of the paper),
+// the rotation also in degrees and the translation in mm, RMS per point and
+// per coordinate, rejected corners, and the worst views.
+std::string FormatStereoReport(const StereoCalibrationResult& result);
+
+}  // namespace mmcal

@@ -1,0 +1,35 @@
+// The stereo-calibration job shared by `mmcal calibrate-stereo` and
+// `mmcal demo`: list and read the images, detect the target with a progress
+// line per pair, calibrate, print the report, and write every output file
+// atomically (nothing is written when the input is bad or the solve is not
+// usable).
+#pragma once
+
+#include <string>
+
+#include "solvers/stereo_calibration.h"
+#include "solvers/stereo_report.h"
+
+namespace mmcal {
+
+struct StereoJobOptions {
+  std::string left;         // directory or glob of left images
+  std::string right;        // directory or glob of right images
+  std::string target;       // target YAML
+  std::string out;          // output directory
+  StereoCalibrationConfig config;
+  StereoCalibrationOptions solver;
+  bool progress = true;     // one line per image pair on stderr
+};
+
+// Writes stereo.yaml, opencv_stereo.yaml, camchain.yaml, left.yaml and
+// right.yaml into `out` (created if missing), each atomically; every file is
+// rendered before the first is written. Throws InputError.
+void WriteStereoOutputs(const StereoCalibrationResult& result, const StereoInputs& inputs,
+                        const std::string& out);
+
+// Returns the process exit code: 0 ok, 1 bad input (message printed), 3 the
+// solve failed or is degenerate (reported, nothing written).
+int RunStereoJob(const StereoJobOptions& options, StereoCalibrationResult* result);
+
+}  // namespace mmcal
