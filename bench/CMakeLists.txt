@@ -1,1 +1,13 @@
-# bench
+# bench: Google Benchmark programs (only when libbenchmark is installed; the
+# top-level CMakeLists finds it QUIET before add_subdirectory(bench)).
+if(benchmark_FOUND)
+  # stereo_bench: mmcal's CalibrateStereo against OpenCV's calibrateCamera x2
+  # + stereoCalibrate on the same synthetic corners (docs/benchmarks.md).
+  add_executable(stereo_bench stereo_bench.cc)
+  target_link_libraries(stereo_bench PRIVATE
+    mmcal_solvers mmcal_datasets benchmark::benchmark
+    opencv_core opencv_calib3d)
+  target_include_directories(stereo_bench PRIVATE ${OpenCV_INCLUDE_DIRS})
+else()
+  message(STATUS "Google Benchmark not found: bench/ is skipped")
+endif()

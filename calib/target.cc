@@ -1,5 +1,8 @@
 #include "calib/target.h"
 
+#include <glog/logging.h>
+#include <yaml-cpp/yaml.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -7,9 +10,6 @@
 #include <optional>
 #include <sstream>
 #include <system_error>
-
-#include <glog/logging.h>
-#include <yaml-cpp/yaml.h>
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
@@ -28,9 +28,9 @@ constexpr double kMaxEdgeM = 5.0;
 // Largest accepted gap-to-tag ratio.
 constexpr double kMaxTagSpacing = 10.0;
 
-const char* const kKnownFields[] = {"type",       "rows",        "cols",
-                                    "square_size_m", "tag_size_m",
-                                    "tag_spacing", "tag_family"};
+const char* const kKnownFields[] = {
+    "type",       "rows",        "cols",      "square_size_m",
+    "tag_size_m", "tag_spacing", "tag_family"};
 
 std::string ExpectedCount(TargetType type) {
   return type == TargetType::kChessboard
@@ -79,9 +79,9 @@ class FieldReader {
       throw InputError(path_, field, expected, "an empty value" + At(node));
     }
     if (!node.IsScalar()) {
-      throw InputError(path_, field, expected,
-                       std::string(node.IsMap() ? "a map" : "a sequence") +
-                           At(node));
+      throw InputError(
+          path_, field, expected,
+          std::string(node.IsMap() ? "a map" : "a sequence") + At(node));
     }
     return node;
   }
@@ -97,9 +97,7 @@ class FieldReader {
     }
   }
 
-  bool Has(const std::string& field) const {
-    return root_[field].IsDefined();
-  }
+  bool Has(const std::string& field) const { return root_[field].IsDefined(); }
 
   // " at line N" (1-based) when yaml-cpp knows where the node came from.
   static std::string At(const YAML::Node& node) {
@@ -158,7 +156,8 @@ std::optional<FieldProblem> FindProblem(const TargetSpec& t) {
   }
   if (t.rows * t.cols > kTag36h11NumCodes) {
     return FieldProblem{
-        "rows", "rows * cols <= " + Text(kTag36h11NumCodes) + " (tag36h11 codes)",
+        "rows",
+        "rows * cols <= " + Text(kTag36h11NumCodes) + " (tag36h11 codes)",
         Text(t.rows) + " * " + Text(t.cols)};
   }
   return std::nullopt;
@@ -242,7 +241,8 @@ TargetSpec LoadTargetSpec(const std::string& path) {
     throw InputError(path + ": cannot read target file: " + e.msg);
   }
   if (!root.IsMap()) {
-    throw InputError(path, "<document>", "a map of target fields (type, rows, ...)");
+    throw InputError(path, "<document>",
+                     "a map of target fields (type, rows, ...)");
   }
   for (const auto& item : root) {
     const std::string key = item.first.Scalar();
@@ -295,18 +295,18 @@ TargetSpec LoadTargetSpec(const std::string& path) {
     target.tag_size_m = read_edge("tag_size_m");
     target.tag_spacing = reader.Get<double>("tag_spacing", ExpectedSpacing());
     if (!IsSpacingOk(target.tag_spacing)) {
-      throw InputError(path, "tag_spacing", ExpectedSpacing(),
-                       root["tag_spacing"].Scalar() +
-                           FieldReader::At(root["tag_spacing"]));
+      throw InputError(
+          path, "tag_spacing", ExpectedSpacing(),
+          root["tag_spacing"].Scalar() + FieldReader::At(root["tag_spacing"]));
     }
     if (reader.Has("tag_family")) {
       target.tag_family =
           reader.Get<std::string>("tag_family", kTag36h11Expected);
     }
     if (target.tag_family != kTag36h11) {
-      throw InputError(path, "tag_family", kTag36h11Expected,
-                       "'" + target.tag_family + "'" +
-                           FieldReader::At(root["tag_family"]));
+      throw InputError(
+          path, "tag_family", kTag36h11Expected,
+          "'" + target.tag_family + "'" + FieldReader::At(root["tag_family"]));
     }
   }
 

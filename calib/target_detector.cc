@@ -1,20 +1,20 @@
 #include "calib/target_detector.h"
 
+#include <glog/logging.h>
+
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <map>
-#include <optional>
-#include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Eigenvalues>
-#include <Eigen/LU>
-#include <glog/logging.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
+#include <vector>
 
 extern "C" {
 #include <apriltag/apriltag.h>
@@ -46,7 +46,8 @@ cv::Mat ToGray(const cv::Mat& image) {
   if (image.channels() == 3) {
     cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
   } else {
-    CHECK_EQ(image.channels(), 4) << "DetectTarget: expected 1, 3 or 4 channels";
+    CHECK_EQ(image.channels(), 4)
+        << "DetectTarget: expected 1, 3 or 4 channels";
     cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
   }
   return gray;
@@ -61,8 +62,10 @@ double Cross(const cv::Point2f& a, const cv::Point2f& b) {
 double Sample(const cv::Mat& gray, const cv::Point2f& p) {
   const float x = std::clamp(p.x, 0.0f, static_cast<float>(gray.cols - 1));
   const float y = std::clamp(p.y, 0.0f, static_cast<float>(gray.rows - 1));
-  const int x0 = std::min(static_cast<int>(x), gray.cols - 2 < 0 ? 0 : gray.cols - 2);
-  const int y0 = std::min(static_cast<int>(y), gray.rows - 2 < 0 ? 0 : gray.rows - 2);
+  const int x0 =
+      std::min(static_cast<int>(x), gray.cols - 2 < 0 ? 0 : gray.cols - 2);
+  const int y0 =
+      std::min(static_cast<int>(y), gray.rows - 2 < 0 ? 0 : gray.rows - 2);
   const int x1 = std::min(x0 + 1, gray.cols - 1);
   const int y1 = std::min(y0 + 1, gray.rows - 1);
   const double fx = x - x0, fy = y - y0;
@@ -83,8 +86,8 @@ double CellIntensity(const cv::Mat& gray, const cv::Point2f& a,
     for (int j = 1; j <= 3; ++j) {
       // Bilinear interpolation of the corners, at 3/8, 1/2, 5/8 of the cell.
       const float u = 0.25f + 0.125f * i, v = 0.25f + 0.125f * j;
-      const cv::Point2f p = (1 - u) * (1 - v) * a + u * (1 - v) * b +
-                            u * v * c + (1 - u) * v * d;
+      const cv::Point2f p =
+          (1 - u) * (1 - v) * a + u * (1 - v) * b + u * v * c + (1 - u) * v * d;
       sum += Sample(gray, p);
     }
   }
@@ -94,8 +97,8 @@ double CellIntensity(const cv::Mat& gray, const cv::Point2f& a,
 // One way of reading the detected rows x cols grid: corner (r, c) of the
 // board is detected corner index(r, c).
 struct GridLabelling {
-  int rows, cols;      // of the detected grid (as OpenCV returned it)
-  bool transpose;      // swap r and c first (only when rows == cols)
+  int rows, cols;  // of the detected grid (as OpenCV returned it)
+  bool transpose;  // swap r and c first (only when rows == cols)
   bool flip_r, flip_c;
 
   int Index(int r, int c) const {
@@ -136,8 +139,8 @@ std::vector<cv::Point2f> CanonicalChessboardOrder(
   // white.
   std::vector<GridLabelling> coloured;
   for (const GridLabelling& l : proper) {
-    const double first = CellIntensity(gray, at(l, 0, 0), at(l, 0, 1),
-                                       at(l, 1, 1), at(l, 1, 0));
+    const double first =
+        CellIntensity(gray, at(l, 0, 0), at(l, 0, 1), at(l, 1, 1), at(l, 1, 0));
     double next;
     if (cols >= 3) {
       next = CellIntensity(gray, at(l, 0, 1), at(l, 0, 2), at(l, 1, 2),
@@ -159,8 +162,8 @@ std::vector<cv::Point2f> CanonicalChessboardOrder(
   double best_d2 = std::numeric_limits<double>::infinity();
   for (const GridLabelling& l : pool) {
     const cv::Point2f p = at(l, 0, 0);
-    const double d2 = static_cast<double>(p.x) * p.x +
-                      static_cast<double>(p.y) * p.y;
+    const double d2 =
+        static_cast<double>(p.x) * p.x + static_cast<double>(p.y) * p.y;
     if (d2 < best_d2) {
       best_d2 = d2;
       best = &l;
@@ -180,8 +183,10 @@ double MinNeighbourDistance(const std::vector<cv::Point2f>& corners, int rows,
   for (int r = 0; r < rows; ++r) {
     for (int c = 0; c < cols; ++c) {
       const cv::Point2f& p = corners[r * cols + c];
-      if (c + 1 < cols) d = std::min(d, cv::norm(corners[r * cols + c + 1] - p));
-      if (r + 1 < rows) d = std::min(d, cv::norm(corners[(r + 1) * cols + c] - p));
+      if (c + 1 < cols)
+        d = std::min(d, cv::norm(corners[r * cols + c + 1] - p));
+      if (r + 1 < rows)
+        d = std::min(d, cv::norm(corners[(r + 1) * cols + c] - p));
     }
   }
   return d;
@@ -223,9 +228,11 @@ CornerObservations DetectChessboard(const TargetSpec& target,
   found = CanonicalChessboardOrder(gray, found, target.rows, target.cols);
   if (options.subpixel_refine) {
     // Keep the window within half a square so it never sees a neighbour.
-    const double spacing = MinNeighbourDistance(found, target.rows, target.cols);
-    const int window = std::min(options.subpixel_window_px,
-                                static_cast<int>(std::floor(0.5 * spacing)) - 1);
+    const double spacing =
+        MinNeighbourDistance(found, target.rows, target.cols);
+    const int window =
+        std::min(options.subpixel_window_px,
+                 static_cast<int>(std::floor(0.5 * spacing)) - 1);
     RefineCorners(gray, window, &found);
   }
   CornerObservations obs;
@@ -278,8 +285,9 @@ class AprilTagDetector {
       zarray_get(detections, i, &det);
       std::array<cv::Point2f, 4> p;
       for (int k = 0; k < 4; ++k) {
-        p[k] = cv::Point2f(static_cast<float>(det->p[k][0] - kAprilTagPixelOffset),
-                           static_cast<float>(det->p[k][1] - kAprilTagPixelOffset));
+        p[k] = cv::Point2f(
+            static_cast<float>(det->p[k][0] - kAprilTagPixelOffset),
+            static_cast<float>(det->p[k][1] - kAprilTagPixelOffset));
       }
       out.emplace_back(det->id, p);
     }
@@ -343,8 +351,8 @@ std::optional<Eigen::Vector2d> Intersect(const Line2& a, const Line2& b) {
 }
 
 double SampleAt(const cv::Mat& gray, const Eigen::Vector2d& p) {
-  return Sample(gray, cv::Point2f(static_cast<float>(p.x()),
-                                  static_cast<float>(p.y())));
+  return Sample(
+      gray, cv::Point2f(static_cast<float>(p.x()), static_cast<float>(p.y())));
 }
 
 // Refines a tag's four corners: each edge of the black square is re-located
@@ -364,7 +372,8 @@ bool RefineTagCornersByEdges(const cv::Mat& gray, double half_width_px,
     p[k] = Eigen::Vector2d((*corners)[k].x, (*corners)[k].y);
     centre += 0.25 * p[k];
   }
-  const int n_profile = static_cast<int>(std::ceil(half_width_px / kProfileStepPx));
+  const int n_profile =
+      static_cast<int>(std::ceil(half_width_px / kProfileStepPx));
   const double h = n_profile * kProfileStepPx;
   std::array<Line2, 4> lines;
   for (int k = 0; k < 4; ++k) {
@@ -373,17 +382,20 @@ bool RefineTagCornersByEdges(const cv::Mat& gray, double half_width_px,
     const Eigen::Vector2d dir = (b - a) / length;
     Eigen::Vector2d normal(-dir.y(), dir.x());
     if (normal.dot(0.5 * (a + b) - centre) < 0) normal = -normal;  // outward
-    const int n_samples = std::max(6, static_cast<int>(length * (kEdgeFitEnd - kEdgeFitStart)));
+    const int n_samples =
+        std::max(6, static_cast<int>(length * (kEdgeFitEnd - kEdgeFitStart)));
     // Profiles first, then black and white levels from all their ends.
     std::vector<std::vector<double>> profiles(n_samples);
     std::vector<Eigen::Vector2d> bases(n_samples);
     double black = 0.0, white = 0.0;
     for (int i = 0; i < n_samples; ++i) {
-      const double t = kEdgeFitStart + (kEdgeFitEnd - kEdgeFitStart) * (i + 0.5) / n_samples;
+      const double t =
+          kEdgeFitStart + (kEdgeFitEnd - kEdgeFitStart) * (i + 0.5) / n_samples;
       bases[i] = a + t * (b - a);
       profiles[i].resize(2 * n_profile + 1);
       for (int j = -n_profile; j <= n_profile; ++j) {
-        profiles[i][j + n_profile] = SampleAt(gray, bases[i] + (j * kProfileStepPx) * normal);
+        profiles[i][j + n_profile] =
+            SampleAt(gray, bases[i] + (j * kProfileStepPx) * normal);
       }
       black += profiles[i].front();
       white += profiles[i].back();
@@ -403,7 +415,8 @@ bool RefineTagCornersByEdges(const cv::Mat& gray, double half_width_px,
         area += 0.5 * (f0 + f1) * kProfileStepPx;
       }
       const double edge = h - area;
-      if (std::abs(edge) < 0.5 * h) edge_points.push_back(bases[i] + edge * normal);
+      if (std::abs(edge) < 0.5 * h)
+        edge_points.push_back(bases[i] + edge * normal);
     }
     if (edge_points.size() < 4) return false;
     lines[k] = FitLine(edge_points);
@@ -413,7 +426,8 @@ bool RefineTagCornersByEdges(const cv::Mat& gray, double half_width_px,
     // Corner k joins edge k-1 (into it) and edge k (out of it).
     const auto q = Intersect(lines[(k + 3) % 4], lines[k]);
     if (!q || (*q - p[k]).norm() > kMaxRefineShiftPx) return false;
-    refined[k] = cv::Point2f(static_cast<float>(q->x()), static_cast<float>(q->y()));
+    refined[k] =
+        cv::Point2f(static_cast<float>(q->x()), static_cast<float>(q->y()));
   }
   *corners = refined;
   return true;
@@ -457,13 +471,16 @@ CornerObservations DetectAprilGrid(const TargetSpec& target,
       // the data bits) and inside the white gap to the next tag.
       double edge_px = std::numeric_limits<double>::infinity();
       for (int k = 0; k < 4; ++k) {
-        edge_px = std::min(edge_px, cv::norm(corners[(k + 1) % 4] - corners[k]));
+        edge_px =
+            std::min(edge_px, cv::norm(corners[(k + 1) % 4] - corners[k]));
       }
       const double cell_px = edge_px / width_at_border;
       const double gap_px = edge_px * target.tag_spacing;
-      const double half_width = std::min({0.75 * cell_px, 0.75 * gap_px,
-                                          static_cast<double>(options.subpixel_window_px)});
-      if (half_width >= 1.0) RefineTagCornersByEdges(gray, half_width, &corners);
+      const double half_width =
+          std::min({0.75 * cell_px, 0.75 * gap_px,
+                    static_cast<double>(options.subpixel_window_px)});
+      if (half_width >= 1.0)
+        RefineTagCornersByEdges(gray, half_width, &corners);
     }
     // libapriltag's p[0..3] wrap the tag starting at the corner that is
     // bottom-left on the upright printed tag (tag coordinates (-1, 1), (1, 1),

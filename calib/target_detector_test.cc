@@ -7,19 +7,19 @@
 // the pixel convention as well as the accuracy.
 #include "calib/target_detector.h"
 
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <map>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 #include <vector>
-
-#include <Eigen/Geometry>
-#include <Eigen/LU>
-#include <gtest/gtest.h>
-#include <opencv2/imgproc.hpp>
 
 extern "C" {
 #include <apriltag/apriltag.h>
@@ -89,8 +89,7 @@ cv::Mat Render(const CameraIntrinsics& camera, const Rigid3d& cam_from_board,
           sum += bw > 0.0 ? albedo(bx / bw, by / bw) : kBackground;
         }
       }
-      const double value =
-          sum / (kSupersampling * kSupersampling) + noise(rng);
+      const double value = sum / (kSupersampling * kSupersampling) + noise(rng);
       image.at<uint8_t>(v, u) = static_cast<uint8_t>(
           std::clamp(std::lround(value), long{0}, long{255}));
     }
@@ -206,10 +205,10 @@ Eigen::Vector3d BoardCentre(const TargetSpec& t) {
 Rigid3d ViewPose(const TargetSpec& t, double roll_rad,
                  const Eigen::Vector3d& tilt_rad, double distance_m,
                  const Eigen::Vector2d& offset_m = Eigen::Vector2d::Zero()) {
-  const Eigen::Quaterniond facing =
-      t.type == TargetType::kAprilGrid
-          ? Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
-          : Eigen::Quaterniond::Identity();
+  const Eigen::Quaterniond facing = t.type == TargetType::kAprilGrid
+                                        ? Eigen::Quaterniond(Eigen::AngleAxisd(
+                                              M_PI, Eigen::Vector3d::UnitX()))
+                                        : Eigen::Quaterniond::Identity();
   const Eigen::Quaterniond roll(
       Eigen::AngleAxisd(roll_rad, Eigen::Vector3d::UnitZ()));
   const double angle = tilt_rad.norm();
@@ -294,8 +293,8 @@ TEST(DetectTarget, ChessboardRefinementHelps) {
   const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 2);
   DetectorOptions coarse;
   coarse.subpixel_refine = false;
-  const Errors e_coarse =
-      CompareWithTruth(target, camera, pose, DetectTarget(target, image, coarse));
+  const Errors e_coarse = CompareWithTruth(target, camera, pose,
+                                           DetectTarget(target, image, coarse));
   const Errors e_fine =
       CompareWithTruth(target, camera, pose, DetectTarget(target, image));
   Report("chessboard 9x6, unrefined", e_coarse);

@@ -2,13 +2,13 @@
 // the target YAML reader's acceptance and error messages.
 #include "calib/target.h"
 
-#include <filesystem>
-#include <fstream>
-#include <string>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
 
 #include "calib/input_error.h"
 
@@ -220,7 +220,8 @@ TEST_F(TargetFileTest, ShippedConfigsLoad) {
   EXPECT_EQ(chess.rows, 6);
   EXPECT_EQ(chess.cols, 9);
   EXPECT_DOUBLE_EQ(chess.square_size_m, 0.04);
-  const TargetSpec grid = LoadTargetSpec((configs / "aprilgrid_6x6.yaml").string());
+  const TargetSpec grid =
+      LoadTargetSpec((configs / "aprilgrid_6x6.yaml").string());
   EXPECT_EQ(grid.type, TargetType::kAprilGrid);
   EXPECT_EQ(grid.NumTags(), 36);
   EXPECT_DOUBLE_EQ(grid.tag_size_m, 0.088);
@@ -254,8 +255,8 @@ TEST_F(TargetFileTest, MissingFileNamesTheFile) {
 }
 
 TEST_F(TargetFileTest, MissingField) {
-  const std::string m = ErrorFor(
-      "type: chessboard\ncols: 9\nsquare_size_m: 0.04\n", "rows");
+  const std::string m =
+      ErrorFor("type: chessboard\ncols: 9\nsquare_size_m: 0.04\n", "rows");
   EXPECT_THAT(m, HasSubstr("expected an integer number of inner corners"));
   EXPECT_THAT(m, HasSubstr("missing"));
   ErrorFor("type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0.088\n",
@@ -280,24 +281,26 @@ TEST_F(TargetFileTest, WrongType) {
 }
 
 TEST_F(TargetFileTest, OutOfRange) {
-  const std::string m = ErrorFor(
-      "type: chessboard\nrows: 6\ncols: 9\nsquare_size_m: -0.04\n",
-      "square_size_m");
+  const std::string m =
+      ErrorFor("type: chessboard\nrows: 6\ncols: 9\nsquare_size_m: -0.04\n",
+               "square_size_m");
   EXPECT_THAT(m, HasSubstr("expected a positive edge length in metres"));
   EXPECT_THAT(m, HasSubstr("-0.04"));
-  ErrorFor("type: chessboard\nrows: 1\ncols: 9\nsquare_size_m: 0.04\n",
-           "rows");
+  ErrorFor("type: chessboard\nrows: 1\ncols: 9\nsquare_size_m: 0.04\n", "rows");
   ErrorFor("type: chessboard\nrows: 6\ncols: 9\nsquare_size_m: 40\n",
            "square_size_m");
-  ErrorFor("type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0\n"
-           "tag_spacing: 0.3\n",
-           "tag_size_m");
-  ErrorFor("type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0.088\n"
-           "tag_spacing: -1\n",
-           "tag_spacing");
-  ErrorFor("type: aprilgrid\nrows: 30\ncols: 30\ntag_size_m: 0.01\n"
-           "tag_spacing: 0.3\n",
-           "rows");
+  ErrorFor(
+      "type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0\n"
+      "tag_spacing: 0.3\n",
+      "tag_size_m");
+  ErrorFor(
+      "type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0.088\n"
+      "tag_spacing: -1\n",
+      "tag_spacing");
+  ErrorFor(
+      "type: aprilgrid\nrows: 30\ncols: 30\ntag_size_m: 0.01\n"
+      "tag_spacing: 0.3\n",
+      "rows");
 }
 
 TEST_F(TargetFileTest, UnknownTypeFamilyOrField) {
@@ -305,9 +308,10 @@ TEST_F(TargetFileTest, UnknownTypeFamilyOrField) {
       "type: circles\nrows: 6\ncols: 9\nsquare_size_m: 0.04\n", "type");
   EXPECT_THAT(m, HasSubstr("expected chessboard or aprilgrid"));
   EXPECT_THAT(m, HasSubstr("circles"));
-  ErrorFor("type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0.088\n"
-           "tag_spacing: 0.3\ntag_family: tag25h9\n",
-           "tag_family");
+  ErrorFor(
+      "type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0.088\n"
+      "tag_spacing: 0.3\ntag_family: tag25h9\n",
+      "tag_family");
   // A misspelt field is reported rather than silently ignored.
   ErrorFor("type: chessboard\nrows: 6\ncols: 9\nsquare_size: 0.04\n",
            "square_size");

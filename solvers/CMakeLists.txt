@@ -4,3 +4,6 @@ add_library(mmcal_solvers
   stereo_report.cc
 )
 target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_calib Ceres::ceres)
+
+mmcal_add_test(solvers_stereo_report_test SOURCES stereo_report_test.cc
+  LIBS mmcal_solvers mmcal_datasets)

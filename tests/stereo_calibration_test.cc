@@ -179,3 +179,45 @@ TEST(StereoCalibration, CovarianceIsHonestOverFiftyDraws) {
 
 }  // namespace
 }  // namespace mmcal
+
+namespace mmcal {
+namespace {
+
+// Degenerate inputs are reported through the summary, never a crash.
+TEST(StereoCalibration, TooFewViewsIsReportedNotSolved) {
+  SyntheticBoardData data = MakeData(5, 0.0);
+  data.views.resize(2);
+  const StereoCalibrationResult result =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, {});
+  EXPECT_FALSE(result.summary.usable);
+  EXPECT_NE(result.summary.message.find("too few usable views"), std::string::npos)
+      << result.summary.message;
+}
+
+TEST(StereoCalibration, NoViewSeenByBothCamerasIsReported) {
+  SyntheticBoardData data = MakeData(5, 0.0);
+  for (size_t v = 0; v < data.views.size(); ++v) {
+    (v % 2 ? data.views[v].left : data.views[v].right) = CornerObservations();
+  }
+  const StereoCalibrationResult result =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, {});
+  EXPECT_FALSE(result.summary.usable);
+  EXPECT_NE(result.summary.message.find("both cameras"), std::string::npos)
+      << result.summary.message;
+}
+
+// A view seen by one camera only still serves that camera: drop the right
+// image of five views and the rig is still recovered.
+TEST(StereoCalibration, ViewsSeenByOneCameraStillServeIt) {
+  SyntheticBoardData data = MakeData(13, 0.0);
+  for (int v = 0; v < 5; ++v) data.views[v].right = CornerObservations();
+  const StereoCalibrationResult result =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, {});
+  ASSERT_TRUE(result.summary.usable) << result.summary.message;
+  EXPECT_EQ(result.summary.num_views_left, 25);
+  EXPECT_EQ(result.summary.num_views_right, 20);
+  ExpectRigNear(result.rig, result.summary.covariance, PaperStereoRig());
+}
+
+}  // namespace
+}  // namespace mmcal
