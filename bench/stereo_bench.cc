@@ -22,21 +22,27 @@
 //
 // After the benchmarks a custom main prints the median times, the ratio
 // mmcal / OpenCV, the accuracy of each against the truth, and mmcal's own
-// solve / covariance split. Repetitions default to 5, randomly interleaved
+// solve / covariance split. Repetitions default to 10, randomly interleaved
 // (override with --benchmark_repetitions=N and
 // --benchmark_enable_random_interleaving=false); --benchmark_filter works as
-// usual. The mmcal "solve" split is CalibrateStereo's summary.solve_time_s,
+// usual. Then, when both sides of the main comparison ran, --pairs=N (default
+// 10; 0 skips) back-to-back rounds of mmcal/solve+cov and
+// opencv/fix_intrinsic give a per-pair ratio that a shared machine's load
+// swings disturb less. The mmcal "solve" split is CalibrateStereo's summary.solve_time_s,
 // which runs from its start (initialisation included) to the end of the last
 // solve; "covariance" is summary.covariance_time_s.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <map>
 #include <string>
 #include <vector>
+
+#include <sys/resource.h>
 
 #include <benchmark/benchmark.h>
 #include <Eigen/Geometry>
@@ -206,23 +212,38 @@ double Seconds(std::chrono::steady_clock::time_point a,
   return std::chrono::duration<double>(b - a).count();
 }
 
+// Process CPU time (all threads), seconds.
+double ProcessCpuSeconds() {
+  struct rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec +
+         1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 // ---------------------------------------------------------------- mmcal
 
-void BM_Mmcal(benchmark::State& state, const std::string& name,
-              const Dataset* d, bool covariance, int num_threads) {
+StereoCalibrationResult SolveMmcal(const Dataset& d, bool covariance, int num_threads) {
   StereoCalibrationOptions options;  // defaults: huber, 4 sigma, 2 threads
   options.compute_covariance = covariance;
   if (num_threads > 0) options.num_threads = num_threads;
   const StereoCalibrationConfig config;  // defaults: k3 fixed, p1 p2 free
+  return CalibrateStereo(d.board, d.data.views, 1280, 720, 1280, 720, config, options);
+}
+
+// Empty when the result is usable (and has its covariance when asked for).
+std::string MmcalProblem(const StereoCalibrationResult& result, bool covariance) {
+  if (!result.summary.usable) return "mmcal: " + result.summary.message;
+  if (covariance && !result.summary.covariance.ok) return "mmcal: no covariance";
+  return "";
+}
+
+void BM_Mmcal(benchmark::State& state, const std::string& name,
+              const Dataset* d, bool covariance, int num_threads) {
   for (auto _ : state) {
-    StereoCalibrationResult result = CalibrateStereo(
-        d->board, d->data.views, 1280, 720, 1280, 720, config, options);
-    if (!result.summary.usable) {
-      state.SkipWithError(("mmcal: " + result.summary.message).c_str());
-      break;
-    }
-    if (covariance && !result.summary.covariance.ok) {
-      state.SkipWithError("mmcal: no covariance");
+    const StereoCalibrationResult result = SolveMmcal(*d, covariance, num_threads);
+    const std::string problem = MmcalProblem(result, covariance);
+    if (!problem.empty()) {
+      state.SkipWithError(problem.c_str());
       break;
     }
     const StereoCalibrationSummary& s = result.summary;
@@ -245,60 +266,125 @@ void BM_Mmcal(benchmark::State& state, const std::string& name,
 
 // ---------------------------------------------------------------- OpenCV
 
+struct OpenCvResult {
+  bool ok = false;
+  double left_s = 0, right_s = 0, stereo_s = 0;  // wall time of each call
+  double rms_left = 0, rms_right = 0, rms_stereo = 0;
+  Accuracy accuracy;
+};
+
+// calibrateCamera left and right, then stereoCalibrate on the common views.
+OpenCvResult SolveOpenCv(const Dataset& d, bool joint) {
+  const OpenCvInputs& in = d.cv;
+  const cv::Size size(1280, 720);
+  OpenCvResult out;
+  const auto t0 = std::chrono::steady_clock::now();
+  cv::Mat k_left, dist_left, k_right, dist_right;
+  std::vector<cv::Mat> rvecs, tvecs;
+  // Distortion model k1 k2 p1 p2 (k3 = 0), as mmcal's default config.
+  out.rms_left = cv::calibrateCamera(in.object_left, in.image_left, size, k_left,
+                                     dist_left, rvecs, tvecs, cv::CALIB_FIX_K3);
+  const auto t1 = std::chrono::steady_clock::now();
+  out.rms_right = cv::calibrateCamera(in.object_right, in.image_right, size, k_right,
+                                      dist_right, rvecs, tvecs, cv::CALIB_FIX_K3);
+  const auto t2 = std::chrono::steady_clock::now();
+  cv::Mat r, t, e, f;
+  const int flags = joint ? (cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_FIX_K3)
+                          : cv::CALIB_FIX_INTRINSIC;
+  out.rms_stereo = cv::stereoCalibrate(in.object_stereo, in.image_stereo_left,
+                                       in.image_stereo_right, k_left, dist_left,
+                                       k_right, dist_right, size, r, t, e, f, flags);
+  const auto t3 = std::chrono::steady_clock::now();
+  out.left_s = Seconds(t0, t1);
+  out.right_s = Seconds(t1, t2);
+  out.stereo_s = Seconds(t2, t3);
+  out.ok = std::isfinite(out.rms_left) && std::isfinite(out.rms_right) &&
+           std::isfinite(out.rms_stereo);
+  if (!out.ok) return out;
+  Eigen::Matrix3d kl, kr, rot;
+  Eigen::Vector3d tr;
+  cv::cv2eigen(k_left, kl);
+  cv::cv2eigen(k_right, kr);
+  cv::cv2eigen(r, rot);
+  cv::cv2eigen(t, tr);
+  // OpenCV's R, T map left-camera points into the right camera, as
+  // right_from_left does; the object points are in metres.
+  out.accuracy = Compare(kl, kr, Rigid3d(Eigen::Quaterniond(rot), tr), out.rms_stereo);
+  char note[160];
+  std::snprintf(note, sizeof(note), "mono rms %.3f / %.3f px", out.rms_left,
+                out.rms_right);
+  out.accuracy.note = note;
+  return out;
+}
+
 void BM_OpenCv(benchmark::State& state, const std::string& name,
                const Dataset* d, bool joint) {
-  const OpenCvInputs& in = d->cv;
-  const cv::Size size(1280, 720);
-  if (in.object_stereo.empty()) {
+  if (d->cv.object_stereo.empty()) {
     state.SkipWithError("no view seen by both cameras");
     return;
   }
   for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    cv::Mat k_left, dist_left, k_right, dist_right;
-    std::vector<cv::Mat> rvecs, tvecs;
-    // Distortion model k1 k2 p1 p2 (k3 = 0), as mmcal's default config.
-    const double rms_left =
-        cv::calibrateCamera(in.object_left, in.image_left, size, k_left, dist_left,
-                            rvecs, tvecs, cv::CALIB_FIX_K3);
-    const auto t1 = std::chrono::steady_clock::now();
-    const double rms_right =
-        cv::calibrateCamera(in.object_right, in.image_right, size, k_right,
-                            dist_right, rvecs, tvecs, cv::CALIB_FIX_K3);
-    const auto t2 = std::chrono::steady_clock::now();
-    cv::Mat r, t, e, f;
-    const int flags = joint ? (cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_FIX_K3)
-                            : cv::CALIB_FIX_INTRINSIC;
-    const double rms_stereo = cv::stereoCalibrate(
-        in.object_stereo, in.image_stereo_left, in.image_stereo_right, k_left,
-        dist_left, k_right, dist_right, size, r, t, e, f, flags);
-    const auto t3 = std::chrono::steady_clock::now();
-    if (!std::isfinite(rms_left) || !std::isfinite(rms_right) ||
-        !std::isfinite(rms_stereo)) {
+    const OpenCvResult r = SolveOpenCv(*d, joint);
+    if (!r.ok) {
       state.SkipWithError("OpenCV returned a non-finite RMS");
       break;
     }
     auto& split = Splits()[name];
-    split["calib_left_s"].push_back(Seconds(t0, t1));
-    split["calib_right_s"].push_back(Seconds(t1, t2));
-    split["stereo_s"].push_back(Seconds(t2, t3));
-    state.counters["left_ms"] = 1e3 * Seconds(t0, t1);
-    state.counters["right_ms"] = 1e3 * Seconds(t1, t2);
-    state.counters["stereo_ms"] = 1e3 * Seconds(t2, t3);
-    Eigen::Matrix3d kl, kr, rot;
-    Eigen::Vector3d tr;
-    cv::cv2eigen(k_left, kl);
-    cv::cv2eigen(k_right, kr);
-    cv::cv2eigen(r, rot);
-    cv::cv2eigen(t, tr);
-    // OpenCV's R, T map left-camera points into the right camera, as
-    // right_from_left does; the object points are in metres.
-    Accuracy a = Compare(kl, kr, Rigid3d(Eigen::Quaterniond(rot), tr), rms_stereo);
-    char note[160];
-    std::snprintf(note, sizeof(note), "mono rms %.3f / %.3f px", rms_left, rms_right);
-    a.note = note;
-    Accuracies()[name] = a;
+    split["calib_left_s"].push_back(r.left_s);
+    split["calib_right_s"].push_back(r.right_s);
+    split["stereo_s"].push_back(r.stereo_s);
+    state.counters["left_ms"] = 1e3 * r.left_s;
+    state.counters["right_ms"] = 1e3 * r.right_s;
+    state.counters["stereo_ms"] = 1e3 * r.stereo_s;
+    Accuracies()[name] = r.accuracy;
   }
+}
+
+// ---------------------------------------------------------------- paired
+
+// The main comparison once more, as back-to-back pairs (mmcal solve+cov, then
+// OpenCV fix_intrinsic, order alternating), so that a change of the machine's
+// load hits both sides of a pair alike; the ratio is taken per pair.
+struct PairedResult {
+  int pairs = 0;
+  std::vector<double> mmcal_ms, opencv_ms, ratio, mmcal_cpu_ms, opencv_cpu_ms, cpu_ratio;
+  std::string error;
+};
+
+PairedResult RunPairs(const Dataset& d, int pairs) {
+  PairedResult p;
+  for (int i = 0; i < pairs; ++i) {
+    double mm_ms = 0, cv_ms = 0, mm_cpu = 0, cv_cpu = 0;
+    for (int side = 0; side < 2; ++side) {
+      const bool do_mmcal = (side == 0) == (i % 2 == 0);
+      const double c0 = ProcessCpuSeconds();
+      const auto t0 = std::chrono::steady_clock::now();
+      if (do_mmcal) {
+        const StereoCalibrationResult r = SolveMmcal(d, true, 0);
+        const std::string problem = MmcalProblem(r, true);
+        if (!problem.empty()) {
+          p.error = problem;
+          return p;
+        }
+      } else if (!SolveOpenCv(d, false).ok) {
+        p.error = "OpenCV returned a non-finite RMS";
+        return p;
+      }
+      const double ms =
+          1e3 * Seconds(t0, std::chrono::steady_clock::now());
+      const double cpu = 1e3 * (ProcessCpuSeconds() - c0);
+      (do_mmcal ? mm_ms : cv_ms) = ms;
+      (do_mmcal ? mm_cpu : cv_cpu) = cpu;
+    }
+    p.mmcal_ms.push_back(mm_ms);
+    p.opencv_ms.push_back(cv_ms);
+    p.ratio.push_back(mm_ms / cv_ms);
+    p.mmcal_cpu_ms.push_back(mm_cpu);
+    p.opencv_cpu_ms.push_back(cv_cpu);
+    p.cpu_ratio.push_back(mm_cpu / cv_cpu);
+    ++p.pairs;
+  }
+  return p;
 }
 
 // ---------------------------------------------------------------- main
@@ -318,6 +404,7 @@ void Register(const std::string& name, const std::string& what,
   benchmark::RegisterBenchmark(name.c_str(), fn)
       ->Iterations(1)
       ->UseRealTime()
+      ->MeasureProcessCPUTime()
       ->Unit(benchmark::kMillisecond);
 }
 
@@ -368,6 +455,11 @@ class CapturingReporter : public benchmark::ConsoleReporter {
     const auto it = cpu_.find(name);
     return it == cpu_.end() ? std::nan("") : 1e3 * Median(it->second);
   }
+  double MinMs(const std::string& name) const {
+    const auto it = times_.find(name);
+    if (it == times_.end() || it->second.empty()) return std::nan("");
+    return 1e3 * *std::min_element(it->second.begin(), it->second.end());
+  }
   int Count(const std::string& name) const {
     const auto it = times_.find(name);
     return it == times_.end() ? 0 : static_cast<int>(it->second.size());
@@ -382,11 +474,33 @@ void PrintRatio(const CapturingReporter& rep, const std::string& a,
                 const std::string& b, const char* label) {
   const double ta = rep.MedianMs(a), tb = rep.MedianMs(b);
   if (std::isnan(ta) || std::isnan(tb)) return;
-  std::printf("  ratio %-44s = %.3f  (%s)\n", label, ta / tb,
+  std::printf("  ratio %-42s median %.3f, best-of-n %.3f  (%s)\n", label, ta / tb,
+              rep.MinMs(a) / rep.MinMs(b),
               ta / tb <= 1.0 ? "target <= 1.0 met" : "target <= 1.0 NOT met");
 }
 
-void PrintSummary(const CapturingReporter& rep) {
+void PrintPaired(const PairedResult& p) {
+  std::printf("\n[outliers:0] paired rounds (mmcal solve+cov vs OpenCV fix_intrinsic, "
+              "back to back, order alternating), %d pairs:\n", p.pairs);
+  if (!p.error.empty()) {
+    std::printf("  error: %s\n", p.error.c_str());
+    return;
+  }
+  if (p.pairs == 0) return;
+  auto mn = [](const std::vector<double>& x) { return *std::min_element(x.begin(), x.end()); };
+  auto mx = [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); };
+  std::printf("  real: mmcal median %.1f ms, OpenCV median %.1f ms; per-pair ratio "
+              "median %.3f (min %.3f, max %.3f)\n",
+              Median(p.mmcal_ms), Median(p.opencv_ms), Median(p.ratio), mn(p.ratio),
+              mx(p.ratio));
+  std::printf("  cpu (process, all threads): mmcal median %.1f ms, OpenCV median %.1f ms; "
+              "per-pair ratio median %.3f\n",
+              Median(p.mmcal_cpu_ms), Median(p.opencv_cpu_ms), Median(p.cpu_ratio));
+  std::printf("  => paired ratio mmcal/OpenCV = %.3f (%s)\n", Median(p.ratio),
+              Median(p.ratio) <= 1.0 ? "target <= 1.0 met" : "target <= 1.0 NOT met");
+}
+
+void PrintSummary(const CapturingReporter& rep, int pairs) {
   std::printf("\n==== stereo solve vs OpenCV: %d synthetic views, 11x15 chessboard, "
               "0.3 px noise, seed %llu ====\n",
               kNumViews, static_cast<unsigned long long>(kSeed));
@@ -402,12 +516,13 @@ void PrintSummary(const CapturingReporter& rep) {
                 "in %.3f ms, not timed)\n",
                 d->label.c_str(), d->cv.object_left.size(), d->cv.object_right.size(),
                 d->cv.object_stereo.size(), d->cv.build_time_ms);
-    std::printf("  %-34s %10s %10s %4s  %s\n", "benchmark", "real ms", "cpu ms", "n",
-                "what (medians over n runs)");
+    std::printf("  %-34s %9s %9s %9s %4s  %s\n", "benchmark", "real ms", "min ms",
+                "cpu ms", "n", "what (real, cpu: medians over n runs)");
     for (const Entry& e : Entries()) {
       if (e.name.find(d->label) == std::string::npos || rep.Count(e.name) == 0) continue;
-      std::printf("  %-34s %10.1f %10.1f %4d  %s\n", e.name.c_str(), rep.MedianMs(e.name),
-                  rep.MedianCpuMs(e.name), rep.Count(e.name), e.what.c_str());
+      std::printf("  %-34s %9.1f %9.1f %9.1f %4d  %s\n", e.name.c_str(),
+                  rep.MedianMs(e.name), rep.MinMs(e.name), rep.MedianCpuMs(e.name),
+                  rep.Count(e.name), e.what.c_str());
     }
     const std::string s = "/" + d->label;
     const double mm = rep.MedianMs("mmcal/solve+cov" + s);
@@ -457,7 +572,11 @@ void PrintSummary(const CapturingReporter& rep) {
                   a.translation_err_mm, a.rms_px, a.note.c_str());
     }
   }
-  std::printf("\n(rms_px: per point; mmcal over its inliers of both cameras, OpenCV "
+  if (pairs > 0 && rep.Count("mmcal/solve+cov/" + Clean().label) > 0 &&
+      rep.Count("opencv/fix_intrinsic/" + Clean().label) > 0) {
+    PrintPaired(RunPairs(Clean(), pairs));
+  }
+  std::printf("\n(cpu ms: process CPU time of all threads. rms_px: per point; mmcal over its inliers of both cameras, OpenCV "
               "the stereoCalibrate RMS over the common views. On the outlier set "
               "OpenCV fits the outliers too.)\n");
 }
@@ -467,17 +586,29 @@ void PrintSummary(const CapturingReporter& rep) {
 
 int main(int argc, char** argv) {
   cv::setNumThreads(2);
-  // Default to 5 repetitions, randomly interleaved across the benchmarks (the
-  // machine is shared: interleaving spreads load changes over all of them),
-  // unless the command line says otherwise.
-  std::vector<char*> args(argv, argv + argc);
-  bool has_reps = false, has_interleave = false;
+  // Default to 10 repetitions, randomly interleaved across the benchmarks
+  // (the machine is shared: interleaving spreads load changes over all of
+  // them), unless the command line says otherwise. --pairs=N (ours, default
+  // 10, 0 to skip): paired rounds of the main comparison after the benchmarks.
+  std::vector<char*> args;
+  int pairs = 10;
+  for (int i = 0; i < argc; ++i) {
+    if (i > 0 && std::strncmp(argv[i], "--pairs=", 8) == 0) {
+      pairs = std::max(0, std::atoi(argv[i] + 8));
+    } else {
+      args.push_back(argv[i]);
+    }
+  }
+  bool has_reps = false, has_interleave = false, list_only = false;
   for (int i = 1; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--benchmark_list_tests", 22) == 0 &&
+        std::strstr(argv[i], "=false") == nullptr && std::strstr(argv[i], "=0") == nullptr)
+      list_only = true;
     if (std::strncmp(argv[i], "--benchmark_repetitions", 23) == 0) has_reps = true;
     if (std::strncmp(argv[i], "--benchmark_enable_random_interleaving", 38) == 0)
       has_interleave = true;
   }
-  static char kReps[] = "--benchmark_repetitions=5";
+  static char kReps[] = "--benchmark_repetitions=10";
   static char kInterleave[] = "--benchmark_enable_random_interleaving=true";
   if (!has_reps) args.insert(args.begin() + 1, kReps);
   if (!has_interleave) args.insert(args.begin() + 1, kInterleave);
@@ -488,7 +619,7 @@ int main(int argc, char** argv) {
   mmcal::RegisterAll();
   mmcal::CapturingReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
-  mmcal::PrintSummary(reporter);
+  if (!list_only) mmcal::PrintSummary(reporter, pairs);
   benchmark::Shutdown();
   return 0;
 }

@@ -1,8 +1,5 @@
 #include "calib/target.h"
 
-#include <glog/logging.h>
-#include <yaml-cpp/yaml.h>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -10,6 +7,9 @@
 #include <optional>
 #include <sstream>
 #include <system_error>
+
+#include <glog/logging.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"

@@ -30,10 +30,11 @@
 //   ours as kalibr = (2 row + (k >= 2)) * 2 cols + 2 col + (k == 1 || k == 2).
 #pragma once
 
-#include <Eigen/Core>
-#include <Eigen/StdVector>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/StdVector>
 
 namespace mmcal {
 

@@ -1,20 +1,20 @@
 #include "calib/target_detector.h"
 
-#include <glog/logging.h>
-
-#include <Eigen/Core>
-#include <Eigen/Eigenvalues>
-#include <Eigen/LU>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <map>
-#include <opencv2/calib3d.hpp>
-#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <vector>
+
+#include <glog/logging.h>
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 
 extern "C" {
 #include <apriltag/apriltag.h>
@@ -183,10 +183,12 @@ double MinNeighbourDistance(const std::vector<cv::Point2f>& corners, int rows,
   for (int r = 0; r < rows; ++r) {
     for (int c = 0; c < cols; ++c) {
       const cv::Point2f& p = corners[r * cols + c];
-      if (c + 1 < cols)
+      if (c + 1 < cols) {
         d = std::min(d, cv::norm(corners[r * cols + c + 1] - p));
-      if (r + 1 < rows)
+      }
+      if (r + 1 < rows) {
         d = std::min(d, cv::norm(corners[(r + 1) * cols + c] - p));
+      }
     }
   }
   return d;
@@ -309,7 +311,7 @@ AprilTagDetector& ThreadAprilTagDetector() {
 // on white), not a chessboard X-junction, and cornerSubPix pulls the
 // blurred L's rounded tip inwards. On target_detector_test's synthetic
 // AprilGrids it raised the RMS error from libapriltag's ~0.09 px to ~0.22 px,
-// while the edge fit below brings it down to ~0.03 px. (Kalibr prints small
+// while the edge fit below brings it down to ~0.03 px (docs/targets.md). (Kalibr prints small
 // black squares at the tag corners to make X-junctions for cornerSubPix, but
 // those squares join the tags' borders and libapriltag 3 then misses most
 // tags.)
@@ -321,8 +323,12 @@ constexpr double kEdgeFitEnd = 0.85;
 // Along-normal profile sampling step, px.
 constexpr double kProfileStepPx = 0.25;
 // An edge needs this much black-to-white contrast (grey levels) to be
-// refined.
+// refined, and this many usable profiles.
 constexpr double kMinEdgeContrast = 10.0;
+constexpr size_t kMinEdgePoints = 4;
+// Edge points further than max(this, 3 x the median residual) from the
+// first line fit are dropped before the second, px.
+constexpr double kMinOutlierResidualPx = 0.2;
 
 struct Line2 {
   Eigen::Vector2d point;      // on the line
@@ -338,6 +344,11 @@ Line2 FitLine(const std::vector<Eigen::Vector2d>& points) {
   for (const auto& p : points) scatter += (p - mean) * (p - mean).transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(scatter);
   return {mean, eig.eigenvectors().col(1)};  // largest eigenvalue
+}
+
+double DistanceToLine(const Line2& line, const Eigen::Vector2d& p) {
+  const Eigen::Vector2d d = p - line.point;
+  return std::abs(d.x() * line.direction.y() - d.y() * line.direction.x());
 }
 
 std::optional<Eigen::Vector2d> Intersect(const Line2& a, const Line2& b) {
@@ -373,7 +384,7 @@ bool RefineTagCornersByEdges(const cv::Mat& gray, double half_width_px,
     centre += 0.25 * p[k];
   }
   const int n_profile =
-      static_cast<int>(std::ceil(half_width_px / kProfileStepPx));
+      std::max(2, static_cast<int>(std::floor(half_width_px / kProfileStepPx)));
   const double h = n_profile * kProfileStepPx;
   std::array<Line2, 4> lines;
   for (int k = 0; k < 4; ++k) {
@@ -415,11 +426,29 @@ bool RefineTagCornersByEdges(const cv::Mat& gray, double half_width_px,
         area += 0.5 * (f0 + f1) * kProfileStepPx;
       }
       const double edge = h - area;
-      if (std::abs(edge) < 0.5 * h)
+      if (std::abs(edge) < 0.5 * h) {
         edge_points.push_back(bases[i] + edge * normal);
+      }
     }
-    if (edge_points.size() < 4) return false;
+    if (edge_points.size() < kMinEdgePoints) return false;
     lines[k] = FitLine(edge_points);
+    // One round of outlier rejection (a speck of dirt, a glint): drop points
+    // far from the line, refit.
+    std::vector<double> residuals;
+    for (const auto& e : edge_points) {
+      residuals.push_back(DistanceToLine(lines[k], e));
+    }
+    std::vector<double> sorted = residuals;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2,
+                     sorted.end());
+    const double limit =
+        std::max(kMinOutlierResidualPx, 3.0 * sorted[sorted.size() / 2]);
+    std::vector<Eigen::Vector2d> inliers;
+    for (size_t i = 0; i < edge_points.size(); ++i) {
+      if (residuals[i] <= limit) inliers.push_back(edge_points[i]);
+    }
+    if (inliers.size() < kMinEdgePoints) return false;
+    if (inliers.size() < edge_points.size()) lines[k] = FitLine(inliers);
   }
   std::array<cv::Point2f, 4> refined;
   for (int k = 0; k < 4; ++k) {

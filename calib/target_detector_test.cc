@@ -7,19 +7,19 @@
 // the pixel convention as well as the accuracy.
 #include "calib/target_detector.h"
 
-#include <gtest/gtest.h>
-
-#include <Eigen/Geometry>
-#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <map>
-#include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
 #include <vector>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 extern "C" {
 #include <apriltag/apriltag.h>
@@ -62,7 +62,11 @@ Eigen::Vector2d Project(const CameraIntrinsics& camera,
 
 // Renders a planar target whose printed intensity at board point (x, y),
 // metres, is albedo(x, y). Pixel (u, v) covers [u - 0.5, u + 0.5] x
-// [v - 0.5, v + 0.5] (pixel centres at integers).
+// [v - 0.5, v + 0.5] (pixel centres at integers) and is the mean of
+// kSupersampling^2 samples over that area. To keep the tests quick (also
+// under the sanitizers) a pixel whose four corners see the same albedo is
+// taken as uniform and not sub-sampled; every printed feature here spans
+// several pixels, so this changes nothing.
 template <typename Albedo>
 cv::Mat Render(const CameraIntrinsics& camera, const Rigid3d& cam_from_board,
                const Albedo& albedo, uint32_t seed) {
@@ -71,27 +75,42 @@ cv::Mat Render(const CameraIntrinsics& camera, const Rigid3d& cam_from_board,
   H << R.col(0), R.col(1), cam_from_board.translation;
   H = camera.K() * H;
   const Eigen::Matrix3d G = H.inverse();  // image -> board (x, y, 1) / depth
+  const auto albedo_at = [&](double x, double y) {
+    const double bx = G(0, 0) * x + G(0, 1) * y + G(0, 2);
+    const double by = G(1, 0) * x + G(1, 1) * y + G(1, 2);
+    const double bw = G(2, 0) * x + G(2, 1) * y + G(2, 2);
+    // bw = 1 / depth: not positive where the ray misses the plane.
+    return bw > 0.0 ? albedo(bx / bw, by / bw) : kBackground;
+  };
+  // Albedo at the pixel corners: corner (i, j) is at (j - 0.5, i - 0.5).
+  cv::Mat corners(camera.height + 1, camera.width + 1, CV_64F);
+  for (int i = 0; i <= camera.height; ++i) {
+    for (int j = 0; j <= camera.width; ++j) {
+      corners.at<double>(i, j) = albedo_at(j - 0.5, i - 0.5);
+    }
+  }
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, kNoiseSigma);
   cv::Mat image(camera.height, camera.width, CV_8UC1);
   constexpr double kStep = 1.0 / kSupersampling;
   for (int v = 0; v < camera.height; ++v) {
     for (int u = 0; u < camera.width; ++u) {
-      double sum = 0.0;
-      for (int i = 0; i < kSupersampling; ++i) {
-        const double y = v - 0.5 + (i + 0.5) * kStep;
-        for (int j = 0; j < kSupersampling; ++j) {
-          const double x = u - 0.5 + (j + 0.5) * kStep;
-          const double bx = G(0, 0) * x + G(0, 1) * y + G(0, 2);
-          const double by = G(1, 0) * x + G(1, 1) * y + G(1, 2);
-          const double bw = G(2, 0) * x + G(2, 1) * y + G(2, 2);
-          // bw = 1 / depth: not positive where the ray misses the plane.
-          sum += bw > 0.0 ? albedo(bx / bw, by / bw) : kBackground;
+      const double a = corners.at<double>(v, u);
+      double mean = a;
+      if (corners.at<double>(v, u + 1) != a ||
+          corners.at<double>(v + 1, u) != a ||
+          corners.at<double>(v + 1, u + 1) != a) {
+        double sum = 0.0;
+        for (int i = 0; i < kSupersampling; ++i) {
+          for (int j = 0; j < kSupersampling; ++j) {
+            sum += albedo_at(u - 0.5 + (j + 0.5) * kStep,
+                             v - 0.5 + (i + 0.5) * kStep);
+          }
         }
+        mean = sum / (kSupersampling * kSupersampling);
       }
-      const double value = sum / (kSupersampling * kSupersampling) + noise(rng);
       image.at<uint8_t>(v, u) = static_cast<uint8_t>(
-          std::clamp(std::lround(value), long{0}, long{255}));
+          std::clamp(std::lround(mean + noise(rng)), long{0}, long{255}));
     }
   }
   return image;

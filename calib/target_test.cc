@@ -2,13 +2,14 @@
 // the target YAML reader's acceptance and error messages.
 #include "calib/target.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <string>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "calib/input_error.h"
 

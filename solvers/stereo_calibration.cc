@@ -85,7 +85,7 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
                 const std::vector<const CornerObservations*>& obs,
                 const StereoCalibrationConfig& config,
                 const StereoCalibrationOptions& options, const std::string& loss_name,
-                double* intrinsics,
+                int max_iterations, double* intrinsics,
                 std::vector<std::array<double, 7>>* cam_from_board) {
   ceres::Problem problem;
   for (size_t v = 0; v < obs.size(); ++v) {
@@ -101,7 +101,7 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
   SetIntrinsicsManifold(&problem, intrinsics, config);
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.max_num_iterations = max_iterations;
   solver_options.num_threads = options.num_threads;
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, &problem, &summary);
@@ -133,10 +133,13 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
   intrinsics[Model::kFy] = (*k)(1, 1);
   intrinsics[Model::kCx] = (*k)(0, 2);
   intrinsics[Model::kCy] = (*k)(1, 2);
-  // Poses by PnP, mono bundle adjustment (least squares first: it converges
-  // from far; then the robust loss), and once more PnP with the refined lens
-  // so that a view whose first pose fell into the planar ambiguity or a poor
-  // minimum restarts from a good one.
+  // Poses by PnP and a mono bundle adjustment (least squares, which
+  // converges from far), twice: the first pass starts from a lens without
+  // distortion and only needs to get near (a few iterations), the second
+  // restarts every pose by PnP with the refined lens, so a view whose first
+  // pose fell into the planar ambiguity or a poor minimum starts again from a
+  // good one. The joint solve that follows applies the robust loss.
+  constexpr int kFirstPassIterations = 8;
   cam_from_board->assign(obs.size(), {});
   for (int pass = 0; pass < 2; ++pass) {
     CameraIntrinsics camera;
@@ -150,11 +153,10 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
       }
       (*cam_from_board)[v] = pose->ToParams();
     }
-    RefineMono(corners_in_board, obs, config, options, "trivial", intrinsics,
+    RefineMono(corners_in_board, obs, config, options, "trivial",
+               pass == 0 ? kFirstPassIterations : options.max_iterations, intrinsics,
                cam_from_board);
   }
-  RefineMono(corners_in_board, obs, config, options, options.loss, intrinsics,
-             cam_from_board);
   return true;
 }
 
@@ -331,8 +333,11 @@ StereoCalibrationResult CalibrateStereo(
   solver_options.max_num_iterations = options.max_iterations;
   solver_options.num_threads = options.num_threads;
   solver_options.minimizer_progress_to_stdout = options.verbose;
-  solver_options.function_tolerance = 1e-10;
-  solver_options.parameter_tolerance = 1e-10;
+  // Tighter than Ceres's defaults so the estimate sits at the minimum to well
+  // below its sigma (the NEES test checks this), looser than machine
+  // precision, where the last iterations only polish digits.
+  solver_options.function_tolerance = 1e-9;
+  solver_options.parameter_tolerance = 1e-9;
 
   std::unique_ptr<ceres::Problem> problem;
   ceres::Solver::Summary ceres_summary;
@@ -378,7 +383,23 @@ StereoCalibrationResult CalibrateStereo(
       ++n_inliers;
     }
     const int dof = 2 * n_inliers - num_free_params;
-    const double sigma2 = dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * n_inliers);
+    double sigma2 = dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * n_inliers);
+    if (round == 0) {
+      // The first round's sigma comes from the median absolute residual
+      // coordinate (1.4826 MAD), which gross outliers cannot inflate; later
+      // rounds use the least-squares estimate over the inliers.
+      std::vector<double> abs_coords;
+      abs_coords.reserve(2 * corners.size());
+      for (const CornerRef& c : corners) {
+        const Eigen::Vector2d r = residual(c);
+        abs_coords.push_back(std::abs(r.x()));
+        abs_coords.push_back(std::abs(r.y()));
+      }
+      std::nth_element(abs_coords.begin(), abs_coords.begin() + abs_coords.size() / 2,
+                       abs_coords.end());
+      const double mad_sigma = 1.4826 * abs_coords[abs_coords.size() / 2];
+      sigma2 = std::min(sigma2, mad_sigma * mad_sigma);
+    }
     const double threshold2 = options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
     bool changed = false;
     for (CornerRef& c : corners) {
