@@ -28,9 +28,13 @@
 // usual. Then, when both sides of the main comparison ran, --pairs=N (default
 // 10; 0 skips) back-to-back rounds of mmcal/solve+cov and
 // opencv/fix_intrinsic give a per-pair ratio that a shared machine's load
-// swings disturb less. The mmcal "solve" split is CalibrateStereo's summary.solve_time_s,
-// which runs from its start (initialisation included) to the end of the last
-// solve; "covariance" is summary.covariance_time_s.
+// swings disturb less. The mmcal "solve" split is CalibrateStereo's
+// summary.solve_time_s, which runs from its start (initialisation included) to
+// the end of the last solve; "covariance" is summary.covariance_time_s.
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -39,16 +43,11 @@
 #include <cstring>
 #include <functional>
 #include <map>
-#include <string>
-#include <vector>
-
-#include <sys/resource.h>
-
-#include <benchmark/benchmark.h>
-#include <Eigen/Geometry>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
+#include <string>
+#include <vector>
 
 #include "calib/rigid.h"
 #include "calib/stereo_rig.h"
@@ -113,7 +112,8 @@ OpenCvInputs BuildOpenCvInputs(const std::vector<Eigen::Vector3d>& board,
     add_mono(v.right, &in.object_right, &in.image_right);
     // Intersection of the corner ids, in the left's order.
     std::map<int, size_t> right_index;
-    for (size_t k = 0; k < v.right.size(); ++k) right_index[v.right.corner_ids[k]] = k;
+    for (size_t k = 0; k < v.right.size(); ++k)
+      right_index[v.right.corner_ids[k]] = k;
     std::vector<cv::Point3f> ob;
     std::vector<cv::Point2f> il, ir;
     for (size_t k = 0; k < v.left.size(); ++k) {
@@ -128,8 +128,9 @@ OpenCvInputs BuildOpenCvInputs(const std::vector<Eigen::Vector3d>& board,
     in.image_stereo_left.push_back(std::move(il));
     in.image_stereo_right.push_back(std::move(ir));
   }
-  in.build_time_ms =
-      1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  in.build_time_ms = 1e3 * std::chrono::duration<double>(
+                               std::chrono::steady_clock::now() - start)
+                               .count();
   return in;
 }
 
@@ -161,12 +162,12 @@ const Dataset& WithOutliers() {
 
 struct Accuracy {
   bool valid = false;
-  double fx_left_err = 0, fx_right_err = 0;   // px
-  double fy_left_err = 0, fy_right_err = 0;   // px
-  double rotation_err_deg = 0;                // right_from_left
-  double baseline_err_mm = 0;                 // |t| - |t_true|
-  double translation_err_mm = 0;              // |t - t_true|
-  double rms_px = 0;                          // per point, as each reports it
+  double fx_left_err = 0, fx_right_err = 0;  // px
+  double fy_left_err = 0, fy_right_err = 0;  // px
+  double rotation_err_deg = 0;               // right_from_left
+  double baseline_err_mm = 0;                // |t| - |t_true|
+  double translation_err_mm = 0;             // |t - t_true|
+  double rms_px = 0;                         // per point, as each reports it
   std::string note;
 };
 
@@ -179,12 +180,14 @@ Accuracy Compare(const Eigen::Matrix3d& k_left, const Eigen::Matrix3d& k_right,
   a.fy_left_err = k_left(1, 1) - truth.left.fy();
   a.fx_right_err = k_right(0, 0) - truth.right.fx();
   a.fy_right_err = k_right(1, 1) - truth.right.fy();
-  a.rotation_err_deg =
-      RotationAngleBetween(right_from_left.rotation, truth.right_from_left.rotation) / kDeg;
+  a.rotation_err_deg = RotationAngleBetween(right_from_left.rotation,
+                                            truth.right_from_left.rotation) /
+                       kDeg;
   a.baseline_err_mm = 1e3 * (right_from_left.translation.norm() -
                              truth.right_from_left.translation.norm());
   a.translation_err_mm =
-      1e3 * (right_from_left.translation - truth.right_from_left.translation).norm();
+      1e3 *
+      (right_from_left.translation - truth.right_from_left.translation).norm();
   a.rms_px = rms_px;
   return a;
 }
@@ -222,25 +225,30 @@ double ProcessCpuSeconds() {
 
 // ---------------------------------------------------------------- mmcal
 
-StereoCalibrationResult SolveMmcal(const Dataset& d, bool covariance, int num_threads) {
+StereoCalibrationResult SolveMmcal(const Dataset& d, bool covariance,
+                                   int num_threads) {
   StereoCalibrationOptions options;  // defaults: huber, 4 sigma, 2 threads
   options.compute_covariance = covariance;
   if (num_threads > 0) options.num_threads = num_threads;
   const StereoCalibrationConfig config;  // defaults: k3 fixed, p1 p2 free
-  return CalibrateStereo(d.board, d.data.views, 1280, 720, 1280, 720, config, options);
+  return CalibrateStereo(d.board, d.data.views, 1280, 720, 1280, 720, config,
+                         options);
 }
 
 // Empty when the result is usable (and has its covariance when asked for).
-std::string MmcalProblem(const StereoCalibrationResult& result, bool covariance) {
+std::string MmcalProblem(const StereoCalibrationResult& result,
+                         bool covariance) {
   if (!result.summary.usable) return "mmcal: " + result.summary.message;
-  if (covariance && !result.summary.covariance.ok) return "mmcal: no covariance";
+  if (covariance && !result.summary.covariance.ok)
+    return "mmcal: no covariance";
   return "";
 }
 
 void BM_Mmcal(benchmark::State& state, const std::string& name,
               const Dataset* d, bool covariance, int num_threads) {
   for (auto _ : state) {
-    const StereoCalibrationResult result = SolveMmcal(*d, covariance, num_threads);
+    const StereoCalibrationResult result =
+        SolveMmcal(*d, covariance, num_threads);
     const std::string problem = MmcalProblem(result, covariance);
     if (!problem.empty()) {
       state.SkipWithError(problem.c_str());
@@ -282,18 +290,20 @@ OpenCvResult SolveOpenCv(const Dataset& d, bool joint) {
   cv::Mat k_left, dist_left, k_right, dist_right;
   std::vector<cv::Mat> rvecs, tvecs;
   // Distortion model k1 k2 p1 p2 (k3 = 0), as mmcal's default config.
-  out.rms_left = cv::calibrateCamera(in.object_left, in.image_left, size, k_left,
-                                     dist_left, rvecs, tvecs, cv::CALIB_FIX_K3);
+  out.rms_left =
+      cv::calibrateCamera(in.object_left, in.image_left, size, k_left,
+                          dist_left, rvecs, tvecs, cv::CALIB_FIX_K3);
   const auto t1 = std::chrono::steady_clock::now();
-  out.rms_right = cv::calibrateCamera(in.object_right, in.image_right, size, k_right,
-                                      dist_right, rvecs, tvecs, cv::CALIB_FIX_K3);
+  out.rms_right =
+      cv::calibrateCamera(in.object_right, in.image_right, size, k_right,
+                          dist_right, rvecs, tvecs, cv::CALIB_FIX_K3);
   const auto t2 = std::chrono::steady_clock::now();
   cv::Mat r, t, e, f;
   const int flags = joint ? (cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_FIX_K3)
                           : cv::CALIB_FIX_INTRINSIC;
-  out.rms_stereo = cv::stereoCalibrate(in.object_stereo, in.image_stereo_left,
-                                       in.image_stereo_right, k_left, dist_left,
-                                       k_right, dist_right, size, r, t, e, f, flags);
+  out.rms_stereo = cv::stereoCalibrate(
+      in.object_stereo, in.image_stereo_left, in.image_stereo_right, k_left,
+      dist_left, k_right, dist_right, size, r, t, e, f, flags);
   const auto t3 = std::chrono::steady_clock::now();
   out.left_s = Seconds(t0, t1);
   out.right_s = Seconds(t1, t2);
@@ -309,7 +319,8 @@ OpenCvResult SolveOpenCv(const Dataset& d, bool joint) {
   cv::cv2eigen(t, tr);
   // OpenCV's R, T map left-camera points into the right camera, as
   // right_from_left does; the object points are in metres.
-  out.accuracy = Compare(kl, kr, Rigid3d(Eigen::Quaterniond(rot), tr), out.rms_stereo);
+  out.accuracy =
+      Compare(kl, kr, Rigid3d(Eigen::Quaterniond(rot), tr), out.rms_stereo);
   char note[160];
   std::snprintf(note, sizeof(note), "mono rms %.3f / %.3f px", out.rms_left,
                 out.rms_right);
@@ -347,7 +358,8 @@ void BM_OpenCv(benchmark::State& state, const std::string& name,
 // load hits both sides of a pair alike; the ratio is taken per pair.
 struct PairedResult {
   int pairs = 0;
-  std::vector<double> mmcal_ms, opencv_ms, ratio, mmcal_cpu_ms, opencv_cpu_ms, cpu_ratio;
+  std::vector<double> mmcal_ms, opencv_ms, ratio, mmcal_cpu_ms, opencv_cpu_ms,
+      cpu_ratio;
   std::string error;
 };
 
@@ -370,8 +382,7 @@ PairedResult RunPairs(const Dataset& d, int pairs) {
         p.error = "OpenCV returned a non-finite RMS";
         return p;
       }
-      const double ms =
-          1e3 * Seconds(t0, std::chrono::steady_clock::now());
+      const double ms = 1e3 * Seconds(t0, std::chrono::steady_clock::now());
       const double cpu = 1e3 * (ProcessCpuSeconds() - c0);
       (do_mmcal ? mm_ms : cv_ms) = ms;
       (do_mmcal ? mm_cpu : cv_cpu) = cpu;
@@ -421,13 +432,16 @@ void RegisterAll() {
              [=](benchmark::State& s) { BM_Mmcal(s, mm_nocov, d, false, 0); });
     if (d == &Clean()) {
       const std::string mm_1t = "mmcal/solve+cov_1thread" + suffix;
-      Register(mm_1t, "mmcal CalibrateStereo, covariance included, num_threads=1",
+      Register(mm_1t,
+               "mmcal CalibrateStereo, covariance included, num_threads=1",
                [=](benchmark::State& s) { BM_Mmcal(s, mm_1t, d, true, 1); });
     }
-    Register(cv_fix, "OpenCV calibrateCamera x2 + stereoCalibrate(FIX_INTRINSIC)",
+    Register(cv_fix,
+             "OpenCV calibrateCamera x2 + stereoCalibrate(FIX_INTRINSIC)",
              [=](benchmark::State& s) { BM_OpenCv(s, cv_fix, d, false); });
     Register(cv_joint,
-             "OpenCV calibrateCamera x2 + stereoCalibrate(USE_INTRINSIC_GUESS|FIX_K3)",
+             "OpenCV calibrateCamera x2 + "
+             "stereoCalibrate(USE_INTRINSIC_GUESS|FIX_K3)",
              [=](benchmark::State& s) { BM_OpenCv(s, cv_joint, d, true); });
   }
 }
@@ -474,63 +488,80 @@ void PrintRatio(const CapturingReporter& rep, const std::string& a,
                 const std::string& b, const char* label) {
   const double ta = rep.MedianMs(a), tb = rep.MedianMs(b);
   if (std::isnan(ta) || std::isnan(tb)) return;
-  std::printf("  ratio %-42s median %.3f, best-of-n %.3f  (%s)\n", label, ta / tb,
-              rep.MinMs(a) / rep.MinMs(b),
+  std::printf("  ratio %-42s median %.3f, best-of-n %.3f  (%s)\n", label,
+              ta / tb, rep.MinMs(a) / rep.MinMs(b),
               ta / tb <= 1.0 ? "target <= 1.0 met" : "target <= 1.0 NOT met");
 }
 
 void PrintPaired(const PairedResult& p) {
-  std::printf("\n[outliers:0] paired rounds (mmcal solve+cov vs OpenCV fix_intrinsic, "
-              "back to back, order alternating), %d pairs:\n", p.pairs);
+  std::printf(
+      "\n[outliers:0] paired rounds (mmcal solve+cov vs OpenCV fix_intrinsic, "
+      "back to back, order alternating), %d pairs:\n",
+      p.pairs);
   if (!p.error.empty()) {
     std::printf("  error: %s\n", p.error.c_str());
     return;
   }
   if (p.pairs == 0) return;
-  auto mn = [](const std::vector<double>& x) { return *std::min_element(x.begin(), x.end()); };
-  auto mx = [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); };
-  std::printf("  real: mmcal median %.1f ms, OpenCV median %.1f ms; per-pair ratio "
-              "median %.3f (min %.3f, max %.3f)\n",
-              Median(p.mmcal_ms), Median(p.opencv_ms), Median(p.ratio), mn(p.ratio),
-              mx(p.ratio));
-  std::printf("  cpu (process, all threads): mmcal median %.1f ms, OpenCV median %.1f ms; "
-              "per-pair ratio median %.3f\n",
-              Median(p.mmcal_cpu_ms), Median(p.opencv_cpu_ms), Median(p.cpu_ratio));
-  std::printf("  => paired ratio mmcal/OpenCV = %.3f (%s)\n", Median(p.ratio),
-              Median(p.ratio) <= 1.0 ? "target <= 1.0 met" : "target <= 1.0 NOT met");
+  auto mn = [](const std::vector<double>& x) {
+    return *std::min_element(x.begin(), x.end());
+  };
+  auto mx = [](const std::vector<double>& x) {
+    return *std::max_element(x.begin(), x.end());
+  };
+  std::printf(
+      "  real: mmcal median %.1f ms, OpenCV median %.1f ms; per-pair ratio "
+      "median %.3f (min %.3f, max %.3f)\n",
+      Median(p.mmcal_ms), Median(p.opencv_ms), Median(p.ratio), mn(p.ratio),
+      mx(p.ratio));
+  std::printf(
+      "  cpu (process, all threads): mmcal median %.1f ms, OpenCV median %.1f "
+      "ms; "
+      "per-pair ratio median %.3f\n",
+      Median(p.mmcal_cpu_ms), Median(p.opencv_cpu_ms), Median(p.cpu_ratio));
+  std::printf(
+      "  => paired ratio mmcal/OpenCV = %.3f (%s)\n", Median(p.ratio),
+      Median(p.ratio) <= 1.0 ? "target <= 1.0 met" : "target <= 1.0 NOT met");
 }
 
 void PrintSummary(const CapturingReporter& rep, int pairs) {
-  std::printf("\n==== stereo solve vs OpenCV: %d synthetic views, 11x15 chessboard, "
-              "0.3 px noise, seed %llu ====\n",
-              kNumViews, static_cast<unsigned long long>(kSeed));
-  std::printf("threads: Ceres num_threads=2 (mmcal default), cv::setNumThreads(2) "
-              "(OpenCV's calib3d solver itself is single-threaded)\n");
+  std::printf(
+      "\n==== stereo solve vs OpenCV: %d synthetic views, 11x15 chessboard, "
+      "0.3 px noise, seed %llu ====\n",
+      kNumViews, static_cast<unsigned long long>(kSeed));
+  std::printf(
+      "threads: Ceres num_threads=2 (mmcal default), cv::setNumThreads(2) "
+      "(OpenCV's calib3d solver itself is single-threaded)\n");
   for (const Dataset* d : {&Clean(), &WithOutliers()}) {
     bool any = false;
     for (const Entry& e : Entries()) {
-      if (e.name.find(d->label) != std::string::npos && rep.Count(e.name) > 0) any = true;
+      if (e.name.find(d->label) != std::string::npos && rep.Count(e.name) > 0)
+        any = true;
     }
     if (!any) continue;
-    std::printf("\n[%s] views: left %zu, right %zu, both %zu (OpenCV inputs built "
-                "in %.3f ms, not timed)\n",
-                d->label.c_str(), d->cv.object_left.size(), d->cv.object_right.size(),
-                d->cv.object_stereo.size(), d->cv.build_time_ms);
-    std::printf("  %-34s %9s %9s %9s %4s  %s\n", "benchmark", "real ms", "min ms",
-                "cpu ms", "n", "what (real, cpu: medians over n runs)");
+    std::printf(
+        "\n[%s] views: left %zu, right %zu, both %zu (OpenCV inputs built "
+        "in %.3f ms, not timed)\n",
+        d->label.c_str(), d->cv.object_left.size(), d->cv.object_right.size(),
+        d->cv.object_stereo.size(), d->cv.build_time_ms);
+    std::printf("  %-34s %9s %9s %9s %4s  %s\n", "benchmark", "real ms",
+                "min ms", "cpu ms", "n",
+                "what (real, cpu: medians over n runs)");
     for (const Entry& e : Entries()) {
-      if (e.name.find(d->label) == std::string::npos || rep.Count(e.name) == 0) continue;
+      if (e.name.find(d->label) == std::string::npos || rep.Count(e.name) == 0)
+        continue;
       std::printf("  %-34s %9.1f %9.1f %9.1f %4d  %s\n", e.name.c_str(),
-                  rep.MedianMs(e.name), rep.MinMs(e.name), rep.MedianCpuMs(e.name),
-                  rep.Count(e.name), e.what.c_str());
+                  rep.MedianMs(e.name), rep.MinMs(e.name),
+                  rep.MedianCpuMs(e.name), rep.Count(e.name), e.what.c_str());
     }
     const std::string s = "/" + d->label;
     const double mm = rep.MedianMs("mmcal/solve+cov" + s);
     const double cvf = rep.MedianMs("opencv/fix_intrinsic" + s);
     if (!std::isnan(mm) && !std::isnan(cvf)) {
-      std::printf("  mmcal solve+covariance: %.1f ms, OpenCV calibrateCamera x2 + "
-                  "stereoCalibrate: %.1f ms, ratio mmcal/OpenCV = %.3f\n",
-                  mm, cvf, mm / cvf);
+      std::printf(
+          "  mmcal solve+covariance: %.1f ms, OpenCV calibrateCamera x2 + "
+          "stereoCalibrate: %.1f ms, ratio mmcal/OpenCV = %.3f\n",
+          mm, cvf, mm / cvf);
     }
     PrintRatio(rep, "mmcal/solve+cov" + s, "opencv/fix_intrinsic" + s,
                "mmcal solve+cov / opencv fix_intrinsic");
@@ -546,7 +577,8 @@ void PrintSummary(const CapturingReporter& rep, int pairs) {
       if (it == Splits().end()) continue;
       std::printf("  split %-28s", e.name.c_str());
       for (const auto& [key, values] : it->second) {
-        const bool is_time = key.size() > 2 && key.compare(key.size() - 2, 2, "_s") == 0;
+        const bool is_time =
+            key.size() > 2 && key.compare(key.size() - 2, 2, "_s") == 0;
         if (is_time) {
           std::printf("  %s %.1f ms", key.substr(0, key.size() - 2).c_str(),
                       1e3 * Median(values));
@@ -566,19 +598,22 @@ void PrintSummary(const CapturingReporter& rep, int pairs) {
       const auto it = Accuracies().find(e.name);
       if (it == Accuracies().end() || !it->second.valid) continue;
       const Accuracy& a = it->second;
-      std::printf("  %-34s %8.3f %8.3f %8.3f %8.3f %9.5f %9.4f %9.4f %7.4f  %s\n",
-                  e.name.c_str(), a.fx_left_err, a.fy_left_err, a.fx_right_err,
-                  a.fy_right_err, a.rotation_err_deg, a.baseline_err_mm,
-                  a.translation_err_mm, a.rms_px, a.note.c_str());
+      std::printf(
+          "  %-34s %8.3f %8.3f %8.3f %8.3f %9.5f %9.4f %9.4f %7.4f  %s\n",
+          e.name.c_str(), a.fx_left_err, a.fy_left_err, a.fx_right_err,
+          a.fy_right_err, a.rotation_err_deg, a.baseline_err_mm,
+          a.translation_err_mm, a.rms_px, a.note.c_str());
     }
   }
   if (pairs > 0 && rep.Count("mmcal/solve+cov/" + Clean().label) > 0 &&
       rep.Count("opencv/fix_intrinsic/" + Clean().label) > 0) {
     PrintPaired(RunPairs(Clean(), pairs));
   }
-  std::printf("\n(cpu ms: process CPU time of all threads. rms_px: per point; mmcal over its inliers of both cameras, OpenCV "
-              "the stereoCalibrate RMS over the common views. On the outlier set "
-              "OpenCV fits the outliers too.)\n");
+  std::printf(
+      "\n(cpu ms: process CPU time of all threads. rms_px: per point; mmcal "
+      "over its inliers of both cameras, OpenCV "
+      "the stereoCalibrate RMS over the common views. On the outlier set "
+      "OpenCV fits the outliers too.)\n");
 }
 
 }  // namespace
@@ -602,10 +637,13 @@ int main(int argc, char** argv) {
   bool has_reps = false, has_interleave = false, list_only = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strncmp(argv[i], "--benchmark_list_tests", 22) == 0 &&
-        std::strstr(argv[i], "=false") == nullptr && std::strstr(argv[i], "=0") == nullptr)
+        std::strstr(argv[i], "=false") == nullptr &&
+        std::strstr(argv[i], "=0") == nullptr)
       list_only = true;
-    if (std::strncmp(argv[i], "--benchmark_repetitions", 23) == 0) has_reps = true;
-    if (std::strncmp(argv[i], "--benchmark_enable_random_interleaving", 38) == 0)
+    if (std::strncmp(argv[i], "--benchmark_repetitions", 23) == 0)
+      has_reps = true;
+    if (std::strncmp(argv[i], "--benchmark_enable_random_interleaving", 38) ==
+        0)
       has_interleave = true;
   }
   static char kReps[] = "--benchmark_repetitions=10";

@@ -1,19 +1,20 @@
 // Detected calibration-target corners in one image, and stereo views.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/StdVector>
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-#include <Eigen/StdVector>
-
 namespace mmcal {
 
-// Corners found in one image. corner_ids index TargetSpec::CornerPointsInBoard();
-// pixels follow the pixel-centre convention of docs/conventions.md.
+// Corners found in one image. corner_ids index
+// TargetSpec::CornerPointsInBoard(); pixels follow the pixel-centre convention
+// of docs/conventions.md.
 struct CornerObservations {
   std::vector<int> corner_ids;
-  std::vector<Eigen::Vector2d, Eigen::aligned_allocator<Eigen::Vector2d>> pixels;
+  std::vector<Eigen::Vector2d, Eigen::aligned_allocator<Eigen::Vector2d>>
+      pixels;
 
   size_t size() const { return corner_ids.size(); }
   bool empty() const { return corner_ids.empty(); }

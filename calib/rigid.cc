@@ -1,10 +1,10 @@
 #include "calib/rigid.h"
 
-#include <cmath>
-#include <vector>
+#include <glog/logging.h>
 
 #include <Eigen/Eigenvalues>
-#include <glog/logging.h>
+#include <cmath>
+#include <vector>
 
 namespace mmcal {
 
@@ -44,7 +44,8 @@ Rigid3d Rigid3d::FromAngleAxis(const Eigen::Vector3d& w,
 
 Rigid3d Inverse(const Rigid3d& b_from_a) {
   const Eigen::Quaterniond a_from_b_rotation = b_from_a.rotation.conjugate();
-  return Rigid3d(a_from_b_rotation, -(a_from_b_rotation * b_from_a.translation));
+  return Rigid3d(a_from_b_rotation,
+                 -(a_from_b_rotation * b_from_a.translation));
 }
 
 double RotationAngleBetween(const Eigen::Quaterniond& a,
@@ -64,8 +65,8 @@ Eigen::Vector3d QuaternionToRotationVector(const Eigen::Quaterniond& q_in) {
 Eigen::Matrix<double, 6, 1> LeftTangentError(const Rigid3d& estimate,
                                              const Rigid3d& truth) {
   Eigen::Matrix<double, 6, 1> e;
-  e.head<3>() =
-      QuaternionToRotationVector(estimate.rotation * truth.rotation.conjugate());
+  e.head<3>() = QuaternionToRotationVector(estimate.rotation *
+                                           truth.rotation.conjugate());
   e.tail<3>() = estimate.translation - truth.translation;
   return e;
 }

@@ -8,11 +8,10 @@
 // docs/conventions.md.
 #pragma once
 
-#include <array>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
+#include <vector>
 
 namespace mmcal {
 
@@ -55,12 +54,14 @@ double RotationAngleBetween(const Eigen::Quaterniond& a,
 Eigen::Matrix<double, 6, 1> LeftTangentError(const Rigid3d& estimate,
                                              const Rigid3d& truth);
 
-// Rotation vector (axis * angle, radians) of a unit quaternion, angle in [0, pi].
+// Rotation vector (axis * angle, radians) of a unit quaternion, angle in [0,
+// pi].
 Eigen::Vector3d QuaternionToRotationVector(const Eigen::Quaterniond& q);
 
 // Average of rotations by the eigenvector of the summed outer products
 // (Markley et al. 2007); the sign ambiguity of quaternions is handled.
 Eigen::Quaterniond AverageQuaternions(
-    const std::vector<Eigen::Quaterniond, Eigen::aligned_allocator<Eigen::Quaterniond>>& qs);
+    const std::vector<Eigen::Quaterniond,
+                      Eigen::aligned_allocator<Eigen::Quaterniond>>& qs);
 
 }  // namespace mmcal

@@ -1,8 +1,7 @@
 #include "calib/zhang.h"
 
-#include <cmath>
-
 #include <Eigen/SVD>
+#include <cmath>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -78,7 +77,8 @@ std::optional<Eigen::Matrix3d> ZhangIntrinsics(
 }
 
 std::optional<Rigid3d> BoardPoseFromCorners(
-    const CameraIntrinsics& camera, const std::vector<Eigen::Vector3d>& corners_in_board,
+    const CameraIntrinsics& camera,
+    const std::vector<Eigen::Vector3d>& corners_in_board,
     const CornerObservations& obs) {
   if (obs.size() < 4) return std::nullopt;
   std::vector<cv::Point3d> object;
@@ -97,7 +97,8 @@ std::optional<Rigid3d> BoardPoseFromCorners(
   cv::Mat rvec, tvec;
   try {
     cv::solvePnPGeneric(object, image, k_cv, dist, rvecs, tvecs, false,
-                        cv::SOLVEPNP_IPPE, cv::noArray(), cv::noArray(), errors);
+                        cv::SOLVEPNP_IPPE, cv::noArray(), cv::noArray(),
+                        errors);
     if (rvecs.empty()) return std::nullopt;
     size_t best = 0;
     for (size_t i = 1; i < rvecs.size(); ++i) {

@@ -4,11 +4,10 @@
 // Distortion is ignored here; the bundle adjustment estimates it.
 #pragma once
 
-#include <optional>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/StdVector>
+#include <optional>
+#include <vector>
 
 #include "calib/camera_model.h"
 #include "calib/observations.h"
@@ -26,15 +25,16 @@ std::optional<Eigen::Matrix3d> BoardToImageHomography(
 // K from at least 2 (3 for a fully free principal point) homographies.
 // nullopt when the views do not determine it (e.g. all boards parallel).
 std::optional<Eigen::Matrix3d> ZhangIntrinsics(
-    const std::vector<Eigen::Matrix3d, Eigen::aligned_allocator<Eigen::Matrix3d>>&
-        homographies,
+    const std::vector<Eigen::Matrix3d,
+                      Eigen::aligned_allocator<Eigen::Matrix3d>>& homographies,
     int image_width, int image_height);
 
 // cam_from_board by planar PnP (OpenCV's IPPE: both solutions of the planar
 // ambiguity are scored by reprojection error, the better one is refined by
 // Levenberg-Marquardt), with the camera's distortion.
 std::optional<Rigid3d> BoardPoseFromCorners(
-    const CameraIntrinsics& camera, const std::vector<Eigen::Vector3d>& corners_in_board,
+    const CameraIntrinsics& camera,
+    const std::vector<Eigen::Vector3d>& corners_in_board,
     const CornerObservations& observations);
 
 }  // namespace mmcal

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <ceres/autodiff_cost_function.h>
+
 #include <Eigen/Core>
 
 #include "residuals/pose.h"

@@ -1,12 +1,12 @@
 #include "residuals/board_reprojection.h"
 
-#include <memory>
-#include <vector>
-
 #include <ceres/gradient_checker.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 #include <gtest/gtest.h>
+
+#include <memory>
+#include <vector>
 
 #include "calib/camera_model.h"
 #include "calib/rigid.h"
@@ -66,7 +66,7 @@ TEST(BoardReprojectionError, BehindTheCameraFailsTheEvaluation) {
 // Jacobians of the autodiff functors against numeric differences, with the
 // pose blocks on their manifold and a strongly distorted lens.
 TEST(BoardReprojectionError, GradientCheck) {
-  const double intrinsics[9] = {755.7, 749.4, 671.3, 279.4, -0.25,
+  const double intrinsics[9] = {755.7, 749.4,  671.3,   279.4, -0.25,
                                 0.05,  0.0008, -0.0011, 0.01};
   const Rigid3d cam_from_board = Rigid3d::FromAngleAxis(
       Eigen::Vector3d(0.2, -0.3, 0.1), Eigen::Vector3d(-0.2, 0.1, 1.5));
@@ -89,7 +89,7 @@ TEST(BoardReprojectionError, GradientCheck) {
 }
 
 TEST(ChainedBoardReprojectionError, GradientCheck) {
-  const double intrinsics[9] = {737.1, 738.2, 640.0, 360.0, -0.25,
+  const double intrinsics[9] = {737.1, 738.2,  640.0,   360.0, -0.25,
                                 0.05,  0.0008, -0.0011, 0.0};
   const auto second_from_first =
       Rigid3d::FromAngleAxis(Eigen::Vector3d(0.0079, 0.0276, -0.0196),

@@ -7,3 +7,4 @@ target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_calib Ceres::ce
 
 mmcal_add_test(solvers_stereo_report_test SOURCES stereo_report_test.cc
   LIBS mmcal_solvers mmcal_datasets)
+mmcal_add_test(solvers_covariance_test SOURCES covariance_test.cc LIBS mmcal_solvers)

@@ -1,90 +1,117 @@
 #include "solvers/covariance.h"
 
-#include <algorithm>
-#include <cmath>
-#include <sstream>
-
 #include <ceres/covariance.h>
 #include <ceres/crs_matrix.h>
 #include <ceres/problem.h>
-#include <Eigen/Eigenvalues>
 #include <glog/logging.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
 
 #include "calib/rigid.h"
 
 namespace mmcal {
 namespace {
 
+// Normalised eigenvalues (or Cholesky reciprocal condition) below this mark a
+// rank-deficient information matrix.
+constexpr double kRankTolerance = 1e-12;
+
 int TangentSize(const CovarianceBlock& b) {
   return b.is_pose ? 6 : static_cast<int>(b.free_indices.size());
 }
 
-// Dense J^T J of the whole problem in tangent coordinates, and the column
-// offset of each report block in it. Used to name what cannot be observed.
-std::vector<std::string> FindUnobservable(
-    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
-    const std::vector<std::string>& names) {
+// The problem's free parameter blocks with the report blocks first, and the
+// dense normal matrix J^T J over them in tangent coordinates.
+struct NormalEquations {
+  int report_size = 0;  // tangent dimensions of the report blocks
+  Eigen::MatrixXd jtj;
+  bool ok = false;
+};
+
+NormalEquations BuildNormalEquations(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks) {
+  NormalEquations out;
   std::vector<double*> all_blocks;
   problem->GetParameterBlocks(&all_blocks);
   std::vector<double*> ordered;
-  std::vector<int> report_offset(blocks.size(), -1);
-  int offset = 0;
-  for (size_t k = 0; k < blocks.size(); ++k) {
-    double* b = const_cast<double*>(blocks[k].block);
-    if (problem->IsParameterBlockConstant(b)) continue;
-    report_offset[k] = offset;
-    offset += problem->ParameterBlockTangentSize(b);
-    ordered.push_back(b);
+  for (const CovarianceBlock& b : blocks) {
+    double* p = const_cast<double*>(b.block);
+    if (problem->IsParameterBlockConstant(p)) continue;
+    out.report_size += problem->ParameterBlockTangentSize(p);
+    ordered.push_back(p);
   }
-  const int report_size = offset;
-  for (double* b : all_blocks) {
-    if (std::find(ordered.begin(), ordered.end(), b) != ordered.end()) continue;
-    if (problem->IsParameterBlockConstant(b)) continue;
-    ordered.push_back(b);
+  for (double* p : all_blocks) {
+    if (std::find(ordered.begin(), ordered.end(), p) != ordered.end()) continue;
+    if (problem->IsParameterBlockConstant(p)) continue;
+    ordered.push_back(p);
   }
   ceres::Problem::EvaluateOptions eval;
   eval.parameter_blocks = ordered;
   eval.apply_loss_function = false;
   ceres::CRSMatrix crs;
   double cost = 0.0;
-  if (!problem->Evaluate(eval, &cost, nullptr, nullptr, &crs)) {
-    return {"(the Jacobian could not be evaluated)"};
-  }
-  Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
+  if (!problem->Evaluate(eval, &cost, nullptr, nullptr, &crs)) return out;
+  out.jtj = Eigen::MatrixXd::Zero(crs.num_cols, crs.num_cols);
   for (int r = 0; r < crs.num_rows; ++r) {
     for (int a = crs.rows[r]; a < crs.rows[r + 1]; ++a) {
-      for (int b = crs.rows[r]; b < crs.rows[r + 1]; ++b) {
-        jtj(crs.cols[a], crs.cols[b]) += crs.values[a] * crs.values[b];
+      const double va = crs.values[a];
+      const int ca = crs.cols[a];
+      for (int b = a; b < crs.rows[r + 1]; ++b) {
+        const int cb = crs.cols[b];
+        out.jtj(std::min(ca, cb), std::max(ca, cb)) += va * crs.values[b];
       }
     }
   }
-  // Scale columns so that units do not masquerade as rank deficiency.
+  // Only the upper triangle was accumulated; mirror it.
+  out.jtj = out.jtj.selfadjointView<Eigen::Upper>();
+  out.ok = true;
+  return out;
+}
+
+// Jacobi scaling, so that units do not masquerade as rank deficiency.
+Eigen::VectorXd JacobiScale(const Eigen::MatrixXd& jtj) {
   Eigen::VectorXd scale = jtj.diagonal().cwiseSqrt();
   for (int i = 0; i < scale.size(); ++i) {
     if (!(scale(i) > 0)) scale(i) = 1.0;
   }
-  const Eigen::MatrixXd normalised =
-      scale.cwiseInverse().asDiagonal() * jtj * scale.cwiseInverse().asDiagonal();
+  return scale;
+}
+
+// Names the parameters along the null directions of the information matrix.
+std::vector<std::string> FindUnobservable(
+    const NormalEquations& normal, const std::vector<std::string>& names) {
+  if (!normal.ok) return {"(the Jacobian could not be evaluated)"};
+  const Eigen::VectorXd scale = JacobiScale(normal.jtj);
+  const Eigen::MatrixXd normalised = scale.cwiseInverse().asDiagonal() *
+                                     normal.jtj *
+                                     scale.cwiseInverse().asDiagonal();
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(normalised);
   const double max_ev = eig.eigenvalues().maxCoeff();
   std::vector<std::string> out;
   for (int i = 0; i < eig.eigenvalues().size(); ++i) {
-    if (eig.eigenvalues()(i) > 1e-10 * max_ev) continue;
+    if (eig.eigenvalues()(i) > kRankTolerance * max_ev) continue;
     const Eigen::VectorXd v = eig.eigenvectors().col(i);
-    int best = 0;
-    v.cwiseAbs().maxCoeff(&best);
-    std::string what;
-    if (best < report_size && best < static_cast<int>(names.size())) {
-      what = names[best];
-    } else {
-      what = "a nuisance parameter (e.g. a board pose)";
-    }
     std::ostringstream s;
-    s << what << " (null direction, normalised eigenvalue "
+    // Every report parameter with a sizeable share of the null direction.
+    bool any = false;
+    for (int k = 0;
+         k < normal.report_size && k < static_cast<int>(names.size()); ++k) {
+      if (std::abs(v(k)) > 0.2) {
+        s << (any ? " + " : "") << names[k];
+        any = true;
+      }
+    }
+    if (!any) s << "nuisance parameters only (e.g. a board pose)";
+    s << " (null direction, normalised eigenvalue "
       << eig.eigenvalues()(i) / max_ev << ")";
     out.push_back(s.str());
   }
-  if (out.empty()) out.push_back("(numerically ill-conditioned, no exact null direction)");
+  if (out.empty())
+    out.push_back("(numerically ill-conditioned, no exact null direction)");
   return out;
 }
 
@@ -115,7 +142,7 @@ int CovarianceReport::IndexOf(const std::string& name) const {
 
 CovarianceReport ComputeCovarianceReport(
     ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
-    double variance_factor, int num_threads) {
+    double variance_factor, int num_threads, CovarianceAlgorithm algorithm) {
   CovarianceReport report;
   report.variance_factor = variance_factor;
   // Names, units and values in tangent order.
@@ -157,37 +184,72 @@ CovarianceReport ComputeCovarianceReport(
     const int tangent =
         problem->ParameterBlockTangentSize(const_cast<double*>(b.block));
     CHECK_EQ(tangent, TangentSize(b)) << "covariance block layout mismatch";
+    CHECK(!problem->IsParameterBlockConstant(const_cast<double*>(b.block)))
+        << "a constant block has no covariance; leave it out of the report";
   }
 
-  ceres::Covariance::Options options;
-  options.num_threads = num_threads;
-  options.algorithm_type = ceres::SPARSE_QR;
-  options.apply_loss_function = false;
-  ceres::Covariance covariance(options);
-  std::vector<std::pair<const double*, const double*>> pairs;
-  for (size_t i = 0; i < block_ptrs.size(); ++i) {
-    for (size_t j = i; j < block_ptrs.size(); ++j) {
-      pairs.emplace_back(block_ptrs[i], block_ptrs[j]);
-    }
-  }
-  if (!covariance.Compute(pairs, problem)) {
+  Eigen::MatrixXd cov;
+  auto fail = [&](const NormalEquations& normal) {
     report.ok = false;
-    report.unobservable = FindUnobservable(problem, blocks, report.names);
-    std::ostringstream s;
-    s << "the information matrix is rank deficient; unobservable: ";
+    report.unobservable = FindUnobservable(normal, report.names);
+    std::ostringstream msg;
+    msg << "the information matrix is rank deficient; unobservable: ";
     for (size_t k = 0; k < report.unobservable.size(); ++k) {
-      s << (k ? "; " : "") << report.unobservable[k];
+      msg << (k ? "; " : "") << report.unobservable[k];
     }
-    report.message = s.str();
+    report.message = msg.str();
     report.covariance = Eigen::MatrixXd::Constant(n, n, std::nan(""));
     return report;
+  };
+  int total_tangent = 0;
+  {
+    std::vector<double*> all;
+    problem->GetParameterBlocks(&all);
+    for (double* p : all) {
+      if (!problem->IsParameterBlockConstant(p))
+        total_tangent += problem->ParameterBlockTangentSize(p);
+    }
   }
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> cov(n, n);
-  CHECK(covariance.GetCovarianceMatrixInTangentSpace(block_ptrs, cov.data()));
+  if (algorithm == CovarianceAlgorithm::kDenseNormal &&
+      total_tangent <= kMaxDenseTangentSize) {
+    const NormalEquations normal = BuildNormalEquations(problem, blocks);
+    if (!normal.ok) return fail(normal);
+    const Eigen::VectorXd scale = JacobiScale(normal.jtj);
+    const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() *
+                                   normal.jtj *
+                                   scale.cwiseInverse().asDiagonal();
+    const Eigen::LLT<Eigen::MatrixXd> llt(scaled);
+    if (llt.info() != Eigen::Success || !(llt.rcond() > kRankTolerance))
+      return fail(normal);
+    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(scaled.rows(), n);
+    rhs.topRows(n).setIdentity();
+    const Eigen::MatrixXd inv_cols = llt.solve(rhs);
+    const Eigen::VectorXd s_r = scale.head(n).cwiseInverse();
+    cov = s_r.asDiagonal() * inv_cols.topRows(n) * s_r.asDiagonal();
+  } else {
+    ceres::Covariance::Options options;
+    options.num_threads = num_threads;
+    options.algorithm_type = ceres::SPARSE_QR;
+    options.apply_loss_function = false;
+    ceres::Covariance covariance(options);
+    std::vector<std::pair<const double*, const double*>> pairs;
+    for (size_t i = 0; i < block_ptrs.size(); ++i) {
+      for (size_t j = i; j < block_ptrs.size(); ++j) {
+        pairs.emplace_back(block_ptrs[i], block_ptrs[j]);
+      }
+    }
+    if (!covariance.Compute(pairs, problem))
+      return fail(BuildNormalEquations(problem, blocks));
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> c(n,
+                                                                             n);
+    CHECK(covariance.GetCovarianceMatrixInTangentSpace(block_ptrs, c.data()));
+    cov = c;
+  }
   // Half-angle quaternion tangent -> full-angle rotation vector.
   Eigen::VectorXd jacobian_diag = Eigen::VectorXd::Ones(n);
   for (size_t k = 0; k < blocks.size(); ++k) {
-    if (blocks[k].is_pose) jacobian_diag.segment<3>(offsets[k]).setConstant(2.0);
+    if (blocks[k].is_pose)
+      jacobian_diag.segment<3>(offsets[k]).setConstant(2.0);
   }
   report.covariance = variance_factor * (jacobian_diag.asDiagonal() * cov *
                                          jacobian_diag.asDiagonal());

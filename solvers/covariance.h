@@ -11,10 +11,9 @@
 // so that rx, ry, rz read as rotation angles (docs/conventions.md).
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace ceres {
 class Problem;
@@ -23,12 +22,12 @@ class Problem;
 namespace mmcal {
 
 struct CovarianceReport {
-  bool ok = false;            // false: see message
+  bool ok = false;  // false: see message
   std::string message;
-  std::vector<std::string> names;   // one per tangent coordinate
-  std::vector<std::string> units;   // "px", "", "rad", "m"
-  Eigen::VectorXd values;           // the estimate, same order
-  Eigen::MatrixXd covariance;       // scaled by variance_factor
+  std::vector<std::string> names;  // one per tangent coordinate
+  std::vector<std::string> units;  // "px", "", "rad", "m"
+  Eigen::VectorXd values;          // the estimate, same order
+  Eigen::MatrixXd covariance;      // scaled by variance_factor
   double variance_factor = 1.0;
   // Coordinates the data cannot determine (rank-deficient information).
   std::vector<std::string> unobservable;
@@ -51,10 +50,24 @@ struct CovarianceBlock {
   std::string pose_prefix;  // pose blocks: names "<prefix>rx" ... "<prefix>tz"
 };
 
-// Computes the joint covariance of the blocks (Ceres's SPARSE_QR on the
-// whole problem; on rank deficiency, DENSE_SVD to name what is unobservable).
-CovarianceReport ComputeCovarianceReport(ceres::Problem* problem,
-                                         const std::vector<CovarianceBlock>& blocks,
-                                         double variance_factor, int num_threads);
+enum class CovarianceAlgorithm {
+  // Dense normal equations J^T J of the whole problem (tangent space, from
+  // ceres::Problem::Evaluate), Jacobi-scaled, Cholesky; the report blocks'
+  // part of the inverse. Exact for the problems mmcal builds (a few hundred
+  // tangent dimensions) and several times faster than the QR below.
+  kDenseNormal,
+  // ceres::Covariance with SPARSE_QR (SuiteSparse) over the whole Jacobian.
+  kCeresSparseQr,
+};
+
+// Computes the joint covariance of the blocks, scaled by variance_factor.
+// On rank deficiency the report is not ok and `unobservable` names the
+// parameters along the null directions of the information matrix.
+// kDenseNormal falls back to kCeresSparseQr above kMaxDenseTangentSize.
+constexpr int kMaxDenseTangentSize = 3000;
+CovarianceReport ComputeCovarianceReport(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
+    double variance_factor, int num_threads,
+    CovarianceAlgorithm algorithm = CovarianceAlgorithm::kDenseNormal);
 
 }  // namespace mmcal

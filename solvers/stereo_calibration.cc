@@ -1,16 +1,16 @@
 #include "solvers/stereo_calibration.h"
 
-#include <algorithm>
-#include <chrono>
-#include <cmath>
-#include <memory>
-#include <map>
-#include <sstream>
-
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 #include <glog/logging.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <sstream>
 
 #include "calib/camera_model.h"
 #include "calib/zhang.h"
@@ -20,8 +20,8 @@ namespace mmcal {
 namespace {
 
 using Model = BrownConradyModel;
-using PoseManifold =
-    ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>;
+using PoseManifold = ceres::ProductManifold<ceres::EigenQuaternionManifold,
+                                            ceres::EuclideanManifold<3>>;
 
 constexpr const char* kIntrinsicNames[9] = {"fx", "fy", "cx", "cy", "k1",
                                             "k2", "p1", "p2", "k3"};
@@ -43,7 +43,8 @@ std::vector<int> FreeIntrinsics(const StereoCalibrationConfig& c) {
   const std::vector<int> fixed = FixedIntrinsics(c);
   std::vector<int> free;
   for (int i = 0; i < Model::kNumParams; ++i) {
-    if (std::find(fixed.begin(), fixed.end(), i) == fixed.end()) free.push_back(i);
+    if (std::find(fixed.begin(), fixed.end(), i) == fixed.end())
+      free.push_back(i);
   }
   return free;
 }
@@ -76,7 +77,8 @@ void SetIntrinsicsManifold(ceres::Problem* problem, double* block,
                            const StereoCalibrationConfig& config) {
   const std::vector<int> fixed = FixedIntrinsics(config);
   if (!fixed.empty()) {
-    problem->SetManifold(block, new ceres::SubsetManifold(Model::kNumParams, fixed));
+    problem->SetManifold(block,
+                         new ceres::SubsetManifold(Model::kNumParams, fixed));
   }
 }
 
@@ -84,8 +86,9 @@ void SetIntrinsicsManifold(ceres::Problem* problem, double* block,
 void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
                 const std::vector<const CornerObservations*>& obs,
                 const StereoCalibrationConfig& config,
-                const StereoCalibrationOptions& options, const std::string& loss_name,
-                int max_iterations, double* intrinsics,
+                const StereoCalibrationOptions& options,
+                const std::string& loss_name, int max_iterations,
+                double* intrinsics,
                 std::vector<std::array<double, 7>>* cam_from_board) {
   ceres::Problem problem;
   for (size_t v = 0; v < obs.size(); ++v) {
@@ -94,7 +97,9 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
       problem.AddResidualBlock(
           BoardReprojectionError<Model>::Create(
               obs[v]->pixels[k], corners_in_board[obs[v]->corner_ids[k]]),
-          loss_name == "trivial" ? nullptr : MakeLoss(loss_name, options.loss_scale_px), intrinsics, pose);
+          loss_name == "trivial" ? nullptr
+                                 : MakeLoss(loss_name, options.loss_scale_px),
+          intrinsics, pose);
     }
     problem.SetManifold(pose, new PoseManifold);
   }
@@ -105,7 +110,9 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
   solver_options.num_threads = options.num_threads;
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, &problem, &summary);
-  VLOG(2) << "mono init: fx " << intrinsics[0] << " k1 " << intrinsics[4] << " cost " << summary.initial_cost << " -> " << summary.final_cost << " " << summary.BriefReport();
+  VLOG(2) << "mono init: fx " << intrinsics[0] << " k1 " << intrinsics[4]
+          << " cost " << summary.initial_cost << " -> " << summary.final_cost
+          << " " << summary.BriefReport();
 }
 
 // Closed-form + PnP + mono BA for one camera. Returns false with a reason.
@@ -123,8 +130,9 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
   }
   std::optional<Eigen::Matrix3d> k = ZhangIntrinsics(hs, width, height);
   if (!k) {
-    *why = "Zhang's closed form found no camera matrix (are all board poses "
-           "parallel to the image?)";
+    *why =
+        "Zhang's closed form found no camera matrix (are all board poses "
+        "parallel to the image?)";
     return false;
   }
   VLOG(2) << "zhang K " << k->row(0) << " " << k->row(1);
@@ -143,7 +151,8 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
   cam_from_board->assign(obs.size(), {});
   for (int pass = 0; pass < 2; ++pass) {
     CameraIntrinsics camera;
-    std::copy(intrinsics, intrinsics + Model::kNumParams, camera.params.begin());
+    std::copy(intrinsics, intrinsics + Model::kNumParams,
+              camera.params.begin());
     for (size_t v = 0; v < obs.size(); ++v) {
       std::optional<Rigid3d> pose =
           BoardPoseFromCorners(camera, corners_in_board, *obs[v]);
@@ -154,8 +163,8 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
       (*cam_from_board)[v] = pose->ToParams();
     }
     RefineMono(corners_in_board, obs, config, options, "trivial",
-               pass == 0 ? kFirstPassIterations : options.max_iterations, intrinsics,
-               cam_from_board);
+               pass == 0 ? kFirstPassIterations : options.max_iterations,
+               intrinsics, cam_from_board);
   }
   return true;
 }
@@ -181,10 +190,12 @@ bool StereoCalibrationOptions::Check(std::string* why) const {
   return s.str().empty();
 }
 
-std::vector<std::string> StereoParameterNames(const StereoCalibrationConfig& c) {
+std::vector<std::string> StereoParameterNames(
+    const StereoCalibrationConfig& c) {
   std::vector<std::string> names;
   for (const char* cam : {"left_", "right_"}) {
-    for (int i : FreeIntrinsics(c)) names.push_back(std::string(cam) + kIntrinsicNames[i]);
+    for (int i : FreeIntrinsics(c))
+      names.push_back(std::string(cam) + kIntrinsicNames[i]);
   }
   for (const char* n : {"rx", "ry", "rz", "tx", "ty", "tz"}) {
     names.push_back(std::string("right_from_left_") + n);
@@ -226,7 +237,8 @@ StereoCalibrationResult CalibrateStereo(
   summary.num_views_left = static_cast<int>(left_views.size());
   summary.num_views_right = static_cast<int>(right_views.size());
   for (int v : left_views) {
-    if (std::find(right_views.begin(), right_views.end(), v) != right_views.end())
+    if (std::find(right_views.begin(), right_views.end(), v) !=
+        right_views.end())
       ++summary.num_views_both;
   }
   if (summary.num_views_left < options.min_views_per_camera ||
@@ -238,8 +250,9 @@ StereoCalibrationResult CalibrateStereo(
     return refuse(s.str());
   }
   if (summary.num_views_both < 1) {
-    return refuse("no view shows the board to both cameras: right_from_left "
-                  "cannot be determined");
+    return refuse(
+        "no view shows the board to both cameras: right_from_left "
+        "cannot be determined");
   }
 
   // Per-camera initialisation.
@@ -249,15 +262,23 @@ StereoCalibrationResult CalibrateStereo(
   for (int v : right_views) right_obs.push_back(&views[v].right);
   std::vector<std::array<double, 7>> left_poses, right_poses;
   if (!InitialiseCamera(corners_in_board, left_obs, left_width, left_height,
-                        config, options, state.left.data(), &left_poses, &why)) {
+                        config, options, state.left.data(), &left_poses,
+                        &why)) {
     return refuse("left camera: " + why);
   }
   if (!InitialiseCamera(corners_in_board, right_obs, right_width, right_height,
-                        config, options, state.right.data(), &right_poses, &why)) {
+                        config, options, state.right.data(), &right_poses,
+                        &why)) {
     return refuse("right camera: " + why);
   }
+  VLOG(1) << "initialisation of both cameras: "
+          << std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                           start)
+                 .count()
+          << " s";
   // right_from_left from the views both saw.
-  std::vector<Eigen::Quaterniond, Eigen::aligned_allocator<Eigen::Quaterniond>> qs;
+  std::vector<Eigen::Quaterniond, Eigen::aligned_allocator<Eigen::Quaterniond>>
+      qs;
   std::vector<double> tx, ty, tz;
   state.left_from_board.assign(views.size(), {});
   state.pose_valid.assign(views.size(), false);
@@ -266,8 +287,9 @@ StereoCalibrationResult CalibrateStereo(
     state.pose_valid[left_views[a]] = true;
     for (size_t b = 0; b < right_views.size(); ++b) {
       if (right_views[b] != left_views[a]) continue;
-      const Rigid3d r_from_l = Rigid3d::FromParams(right_poses[b].data()) *
-                               Inverse(Rigid3d::FromParams(left_poses[a].data()));
+      const Rigid3d r_from_l =
+          Rigid3d::FromParams(right_poses[b].data()) *
+          Inverse(Rigid3d::FromParams(left_poses[a].data()));
       qs.push_back(r_from_l.rotation);
       tx.push_back(r_from_l.translation.x());
       ty.push_back(r_from_l.translation.y());
@@ -278,26 +300,29 @@ StereoCalibrationResult CalibrateStereo(
     std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
     return x[x.size() / 2];
   };
-  const Rigid3d right_from_left_init(AverageQuaternions(qs),
-                                     Eigen::Vector3d(median(tx), median(ty), median(tz)));
+  const Rigid3d right_from_left_init(
+      AverageQuaternions(qs),
+      Eigen::Vector3d(median(tx), median(ty), median(tz)));
   state.right_from_left = right_from_left_init.ToParams();
   // Views seen by the right camera only get their left pose through the rig.
   for (size_t b = 0; b < right_views.size(); ++b) {
     const int v = right_views[b];
     if (state.pose_valid[v]) continue;
-    state.left_from_board[v] =
-        (Inverse(right_from_left_init) * Rigid3d::FromParams(right_poses[b].data()))
-            .ToParams();
+    state.left_from_board[v] = (Inverse(right_from_left_init) *
+                                Rigid3d::FromParams(right_poses[b].data()))
+                                   .ToParams();
     state.pose_valid[v] = true;
   }
 
   // Every corner observation of the usable views.
   std::vector<CornerRef> corners;
   for (int v : left_views) {
-    for (size_t k = 0; k < views[v].left.size(); ++k) corners.push_back({v, false, (int)k, true});
+    for (size_t k = 0; k < views[v].left.size(); ++k)
+      corners.push_back({v, false, (int)k, true});
   }
   for (int v : right_views) {
-    for (size_t k = 0; k < views[v].right.size(); ++k) corners.push_back({v, true, (int)k, true});
+    for (size_t k = 0; k < views[v].right.size(); ++k)
+      corners.push_back({v, true, (int)k, true});
   }
   const std::vector<int> free_intrinsics = FreeIntrinsics(config);
   int num_views_with_pose = 0;
@@ -305,8 +330,10 @@ StereoCalibrationResult CalibrateStereo(
   const int num_free_params = 2 * static_cast<int>(free_intrinsics.size()) + 6 +
                               6 * num_views_with_pose;
 
-  auto observation = [&](const CornerRef& c) -> std::pair<Eigen::Vector2d, Eigen::Vector3d> {
-    const CornerObservations& o = c.right ? views[c.view].right : views[c.view].left;
+  auto observation =
+      [&](const CornerRef& c) -> std::pair<Eigen::Vector2d, Eigen::Vector3d> {
+    const CornerObservations& o =
+        c.right ? views[c.view].right : views[c.view].left;
     return {o.pixels[c.index], corners_in_board[o.corner_ids[c.index]]};
   };
   // Residual of one corner at the current parameters (pixels).
@@ -321,7 +348,8 @@ StereoCalibrationResult CalibrateStereo(
       }
     } else {
       BoardReprojectionError<Model> f(uv, x);
-      if (!f(state.left.data(), state.left_from_board[c.view].data(), r.data())) {
+      if (!f(state.left.data(), state.left_from_board[c.view].data(),
+             r.data())) {
         r.setConstant(1e6);
       }
     }
@@ -369,6 +397,13 @@ StereoCalibrationResult CalibrateStereo(
     SetIntrinsicsManifold(problem.get(), state.right.data(), config);
     ceres::Solve(solver_options, problem.get(), &ceres_summary);
     summary.iterations += static_cast<int>(ceres_summary.iterations.size());
+    VLOG(1) << "joint solve (" << loss << "): " << ceres_summary.BriefReport()
+            << ", " << ceres_summary.total_time_in_seconds
+            << " s (preprocessor " << ceres_summary.preprocessor_time_in_seconds
+            << " s, jacobians "
+            << ceres_summary.jacobian_evaluation_time_in_seconds
+            << " s, linear solver "
+            << ceres_summary.linear_solver_time_in_seconds << " s)";
   };
 
   // Robust first solve, then k-sigma rejection and least-squares re-solves.
@@ -383,7 +418,8 @@ StereoCalibrationResult CalibrateStereo(
       ++n_inliers;
     }
     const int dof = 2 * n_inliers - num_free_params;
-    double sigma2 = dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * n_inliers);
+    double sigma2 =
+        dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * n_inliers);
     if (round == 0) {
       // The first round's sigma comes from the median absolute residual
       // coordinate (1.4826 MAD), which gross outliers cannot inflate; later
@@ -395,12 +431,14 @@ StereoCalibrationResult CalibrateStereo(
         abs_coords.push_back(std::abs(r.x()));
         abs_coords.push_back(std::abs(r.y()));
       }
-      std::nth_element(abs_coords.begin(), abs_coords.begin() + abs_coords.size() / 2,
+      std::nth_element(abs_coords.begin(),
+                       abs_coords.begin() + abs_coords.size() / 2,
                        abs_coords.end());
       const double mad_sigma = 1.4826 * abs_coords[abs_coords.size() / 2];
       sigma2 = std::min(sigma2, mad_sigma * mad_sigma);
     }
-    const double threshold2 = options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
+    const double threshold2 =
+        options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
     bool changed = false;
     for (CornerRef& c : corners) {
       const bool keep = residual(c).squaredNorm() <= threshold2;
@@ -408,15 +446,17 @@ StereoCalibrationResult CalibrateStereo(
       c.inlier = keep;
     }
     VLOG(1) << "outlier round " << round << ": sigma " << std::sqrt(sigma2)
-            << " px, inliers " << n_inliers << ", cost " << ceres_summary.final_cost
-            << ", " << ceres::TerminationTypeToString(ceres_summary.termination_type);
+            << " px, inliers " << n_inliers << ", cost "
+            << ceres_summary.final_cost << ", "
+            << ceres::TerminationTypeToString(ceres_summary.termination_type);
     if (!changed && round > 0) break;
     build_and_solve("trivial");
     if (!changed) break;
   }
   summary.outlier_rounds = round;
 
-  summary.termination = ceres::TerminationTypeToString(ceres_summary.termination_type);
+  summary.termination =
+      ceres::TerminationTypeToString(ceres_summary.termination_type);
   const auto solved = std::chrono::steady_clock::now();
   summary.solve_time_s = std::chrono::duration<double>(solved - start).count();
 
@@ -432,9 +472,10 @@ StereoCalibrationResult CalibrateStereo(
     if (!c.inlier) {
       ++vs.num_rejected;
       ++summary.num_corners_rejected;
-      const CornerObservations& o = c.right ? views[c.view].right : views[c.view].left;
-      summary.rejected.push_back(
-          {c.view, c.right, c.index, o.corner_ids[c.index], residual(c).norm()});
+      const CornerObservations& o =
+          c.right ? views[c.view].right : views[c.view].left;
+      summary.rejected.push_back({c.view, c.right, c.index,
+                                  o.corner_ids[c.index], residual(c).norm()});
       continue;
     }
     const double r2 = residual(c).squaredNorm();
@@ -451,21 +492,29 @@ StereoCalibrationResult CalibrateStereo(
   const int n_used = n_left + n_right;
   summary.num_corners_used = n_used;
   summary.rms_reproj_px_per_point = std::sqrt(sum_sq / std::max(1, n_used));
-  summary.rms_reproj_px_per_coordinate = summary.rms_reproj_px_per_point / std::sqrt(2.0);
-  summary.rms_reproj_px_per_point_left = std::sqrt(sum_sq_left / std::max(1, n_left));
-  summary.rms_reproj_px_per_point_right = std::sqrt(sum_sq_right / std::max(1, n_right));
+  summary.rms_reproj_px_per_coordinate =
+      summary.rms_reproj_px_per_point / std::sqrt(2.0);
+  summary.rms_reproj_px_per_point_left =
+      std::sqrt(sum_sq_left / std::max(1, n_left));
+  summary.rms_reproj_px_per_point_right =
+      std::sqrt(sum_sq_right / std::max(1, n_right));
   summary.degrees_of_freedom = 2 * n_used - num_free_params;
-  summary.variance_factor =
-      summary.degrees_of_freedom > 0 ? sum_sq / summary.degrees_of_freedom : 0.0;
+  summary.variance_factor = summary.degrees_of_freedom > 0
+                                ? sum_sq / summary.degrees_of_freedom
+                                : 0.0;
 
   // The estimate.
-  std::copy(state.left.begin(), state.left.end(), result.rig.left.params.begin());
-  std::copy(state.right.begin(), state.right.end(), result.rig.right.params.begin());
-  result.rig.right_from_left = Rigid3d::FromParams(state.right_from_left.data());
+  std::copy(state.left.begin(), state.left.end(),
+            result.rig.left.params.begin());
+  std::copy(state.right.begin(), state.right.end(),
+            result.rig.right.params.begin());
+  result.rig.right_from_left =
+      Rigid3d::FromParams(state.right_from_left.data());
   for (size_t v = 0; v < views.size(); ++v) {
     result.left_from_board_valid[v] = state.pose_valid[v];
     if (state.pose_valid[v]) {
-      result.left_from_board[v] = Rigid3d::FromParams(state.left_from_board[v].data());
+      result.left_from_board[v] =
+          Rigid3d::FromParams(state.left_from_board[v].data());
     }
   }
 
@@ -484,15 +533,17 @@ StereoCalibrationResult CalibrateStereo(
     const LensMonotonicity m = CheckMonotonicity(*cam);
     if (!m.monotonic_over_image) {
       summary.usable = false;
-      summary.message = std::string(cam == &result.rig.left ? "left" : "right") +
-                        " lens estimate is not invertible over the image: " + m.message;
+      summary.message =
+          std::string(cam == &result.rig.left ? "left" : "right") +
+          " lens estimate is not invertible over the image: " + m.message;
     }
   }
 
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
     std::vector<CovarianceBlock> blocks;
-    for (auto [prefix, block] : {std::pair<const char*, const double*>{"left_", state.left.data()},
-                                 {"right_", state.right.data()}}) {
+    for (auto [prefix, block] :
+         {std::pair<const char*, const double*>{"left_", state.left.data()},
+          {"right_", state.right.data()}}) {
       CovarianceBlock b;
       b.block = block;
       for (int i : free_intrinsics) {
@@ -507,16 +558,16 @@ StereoCalibrationResult CalibrateStereo(
     rig.is_pose = true;
     rig.pose_prefix = "right_from_left_";
     blocks.push_back(rig);
-    summary.covariance = ComputeCovarianceReport(problem.get(), blocks,
-                                                 summary.variance_factor,
-                                                 options.num_threads);
+    summary.covariance = ComputeCovarianceReport(
+        problem.get(), blocks, summary.variance_factor, options.num_threads);
     if (!summary.covariance.ok) {
       summary.usable = false;
       summary.message = summary.covariance.message;
     }
   }
   summary.covariance_time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - solved).count();
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - solved)
+          .count();
   return result;
 }
 

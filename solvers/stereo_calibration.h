@@ -19,10 +19,9 @@
 // what happened (Summary).
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/observations.h"
 #include "calib/rigid.h"
@@ -33,23 +32,25 @@ namespace mmcal {
 
 // What is free.
 struct StereoCalibrationConfig {
-  bool estimate_k3 = false;       // sixth-order radial term (both cameras)
+  bool estimate_k3 = false;         // sixth-order radial term (both cameras)
   bool estimate_tangential = true;  // p1, p2
   bool Check(std::string* why) const;
 };
 
 // How to solve.
 struct StereoCalibrationOptions {
-  std::string loss = "huber";   // robust loss of the first solve: trivial|huber|cauchy
-  double loss_scale_px = 1.0;   // where the robust loss departs from quadratic
-  double outlier_k_sigma = 4.0;  // reject |r| > k * sigma (sigma per coordinate)
-  int max_outlier_rounds = 6;    // re-solves after rejection, at most
-  int max_iterations = 200;      // Levenberg-Marquardt iterations per solve
-  int num_threads = 2;           // Ceres threads (this machine has 2 cores)
+  std::string loss =
+      "huber";  // robust loss of the first solve: trivial|huber|cauchy
+  double loss_scale_px = 1.0;  // where the robust loss departs from quadratic
+  double outlier_k_sigma =
+      4.0;                     // reject |r| > k * sigma (sigma per coordinate)
+  int max_outlier_rounds = 6;  // re-solves after rejection, at most
+  int max_iterations = 200;    // Levenberg-Marquardt iterations per solve
+  int num_threads = 2;         // Ceres threads (this machine has 2 cores)
   int min_corners_per_view = 8;  // fewer corners: the view is not used
   int min_views_per_camera = 3;  // fewer usable views: the solve is refused
   bool compute_covariance = true;
-  bool verbose = false;          // Ceres progress to the log
+  bool verbose = false;  // Ceres progress to the log
   bool Check(std::string* why) const;
 };
 
@@ -64,26 +65,27 @@ struct ViewStatistics {
 
 // A corner observation the k-sigma rejection dropped.
 struct RejectedCorner {
-  int view = 0;         // index into the input views
-  bool right = false;   // camera
-  int index = 0;        // index into that view's CornerObservations
-  int corner_id = 0;    // target corner id
+  int view = 0;              // index into the input views
+  bool right = false;        // camera
+  int index = 0;             // index into that view's CornerObservations
+  int corner_id = 0;         // target corner id
   double residual_px = 0.0;  // |r| at the final estimate
 };
 
 // What happened.
 struct StereoCalibrationSummary {
-  bool usable = false;   // false: see message; rig holds the best estimate
-  std::string message;   // why it is not usable, or "ok"
-  std::string termination;  // Ceres's termination type of the final solve
-  int iterations = 0;       // summed over all solves
+  bool usable = false;        // false: see message; rig holds the best estimate
+  std::string message;        // why it is not usable, or "ok"
+  std::string termination;    // Ceres's termination type of the final solve
+  int iterations = 0;         // summed over all solves
   double solve_time_s = 0.0;  // all solves, wall time
   double covariance_time_s = 0.0;
   int num_views_total = 0;
-  int num_views_left = 0;    // views used by the left camera
+  int num_views_left = 0;  // views used by the left camera
   int num_views_right = 0;
   int num_views_both = 0;
-  int num_corners_used = 0;  // corner observations (both cameras) in the final solve
+  int num_corners_used =
+      0;  // corner observations (both cameras) in the final solve
   int num_corners_rejected = 0;
   int outlier_rounds = 0;
   // RMS of the inlier reprojection errors, in pixels. Per point is OpenCV's

@@ -1,12 +1,12 @@
 #include "solvers/stereo_report.h"
 
+#include <yaml-cpp/yaml.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
-
-#include <yaml-cpp/yaml.h>
 
 #include "calib/input_error.h"
 
@@ -20,7 +20,8 @@ void EmitCamera(YAML::Emitter& out, const CameraIntrinsics& c) {
   out << YAML::BeginMap;
   out << YAML::Key << "image_width" << YAML::Value << c.width;
   out << YAML::Key << "image_height" << YAML::Value << c.height;
-  out << YAML::Key << "intrinsics" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  out << YAML::Key << "intrinsics" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq;
   for (double p : c.params) out << p;
   out << YAML::EndSeq << YAML::EndMap;
 }
@@ -59,16 +60,21 @@ CameraIntrinsics ReadCamera(const YAML::Node& node, const std::string& file,
                     prefix + "image_width", "a positive integer");
   c.height = As<int>(Require(node, "image_height", file, prefix), file,
                      prefix + "image_height", "a positive integer");
-  if (c.width <= 0) throw InputError(file, prefix + "image_width", "a positive integer");
-  if (c.height <= 0) throw InputError(file, prefix + "image_height", "a positive integer");
-  const auto p = As<std::vector<double>>(Require(node, "intrinsics", file, prefix), file,
-                                         prefix + "intrinsics", "a list of 9 numbers");
+  if (c.width <= 0)
+    throw InputError(file, prefix + "image_width", "a positive integer");
+  if (c.height <= 0)
+    throw InputError(file, prefix + "image_height", "a positive integer");
+  const auto p =
+      As<std::vector<double>>(Require(node, "intrinsics", file, prefix), file,
+                              prefix + "intrinsics", "a list of 9 numbers");
   if (p.size() != 9) {
-    throw InputError(file, prefix + "intrinsics", "9 numbers [fx fy cx cy k1 k2 p1 p2 k3]",
+    throw InputError(file, prefix + "intrinsics",
+                     "9 numbers [fx fy cx cy k1 k2 p1 p2 k3]",
                      std::to_string(p.size()));
   }
   for (size_t i = 0; i < 9; ++i) {
-    if (!std::isfinite(p[i])) throw InputError(file, prefix + "intrinsics", "finite numbers");
+    if (!std::isfinite(p[i]))
+      throw InputError(file, prefix + "intrinsics", "finite numbers");
     c.params[i] = p[i];
   }
   if (!(c.fx() > 0 && c.fy() > 0)) {
@@ -85,16 +91,19 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   const CovarianceReport& cov = s.covariance;
   YAML::Emitter out;
   out.SetDoublePrecision(17);
-  out << YAML::Comment("mmcal stereo calibration; keys are documented in docs/formats.md");
+  out << YAML::Comment(
+      "mmcal stereo calibration; keys are documented in docs/formats.md");
   out << YAML::BeginMap;
   out << YAML::Key << "format" << YAML::Value << kStereoFormatName;
   out << YAML::Key << "format_version" << YAML::Value << kStereoFormatVersion;
   out << YAML::Key << "model" << YAML::Value << BrownConradyModel::kName;
-  out << YAML::Key << "parameter_order" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  out << YAML::Key << "parameter_order" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq;
   for (const char* n : kParameterOrder) out << n;
   out << YAML::EndSeq;
   out << YAML::Key << "pixel_convention" << YAML::Value
-      << "pixel centres at integer coordinates, (0,0) = centre of the top-left pixel";
+      << "pixel centres at integer coordinates, (0,0) = centre of the top-left "
+         "pixel";
   out << YAML::Key << "cameras" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "left" << YAML::Value;
   EmitCamera(out, result.rig.left);
@@ -104,12 +113,14 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   const Rigid3d& r = result.rig.right_from_left;
   const Eigen::Vector3d w = QuaternionToRotationVector(r.rotation);
   out << YAML::Key << "right_from_left" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow << YAML::BeginSeq
-      << r.rotation.x() << r.rotation.y() << r.rotation.z() << r.rotation.w() << YAML::EndSeq;
-  out << YAML::Key << "rotation_vector_rad" << YAML::Value << YAML::Flow << YAML::BeginSeq
-      << w.x() << w.y() << w.z() << YAML::EndSeq;
-  out << YAML::Key << "translation_m" << YAML::Value << YAML::Flow << YAML::BeginSeq
-      << r.translation.x() << r.translation.y() << r.translation.z() << YAML::EndSeq;
+  out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq << r.rotation.x() << r.rotation.y() << r.rotation.z()
+      << r.rotation.w() << YAML::EndSeq;
+  out << YAML::Key << "rotation_vector_rad" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq << w.x() << w.y() << w.z() << YAML::EndSeq;
+  out << YAML::Key << "translation_m" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq << r.translation.x() << r.translation.y()
+      << r.translation.z() << YAML::EndSeq;
   out << YAML::Key << "baseline_m" << YAML::Value << r.translation.norm();
   out << YAML::EndMap;
 
@@ -117,8 +128,10 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   out << YAML::Key << "ok" << YAML::Value << cov.ok;
   out << YAML::Key << "message" << YAML::Value << cov.message;
   out << YAML::Key << "tangent" << YAML::Value
-      << "intrinsics: the parameters themselves; right_from_left: rx ry rz = left "
-         "full-angle rotation vector (rad) of the correction R <- Exp(r) R, tx ty tz "
+      << "intrinsics: the parameters themselves; right_from_left: rx ry rz = "
+         "left "
+         "full-angle rotation vector (rad) of the correction R <- Exp(r) R, tx "
+         "ty tz "
          "additive (m); Ceres's half-angle quaternion tangent converted (x2)";
   out << YAML::Key << "variance_factor_px2" << YAML::Value << s.variance_factor;
   out << YAML::Key << "names" << YAML::Value << YAML::Flow << cov.names;
@@ -127,12 +140,14 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   out << YAML::Key << "sigma" << YAML::Value << YAML::Flow << YAML::BeginSeq;
   for (int i = 0; i < sig.size(); ++i) out << sig(i);
   out << YAML::EndSeq;
-  out << YAML::Key << "covariance_row_major" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  out << YAML::Key << "covariance_row_major" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq;
   for (int i = 0; i < cov.covariance.rows(); ++i) {
     for (int j = 0; j < cov.covariance.cols(); ++j) out << cov.covariance(i, j);
   }
   out << YAML::EndSeq;
-  out << YAML::Key << "unobservable" << YAML::Value << YAML::Flow << cov.unobservable;
+  out << YAML::Key << "unobservable" << YAML::Value << YAML::Flow
+      << cov.unobservable;
   out << YAML::EndMap;
 
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
@@ -147,8 +162,10 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   out << YAML::Key << "num_views_right" << YAML::Value << s.num_views_right;
   out << YAML::Key << "num_views_both" << YAML::Value << s.num_views_both;
   out << YAML::Key << "num_corners_used" << YAML::Value << s.num_corners_used;
-  out << YAML::Key << "num_corners_rejected" << YAML::Value << s.num_corners_rejected;
-  out << YAML::Key << "rms_reproj_px_per_point" << YAML::Value << s.rms_reproj_px_per_point;
+  out << YAML::Key << "num_corners_rejected" << YAML::Value
+      << s.num_corners_rejected;
+  out << YAML::Key << "rms_reproj_px_per_point" << YAML::Value
+      << s.rms_reproj_px_per_point;
   out << YAML::Key << "rms_reproj_px_per_coordinate" << YAML::Value
       << s.rms_reproj_px_per_coordinate;
   out << YAML::Key << "rms_reproj_px_per_point_left" << YAML::Value
@@ -157,18 +174,19 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
       << s.rms_reproj_px_per_point_right;
   out << YAML::Key << "per_view" << YAML::Value << YAML::BeginSeq;
   for (const ViewStatistics& v : s.views) {
-    out << YAML::Flow << YAML::BeginMap << YAML::Key << "view" << YAML::Value << v.name
-        << YAML::Key << "camera" << YAML::Value << v.camera << YAML::Key << "corners"
-        << YAML::Value << v.num_corners << YAML::Key << "rejected" << YAML::Value
-        << v.num_rejected << YAML::Key << "rms_reproj_px" << YAML::Value << v.rms_reproj_px
-        << YAML::EndMap;
+    out << YAML::Flow << YAML::BeginMap << YAML::Key << "view" << YAML::Value
+        << v.name << YAML::Key << "camera" << YAML::Value << v.camera
+        << YAML::Key << "corners" << YAML::Value << v.num_corners << YAML::Key
+        << "rejected" << YAML::Value << v.num_rejected << YAML::Key
+        << "rms_reproj_px" << YAML::Value << v.rms_reproj_px << YAML::EndMap;
   }
   out << YAML::EndSeq;
   out << YAML::Key << "rejected_corners" << YAML::Value << YAML::BeginSeq;
   for (const RejectedCorner& c : s.rejected) {
     out << YAML::Flow << YAML::BeginMap << YAML::Key << "view" << YAML::Value
-        << (c.view < static_cast<int>(inputs.view_names.size()) ? inputs.view_names[c.view]
-                                                              : std::to_string(c.view))
+        << (c.view < static_cast<int>(inputs.view_names.size())
+                ? inputs.view_names[c.view]
+                : std::to_string(c.view))
         << YAML::Key << "camera" << YAML::Value << (c.right ? "right" : "left")
         << YAML::Key << "corner_id" << YAML::Value << c.corner_id << YAML::Key
         << "residual_px" << YAML::Value << c.residual_px << YAML::EndMap;
@@ -191,33 +209,38 @@ StereoRig ReadStereoCalibrationYaml(const std::string& path) {
   try {
     root = YAML::LoadFile(path);
   } catch (const YAML::BadFile&) {
-    throw InputError(path, "(file)", "a readable mmcal stereo.yaml", "cannot open it");
+    throw InputError(path, "(file)", "a readable mmcal stereo.yaml",
+                     "cannot open it");
   } catch (const YAML::Exception& e) {
     throw InputError(path, "(file)", "valid YAML", e.what());
   }
   if (!root.IsMap()) throw InputError(path, "(file)", "a YAML mapping");
-  const std::string format =
-      As<std::string>(Require(root, "format", path, ""), path, "format", "a string");
+  const std::string format = As<std::string>(Require(root, "format", path, ""),
+                                             path, "format", "a string");
   if (format != kStereoFormatName) {
     throw InputError(path, "format", std::string("'") + kStereoFormatName + "'",
                      "'" + format + "'");
   }
-  const int version =
-      As<int>(Require(root, "format_version", path, ""), path, "format_version", "an integer");
+  const int version = As<int>(Require(root, "format_version", path, ""), path,
+                              "format_version", "an integer");
   if (version != kStereoFormatVersion) {
-    throw InputError(path, "format_version", std::to_string(kStereoFormatVersion),
+    throw InputError(path, "format_version",
+                     std::to_string(kStereoFormatVersion),
                      std::to_string(version));
   }
-  const std::string model =
-      As<std::string>(Require(root, "model", path, ""), path, "model", "a string");
+  const std::string model = As<std::string>(Require(root, "model", path, ""),
+                                            path, "model", "a string");
   if (model != BrownConradyModel::kName) {
-    throw InputError(path, "model", std::string("'") + BrownConradyModel::kName + "'",
+    throw InputError(path, "model",
+                     std::string("'") + BrownConradyModel::kName + "'",
                      "'" + model + "'");
   }
   const YAML::Node cameras = Require(root, "cameras", path, "");
   StereoRig rig;
-  rig.left = ReadCamera(Require(cameras, "left", path, "cameras."), path, "cameras.left.");
-  rig.right = ReadCamera(Require(cameras, "right", path, "cameras."), path, "cameras.right.");
+  rig.left = ReadCamera(Require(cameras, "left", path, "cameras."), path,
+                        "cameras.left.");
+  rig.right = ReadCamera(Require(cameras, "right", path, "cameras."), path,
+                         "cameras.right.");
   const YAML::Node pose = Require(root, "right_from_left", path, "");
   const auto q = As<std::vector<double>>(
       Require(pose, "quaternion_xyzw", path, "right_from_left."), path,
@@ -225,11 +248,14 @@ StereoRig ReadStereoCalibrationYaml(const std::string& path) {
   const auto t = As<std::vector<double>>(
       Require(pose, "translation_m", path, "right_from_left."), path,
       "right_from_left.translation_m", "3 numbers");
-  if (q.size() != 4) throw InputError(path, "right_from_left.quaternion_xyzw", "4 numbers");
-  if (t.size() != 3) throw InputError(path, "right_from_left.translation_m", "3 numbers");
+  if (q.size() != 4)
+    throw InputError(path, "right_from_left.quaternion_xyzw", "4 numbers");
+  if (t.size() != 3)
+    throw InputError(path, "right_from_left.translation_m", "3 numbers");
   const Eigen::Quaterniond quat(q[3], q[0], q[1], q[2]);
   if (!(std::abs(quat.norm() - 1.0) < 1e-6)) {
-    throw InputError(path, "right_from_left.quaternion_xyzw", "a unit quaternion");
+    throw InputError(path, "right_from_left.quaternion_xyzw",
+                     "a unit quaternion");
   }
   rig.right_from_left = Rigid3d(quat, Eigen::Vector3d(t[0], t[1], t[2]));
   if (!rig.right_from_left.translation.allFinite()) {
@@ -243,21 +269,23 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   const CovarianceReport& cov = s.covariance;
   const Eigen::VectorXd sig = cov.ok ? cov.Sigmas() : Eigen::VectorXd();
   std::ostringstream o;
-  o << "Stereo calibration: " << (s.usable ? "usable" : "NOT USABLE") << " (" << s.message
-    << ")\n";
-  o << "  views " << s.num_views_total << " (left " << s.num_views_left << ", right "
-    << s.num_views_right << ", both " << s.num_views_both << "), corners used "
-    << s.num_corners_used << ", rejected " << s.num_corners_rejected << " in "
-    << s.outlier_rounds << " rounds\n";
-  o << "  RMS reprojection: " << Sprintf("%.4f px per point, %.4f px per coordinate",
-                                         s.rms_reproj_px_per_point,
-                                         s.rms_reproj_px_per_coordinate)
-    << Sprintf(" (left %.4f, right %.4f per point)\n", s.rms_reproj_px_per_point_left,
-               s.rms_reproj_px_per_point_right);
-  o << "  solve " << Sprintf("%.3f s, covariance %.3f s", s.solve_time_s, s.covariance_time_s)
+  o << "Stereo calibration: " << (s.usable ? "usable" : "NOT USABLE") << " ("
+    << s.message << ")\n";
+  o << "  views " << s.num_views_total << " (left " << s.num_views_left
+    << ", right " << s.num_views_right << ", both " << s.num_views_both
+    << "), corners used " << s.num_corners_used << ", rejected "
+    << s.num_corners_rejected << " in " << s.outlier_rounds << " rounds\n";
+  o << "  RMS reprojection: "
+    << Sprintf("%.4f px per point, %.4f px per coordinate",
+               s.rms_reproj_px_per_point, s.rms_reproj_px_per_coordinate)
+    << Sprintf(" (left %.4f, right %.4f per point)\n",
+               s.rms_reproj_px_per_point_left, s.rms_reproj_px_per_point_right);
+  o << "  solve "
+    << Sprintf("%.3f s, covariance %.3f s", s.solve_time_s, s.covariance_time_s)
     << ", " << s.iterations << " iterations, " << s.termination
     << Sprintf(", sigma0 %.4f px\n", std::sqrt(s.variance_factor));
-  o << "\n  Intrinsics (value +- 1-sigma)      left                        right\n";
+  o << "\n  Intrinsics (value +- 1-sigma)      left                        "
+       "right\n";
   for (int i = 0; i < 9; ++i) {
     const std::string n = kParameterOrder[i];
     const int li = cov.IndexOf("left_" + n), ri = cov.IndexOf("right_" + n);
@@ -266,25 +294,29 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
       if (!cov.ok) return Sprintf("%14.6f %-12s", v, "+- ?");
       return Sprintf("%14.6f +- %-9.6f", v, sig(idx));
     };
-    o << "  " << n << std::string(30 - n.size(), ' ') << cell(result.rig.left.params[i], li)
-      << "  " << cell(result.rig.right.params[i], ri) << "\n";
+    o << "  " << n << std::string(30 - n.size(), ' ')
+      << cell(result.rig.left.params[i], li) << "  "
+      << cell(result.rig.right.params[i], ri) << "\n";
   }
   o << "\n  right_from_left (x_right = R x_left + T)\n";
-  const Eigen::Vector3d w = QuaternionToRotationVector(result.rig.right_from_left.rotation);
+  const Eigen::Vector3d w =
+      QuaternionToRotationVector(result.rig.right_from_left.rotation);
   const char* rot_names[3] = {"omega (rx)", "phi (ry)", "kappa (rz)"};
   const char* t_names[3] = {"X (tx)", "Y (ty)", "Z (tz)"};
   const int r0 = cov.IndexOf("right_from_left_rx");
   for (int k = 0; k < 3; ++k) {
     const double sr = (cov.ok && r0 >= 0) ? sig(r0 + k) : std::nan("");
-    o << "  " << rot_names[k] << std::string(18 - std::string(rot_names[k]).size(), ' ')
+    o << "  " << rot_names[k]
+      << std::string(18 - std::string(rot_names[k]).size(), ' ')
       << Sprintf("%12.6f +- %-9.6f rad", w(k), sr)
       << Sprintf("   %10.5f +- %.5f deg\n", w(k) * 180 / M_PI, sr * 180 / M_PI);
   }
   for (int k = 0; k < 3; ++k) {
     const double st = (cov.ok && r0 >= 0) ? sig(r0 + 3 + k) : std::nan("");
-    o << "  " << t_names[k] << std::string(18 - std::string(t_names[k]).size(), ' ')
-      << Sprintf("%12.4f +- %-9.4f mm\n", 1e3 * result.rig.right_from_left.translation(k),
-                 1e3 * st);
+    o << "  " << t_names[k]
+      << std::string(18 - std::string(t_names[k]).size(), ' ')
+      << Sprintf("%12.4f +- %-9.4f mm\n",
+                 1e3 * result.rig.right_from_left.translation(k), 1e3 * st);
   }
   o << Sprintf("  baseline          %12.4f mm\n",
                1e3 * result.rig.right_from_left.translation.norm());
@@ -295,13 +327,15 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   }
   // The worst views, so a bad one stands out.
   std::vector<ViewStatistics> views = s.views;
-  std::sort(views.begin(), views.end(), [](const ViewStatistics& a, const ViewStatistics& b) {
-    return a.rms_reproj_px > b.rms_reproj_px;
-  });
+  std::sort(views.begin(), views.end(),
+            [](const ViewStatistics& a, const ViewStatistics& b) {
+              return a.rms_reproj_px > b.rms_reproj_px;
+            });
   o << "\n  worst views (RMS per point):";
   for (size_t i = 0; i < std::min<size_t>(5, views.size()); ++i) {
     o << " " << views[i].name << "/" << views[i].camera
-      << Sprintf(" %.3f px (%d rejected)", views[i].rms_reproj_px, views[i].num_rejected)
+      << Sprintf(" %.3f px (%d rejected)", views[i].rms_reproj_px,
+                 views[i].num_rejected)
       << (i + 1 < std::min<size_t>(5, views.size()) ? "," : "");
   }
   o << "\n";

@@ -21,7 +21,7 @@ constexpr int kStereoFormatVersion = 1;
 
 // Names of the inputs, recorded in the file.
 struct StereoInputs {
-  std::string left;    // directory or glob
+  std::string left;  // directory or glob
   std::string right;
   std::string target;  // target YAML
   std::vector<std::string> view_names;

@@ -1,10 +1,10 @@
 #include "solvers/stereo_report.h"
 
-#include <filesystem>
-#include <fstream>
-
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+#include <fstream>
 
 #include "calib/input_error.h"
 #include "datasets/synthetic_boards.h"
@@ -24,7 +24,8 @@ class StereoReportTest : public ::testing::Test {
     sim.num_views = 6;
     sim.seed = 3;
     const auto board = ChessboardCorners(6, 8, 0.05);
-    const SyntheticBoardData data = MakeSyntheticBoardViews(PaperStereoRig(), board, sim);
+    const SyntheticBoardData data =
+        MakeSyntheticBoardViews(PaperStereoRig(), board, sim);
     result_ = CalibrateStereo(board, data.views, 1280, 720, 1280, 720, {}, {});
     ASSERT_TRUE(result_.summary.usable) << result_.summary.message;
   }
@@ -39,17 +40,22 @@ class StereoReportTest : public ::testing::Test {
 };
 
 TEST_F(StereoReportTest, YamlRoundTripsTheRig) {
-  const std::string path = Write("stereo.yaml", StereoCalibrationYaml(result_, {}));
+  const std::string path =
+      Write("stereo.yaml", StereoCalibrationYaml(result_, {}));
   const StereoRig back = ReadStereoCalibrationYaml(path);
   for (int i = 0; i < 9; ++i) {
-    EXPECT_NEAR(back.left.params[i], result_.rig.left.params[i],
-                kRoundTripTolerance * (1 + std::abs(result_.rig.left.params[i])));
-    EXPECT_NEAR(back.right.params[i], result_.rig.right.params[i],
-                kRoundTripTolerance * (1 + std::abs(result_.rig.right.params[i])));
+    EXPECT_NEAR(
+        back.left.params[i], result_.rig.left.params[i],
+        kRoundTripTolerance * (1 + std::abs(result_.rig.left.params[i])));
+    EXPECT_NEAR(
+        back.right.params[i], result_.rig.right.params[i],
+        kRoundTripTolerance * (1 + std::abs(result_.rig.right.params[i])));
   }
   EXPECT_EQ(back.left.width, 1280);
   EXPECT_EQ(back.right.height, 720);
-  EXPECT_LT(LeftTangentError(back.right_from_left, result_.rig.right_from_left).norm(), 1e-14);
+  EXPECT_LT(LeftTangentError(back.right_from_left, result_.rig.right_from_left)
+                .norm(),
+            1e-14);
   // The covariance is there, with one name and sigma per free parameter.
   const YAML::Node root = YAML::LoadFile(path);
   const size_t n = root["uncertainty"]["names"].size();
@@ -87,7 +93,8 @@ TEST_F(StereoReportTest, WrongVersionFormatOrMissingKeyNamesTheKey) {
     ReadStereoCalibrationYaml((dir_ / "does_not_exist.yaml").string());
     ADD_FAILURE();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("does_not_exist.yaml"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("does_not_exist.yaml"),
+              std::string::npos);
   }
 }
 

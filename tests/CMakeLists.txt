@@ -2,3 +2,8 @@
 # for the sanitizer build).
 mmcal_add_test(stereo_calibration_test SOURCES stereo_calibration_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
+
+# The mmcal program run as a user runs it (bad inputs, a rendered capture).
+mmcal_add_test(cli_test SOURCES cli_test.cc LIBS mmcal_datasets LABEL system)
+target_compile_definitions(cli_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(cli_test mmcal)

@@ -32,7 +32,8 @@ inline double ChiSquareQuantile(double dof, double p) {
 // 95 % band of the mean of `draws` NEES values with `dof` degrees of freedom.
 inline std::pair<double, double> MeanNeesBand95(int draws, int dof) {
   const double n = static_cast<double>(draws) * dof;
-  return {ChiSquareQuantile(n, 0.025) / draws, ChiSquareQuantile(n, 0.975) / draws};
+  return {ChiSquareQuantile(n, 0.025) / draws,
+          ChiSquareQuantile(n, 0.975) / draws};
 }
 
 }  // namespace mmcal

@@ -2,14 +2,15 @@
 // paper's rig as truth (datasets/synthetic_boards.h), recovered within the
 // tolerances of the Foundation issue, with and without gross outliers; and
 // the honesty of the reported covariance (mean NEES over seeded draws).
+#include "solvers/stereo_calibration.h"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <set>
 #include <tuple>
 
-#include <gtest/gtest.h>
-
 #include "datasets/synthetic_boards.h"
-#include "solvers/stereo_calibration.h"
 #include "tests/chi_square.h"
 
 namespace mmcal {
@@ -34,7 +35,9 @@ constexpr double kDeg = M_PI / 180.0;
 // print). With 25 views its focal lengths come out with sigma ~0.19 px, so
 // the 0.5 px tolerance is 2.6 sigma; the 8 x 11 board of 60 mm squares gives
 // 0.30 px and fails it for one seed in five.
-std::vector<Eigen::Vector3d> Board() { return ChessboardCorners(11, 15, 0.045); }
+std::vector<Eigen::Vector3d> Board() {
+  return ChessboardCorners(11, 15, 0.045);
+}
 
 void ExpectRigNear(const StereoRig& estimate, const CovarianceReport& cov,
                    const StereoRig& truth) {
@@ -46,21 +49,26 @@ void ExpectRigNear(const StereoRig& estimate, const CovarianceReport& cov,
     EXPECT_NEAR(est->cx(), tru->cx(), kPrincipalPointTolerancePx) << name;
     EXPECT_NEAR(est->cy(), tru->cy(), kPrincipalPointTolerancePx) << name;
   }
-  const double baseline_est = Inverse(estimate.right_from_left).translation.norm();
-  const double baseline_true = Inverse(truth.right_from_left).translation.norm();
+  const double baseline_est =
+      Inverse(estimate.right_from_left).translation.norm();
+  const double baseline_true =
+      Inverse(truth.right_from_left).translation.norm();
   EXPECT_NEAR(baseline_est, baseline_true, kBaselineToleranceM);
   const Eigen::Vector3d e_rot =
-      LeftTangentError(estimate.right_from_left, truth.right_from_left).head<3>();
+      LeftTangentError(estimate.right_from_left, truth.right_from_left)
+          .head<3>();
   const int r0 = cov.IndexOf("right_from_left_rx");
   ASSERT_GE(r0, 0);
   const Eigen::Matrix3d s_rot = cov.covariance.block<3, 3>(r0, r0);
   EXPECT_LT(e_rot.dot(s_rot.ldlt().solve(e_rot)), kRotationChi2_3dof_9973);
-  std::printf("stereo rotation error %.4f deg (reported RMS %.4f deg), baseline "
-              "error %.4f mm, fx errors %.3f / %.3f px\n",
-              e_rot.norm() / kDeg, std::sqrt(s_rot.trace()) / kDeg,
-              1e3 * std::abs(Inverse(estimate.right_from_left).translation.norm() -
-                             Inverse(truth.right_from_left).translation.norm()),
-              estimate.left.fx() - truth.left.fx(), estimate.right.fx() - truth.right.fx());
+  std::printf(
+      "stereo rotation error %.4f deg (reported RMS %.4f deg), baseline "
+      "error %.4f mm, fx errors %.3f / %.3f px\n",
+      e_rot.norm() / kDeg, std::sqrt(s_rot.trace()) / kDeg,
+      1e3 * std::abs(Inverse(estimate.right_from_left).translation.norm() -
+                     Inverse(truth.right_from_left).translation.norm()),
+      estimate.left.fx() - truth.left.fx(),
+      estimate.right.fx() - truth.right.fx());
 }
 
 SyntheticBoardData MakeData(uint64_t seed, double outlier_fraction) {
@@ -77,36 +85,41 @@ SyntheticBoardData MakeData(uint64_t seed, double outlier_fraction) {
 TEST(StereoCalibration, RecoversThePaperRigFromNoisyCorners) {
   const StereoRig truth = PaperStereoRig();
   const SyntheticBoardData data = MakeData(7, 0.0);
-  const StereoCalibrationResult result = CalibrateStereo(
-      Board(), data.views, 1280, 720, 1280, 720, {}, {});
+  const StereoCalibrationResult result =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, {});
   ASSERT_TRUE(result.summary.usable) << result.summary.message;
   ExpectRigNear(result.rig, result.summary.covariance, truth);
   // With 0.3 px per coordinate, the per-coordinate RMS is about 0.3 px.
   EXPECT_NEAR(result.summary.rms_reproj_px_per_coordinate, 0.3, 0.02);
   EXPECT_NEAR(result.summary.rms_reproj_px_per_point,
-              std::sqrt(2.0) * result.summary.rms_reproj_px_per_coordinate, 1e-12);
+              std::sqrt(2.0) * result.summary.rms_reproj_px_per_coordinate,
+              1e-12);
   EXPECT_NEAR(std::sqrt(result.summary.variance_factor), 0.3, 0.02);
-  EXPECT_TRUE(result.summary.covariance.ok) << result.summary.covariance.message;
+  EXPECT_TRUE(result.summary.covariance.ok)
+      << result.summary.covariance.message;
 }
 
 TEST(StereoCalibration, RejectsGrossOutliersAndStillRecoversTheRig) {
   const StereoRig truth = PaperStereoRig();
   const SyntheticBoardData data = MakeData(11, 0.02);
   ASSERT_GT(data.outliers.size(), 50u);
-  const StereoCalibrationResult result = CalibrateStereo(
-      Board(), data.views, 1280, 720, 1280, 720, {}, {});
+  const StereoCalibrationResult result =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, {});
   ASSERT_TRUE(result.summary.usable) << result.summary.message;
   ExpectRigNear(result.rig, result.summary.covariance, truth);
   std::set<std::tuple<int, bool, int>> planted, rejected;
-  for (const auto& o : data.outliers) planted.insert({o.view, o.right, o.index});
-  for (const auto& r : result.summary.rejected) rejected.insert({r.view, r.right, r.index});
+  for (const auto& o : data.outliers)
+    planted.insert({o.view, o.right, o.index});
+  for (const auto& r : result.summary.rejected)
+    rejected.insert({r.view, r.right, r.index});
   int caught = 0;
   for (const auto& p : planted) caught += rejected.count(p);
   const double recall = static_cast<double>(caught) / planted.size();
   EXPECT_GE(recall, kMinOutlierRecall);
   // And the rejection did not eat the inliers: at most 0.5 % of them.
   const int false_rejections = static_cast<int>(rejected.size()) - caught;
-  const int total = result.summary.num_corners_used + result.summary.num_corners_rejected;
+  const int total =
+      result.summary.num_corners_used + result.summary.num_corners_rejected;
   EXPECT_LE(false_rejections, 0.005 * total);
   RecordProperty("outliers_planted", static_cast<int>(planted.size()));
   RecordProperty("outliers_caught", caught);
@@ -137,14 +150,16 @@ TEST(StereoCalibration, CovarianceIsHonestOverFiftyDraws) {
     const SyntheticBoardData data = MakeData(1000 + draw, 0.0);
     const StereoCalibrationResult result =
         CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, options);
-    ASSERT_TRUE(result.summary.usable) << "draw " << draw << ": " << result.summary.message;
+    ASSERT_TRUE(result.summary.usable)
+        << "draw " << draw << ": " << result.summary.message;
     const CovarianceReport& cov = result.summary.covariance;
     ASSERT_TRUE(cov.ok);
     const int rig0 = cov.IndexOf("right_from_left_rx");
     ASSERT_GE(rig0, 0);
     const Eigen::Matrix<double, 6, 1> e_rig =
         LeftTangentError(result.rig.right_from_left, truth.right_from_left);
-    const Eigen::Matrix<double, 6, 6> s_rig = cov.covariance.block<6, 6>(rig0, rig0);
+    const Eigen::Matrix<double, 6, 6> s_rig =
+        cov.covariance.block<6, 6>(rig0, rig0);
     nees_rig += e_rig.dot(s_rig.ldlt().solve(e_rig));
     for (auto [prefix, est, tru, acc] :
          {std::tuple{"left_", &result.rig.left, &truth.left, &nees_left},
@@ -165,10 +180,11 @@ TEST(StereoCalibration, CovarianceIsHonestOverFiftyDraws) {
   RecordProperty("mean_nees_right_from_left", std::to_string(nees_rig));
   RecordProperty("mean_nees_left_intrinsics", std::to_string(nees_left));
   RecordProperty("mean_nees_right_intrinsics", std::to_string(nees_right));
-  std::printf("mean NEES over %d draws: right_from_left %.3f (band %.3f..%.3f), "
-              "left K %.3f, right K %.3f (band %.3f..%.3f)\n",
-              kDraws, nees_rig, band6.first, band6.second, nees_left, nees_right,
-              band4.first, band4.second);
+  std::printf(
+      "mean NEES over %d draws: right_from_left %.3f (band %.3f..%.3f), "
+      "left K %.3f, right K %.3f (band %.3f..%.3f)\n",
+      kDraws, nees_rig, band6.first, band6.second, nees_left, nees_right,
+      band4.first, band4.second);
   EXPECT_GT(nees_rig, band6.first);
   EXPECT_LT(nees_rig, band6.second);
   EXPECT_GT(nees_left, band4.first);
@@ -190,7 +206,8 @@ TEST(StereoCalibration, TooFewViewsIsReportedNotSolved) {
   const StereoCalibrationResult result =
       CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, {});
   EXPECT_FALSE(result.summary.usable);
-  EXPECT_NE(result.summary.message.find("too few usable views"), std::string::npos)
+  EXPECT_NE(result.summary.message.find("too few usable views"),
+            std::string::npos)
       << result.summary.message;
 }
 
