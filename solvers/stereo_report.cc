@@ -7,11 +7,14 @@
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include "calib/input_error.h"
 
 namespace mmcal {
 namespace {
+
+constexpr double kStrongCorrelation = 0.9;
 
 constexpr const char* kParameterOrder[9] = {"fx", "fy", "cx", "cy", "k1",
                                             "k2", "p1", "p2", "k3"};
@@ -144,6 +147,13 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
       << YAML::BeginSeq;
   for (int i = 0; i < cov.covariance.rows(); ++i) {
     for (int j = 0; j < cov.covariance.cols(); ++j) out << cov.covariance(i, j);
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "correlation_row_major" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq;
+  const Eigen::MatrixXd corr = cov.Correlation();
+  for (int i = 0; i < corr.rows(); ++i) {
+    for (int j = 0; j < corr.cols(); ++j) out << corr(i, j);
   }
   out << YAML::EndSeq;
   out << YAML::Key << "unobservable" << YAML::Value << YAML::Flow
@@ -320,6 +330,28 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   }
   o << Sprintf("  baseline          %12.4f mm\n",
                1e3 * result.rig.right_from_left.translation.norm());
+  if (cov.ok) {
+    // The strongest correlations: the pairs the data barely tell apart.
+    const Eigen::MatrixXd corr = cov.Correlation();
+    std::vector<std::tuple<double, int, int>> strong;
+    for (int i = 0; i < corr.rows(); ++i) {
+      for (int j = i + 1; j < corr.cols(); ++j) {
+        if (std::abs(corr(i, j)) >= kStrongCorrelation) {
+          strong.emplace_back(std::abs(corr(i, j)), i, j);
+        }
+      }
+    }
+    std::sort(strong.rbegin(), strong.rend());
+    o << "\n  correlations |rho| >= " << kStrongCorrelation
+      << " (full matrix in stereo.yaml):";
+    if (strong.empty()) o << " none";
+    for (size_t k = 0; k < std::min<size_t>(8, strong.size()); ++k) {
+      const auto [a, i, j] = strong[k];
+      o << (k ? "," : "") << " " << cov.names[i] << "~" << cov.names[j]
+        << Sprintf(" %+.3f", corr(i, j));
+    }
+    o << "\n";
+  }
   if (!cov.unobservable.empty()) {
     o << "  unobservable:";
     for (const auto& u : cov.unobservable) o << " " << u << ";";
