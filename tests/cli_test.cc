@@ -322,6 +322,34 @@ TEST_F(CalibrateStereoCli, UnreadableImage) {
       {(right_ / "x.png").string(), "cannot read the image", "expected a PNG"});
 }
 
+// A BMP header that claims 100000 x 100000 pixels: OpenCV throws rather than
+// returning no image.
+TEST_F(CalibrateStereoCli, ImageHeaderClaimingTooManyPixels) {
+  WriteBlank(left_, 2);
+  WriteBlank(right_, 1);
+  std::string bmp = "BM";
+  const auto put32 = [&bmp](uint32_t v) {
+    for (int k = 0; k < 4; ++k) bmp += static_cast<char>((v >> (8 * k)) & 0xff);
+  };
+  const auto put16 = [&bmp](uint16_t v) {
+    bmp += static_cast<char>(v & 0xff);
+    bmp += static_cast<char>(v >> 8);
+  };
+  put32(54);                             // file size
+  put32(0);                              // reserved
+  put32(54);                             // pixel data offset
+  put32(40);                             // BITMAPINFOHEADER size
+  put32(100000);                         // width
+  put32(100000);                         // height
+  put16(1);                              // planes
+  put16(24);                             // bits per pixel
+  for (int k = 0; k < 6; ++k) put32(0);  // no compression, sizes, palette
+  WriteText(right_ / "huge.bmp", bmp);
+  ExpectRefused(
+      Run(), kExitBadInput,
+      {(right_ / "huge.bmp").string(), "cannot read the image", "2^30 pixels"});
+}
+
 TEST_F(CalibrateStereoCli, BadFlagValue) {
   WriteBlank(left_, 3);
   WriteBlank(right_, 3);
@@ -337,8 +365,11 @@ TEST_F(CalibrateStereoCli, BadFlagValue) {
 // Two good pairs: detection succeeds but the solve is refused.
 TEST_F(CalibrateStereoCli, FewerThanThreeUsableViews) {
   ASSERT_NO_FATAL_FAILURE(WriteRenderedPairs(2));
-  ExpectRefused(Run(), kExitSolveRefused,
+  const RunResult r = Run();
+  ExpectRefused(r, kExitSolveRefused,
                 {"too few usable views", "left 2", "need 3", "no output"});
+  // Refused before solving: no report of a non-existent estimate.
+  EXPECT_FALSE(Contains(r.output, "nan")) << r.output;
 }
 
 TEST_F(CalibrateStereoCli, RenderedCaptureCalibrates) {

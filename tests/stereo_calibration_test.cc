@@ -19,14 +19,15 @@ namespace {
 constexpr double kFocalTolerancePx = 0.5;
 constexpr double kPrincipalPointTolerancePx = 1.0;
 constexpr double kBaselineToleranceM = 0.2e-3;
-// The Foundation issue asks for 0.02 deg on the stereo rotation. For this rig
-// (tangential distortion estimated, which correlates with the principal
-// points and so with the relative rotation) the Cramer-Rao bound of 25 views
-// at 0.3 px is itself 0.015-0.02 deg RMS (total angle), and the NEES test
-// below shows the reported covariance is honest, so no estimator meets 0.02
-// deg reliably. This test asserts the rotation error inside the 99.73 %
-// ellipsoid of the reported covariance instead and prints the angle; the
-// 0.02 deg figure stays an open target (docs/stereo-calibration.md).
+// The Foundation issue asks for 0.02 deg on the stereo rotation. With 25
+// views at 0.3 px the reported RMS of the rotation error (total angle) is
+// 0.015-0.023 deg for every board geometry tried (11x8 to 20x14 corners,
+// tilts to 55 deg, distances 0.5-1.2 or 0.5-2.5 m), and the NEES test below
+// shows that covariance is honest, so 0.02 deg is at or below one sigma and
+// no estimator meets it reliably (measured: 4 of 12 seeds exceed it). This
+// test asserts the rotation error inside the 99.73 % ellipsoid of the
+// reported covariance instead and prints the angle; the 0.02 deg figure
+// stays an open target (docs/stereo-calibration.md).
 constexpr double kRotationChi2_3dof_9973 = 14.16;
 constexpr double kMinOutlierRecall = 0.95;
 constexpr double kDeg = M_PI / 180.0;
@@ -63,12 +64,15 @@ void ExpectRigNear(const StereoRig& estimate, const CovarianceReport& cov,
   EXPECT_LT(e_rot.dot(s_rot.ldlt().solve(e_rot)), kRotationChi2_3dof_9973);
   std::printf(
       "stereo rotation error %.4f deg (reported RMS %.4f deg), baseline "
-      "error %.4f mm, fx errors %.3f / %.3f px\n",
+      "error %.4f mm; left/right errors fx %.3f/%.3f fy %.3f/%.3f cx %.3f/%.3f "
+      "cy %.3f/%.3f px\n",
       e_rot.norm() / kDeg, std::sqrt(s_rot.trace()) / kDeg,
       1e3 * std::abs(Inverse(estimate.right_from_left).translation.norm() -
                      Inverse(truth.right_from_left).translation.norm()),
-      estimate.left.fx() - truth.left.fx(),
-      estimate.right.fx() - truth.right.fx());
+      estimate.left.fx() - truth.left.fx(), estimate.right.fx() - truth.right.fx(),
+      estimate.left.fy() - truth.left.fy(), estimate.right.fy() - truth.right.fy(),
+      estimate.left.cx() - truth.left.cx(), estimate.right.cx() - truth.right.cx(),
+      estimate.left.cy() - truth.left.cy(), estimate.right.cy() - truth.right.cy());
 }
 
 SyntheticBoardData MakeData(uint64_t seed, double outlier_fraction) {
@@ -121,6 +125,8 @@ TEST(StereoCalibration, RejectsGrossOutliersAndStillRecoversTheRig) {
   const int total =
       result.summary.num_corners_used + result.summary.num_corners_rejected;
   EXPECT_LE(false_rejections, 0.005 * total);
+  std::printf("outliers planted %zu, rejected %d (recall %.4f), inliers rejected %d of %d\n",
+              planted.size(), caught, recall, false_rejections, total);
   RecordProperty("outliers_planted", static_cast<int>(planted.size()));
   RecordProperty("outliers_caught", caught);
   RecordProperty("false_rejections", false_rejections);
