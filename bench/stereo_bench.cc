@@ -31,10 +31,6 @@
 // swings disturb less. The mmcal "solve" split is CalibrateStereo's
 // summary.solve_time_s, which runs from its start (initialisation included) to
 // the end of the last solve; "covariance" is summary.covariance_time_s.
-#include <benchmark/benchmark.h>
-#include <sys/resource.h>
-
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -43,16 +39,21 @@
 #include <cstring>
 #include <functional>
 #include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <benchmark/benchmark.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
-#include <string>
-#include <vector>
 
 #include "calib/rigid.h"
 #include "calib/stereo_rig.h"
 #include "datasets/synthetic_boards.h"
 #include "solvers/stereo_calibration.h"
+
+#include <sys/resource.h>
 
 namespace mmcal {
 namespace {

@@ -16,4 +16,8 @@ mmcal_add_test(calib_rigid_test SOURCES rigid_test.cc LIBS mmcal_calib)
 mmcal_add_test(calib_atomic_file_test SOURCES atomic_file_test.cc LIBS mmcal_calib)
 mmcal_add_test(calib_camera_io_test SOURCES camera_io_test.cc LIBS mmcal_calib)
 mmcal_add_test(calib_target_test SOURCES target_test.cc LIBS mmcal_calib)
-mmcal_add_test(calib_target_detector_test SOURCES target_detector_test.cc LIBS mmcal_calib)
+# The detector test renders its boards with datasets/board_renderer.h (a
+# test may reach up the layers; the calib library itself does not).
+mmcal_add_test(calib_target_detector_test SOURCES target_detector_test.cc
+  LIBS mmcal_calib mmcal_datasets)
+target_sources(mmcal_calib PRIVATE yaml_util.cc)

@@ -1,7 +1,6 @@
 #include "calib/atomic_file.h"
 
 #include <fcntl.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -10,6 +9,8 @@
 #include <system_error>
 
 #include "calib/input_error.h"
+
+#include <sys/stat.h>
 
 namespace mmcal {
 namespace {

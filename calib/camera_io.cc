@@ -11,10 +11,10 @@
 #include <utility>
 #include <vector>
 
-#include <glog/logging.h>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
+#include <glog/logging.h>
 #include <opencv2/calib3d.hpp>
 
 #include "calib/atomic_file.h"

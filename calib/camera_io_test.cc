@@ -13,11 +13,11 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <yaml-cpp/yaml.h>
-#include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/input_error.h"
 

@@ -22,33 +22,14 @@ double RadialSlope(const CameraIntrinsics& c, double r) {
 
 double RadialMap(const CameraIntrinsics& c, double r) {
   const double r2 = r * r;
-  return r * (1.0 + r2 * (c.params[Model::kK1] +
-                          r2 * (c.params[Model::kK2] +
-                                r2 * c.params[Model::kK3])));
+  return r *
+         (1.0 + r2 * (c.params[Model::kK1] +
+                      r2 * (c.params[Model::kK2] + r2 * c.params[Model::kK3])));
 }
 
 // Largest undistorted radius searched for a fold. Beyond 5 (a ray at 79 deg
 // off axis) no pinhole camera images anything useful.
 constexpr double kMaxSearchRadius = 5.0;
-
-double FoldRadius(const CameraIntrinsics& c) {
-  // Slope is a cubic in r^2: 400 samples then bisection find its first root.
-  constexpr int kSteps = 400;
-  double prev_r = 0.0;
-  for (int i = 1; i <= kSteps; ++i) {
-    const double r = kMaxSearchRadius * i / kSteps;
-    if (RadialSlope(c, r) <= 0.0) {
-      double lo = prev_r, hi = r;
-      for (int k = 0; k < 100; ++k) {
-        const double mid = 0.5 * (lo + hi);
-        (RadialSlope(c, mid) > 0.0 ? lo : hi) = mid;
-      }
-      return lo;
-    }
-    prev_r = r;
-  }
-  return std::numeric_limits<double>::infinity();
-}
 
 // Jacobian of (x, y) -> (xd, yd).
 Eigen::Matrix2d DistortionJacobian(const CameraIntrinsics& c, double x,
@@ -68,6 +49,25 @@ Eigen::Matrix2d DistortionJacobian(const CameraIntrinsics& c, double x,
 }
 
 }  // namespace
+
+double FoldRadius(const CameraIntrinsics& c) {
+  // Slope is a cubic in r^2: 400 samples then bisection find its first root.
+  constexpr int kSteps = 400;
+  double prev_r = 0.0;
+  for (int i = 1; i <= kSteps; ++i) {
+    const double r = kMaxSearchRadius * i / kSteps;
+    if (RadialSlope(c, r) <= 0.0) {
+      double lo = prev_r, hi = r;
+      for (int k = 0; k < 100; ++k) {
+        const double mid = 0.5 * (lo + hi);
+        (RadialSlope(c, mid) > 0.0 ? lo : hi) = mid;
+      }
+      return lo;
+    }
+    prev_r = r;
+  }
+  return std::numeric_limits<double>::infinity();
+}
 
 Eigen::Matrix3d CameraIntrinsics::K() const {
   Eigen::Matrix3d k = Eigen::Matrix3d::Identity();
@@ -94,8 +94,12 @@ std::optional<Eigen::Vector2d> CameraIntrinsics::Project(
 
 std::optional<Eigen::Vector2d> CameraIntrinsics::Unproject(
     const Eigen::Vector2d& uv) const {
+  return Unproject(uv, FoldRadius(*this));
+}
+
+std::optional<Eigen::Vector2d> CameraIntrinsics::Unproject(
+    const Eigen::Vector2d& uv, double fold) const {
   const Eigen::Vector2d target((uv.x() - cx()) / fx(), (uv.y() - cy()) / fy());
-  const double fold = FoldRadius(*this);
   if (std::isfinite(fold) && target.norm() >= RadialMap(*this, fold)) {
     return std::nullopt;
   }
@@ -171,8 +175,8 @@ LensMonotonicity CheckMonotonicity(const CameraIntrinsics& c) {
   for (int u = 0; u < c.width; u += kBorderStride) {
     for (double v : {0.0, c.height - 1.0}) {
       if (!check_ray(u, v)) {
-        msg << "distortion map not invertible towards pixel (" << u << ", "
-            << v << ")";
+        msg << "distortion map not invertible towards pixel (" << u << ", " << v
+            << ")";
         out.message = msg.str();
         return out;
       }
@@ -181,8 +185,8 @@ LensMonotonicity CheckMonotonicity(const CameraIntrinsics& c) {
   for (int v = 0; v < c.height; v += kBorderStride) {
     for (double u : {0.0, c.width - 1.0}) {
       if (!check_ray(u, v)) {
-        msg << "distortion map not invertible towards pixel (" << u << ", "
-            << v << ")";
+        msg << "distortion map not invertible towards pixel (" << u << ", " << v
+            << ")";
         out.message = msg.str();
         return out;
       }

@@ -79,7 +79,17 @@ struct CameraIntrinsics {
   // invertible: the pixel lies beyond the radius at which the distortion
   // folds back (see Monotonicity) or the iteration did not converge.
   std::optional<Eigen::Vector2d> Unproject(const Eigen::Vector2d& uv) const;
+  // The same with the lens's FoldRadius(*this) computed beforehand, for
+  // callers that unproject many pixels (finding the fold takes ~400
+  // polynomial evaluations). `fold_radius` must be FoldRadius(*this).
+  std::optional<Eigen::Vector2d> Unproject(const Eigen::Vector2d& uv,
+                                           double fold_radius) const;
 };
+
+// Undistorted normalised radius at which the radial map r (1 + k1 r^2 +
+// k2 r^4 + k3 r^6) stops increasing (its first maximum), searched up to
+// r = 5; +inf when it increases over that whole range.
+double FoldRadius(const CameraIntrinsics& camera);
 
 // Where a lens stops being one-to-one. The radial map r -> r (1 + k1 r^2 +
 // k2 r^4 + k3 r^6) is increasing up to fold_radius (undistorted, normalised)
@@ -90,8 +100,8 @@ struct CameraIntrinsics {
 // from the principal point to the image border.
 struct LensMonotonicity {
   bool monotonic_over_image = false;
-  double fold_radius = 0.0;            // +inf when the map never folds
-  double fold_radius_distorted = 0.0;  // +inf likewise
+  double fold_radius = 0.0;                 // +inf when the map never folds
+  double fold_radius_distorted = 0.0;       // +inf likewise
   double max_image_radius_distorted = 0.0;  // farthest image corner
   std::string message;                      // human-readable finding
 };

@@ -19,8 +19,8 @@ CameraIntrinsics MonotonicLens() {
 // The paper's published left-camera radial terms (Table 3), which fold.
 CameraIntrinsics PaperLens() {
   CameraIntrinsics c = MonotonicLens();
-  c.params = {755.7332, 749.3707, 671.2745, 279.3662, -0.4739, 0.0894,
-              0.0, 0.0, 0.0};
+  c.params = {755.7332, 749.3707, 671.2745, 279.3662, -0.4739,
+              0.0894,   0.0,      0.0,      0.0};
   return c;
 }
 
@@ -86,6 +86,26 @@ TEST(CameraIntrinsics, PaperLensFoldInsideTheImageIsReported) {
   const auto centre = c.Unproject(Eigen::Vector2d(c.cx(), c.cy()));
   ASSERT_TRUE(centre.has_value());
   EXPECT_NEAR(centre->norm(), 0.0, 1e-12);
+}
+
+// The overload with a precomputed fold radius gives the same rays, and the
+// same refusals beyond the fold.
+TEST(CameraIntrinsics, UnprojectWithPrecomputedFoldRadiusMatches) {
+  for (const CameraIntrinsics& c : {MonotonicLens(), PaperLens()}) {
+    const double fold = FoldRadius(c);
+    EXPECT_EQ(fold, CheckMonotonicity(c).fold_radius);
+    for (int v = 0; v < c.height; v += 37) {
+      for (int u = 0; u < c.width; u += 41) {
+        const Eigen::Vector2d uv(u, v);
+        const auto a = c.Unproject(uv);
+        const auto b = c.Unproject(uv, fold);
+        ASSERT_EQ(a.has_value(), b.has_value()) << uv.transpose();
+        if (a) {
+          EXPECT_EQ(*a, *b);
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -1,10 +1,11 @@
 // Detected calibration-target corners in one image, and stereo views.
 #pragma once
 
-#include <Eigen/Core>
-#include <Eigen/StdVector>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/StdVector>
 
 namespace mmcal {
 

@@ -1,10 +1,10 @@
 #include "calib/rigid.h"
 
-#include <glog/logging.h>
-
-#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <vector>
+
+#include <Eigen/Eigenvalues>
+#include <glog/logging.h>
 
 namespace mmcal {
 

@@ -20,9 +20,9 @@ TEST(Rigid3d, ComposeAndInverseHandComputed) {
   EXPECT_NEAR((a_from_b * p_in_b - p_in_a).norm(), 0, kTol);
   const Rigid3d identity = a_from_b * b_from_a;
   EXPECT_NEAR(identity.translation.norm(), 0, kTol);
-  EXPECT_NEAR(RotationAngleBetween(identity.rotation,
-                                   Eigen::Quaterniond::Identity()),
-              0, 1e-7);
+  EXPECT_NEAR(
+      RotationAngleBetween(identity.rotation, Eigen::Quaterniond::Identity()),
+      0, 1e-7);
 }
 
 TEST(Rigid3d, ParamsRoundTripInEigenOrder) {
@@ -40,8 +40,9 @@ TEST(Rigid3d, LeftTangentErrorIsFullAngle) {
                                                Eigen::Vector3d(0, 0, 0));
   const Eigen::Vector3d delta(0, 0.01, 0);
   Rigid3d est = truth;
-  est.rotation = Rigid3d::FromAngleAxis(delta, Eigen::Vector3d::Zero())
-                     .rotation * truth.rotation;
+  est.rotation =
+      Rigid3d::FromAngleAxis(delta, Eigen::Vector3d::Zero()).rotation *
+      truth.rotation;
   est.translation = Eigen::Vector3d(0.001, 0, 0);
   const auto e = LeftTangentError(est, truth);
   EXPECT_NEAR((e.head<3>() - delta).norm(), 0, 1e-12);

@@ -1,18 +1,16 @@
 #include "calib/target.h"
 
-#include <algorithm>
-#include <cmath>
-#include <filesystem>
-#include <fstream>
-#include <optional>
-#include <sstream>
-#include <system_error>
-
 #include <glog/logging.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <sstream>
+
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "calib/yaml_util.h"
 
 namespace mmcal {
 namespace {
@@ -27,10 +25,6 @@ constexpr int kMaxRowsOrCols = 1000;
 constexpr double kMaxEdgeM = 5.0;
 // Largest accepted gap-to-tag ratio.
 constexpr double kMaxTagSpacing = 10.0;
-
-const char* const kKnownFields[] = {
-    "type",       "rows",        "cols",      "square_size_m",
-    "tag_size_m", "tag_spacing", "tag_family"};
 
 std::string ExpectedCount(TargetType type) {
   return type == TargetType::kChessboard
@@ -62,54 +56,6 @@ bool IsSpacingOk(double v) {
 
 constexpr const char* kTag36h11Expected =
     "tag36h11 (the only family supported)";
-
-// Reads one scalar field of the target map.
-class FieldReader {
- public:
-  FieldReader(const std::string& path, const YAML::Node& root)
-      : path_(path), root_(root) {}
-
-  YAML::Node Required(const std::string& field,
-                      const std::string& expected) const {
-    const YAML::Node node = root_[field];
-    if (!node.IsDefined()) {
-      throw InputError(path_, field, expected, "nothing (field missing)");
-    }
-    if (node.IsNull()) {
-      throw InputError(path_, field, expected, "an empty value" + At(node));
-    }
-    if (!node.IsScalar()) {
-      throw InputError(
-          path_, field, expected,
-          std::string(node.IsMap() ? "a map" : "a sequence") + At(node));
-    }
-    return node;
-  }
-
-  template <typename T>
-  T Get(const std::string& field, const std::string& expected) const {
-    const YAML::Node node = Required(field, expected);
-    try {
-      return node.as<T>();
-    } catch (const YAML::Exception&) {
-      throw InputError(path_, field, expected,
-                       "'" + node.Scalar() + "'" + At(node));
-    }
-  }
-
-  bool Has(const std::string& field) const { return root_[field].IsDefined(); }
-
-  // " at line N" (1-based) when yaml-cpp knows where the node came from.
-  static std::string At(const YAML::Node& node) {
-    const YAML::Mark mark = node.Mark();
-    if (mark.is_null()) return "";
-    return " at line " + std::to_string(mark.line + 1);
-  }
-
- private:
-  const std::string& path_;
-  const YAML::Node& root_;
-};
 
 struct FieldProblem {
   std::string field;
@@ -222,41 +168,12 @@ bool TargetSpec::Check(std::string* why) const {
 }
 
 TargetSpec LoadTargetSpec(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw InputError(path + ": cannot open target file: " +
-                     (std::filesystem::exists(path, ec) ? "not a regular file"
-                                                        : "no such file"));
-  }
-  if (!std::ifstream(path).good()) {
-    throw InputError(path + ": cannot open target file: not readable");
-  }
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::ParserException& e) {
-    throw InputError(path + ":" + std::to_string(e.mark.line + 1) +
-                     ": not valid YAML: " + e.msg);
-  } catch (const YAML::Exception& e) {
-    throw InputError(path + ": cannot read target file: " + e.msg);
-  }
-  if (!root.IsMap()) {
-    throw InputError(path, "<document>",
-                     "a map of target fields (type, rows, ...)");
-  }
-  for (const auto& item : root) {
-    const std::string key = item.first.Scalar();
-    bool known = false;
-    for (const char* field : kKnownFields) known |= key == field;
-    if (!known) {
-      throw InputError(path, key,
-                       "one of type, rows, cols, square_size_m, tag_size_m, "
-                       "tag_spacing, tag_family",
-                       "an unknown field" + FieldReader::At(item.first));
-    }
-  }
+  const YAML::Node root = LoadYamlFile(path, "target file");
+  const YamlMapReader reader(path, root, "",
+                             "a map of target fields (type, rows, ...)");
+  reader.RejectUnknownKeys({"type", "rows", "cols", "square_size_m",
+                            "tag_size_m", "tag_spacing", "tag_family"});
 
-  const FieldReader reader(path, root);
   TargetSpec target;
   const std::string type_expected = "chessboard or aprilgrid";
   const std::string type = reader.Get<std::string>("type", type_expected);
@@ -265,16 +182,14 @@ TargetSpec LoadTargetSpec(const std::string& path) {
   } else if (type == "aprilgrid") {
     target.type = TargetType::kAprilGrid;
   } else {
-    throw InputError(path, "type", type_expected,
-                     "'" + type + "'" + FieldReader::At(root["type"]));
+    reader.Fail("type", type_expected, "'" + type + "'");
   }
 
   const auto read_count = [&](const std::string& field) {
     const std::string expected = ExpectedCount(target.type);
     const int v = reader.Get<int>(field, expected);
     if (v < 2 || v > kMaxRowsOrCols) {
-      throw InputError(path, field, expected,
-                       std::to_string(v) + FieldReader::At(root[field]));
+      reader.Fail(field, expected, std::to_string(v));
     }
     return v;
   };
@@ -284,8 +199,7 @@ TargetSpec LoadTargetSpec(const std::string& path) {
   const auto read_edge = [&](const std::string& field) {
     const double v = reader.Get<double>(field, ExpectedEdge());
     if (!IsEdgeOk(v)) {
-      throw InputError(path, field, ExpectedEdge(),
-                       root[field].Scalar() + FieldReader::At(root[field]));
+      reader.Fail(field, ExpectedEdge(), root[field].Scalar());
     }
     return v;
   };
@@ -295,18 +209,16 @@ TargetSpec LoadTargetSpec(const std::string& path) {
     target.tag_size_m = read_edge("tag_size_m");
     target.tag_spacing = reader.Get<double>("tag_spacing", ExpectedSpacing());
     if (!IsSpacingOk(target.tag_spacing)) {
-      throw InputError(
-          path, "tag_spacing", ExpectedSpacing(),
-          root["tag_spacing"].Scalar() + FieldReader::At(root["tag_spacing"]));
+      reader.Fail("tag_spacing", ExpectedSpacing(),
+                  root["tag_spacing"].Scalar());
     }
     if (reader.Has("tag_family")) {
       target.tag_family =
           reader.Get<std::string>("tag_family", kTag36h11Expected);
     }
     if (target.tag_family != kTag36h11) {
-      throw InputError(
-          path, "tag_family", kTag36h11Expected,
-          "'" + target.tag_family + "'" + FieldReader::At(root["tag_family"]));
+      reader.Fail("tag_family", kTag36h11Expected,
+                  "'" + target.tag_family + "'");
     }
   }
 

@@ -9,10 +9,10 @@
 #include <optional>
 #include <vector>
 
-#include <glog/logging.h>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <glog/logging.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -311,10 +311,10 @@ AprilTagDetector& ThreadAprilTagDetector() {
 // on white), not a chessboard X-junction, and cornerSubPix pulls the
 // blurred L's rounded tip inwards. On target_detector_test's synthetic
 // AprilGrids it raised the RMS error from libapriltag's ~0.09 px to ~0.22 px,
-// while the edge fit below brings it down to ~0.03 px (docs/targets.md). (Kalibr prints small
-// black squares at the tag corners to make X-junctions for cornerSubPix, but
-// those squares join the tags' borders and libapriltag 3 then misses most
-// tags.)
+// while the edge fit below brings it down to ~0.03 px (docs/targets.md).
+// (Kalibr prints small black squares at the tag corners to make X-junctions for
+// cornerSubPix, but those squares join the tags' borders and libapriltag 3 then
+// misses most tags.)
 //
 // Fraction of each tag edge used for the line fit: the ends are skipped,
 // where the neighbouring edge's blur bends the profile.

@@ -1,10 +1,9 @@
 // DetectTarget on synthetic views. Each board is rendered by an
-// undistorted pinhole camera in a known pose: every pixel is 4 x 4
-// sub-sampled, each sample mapped to the board plane by the inverse
-// homography (anti-aliasing by area), with a white margin around the board
-// and seeded Gaussian noise. The detected corners are compared with the true
-// projections of TargetSpec::CornerPointsInBoard, which checks the ids and
-// the pixel convention as well as the accuracy.
+// undistorted pinhole camera in a known pose (datasets/board_renderer.h:
+// every pixel 4 x 4 sub-sampled, anti-aliasing by area, a white margin
+// around the board and seeded Gaussian noise). The detected corners are
+// compared with the true projections of TargetSpec::CornerPointsInBoard,
+// which checks the ids and the pixel convention as well as the accuracy.
 #include "calib/target_detector.h"
 
 #include <algorithm>
@@ -17,17 +16,12 @@
 #include <vector>
 
 #include <Eigen/Geometry>
-#include <Eigen/LU>
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-extern "C" {
-#include <apriltag/apriltag.h>
-#include <apriltag/tag36h11.h>
-}
-
 #include "calib/camera_model.h"
 #include "calib/rigid.h"
+#include "datasets/board_renderer.h"
 
 namespace mmcal {
 namespace {
@@ -37,12 +31,8 @@ constexpr double kChessboardRmsTolerancePx = 0.1;
 constexpr double kAprilGridRmsTolerancePx = 0.2;
 // A pixel-convention error would show as a mean offset of 0.5 px.
 constexpr double kMaxMeanBiasPx = 0.05;
-// Printed intensities and sensor noise of the synthetic images.
-constexpr double kBlack = 35.0;
-constexpr double kWhite = 215.0;
-constexpr double kBackground = 120.0;
+// Sensor noise of the clutter images, grey levels (the renderer's default).
 constexpr double kNoiseSigma = 2.0;
-constexpr int kSupersampling = 4;
 
 CameraIntrinsics TestCamera() {
   CameraIntrinsics camera;
@@ -60,131 +50,16 @@ Eigen::Vector2d Project(const CameraIntrinsics& camera,
   return uv.value_or(Eigen::Vector2d::Zero());
 }
 
-// Renders a planar target whose printed intensity at board point (x, y),
-// metres, is albedo(x, y). Pixel (u, v) covers [u - 0.5, u + 0.5] x
-// [v - 0.5, v + 0.5] (pixel centres at integers) and is the mean of
-// kSupersampling^2 samples over that area. To keep the tests quick (also
-// under the sanitizers) a pixel whose four corners see the same albedo is
-// taken as uniform and not sub-sampled; every printed feature here spans
-// several pixels, so this changes nothing.
-template <typename Albedo>
-cv::Mat Render(const CameraIntrinsics& camera, const Rigid3d& cam_from_board,
-               const Albedo& albedo, uint32_t seed) {
-  const Eigen::Matrix3d R = cam_from_board.rotation.toRotationMatrix();
-  Eigen::Matrix3d H;  // board (x, y, 1) -> image, scaled by the depth
-  H << R.col(0), R.col(1), cam_from_board.translation;
-  H = camera.K() * H;
-  const Eigen::Matrix3d G = H.inverse();  // image -> board (x, y, 1) / depth
-  const auto albedo_at = [&](double x, double y) {
-    const double bx = G(0, 0) * x + G(0, 1) * y + G(0, 2);
-    const double by = G(1, 0) * x + G(1, 1) * y + G(1, 2);
-    const double bw = G(2, 0) * x + G(2, 1) * y + G(2, 2);
-    // bw = 1 / depth: not positive where the ray misses the plane.
-    return bw > 0.0 ? albedo(bx / bw, by / bw) : kBackground;
-  };
-  // Albedo at the pixel corners: corner (i, j) is at (j - 0.5, i - 0.5).
-  cv::Mat corners(camera.height + 1, camera.width + 1, CV_64F);
-  for (int i = 0; i <= camera.height; ++i) {
-    for (int j = 0; j <= camera.width; ++j) {
-      corners.at<double>(i, j) = albedo_at(j - 0.5, i - 0.5);
-    }
-  }
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, kNoiseSigma);
-  cv::Mat image(camera.height, camera.width, CV_8UC1);
-  constexpr double kStep = 1.0 / kSupersampling;
-  for (int v = 0; v < camera.height; ++v) {
-    for (int u = 0; u < camera.width; ++u) {
-      const double a = corners.at<double>(v, u);
-      double mean = a;
-      if (corners.at<double>(v, u + 1) != a ||
-          corners.at<double>(v + 1, u) != a ||
-          corners.at<double>(v + 1, u + 1) != a) {
-        double sum = 0.0;
-        for (int i = 0; i < kSupersampling; ++i) {
-          for (int j = 0; j < kSupersampling; ++j) {
-            sum += albedo_at(u - 0.5 + (j + 0.5) * kStep,
-                             v - 0.5 + (i + 0.5) * kStep);
-          }
-        }
-        mean = sum / (kSupersampling * kSupersampling);
-      }
-      image.at<uint8_t>(v, u) = static_cast<uint8_t>(
-          std::clamp(std::lround(mean + noise(rng)), long{0}, long{255}));
-    }
-  }
-  return image;
+// The board rendered with the renderer's defaults and `seed`; AprilGrid
+// tags carry ids first_tag_id + row * cols + col.
+cv::Mat Render(const TargetSpec& target, const CameraIntrinsics& camera,
+               const Rigid3d& cam_from_board, uint32_t seed,
+               int first_tag_id = 0) {
+  BoardRenderOptions options;
+  options.seed = seed;
+  options.first_tag_id = first_tag_id;
+  return RenderBoardImage(target, camera, cam_from_board, options);
 }
-
-// A chessboard as target.h describes it: squares (i, j), i in [0, rows],
-// j in [0, cols]; square (i, j) spans x in [(j-1)s, js], y in [(i-1)s, is]
-// and is black when i + j is even. One square of white margin, then
-// background.
-struct ChessboardAlbedo {
-  TargetSpec t;
-  double operator()(double x, double y) const {
-    const double s = t.square_size_m;
-    const int j = static_cast<int>(std::floor(x / s)) + 1;
-    const int i = static_cast<int>(std::floor(y / s)) + 1;
-    if (i < -1 || j < -1 || i > t.rows + 1 || j > t.cols + 1) {
-      return kBackground;
-    }
-    if (i < 0 || j < 0 || i > t.rows || j > t.cols) return kWhite;
-    return (i + j) % 2 == 0 ? kBlack : kWhite;
-  }
-};
-
-// An AprilGrid as target.h describes it. Each tag is libapriltag's own
-// tag36h11 bit layout (codes, bit_x, bit_y): a width_at_border x
-// width_at_border cell square of edge tag_size_m (Kalibr's tag size: the
-// black border square), printed upright with board y pointing up, so the
-// tag's cell row 0 (top of the printed tag) is at the tag's largest board y.
-// White gaps, one tag of white margin, then background.
-class AprilGridAlbedo {
- public:
-  // Renders tags with ids first_id + row * cols + col (first_id != 0 makes a
-  // board whose ids differ from the spec's).
-  explicit AprilGridAlbedo(const TargetSpec& t, int first_id = 0) : t_(t) {
-    apriltag_family_t* family = tag36h11_create();
-    n_ = family->width_at_border;
-    cells_.assign(static_cast<size_t>(t.NumTags()) * n_ * n_, false);
-    for (int tag = 0; tag < t.NumTags(); ++tag) {
-      const uint64_t code = family->codes[first_id + tag];
-      for (uint32_t i = 0; i < family->nbits; ++i) {
-        const bool white = (code >> (family->nbits - 1 - i)) & 1u;
-        cells_[(tag * n_ + family->bit_y[i]) * n_ + family->bit_x[i]] = white;
-      }
-    }
-    tag36h11_destroy(family);
-  }
-
-  double operator()(double x, double y) const {
-    const double s = t_.tag_size_m;
-    const double pitch = s * (1.0 + t_.tag_spacing);
-    const double width = t_.cols * pitch - (pitch - s);
-    const double height = t_.rows * pitch - (pitch - s);
-    if (x < -s || y < -s || x > width + s || y > height + s) {
-      return kBackground;
-    }
-    const int col = static_cast<int>(std::floor(x / pitch));
-    const int row = static_cast<int>(std::floor(y / pitch));
-    const double lx = x - col * pitch;
-    const double ly = y - row * pitch;
-    if (col < 0 || row < 0 || col >= t_.cols || row >= t_.rows || lx >= s ||
-        ly >= s) {
-      return kWhite;
-    }
-    const int cx = std::min(static_cast<int>(lx / s * n_), n_ - 1);
-    const int cy = n_ - 1 - std::min(static_cast<int>(ly / s * n_), n_ - 1);
-    const int tag = row * t_.cols + col;
-    return cells_[(tag * n_ + cy) * n_ + cx] ? kWhite : kBlack;
-  }
-
- private:
-  TargetSpec t_;
-  int n_ = 0;
-  std::vector<bool> cells_;  // [tag][printed row][col], true = white
-};
 
 TargetSpec Chessboard(int rows, int cols, double square_size_m) {
   TargetSpec t;
@@ -286,7 +161,7 @@ TEST(DetectTarget, ChessboardAllCornersAccurate) {
   const CameraIntrinsics camera = TestCamera();
   const TargetSpec target = Chessboard(6, 9, 0.04);
   const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
-  const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 1);
+  const cv::Mat image = Render(target, camera, pose, 1);
   const CornerObservations obs = DetectTarget(target, image);
   ExpectEveryIdOnce(target, obs);
   const Errors e = CompareWithTruth(target, camera, pose, obs);
@@ -309,7 +184,7 @@ TEST(DetectTarget, ChessboardRefinementHelps) {
   const CameraIntrinsics camera = TestCamera();
   const TargetSpec target = Chessboard(6, 9, 0.04);
   const Rigid3d pose = ViewPose(target, -0.2, {-0.2, 0.25, 0.0}, 0.7);
-  const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 2);
+  const cv::Mat image = Render(target, camera, pose, 2);
   DetectorOptions coarse;
   coarse.subpixel_refine = false;
   const Errors e_coarse = CompareWithTruth(target, camera, pose,
@@ -331,8 +206,7 @@ TEST(DetectTarget, ChessboardIdsFollowTheBoardInAnyOrientation) {
     SCOPED_TRACE("roll " + std::to_string(90 * quarter) + " deg");
     const Rigid3d pose =
         ViewPose(target, quarter * M_PI / 2 + 0.15, {0.2, 0.15, 0.0}, 0.6);
-    const cv::Mat image =
-        Render(camera, pose, ChessboardAlbedo{target}, 10 + quarter);
+    const cv::Mat image = Render(target, camera, pose, 10 + quarter);
     const CornerObservations obs = DetectTarget(target, image);
     ExpectEveryIdOnce(target, obs);
     const Errors e = CompareWithTruth(target, camera, pose, obs);
@@ -351,7 +225,7 @@ TEST(DetectTarget, SymmetricChessboardPutsCornerZeroNearestTopLeft) {
     SCOPED_TRACE(upside_down ? "upside down" : "upright");
     const Rigid3d pose = ViewPose(target, (upside_down ? M_PI : 0.0) + 0.1,
                                   {0.15, -0.2, 0.0}, 0.6);
-    const cv::Mat image = Render(camera, pose, ChessboardAlbedo{target}, 20);
+    const cv::Mat image = Render(target, camera, pose, 20);
     const CornerObservations obs = DetectTarget(target, image);
     ExpectEveryIdOnce(target, obs);
     double sum2 = 0.0;
@@ -376,7 +250,7 @@ TEST(DetectTarget, AprilGridAllCornersAccurate) {
   const CameraIntrinsics camera = TestCamera();
   const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
   const Rigid3d pose = ViewPose(target, 0.2, {0.3, 0.2, 0.0}, 0.55);
-  const cv::Mat image = Render(camera, pose, AprilGridAlbedo(target), 3);
+  const cv::Mat image = Render(target, camera, pose, 3);
   const cv::Mat untouched = image.clone();
   const CornerObservations obs = DetectTarget(target, image);
   EXPECT_EQ(cv::norm(image, untouched, cv::NORM_INF), 0.0)
@@ -410,7 +284,7 @@ TEST(DetectTarget, AprilGridIdsFollowTheBoardInAnyOrientation) {
     SCOPED_TRACE("roll " + std::to_string(roll_deg) + " deg");
     const Rigid3d pose =
         ViewPose(target, roll_deg * M_PI / 180, {-0.25, 0.2, 0.0}, 0.6);
-    const cv::Mat image = Render(camera, pose, AprilGridAlbedo(target), 4);
+    const cv::Mat image = Render(target, camera, pose, 4);
     const CornerObservations obs = DetectTarget(target, image);
     ExpectEveryIdOnce(target, obs);
     const Errors e = CompareWithTruth(target, camera, pose, obs);
@@ -446,7 +320,7 @@ TEST(DetectTarget, PartialAprilGridGivesTheVisibleTags) {
   const double half_width_m = 0.5 * camera.width / camera.fx() * 0.55;
   const Rigid3d pose =
       ViewPose(target, 0.1, {0.1, 0.25, 0.0}, 0.55, {-half_width_m, 0.0});
-  const cv::Mat image = Render(camera, pose, AprilGridAlbedo(target), 5);
+  const cv::Mat image = Render(target, camera, pose, 5);
   const CornerObservations obs = DetectTarget(target, image);
 
   std::map<int, int> corners_per_tag;
@@ -480,13 +354,13 @@ TEST(DetectTarget, AprilGridIgnoresTagsNotOnTheBoard) {
   TargetSpec smaller = printed;
   smaller.rows = 3;  // tags 15..19 are not part of this board
   const Rigid3d pose = ViewPose(printed, 0.0, {0.1, 0.1, 0.0}, 0.55);
-  const cv::Mat image = Render(camera, pose, AprilGridAlbedo(printed), 6);
+  const cv::Mat image = Render(printed, camera, pose, 6);
   const CornerObservations obs = DetectTarget(smaller, image);
   EXPECT_EQ(static_cast<int>(obs.size()), smaller.NumCorners());
   for (const int id : obs.corner_ids) EXPECT_LT(id, smaller.NumCorners());
 
   // A grid printed with other ids (20..39) matches nothing of ours.
-  const cv::Mat other = Render(camera, pose, AprilGridAlbedo(printed, 20), 7);
+  const cv::Mat other = Render(printed, camera, pose, 7, 20);
   EXPECT_TRUE(DetectTarget(smaller, other).empty());
 }
 
@@ -536,7 +410,7 @@ TEST(DetectTarget, NoisyFrameWithoutBoardWithFastCheck) {
   const CameraIntrinsics camera = TestCamera();
   const TargetSpec target = Chessboard(6, 9, 0.04);
   const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
-  const cv::Mat board = Render(camera, pose, ChessboardAlbedo{target}, 1);
+  const cv::Mat board = Render(target, camera, pose, 1);
   const CornerObservations obs = DetectTarget(target, board, fast);
   ExpectEveryIdOnce(target, obs);
   EXPECT_LT(CompareWithTruth(target, camera, pose, obs).rms_px,

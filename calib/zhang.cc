@@ -1,7 +1,8 @@
 #include "calib/zhang.h"
 
-#include <Eigen/SVD>
 #include <cmath>
+
+#include <Eigen/SVD>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 

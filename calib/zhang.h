@@ -4,10 +4,11 @@
 // Distortion is ignored here; the bundle adjustment estimates it.
 #pragma once
 
-#include <Eigen/Core>
-#include <Eigen/StdVector>
 #include <optional>
 #include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/StdVector>
 
 #include "calib/camera_model.h"
 #include "calib/observations.h"

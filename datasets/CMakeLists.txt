@@ -1,5 +1,37 @@
 add_library(mmcal_datasets
+  board_renderer.cc
   image_list.cc
+  scene.cc
   synthetic_boards.cc
 )
 target_link_libraries(mmcal_datasets PUBLIC mmcal_calib)
+
+mmcal_add_test(datasets_board_renderer_test SOURCES board_renderer_test.cc
+  LIBS mmcal_datasets)
+mmcal_add_test(datasets_scene_test SOURCES scene_test.cc LIBS mmcal_datasets)
+
+# Rotating lidar: sensor model, the .sweep file, the simulator.
+target_sources(mmcal_datasets PRIVATE lidar_model.cc lidar_simulator.cc
+  sweep.cc)
+target_link_libraries(mmcal_datasets PUBLIC Threads::Threads)
+mmcal_add_test(datasets_lidar_model_test SOURCES lidar_model_test.cc
+  LIBS mmcal_datasets)
+mmcal_add_test(datasets_sweep_test SOURCES sweep_test.cc LIBS mmcal_datasets)
+mmcal_add_test(datasets_lidar_simulator_test SOURCES lidar_simulator_test.cc
+  LIBS mmcal_datasets)
+# A full 180-deg sweep at 2-count steps in a ~30-primitive lab; prints its
+# run time (not asserted), so it is in the heavier "system" set.
+mmcal_add_test(datasets_lidar_sweep_timing_test SOURCES
+  lidar_sweep_timing_test.cc LIBS mmcal_datasets LABEL system)
+
+# Scene and rig files (scene_config.h, rig_config.h); the tests read the
+# shipped configs/ through MMCAL_SOURCE_DIR.
+target_sources(mmcal_datasets PRIVATE rig_config.cc scene_config.cc)
+mmcal_add_test(datasets_scene_config_test SOURCES scene_config_test.cc
+  LIBS mmcal_datasets)
+target_compile_definitions(datasets_scene_config_test PRIVATE
+  MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+mmcal_add_test(datasets_rig_config_test SOURCES rig_config_test.cc
+  LIBS mmcal_datasets)
+target_compile_definitions(datasets_rig_config_test PRIVATE
+  MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

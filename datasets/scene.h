@@ -8,11 +8,12 @@
 // t > t_min.
 #pragma once
 
-#include <Eigen/Core>
 #include <array>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "calib/rigid.h"
 

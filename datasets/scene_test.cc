@@ -1,8 +1,8 @@
 #include "datasets/scene.h"
 
-#include <gtest/gtest.h>
-
 #include <random>
+
+#include <gtest/gtest.h>
 
 namespace mmcal {
 namespace {

@@ -17,16 +17,16 @@
 namespace mmcal {
 
 struct SyntheticBoardOptions {
-  int num_views = 25;              // board poses
-  double min_distance_m = 0.5;     // board centre distance from the left camera
+  int num_views = 25;           // board poses
+  double min_distance_m = 0.5;  // board centre distance from the left camera
   double max_distance_m = 2.5;
-  double max_tilt_deg = 50.0;      // about the board's x and y axes
-  double max_roll_deg = 30.0;      // about the viewing direction
-  double corner_noise_px = 0.3;    // Gaussian sigma per coordinate
-  double outlier_fraction = 0.0;   // share of corners moved grossly
-  double outlier_min_px = 10.0;    // outlier displacement, uniform in [min, max]
+  double max_tilt_deg = 50.0;     // about the board's x and y axes
+  double max_roll_deg = 30.0;     // about the viewing direction
+  double corner_noise_px = 0.3;   // Gaussian sigma per coordinate
+  double outlier_fraction = 0.0;  // share of corners moved grossly
+  double outlier_min_px = 10.0;   // outlier displacement, uniform in [min, max]
   double outlier_max_px = 50.0;
-  double margin_px = 5.0;          // corners this close to the border are not seen
+  double margin_px = 5.0;  // corners this close to the border are not seen
   double min_right_visible = 0.5;  // share of corners the right camera must see
   uint64_t seed = 1;
   bool Check(std::string* why) const;
@@ -54,10 +54,12 @@ struct SyntheticBoardData {
 StereoRig PaperStereoRig();
 
 SyntheticBoardData MakeSyntheticBoardViews(
-    const StereoRig& truth, const std::vector<Eigen::Vector3d>& corners_in_board,
+    const StereoRig& truth,
+    const std::vector<Eigen::Vector3d>& corners_in_board,
     const SyntheticBoardOptions& options);
 
 // Inner-corner grid of a chessboard, id = row * cols + col, (col*s, row*s, 0).
-std::vector<Eigen::Vector3d> ChessboardCorners(int rows, int cols, double square_m);
+std::vector<Eigen::Vector3d> ChessboardCorners(int rows, int cols,
+                                               double square_m);
 
 }  // namespace mmcal

@@ -12,9 +12,8 @@
 // the covariance.
 #pragma once
 
-#include <ceres/autodiff_cost_function.h>
-
 #include <Eigen/Core>
+#include <ceres/autodiff_cost_function.h>
 
 #include "residuals/pose.h"
 

@@ -1,12 +1,12 @@
 #include "residuals/board_reprojection.h"
 
+#include <memory>
+#include <vector>
+
 #include <ceres/gradient_checker.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 #include <gtest/gtest.h>
-
-#include <memory>
-#include <vector>
 
 #include "calib/camera_model.h"
 #include "calib/rigid.h"

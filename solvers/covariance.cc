@@ -1,15 +1,15 @@
 #include "solvers/covariance.h"
 
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <ceres/covariance.h>
 #include <ceres/crs_matrix.h>
 #include <ceres/problem.h>
 #include <glog/logging.h>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
-#include <algorithm>
-#include <cmath>
-#include <sstream>
 
 #include "calib/rigid.h"
 

@@ -11,9 +11,10 @@
 // so that rx, ry, rz read as rotation angles (docs/conventions.md).
 #pragma once
 
-#include <Eigen/Core>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 namespace ceres {
 class Problem;

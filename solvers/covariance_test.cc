@@ -1,11 +1,11 @@
 #include "solvers/covariance.h"
 
+#include <random>
+
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 #include <gtest/gtest.h>
-
-#include <random>
 
 #include "calib/rigid.h"
 

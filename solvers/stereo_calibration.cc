@@ -1,16 +1,16 @@
 #include "solvers/stereo_calibration.h"
 
-#include <ceres/ceres.h>
-#include <ceres/manifold.h>
-#include <ceres/product_manifold.h>
-#include <glog/logging.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
 #include <memory>
 #include <sstream>
+
+#include <ceres/ceres.h>
+#include <ceres/manifold.h>
+#include <ceres/product_manifold.h>
+#include <glog/logging.h>
 
 #include "calib/camera_model.h"
 #include "calib/zhang.h"

@@ -19,9 +19,10 @@
 // what happened (Summary).
 #pragma once
 
-#include <Eigen/Core>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "calib/observations.h"
 #include "calib/rigid.h"

@@ -1,13 +1,13 @@
 #include "solvers/stereo_report.h"
 
-#include <yaml-cpp/yaml.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <tuple>
+
+#include <yaml-cpp/yaml.h>
 
 #include "calib/input_error.h"
 

@@ -1,10 +1,10 @@
 #include "solvers/stereo_report.h"
 
-#include <gtest/gtest.h>
-#include <yaml-cpp/yaml.h>
-
 #include <filesystem>
 #include <fstream>
+
+#include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/input_error.h"
 #include "datasets/synthetic_boards.h"

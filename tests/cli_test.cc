@@ -6,26 +6,28 @@
 // what was expected, and leave --out empty (or not create it); a rendered
 // stereo capture (datasets/board_renderer.h) must calibrate, write the five
 // output files, and recover the true focal length and baseline.
-#include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "calib/camera_model.h"
 #include "calib/rigid.h"
 #include "calib/target.h"
 #include "datasets/board_renderer.h"
+
+#include <sys/wait.h>
 
 #ifndef MMCAL_BINARY
 #error "MMCAL_BINARY must be the path of the mmcal program"

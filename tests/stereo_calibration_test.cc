@@ -4,11 +4,11 @@
 // the honesty of the reported covariance (mean NEES over seeded draws).
 #include "solvers/stereo_calibration.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <set>
 #include <tuple>
+
+#include <gtest/gtest.h>
 
 #include "datasets/synthetic_boards.h"
 #include "tests/chi_square.h"
@@ -69,10 +69,14 @@ void ExpectRigNear(const StereoRig& estimate, const CovarianceReport& cov,
       e_rot.norm() / kDeg, std::sqrt(s_rot.trace()) / kDeg,
       1e3 * std::abs(Inverse(estimate.right_from_left).translation.norm() -
                      Inverse(truth.right_from_left).translation.norm()),
-      estimate.left.fx() - truth.left.fx(), estimate.right.fx() - truth.right.fx(),
-      estimate.left.fy() - truth.left.fy(), estimate.right.fy() - truth.right.fy(),
-      estimate.left.cx() - truth.left.cx(), estimate.right.cx() - truth.right.cx(),
-      estimate.left.cy() - truth.left.cy(), estimate.right.cy() - truth.right.cy());
+      estimate.left.fx() - truth.left.fx(),
+      estimate.right.fx() - truth.right.fx(),
+      estimate.left.fy() - truth.left.fy(),
+      estimate.right.fy() - truth.right.fy(),
+      estimate.left.cx() - truth.left.cx(),
+      estimate.right.cx() - truth.right.cx(),
+      estimate.left.cy() - truth.left.cy(),
+      estimate.right.cy() - truth.right.cy());
 }
 
 SyntheticBoardData MakeData(uint64_t seed, double outlier_fraction) {
@@ -125,8 +129,10 @@ TEST(StereoCalibration, RejectsGrossOutliersAndStillRecoversTheRig) {
   const int total =
       result.summary.num_corners_used + result.summary.num_corners_rejected;
   EXPECT_LE(false_rejections, 0.005 * total);
-  std::printf("outliers planted %zu, rejected %d (recall %.4f), inliers rejected %d of %d\n",
-              planted.size(), caught, recall, false_rejections, total);
+  std::printf(
+      "outliers planted %zu, rejected %d (recall %.4f), inliers rejected %d of "
+      "%d\n",
+      planted.size(), caught, recall, false_rejections, total);
   RecordProperty("outliers_planted", static_cast<int>(planted.size()));
   RecordProperty("outliers_caught", caught);
   RecordProperty("false_rejections", false_rejections);

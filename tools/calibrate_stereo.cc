@@ -7,29 +7,46 @@ namespace mmcal {
 
 int RunCalibrateStereo(int argc, char** argv) {
   StereoJobOptions o;
-  FlagSet flags("calibrate-stereo", "--left DIR_OR_GLOB --right DIR_OR_GLOB --target target.yaml --out DIR",
-                "Calibrates a stereo pair from board images: Zhang initialisation, one Ceres\n"
-                "bundle adjustment over both cameras' intrinsics (Brown-Conrady), right_from_left\n"
-                "and every board pose, robust loss then k-sigma outlier rejection, and the\n"
-                "covariance. Writes stereo.yaml (mmcal, with uncertainty), opencv_stereo.yaml\n"
-                "(cv::FileStorage), left.yaml/right.yaml (ROS camera_info) and camchain.yaml\n"
-                "(Kalibr). Left and right images are paired by sorted file name.");
-  flags.Add("left", &o.left, "left images: a directory or a glob such as 'cap/left_*.png'");
+  FlagSet flags(
+      "calibrate-stereo",
+      "--left DIR_OR_GLOB --right DIR_OR_GLOB --target target.yaml --out DIR",
+      "Calibrates a stereo pair from board images: Zhang initialisation, one "
+      "Ceres\n"
+      "bundle adjustment over both cameras' intrinsics (Brown-Conrady), "
+      "right_from_left\n"
+      "and every board pose, robust loss then k-sigma outlier rejection, and "
+      "the\n"
+      "covariance. Writes stereo.yaml (mmcal, with uncertainty), "
+      "opencv_stereo.yaml\n"
+      "(cv::FileStorage), left.yaml/right.yaml (ROS camera_info) and "
+      "camchain.yaml\n"
+      "(Kalibr). Left and right images are paired by sorted file name.");
+  flags.Add("left", &o.left,
+            "left images: a directory or a glob such as 'cap/left_*.png'");
   flags.Add("right", &o.right, "right images: a directory or a glob");
-  flags.Add("target", &o.target, "target YAML (docs/targets.md; configs/targets/)");
+  flags.Add("target", &o.target,
+            "target YAML (docs/targets.md; configs/targets/)");
   flags.Add("out", &o.out, "output directory (created if missing)");
-  flags.Add("loss", &o.solver.loss, "robust loss of the first solve: trivial, huber or cauchy");
-  flags.Add("loss_scale_px", &o.solver.loss_scale_px, "scale of the robust loss, pixels");
-  flags.Add("outlier_k_sigma", &o.solver.outlier_k_sigma,
-            "reject corners whose error exceeds k times the per-coordinate sigma");
-  flags.Add("estimate_k3", &o.config.estimate_k3, "estimate the sixth-order radial term k3");
-  flags.Add("estimate_tangential", &o.config.estimate_tangential, "estimate p1, p2");
+  flags.Add("loss", &o.solver.loss,
+            "robust loss of the first solve: trivial, huber or cauchy");
+  flags.Add("loss_scale_px", &o.solver.loss_scale_px,
+            "scale of the robust loss, pixels");
+  flags.Add(
+      "outlier_k_sigma", &o.solver.outlier_k_sigma,
+      "reject corners whose error exceeds k times the per-coordinate sigma");
+  flags.Add("estimate_k3", &o.config.estimate_k3,
+            "estimate the sixth-order radial term k3");
+  flags.Add("estimate_tangential", &o.config.estimate_tangential,
+            "estimate p1, p2");
   flags.Add("threads", &o.solver.num_threads, "Ceres threads");
-  flags.Add("progress", &o.progress, "print a line per image pair while detecting");
+  flags.Add("progress", &o.progress,
+            "print a line per image pair while detecting");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   if (o.left.empty() || o.right.empty() || o.target.empty() || o.out.empty()) {
-    std::fprintf(stderr, "mmcal calibrate-stereo: --left, --right, --target and --out are required\n\n%s",
+    std::fprintf(stderr,
+                 "mmcal calibrate-stereo: --left, --right, --target and --out "
+                 "are required\n\n%s",
                  flags.Help().c_str());
     return 2;
   }

@@ -9,7 +9,8 @@
 namespace mmcal {
 namespace {
 
-std::string DefaultText(const std::variant<std::string*, double*, int*, uint64_t*, bool*>& t) {
+std::string DefaultText(
+    const std::variant<std::string*, double*, int*, uint64_t*, bool*>& t) {
   std::ostringstream s;
   std::visit(
       [&](auto* p) {
@@ -28,8 +29,11 @@ std::string DefaultText(const std::variant<std::string*, double*, int*, uint64_t
 
 }  // namespace
 
-FlagSet::FlagSet(std::string command, std::string usage, std::string description)
-    : command_(std::move(command)), usage_(std::move(usage)), description_(std::move(description)) {}
+FlagSet::FlagSet(std::string command, std::string usage,
+                 std::string description)
+    : command_(std::move(command)),
+      usage_(std::move(usage)),
+      description_(std::move(description)) {}
 
 void FlagSet::Add(const std::string& n, std::string* v, const std::string& h) {
   flags_.push_back({n, v, h, DefaultText(v)});
@@ -49,15 +53,18 @@ void FlagSet::Add(const std::string& n, bool* v, const std::string& h) {
 
 std::string FlagSet::Help() const {
   std::ostringstream s;
-  s << "usage: mmcal " << command_ << " " << usage_ << "\n\n" << description_ << "\n\nflags:\n";
+  s << "usage: mmcal " << command_ << " " << usage_ << "\n\n"
+    << description_ << "\n\nflags:\n";
   for (const Flag& f : flags_) {
-    s << "  --" << f.name << "  (default " << f.default_text << ")\n      " << f.help << "\n";
+    s << "  --" << f.name << "  (default " << f.default_text << ")\n      "
+      << f.help << "\n";
   }
   s << "  --help\n      show this help\n";
   return s.str();
 }
 
-bool FlagSet::Set(const Flag& flag, const std::string& value, std::string* error) {
+bool FlagSet::Set(const Flag& flag, const std::string& value,
+                  std::string* error) {
   bool ok = std::visit(
       [&](auto* p) -> bool {
         using T = std::decay_t<decltype(*p)>;
@@ -67,18 +74,24 @@ bool FlagSet::Set(const Flag& flag, const std::string& value, std::string* error
           *p = value;
           return true;
         } else if constexpr (std::is_same_v<T, bool>) {
-          if (value == "true" || value == "1" || value == "yes") *p = true;
-          else if (value == "false" || value == "0" || value == "no") *p = false;
-          else return false;
+          if (value == "true" || value == "1" || value == "yes")
+            *p = true;
+          else if (value == "false" || value == "0" || value == "no")
+            *p = false;
+          else
+            return false;
           return true;
         } else if constexpr (std::is_same_v<T, double>) {
           const double d = std::strtod(value.c_str(), &end);
-          if (value.empty() || *end != '\0' || errno || !std::isfinite(d)) return false;
+          if (value.empty() || *end != '\0' || errno || !std::isfinite(d))
+            return false;
           *p = d;
           return true;
         } else if constexpr (std::is_same_v<T, int>) {
           const long l = std::strtol(value.c_str(), &end, 10);
-          if (value.empty() || *end != '\0' || errno || l < INT32_MIN || l > INT32_MAX) return false;
+          if (value.empty() || *end != '\0' || errno || l < INT32_MIN ||
+              l > INT32_MAX)
+            return false;
           *p = static_cast<int>(l);
           return true;
         } else {
@@ -93,8 +106,8 @@ bool FlagSet::Set(const Flag& flag, const std::string& value, std::string* error
   if (!ok) {
     const char* kinds[] = {"a string", "a finite number", "an integer",
                            "a non-negative integer", "true or false"};
-    *error = "flag --" + flag.name + ": expected " + kinds[flag.target.index()] +
-             ", got '" + value + "'";
+    *error = "flag --" + flag.name + ": expected " +
+             kinds[flag.target.index()] + ", got '" + value + "'";
   }
   return ok;
 }
@@ -125,13 +138,15 @@ bool FlagSet::Parse(int argc, char** argv, int first, int* exit_code) {
     bool negated = false;
     for (const Flag& f : flags_) {
       if (f.name == name) flag = &f;
-      if (!has_value && "no" + f.name == name && std::holds_alternative<bool*>(f.target)) {
+      if (!has_value && "no" + f.name == name &&
+          std::holds_alternative<bool*>(f.target)) {
         flag = &f;
         negated = true;
       }
     }
     if (!flag) {
-      std::cerr << "mmcal " << command_ << ": unknown flag --" << name << " (see --help)\n";
+      std::cerr << "mmcal " << command_ << ": unknown flag --" << name
+                << " (see --help)\n";
       *exit_code = 2;
       return false;
     }
@@ -141,7 +156,8 @@ bool FlagSet::Parse(int argc, char** argv, int first, int* exit_code) {
       } else if (i + 1 < argc) {
         value = argv[++i];
       } else {
-        std::cerr << "mmcal " << command_ << ": flag --" << name << " needs a value\n";
+        std::cerr << "mmcal " << command_ << ": flag --" << name
+                  << " needs a value\n";
         *exit_code = 2;
         return false;
       }

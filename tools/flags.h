@@ -18,7 +18,8 @@ class FlagSet {
  public:
   FlagSet(std::string command, std::string usage, std::string description);
 
-  void Add(const std::string& name, std::string* value, const std::string& help);
+  void Add(const std::string& name, std::string* value,
+           const std::string& help);
   void Add(const std::string& name, double* value, const std::string& help);
   void Add(const std::string& name, int* value, const std::string& help);
   void Add(const std::string& name, uint64_t* value, const std::string& help);

@@ -18,17 +18,22 @@ struct Command {
 
 constexpr Command kCommands[] = {
     {"demo", mmcal::RunDemo,
-     "run the whole pipeline on the embedded synthetic lab and print the results"},
+     "run the whole pipeline on the embedded synthetic lab and print the "
+     "results"},
     {"calibrate-stereo", mmcal::RunCalibrateStereo,
-     "calibrate a stereo pair from board images (stereo.yaml + OpenCV/ROS/Kalibr exports)"},
+     "calibrate a stereo pair from board images (stereo.yaml + "
+     "OpenCV/ROS/Kalibr exports)"},
 };
 
 void PrintUsage(FILE* f) {
   std::fprintf(f,
-               "mmcal: calibration and bundle adjustment for a rotating 2D lidar and a stereo "
-               "camera\n\nusage: mmcal <command> [flags]   (mmcal <command> --help for its flags)\n\n"
+               "mmcal: calibration and bundle adjustment for a rotating 2D "
+               "lidar and a stereo "
+               "camera\n\nusage: mmcal <command> [flags]   (mmcal <command> "
+               "--help for its flags)\n\n"
                "commands:\n");
-  for (const Command& c : kCommands) std::fprintf(f, "  %-18s %s\n", c.name, c.summary);
+  for (const Command& c : kCommands)
+    std::fprintf(f, "  %-18s %s\n", c.name, c.summary);
 }
 
 }  // namespace
@@ -37,8 +42,8 @@ int main(int argc, char** argv) {
   google::InitGoogleLogging(argv[0]);
   FLAGS_logtostderr = true;
   FLAGS_minloglevel = 1;  // warnings and up; the tool prints its own progress
-  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") ||
-      !std::strcmp(argv[1], "help")) {
+  if (argc < 2 || !std::strcmp(argv[1], "--help") ||
+      !std::strcmp(argv[1], "-h") || !std::strcmp(argv[1], "help")) {
     PrintUsage(argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
   }

@@ -1,0 +1,227 @@
+// Renders calibration-target images (board_renderer.h): the printed
+// intensity of a chessboard or AprilGrid on its board plane, and the
+// ray-casting, area-sampling renderer that images it through a camera.
+#include "datasets/board_renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <glog/logging.h>
+
+extern "C" {
+#include <apriltag/apriltag.h>
+#include <apriltag/tag36h11.h>
+}
+
+namespace mmcal {
+namespace {
+
+// tag36h11 has this many codes (target.h limits an AprilGrid to it).
+constexpr int kTag36h11Codes = 587;
+
+bool InRange(double value, double lo, double hi) {
+  return value >= lo && value <= hi;  // false for NaN
+}
+
+bool HasDistortion(const CameraIntrinsics& camera) {
+  for (int k = BrownConradyModel::kK1; k < BrownConradyModel::kNumParams; ++k) {
+    if (camera.params[k] != 0.0) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+bool BoardRenderOptions::Check(std::string* why) const {
+  std::ostringstream s;
+  if (supersampling < 1 || supersampling > 16) {
+    s << "supersampling must be in [1, 16], got " << supersampling;
+  } else if (!InRange(black, 0, 255) || !InRange(white, 0, 255) ||
+             !InRange(background, 0, 255)) {
+    s << "black, white and background must be grey levels in [0, 255]";
+  } else if (!InRange(noise_sigma, 0, 100)) {
+    s << "noise_sigma must be in [0, 100] grey levels, got " << noise_sigma;
+  } else if (first_tag_id < 0 || first_tag_id >= kTag36h11Codes) {
+    s << "first_tag_id must be in [0, " << kTag36h11Codes << "), got "
+      << first_tag_id;
+  }
+  if (why) *why = s.str();
+  return s.str().empty();
+}
+
+BoardAlbedo::BoardAlbedo(const TargetSpec& target,
+                         const BoardRenderOptions& options)
+    : target_(target),
+      black_(options.black),
+      white_(options.white),
+      background_(options.background) {
+  std::string why;
+  CHECK(target.Check(&why)) << why;
+  CHECK(options.Check(&why)) << why;
+  if (target.type != TargetType::kAprilGrid) return;
+  CHECK_LE(options.first_tag_id + target.NumTags(), kTag36h11Codes)
+      << "first_tag_id + rows * cols exceeds the tag36h11 codes";
+  apriltag_family_t* family = tag36h11_create();
+  cells_per_tag_ = family->width_at_border;
+  const int n = cells_per_tag_;
+  tag_cells_.assign(static_cast<size_t>(target.NumTags()) * n * n, false);
+  for (int tag = 0; tag < target.NumTags(); ++tag) {
+    const uint64_t code = family->codes[options.first_tag_id + tag];
+    for (uint32_t i = 0; i < family->nbits; ++i) {
+      const bool white = (code >> (family->nbits - 1 - i)) & 1u;
+      tag_cells_[(tag * n + family->bit_y[i]) * n + family->bit_x[i]] = white;
+    }
+  }
+  tag36h11_destroy(family);
+}
+
+double BoardAlbedo::operator()(double x, double y) const {
+  const TargetSpec& t = target_;
+  if (t.type == TargetType::kChessboard) {
+    // Squares (i, j), i in [0, rows], j in [0, cols]; square (i, j) spans
+    // x in [(j-1)s, js], y in [(i-1)s, is] and is black when i + j is even.
+    const double s = t.square_size_m;
+    const double j = std::floor(x / s) + 1;
+    const double i = std::floor(y / s) + 1;
+    if (!(i >= -1 && j >= -1 && i <= t.rows + 1 && j <= t.cols + 1)) {
+      return background_;  // also far off (and NaN): no int overflow below
+    }
+    if (i < 0 || j < 0 || i > t.rows || j > t.cols) return white_;
+    return (static_cast<int>(i) + static_cast<int>(j)) % 2 == 0 ? black_
+                                                                : white_;
+  }
+  // AprilGrid: each tag is a cells_per_tag_ x cells_per_tag_ square of edge
+  // tag_size_m (the black border square), printed upright with board y up,
+  // so the tag's cell row 0 (top of the printed tag) is at its largest y.
+  const double s = t.tag_size_m;
+  const double pitch = s * (1.0 + t.tag_spacing);
+  const double width = t.cols * pitch - (pitch - s);
+  const double height = t.rows * pitch - (pitch - s);
+  if (!(x >= -s && y >= -s && x <= width + s && y <= height + s)) {
+    return background_;
+  }
+  const int col = static_cast<int>(std::floor(x / pitch));
+  const int row = static_cast<int>(std::floor(y / pitch));
+  const double lx = x - col * pitch;
+  const double ly = y - row * pitch;
+  if (col < 0 || row < 0 || col >= t.cols || row >= t.rows || lx >= s ||
+      ly >= s) {
+    return white_;
+  }
+  const int n = cells_per_tag_;
+  const int cx = std::min(static_cast<int>(lx / s * n), n - 1);
+  const int cy = n - 1 - std::min(static_cast<int>(ly / s * n), n - 1);
+  const int tag = row * t.cols + col;
+  return tag_cells_[(tag * n + cy) * n + cx] ? white_ : black_;
+}
+
+cv::Mat RenderBoardImage(const TargetSpec& target,
+                         const CameraIntrinsics& camera,
+                         const Rigid3d& cam_from_board,
+                         const BoardRenderOptions& options) {
+  CHECK_GT(camera.width, 0);
+  CHECK_GT(camera.height, 0);
+  CHECK(camera.fx() > 0.0 && camera.fy() > 0.0)
+      << "focal lengths must be positive";
+  const BoardAlbedo albedo(target, options);  // checks target and options
+  const int width = camera.width, height = camera.height;
+  const int n = options.supersampling;
+  const double background = options.background;
+
+  // board (x, y, 1) -> ray (xn, yn, 1) scaled by the depth, and back. The
+  // third component of G * ray is 1 / depth: not positive where the ray
+  // misses the plane (parallel to it or meeting it behind the camera).
+  const Eigen::Matrix3d R = cam_from_board.rotation.toRotationMatrix();
+  Eigen::Matrix3d N;
+  N << R.col(0), R.col(1), cam_from_board.translation;
+  const Eigen::Matrix3d G = N.inverse();
+  const auto albedo_of_ray = [&](const Eigen::Vector2d& ray) {
+    const double bx = G(0, 0) * ray.x() + G(0, 1) * ray.y() + G(0, 2);
+    const double by = G(1, 0) * ray.x() + G(1, 1) * ray.y() + G(1, 2);
+    const double bw = G(2, 0) * ray.x() + G(2, 1) * ray.y() + G(2, 2);
+    return bw > 0.0 ? albedo(bx / bw, by / bw) : background;
+  };
+
+  // The normalised ray through image point (u, v); NaN where the lens has
+  // none. A pinhole camera's is affine in (u, v), so interpolating it is
+  // exact.
+  const bool distorted = HasDistortion(camera);
+  const double fold_radius = distorted ? FoldRadius(camera) : 0.0;
+  const Eigen::Vector2d no_ray = Eigen::Vector2d::Constant(std::nan(""));
+  const auto ray_at = [&](double u, double v) -> Eigen::Vector2d {
+    if (!distorted) {
+      return {(u - camera.cx()) / camera.fx(), (v - camera.cy()) / camera.fy()};
+    }
+    return camera.Unproject(Eigen::Vector2d(u, v), fold_radius)
+        .value_or(no_ray);
+  };
+  const auto valid = [](const Eigen::Vector2d& ray) {
+    return std::isfinite(ray.x());
+  };
+
+  // Two rows of pixel corners, (w + 1) each: corner (i, j) is the image
+  // point (j - 0.5, i - 0.5), the top-left corner of pixel (j, i).
+  std::vector<Eigen::Vector2d> rays_top(width + 1), rays_bottom(width + 1);
+  std::vector<double> albedo_top(width + 1), albedo_bottom(width + 1);
+  const auto fill_corner_row = [&](int i, std::vector<Eigen::Vector2d>* rays,
+                                   std::vector<double>* albedos) {
+    for (int j = 0; j <= width; ++j) {
+      (*rays)[j] = ray_at(j - 0.5, i - 0.5);
+      (*albedos)[j] =
+          valid((*rays)[j]) ? albedo_of_ray((*rays)[j]) : background;
+    }
+  };
+  fill_corner_row(0, &rays_bottom, &albedo_bottom);
+
+  std::mt19937 rng(options.seed);
+  std::normal_distribution<double> unit_noise(0.0, 1.0);
+  cv::Mat image(height, width, CV_8UC1);
+  const double step = 1.0 / n;
+  for (int v = 0; v < height; ++v) {
+    std::swap(rays_top, rays_bottom);
+    std::swap(albedo_top, albedo_bottom);
+    fill_corner_row(v + 1, &rays_bottom, &albedo_bottom);
+    uint8_t* row = image.ptr<uint8_t>(v);
+    for (int u = 0; u < width; ++u) {
+      const double a = albedo_top[u];
+      double mean = a;
+      if (albedo_top[u + 1] != a || albedo_bottom[u] != a ||
+          albedo_bottom[u + 1] != a) {
+        const Eigen::Vector2d& r00 = rays_top[u];
+        const Eigen::Vector2d& r01 = rays_top[u + 1];
+        const Eigen::Vector2d& r10 = rays_bottom[u];
+        const Eigen::Vector2d& r11 = rays_bottom[u + 1];
+        // Beside the lens's fold a corner has no ray: cast every sample.
+        const bool exact =
+            !(valid(r00) && valid(r01) && valid(r10) && valid(r11));
+        double sum = 0.0;
+        for (int si = 0; si < n; ++si) {
+          const double b = (si + 0.5) * step;
+          for (int sj = 0; sj < n; ++sj) {
+            const double c = (sj + 0.5) * step;
+            if (exact) {
+              const Eigen::Vector2d ray = ray_at(u - 0.5 + c, v - 0.5 + b);
+              sum += valid(ray) ? albedo_of_ray(ray) : background;
+            } else {
+              sum += albedo_of_ray((1 - b) * ((1 - c) * r00 + c * r01) +
+                                   b * ((1 - c) * r10 + c * r11));
+            }
+          }
+        }
+        mean = sum / (n * n);
+      }
+      const double noisy = options.noise_sigma > 0.0
+                               ? mean + options.noise_sigma * unit_noise(rng)
+                               : mean;
+      row[u] = static_cast<uint8_t>(
+          std::clamp(std::lround(noisy), long{0}, long{255}));
+    }
+  }
+  return image;
+}
+
+}  // namespace mmcal

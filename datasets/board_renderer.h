@@ -1,0 +1,89 @@
+// Synthetic images of a calibration target: the printed board (chessboard or
+// AprilGrid, laid out as calib/target.h describes) seen by a camera in a
+// known pose, 8-bit grey, with area anti-aliasing and seeded sensor noise.
+// Tests render boards with it and compare DetectTarget's corners with the
+// true projections; tools and benchmarks render whole captures.
+//
+// Each pixel (u, v) covers [u - 0.5, u + 0.5] x [v - 0.5, v + 0.5] (pixel
+// centres at integers, docs/conventions.md) and is the mean of
+// supersampling^2 samples over that area, each the printed intensity where
+// the sample's ray meets the board plane. A pixel whose four corners see the
+// same intensity is taken as uniform and not sub-sampled, so features
+// smaller than a pixel may be missed; every printed feature of a usable
+// target spans several pixels.
+//
+// The rays come from the TRUE lens. For a camera with distortion each pixel
+// corner is unprojected by CameraIntrinsics::Unproject (Newton on the
+// distortion map, the lens's fold radius computed once per image) and the
+// rays of the samples inside a pixel are interpolated bilinearly between its
+// four corners: exact for a pinhole camera, at most 5e-4 px off in the
+// corners of a 1280 x 720 image through the k1 = -0.25 lens of
+// seed-method.md. Measured on that lens (Release, one core): 0.24 s per
+// 1280 x 720 image of a 15 x 11 chessboard, against 0.27 s when every sample
+// of the sub-sampled pixels is unprojected. Where a pixel corner has no ray
+// (beyond the lens's fold) that pixel's samples are unprojected one by one,
+// and samples without a ray get the background.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "calib/camera_model.h"
+#include "calib/rigid.h"
+#include "calib/target.h"
+
+namespace mmcal {
+
+struct BoardRenderOptions {
+  // Samples per pixel side (supersampling^2 per pixel), in [1, 16].
+  int supersampling = 4;
+  // Printed intensities (grey levels) of the black and white parts of the
+  // board, and of everything that is not the board, in [0, 255].
+  double black = 35.0;
+  double white = 215.0;
+  double background = 120.0;
+  // Gaussian sensor noise added to every pixel, grey levels, in [0, 100].
+  double noise_sigma = 2.0;
+  // Seed of the noise: same seed, same image, byte for byte.
+  uint32_t seed = 1;
+  // AprilGrid only: the printed tags carry ids first_tag_id + row * cols +
+  // col (0 prints the board the spec describes; another value prints a board
+  // whose tags are not the spec's). first_tag_id + rows * cols <= 587.
+  int first_tag_id = 0;
+
+  // True when every field is in range; otherwise false and, if why is not
+  // null, *why names the field and its range.
+  bool Check(std::string* why) const;
+};
+
+// The printed intensity of a target at a point of its board plane (metres,
+// board frame, target.h): a chessboard with one square of white margin, an
+// AprilGrid (libapriltag's tag36h11 bit layout, tags upright with board y
+// up) with white gaps and one tag of white margin; options.background
+// outside the margin.
+class BoardAlbedo {
+ public:
+  // CHECK-fails on a target or options that fail Check().
+  BoardAlbedo(const TargetSpec& target, const BoardRenderOptions& options);
+  double operator()(double x_in_board_m, double y_in_board_m) const;
+
+ private:
+  TargetSpec target_;
+  double black_, white_, background_;
+  int cells_per_tag_ = 0;        // aprilgrid: cells along a tag's side
+  std::vector<bool> tag_cells_;  // [tag][printed row][col], true = white
+};
+
+// Renders `target` seen by `camera` at cam_from_board: an 8-bit grey image
+// (CV_8UC1) of camera.width x camera.height. The camera looks along +z;
+// the board is seen from either side. CHECK-fails on an invalid target or
+// options, an image size or focal length that is not positive.
+cv::Mat RenderBoardImage(const TargetSpec& target,
+                         const CameraIntrinsics& camera,
+                         const Rigid3d& cam_from_board,
+                         const BoardRenderOptions& options = {});
+
+}  // namespace mmcal

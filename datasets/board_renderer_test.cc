@@ -1,0 +1,207 @@
+// RenderBoardImage through a strongly distorting lens: DetectTarget finds
+// every corner of the rendered chessboard where the true camera model
+// projects it (which checks the distortion inversion, the pixel convention
+// and the anti-aliasing together), the render is reproducible from its seed,
+// pixels beyond a lens's fold get the background, and the options are
+// checked. The pinhole and AprilGrid paths are exercised by
+// calib/target_detector_test.cc.
+#include "datasets/board_renderer.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <set>
+#include <string>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "calib/target_detector.h"
+
+namespace mmcal {
+namespace {
+
+// Accuracy required of the detected corners against camera.Project of the
+// true corner position.
+constexpr double kDistortedChessboardRmsTolerancePx = 0.1;
+// A 1280 x 720 distorted image must render in well under 2 s on one core
+// (~0.25 s measured in Release). Asserted in optimised builds without the
+// sanitizers only; other builds print the time.
+constexpr double kMaxRenderTimeS = 2.0;
+#if defined(__OPTIMIZE__) && !defined(__SANITIZE_ADDRESS__)
+constexpr bool kAssertRenderTime = true;
+#else
+constexpr bool kAssertRenderTime = false;
+#endif
+
+// The paper's left camera with the monotonic lens of seed-method.md.
+CameraIntrinsics DistortedCamera() {
+  CameraIntrinsics camera;
+  camera.width = 1280;
+  camera.height = 720;
+  camera.params = {755.7, 749.4,  671.3,   279.4, -0.25,
+                   0.05,  0.0008, -0.0011, 0.0};
+  return camera;
+}
+
+TargetSpec Chessboard(int rows, int cols, double square_size_m) {
+  TargetSpec t;
+  t.type = TargetType::kChessboard;
+  t.rows = rows;
+  t.cols = cols;
+  t.square_size_m = square_size_m;
+  return t;
+}
+
+// The board's centre `distance_m` in front of the camera on the ray through
+// image point `centre_uv`, facing the camera and tilted by `tilt_rad` about
+// the axis `tilt_axis_in_cam`.
+Rigid3d Pose(const TargetSpec& t, const CameraIntrinsics& camera,
+             const Eigen::Vector2d& centre_uv, double distance_m,
+             double tilt_rad, const Eigen::Vector3d& tilt_axis_in_cam) {
+  const auto ray = camera.Unproject(centre_uv);
+  EXPECT_TRUE(ray.has_value());
+  const Eigen::Vector3d centre_in_cam =
+      distance_m * Eigen::Vector3d(ray->x(), ray->y(), 1.0).normalized();
+  const Eigen::Vector3d centre_in_board(0.5 * (t.cols - 1) * t.square_size_m,
+                                        0.5 * (t.rows - 1) * t.square_size_m,
+                                        0.0);
+  const Eigen::Quaterniond q(
+      Eigen::AngleAxisd(tilt_rad, tilt_axis_in_cam.normalized()));
+  return Rigid3d(q, centre_in_cam - q * centre_in_board);
+}
+
+TEST(RenderBoardImage, DistortedChessboardIsDetectedAtTheTrueProjection) {
+  const CameraIntrinsics camera = DistortedCamera();
+  const TargetSpec target = Chessboard(11, 15, 0.045);
+  const Rigid3d cam_from_board =
+      Pose(target, camera, {639.5, 359.5}, 1.0, 30.0 * M_PI / 180.0,
+           Eigen::Vector3d(1.0, 1.0, 0.0));
+
+  const auto start = std::chrono::steady_clock::now();
+  const cv::Mat image = RenderBoardImage(target, camera, cam_from_board);
+  const double render_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  std::printf("rendered %dx%d distorted chessboard in %.3f s\n", image.cols,
+              image.rows, render_s);
+  ASSERT_EQ(image.type(), CV_8UC1);
+  ASSERT_EQ(image.cols, camera.width);
+  ASSERT_EQ(image.rows, camera.height);
+  if (kAssertRenderTime) {
+    EXPECT_LT(render_s, kMaxRenderTimeS);
+  }
+
+  const CornerObservations obs = DetectTarget(target, image);
+  ASSERT_EQ(static_cast<int>(obs.size()), target.NumCorners());
+  EXPECT_EQ(std::set<int>(obs.corner_ids.begin(), obs.corner_ids.end()).size(),
+            obs.size());
+  const std::vector<Eigen::Vector3d> points = target.CornerPointsInBoard();
+  double sum2 = 0.0, max_px = 0.0, max_distortion_px = 0.0;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    const Eigen::Vector3d p_in_cam =
+        cam_from_board * points.at(obs.corner_ids[i]);
+    const auto uv = camera.Project(p_in_cam);
+    ASSERT_TRUE(uv.has_value());
+    const double e = (obs.pixels[i] - *uv).norm();
+    sum2 += e * e;
+    max_px = std::max(max_px, e);
+    // How far the lens moved this corner from its pinhole projection.
+    const Eigen::Vector3d pinhole = camera.K() * (p_in_cam / p_in_cam.z());
+    max_distortion_px =
+        std::max(max_distortion_px, (pinhole.head<2>() - *uv).norm());
+  }
+  const double rms_px = std::sqrt(sum2 / obs.size());
+  std::printf(
+      "distorted chessboard 15x11: rms %.4f px, max %.4f px (the lens moves "
+      "corners by up to %.1f px)\n",
+      rms_px, max_px, max_distortion_px);
+  EXPECT_LT(rms_px, kDistortedChessboardRmsTolerancePx);
+  // The test means something only if the distortion is far above the
+  // tolerance: a renderer that ignored it would fail.
+  EXPECT_GT(max_distortion_px, 10.0);
+}
+
+TEST(RenderBoardImage, SameSeedSameBytes) {
+  CameraIntrinsics camera = DistortedCamera();
+  camera.width = 320;
+  camera.height = 240;
+  camera.params[2] = 159.5;
+  camera.params[3] = 119.5;
+  camera.params[0] = camera.params[1] = 300.0;
+  const TargetSpec target = Chessboard(6, 9, 0.03);
+  const Rigid3d pose =
+      Pose(target, camera, {159.5, 119.5}, 0.6, 0.4, {0.3, 1.0, 0.0});
+  BoardRenderOptions options;
+  options.seed = 7;
+  const cv::Mat a = RenderBoardImage(target, camera, pose, options);
+  const cv::Mat b = RenderBoardImage(target, camera, pose, options);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+  options.seed = 8;
+  const cv::Mat c = RenderBoardImage(target, camera, pose, options);
+  EXPECT_GT(cv::norm(a, c, cv::NORM_INF), 0.0);
+  // Without noise the seed does not matter.
+  options.noise_sigma = 0.0;
+  const cv::Mat d = RenderBoardImage(target, camera, pose, options);
+  options.seed = 9;
+  EXPECT_EQ(cv::norm(d, RenderBoardImage(target, camera, pose, options),
+                     cv::NORM_INF),
+            0.0);
+}
+
+// The paper's own radial terms fold back inside the image: its corner
+// pixels have no ray and show the background, not a wrapped-around board.
+TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
+  // The paper's camera at a quarter of its resolution (same rays, fewer
+  // pixels, so the test stays quick under the sanitizers).
+  CameraIntrinsics camera;
+  camera.width = 320;
+  camera.height = 180;
+  camera.params = {755.7332 / 4,
+                   749.3707 / 4,
+                   (671.2745 + 0.5) / 4 - 0.5,
+                   (279.3662 + 0.5) / 4 - 0.5,
+                   -0.4739,
+                   0.0894,
+                   0.0,
+                   0.0,
+                   0.0};
+  ASSERT_FALSE(camera.Unproject(Eigen::Vector2d(0.0, 179.0)).has_value());
+  // A board far larger than the view, seen face-on; the principal point
+  // looks at the inside of a square.
+  const TargetSpec target = Chessboard(40, 60, 0.05);
+  const Rigid3d pose(Eigen::Quaterniond::Identity(),
+                     Eigen::Vector3d(-1.51, -1.01, 0.8));
+  BoardRenderOptions options;
+  options.noise_sigma = 0.0;
+  const cv::Mat image = RenderBoardImage(target, camera, pose, options);
+  EXPECT_EQ(image.at<uint8_t>(179, 0), options.background);
+  EXPECT_EQ(image.at<uint8_t>(179, 319), options.background);
+  const int centre = image.at<uint8_t>(70, 167);
+  EXPECT_TRUE(centre == options.black || centre == options.white) << centre;
+  // Inside the fold every pixel sees the board: black, white or a mix.
+  EXPECT_NE(image.at<uint8_t>(90, 160), options.background);
+}
+
+TEST(BoardRenderOptions, Check) {
+  std::string why;
+  EXPECT_TRUE(BoardRenderOptions{}.Check(&why)) << why;
+  BoardRenderOptions o;
+  o.supersampling = 0;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("supersampling"), std::string::npos);
+  o = BoardRenderOptions{};
+  o.white = 300;
+  EXPECT_FALSE(o.Check(&why));
+  o = BoardRenderOptions{};
+  o.noise_sigma = -1;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("noise_sigma"), std::string::npos);
+  o = BoardRenderOptions{};
+  o.first_tag_id = 587;
+  EXPECT_FALSE(o.Check(nullptr));
+}
+
+}  // namespace
+}  // namespace mmcal
