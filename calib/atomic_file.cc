@@ -7,6 +7,8 @@
 #include <cstring>
 #include <filesystem>
 #include <system_error>
+#include <utility>
+#include <vector>
 
 #include "calib/input_error.h"
 
@@ -56,7 +58,12 @@ void SyncDirectory(const fs::path& dir) {
 
 }  // namespace
 
-void WriteFileAtomically(const std::string& path, const std::string& contents) {
+namespace {
+
+// Writes and fsyncs `path + ".tmp.<pid>"`; returns its name. On failure
+// nothing is left behind and InputError names `path`.
+std::string WriteTemporary(const std::string& path,
+                           const std::string& contents) {
   if (path.empty()) Fail(path, "empty path");
   const fs::path dir = ParentDirectory(path);
   if (const std::string problem = DirectoryProblem(dir); !problem.empty()) {
@@ -100,12 +107,40 @@ void WriteFileAtomically(const std::string& path, const std::string& contents) {
     ::unlink(tmp_path.c_str());
     Fail(path, "close of '" + tmp_path + "' failed: " + ErrnoText(err));
   }
-  if (std::rename(tmp_path.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(tmp_path.c_str());
-    Fail(path, "rename from '" + tmp_path + "' failed: " + ErrnoText(err));
+  return tmp_path;
+}
+
+}  // namespace
+
+void WriteFilesAtomically(
+    const std::vector<std::pair<std::string, std::string>>& files) {
+  // Every temporary first: a failure removes those already written and leaves
+  // every target as it was.
+  std::vector<std::string> temporaries;
+  try {
+    for (const auto& [path, contents] : files) {
+      temporaries.push_back(WriteTemporary(path, contents));
+    }
+  } catch (...) {
+    for (const std::string& tmp : temporaries) ::unlink(tmp.c_str());
+    throw;
   }
-  SyncDirectory(dir);
+  for (size_t i = 0; i < files.size(); ++i) {
+    const std::string& path = files[i].first;
+    if (std::rename(temporaries[i].c_str(), path.c_str()) != 0) {
+      const int err = errno;
+      for (size_t k = i; k < temporaries.size(); ++k) {
+        ::unlink(temporaries[k].c_str());
+      }
+      Fail(path,
+           "rename from '" + temporaries[i] + "' failed: " + ErrnoText(err));
+    }
+    SyncDirectory(ParentDirectory(path));
+  }
+}
+
+void WriteFileAtomically(const std::string& path, const std::string& contents) {
+  WriteFilesAtomically({{path, contents}});
 }
 
 void EnsureDirectory(const std::string& dir) {

@@ -9,6 +9,8 @@
 #pragma once
 
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace mmcal {
 
@@ -19,6 +21,13 @@ namespace mmcal {
 // fails; nothing is left behind in that case and an existing target is
 // untouched.
 void WriteFileAtomically(const std::string& path, const std::string& contents);
+
+// Several files as one step: every temporary is written and fsynced before
+// the first rename, so a failure while writing (a full disk, a missing
+// directory) leaves every target untouched. Only a failing rename, after
+// all the data is safely on disk, can leave the earlier targets replaced.
+void WriteFilesAtomically(
+    const std::vector<std::pair<std::string, std::string>>& path_and_contents);
 
 // Creates `dir` and any missing parents; does nothing if it already is a
 // directory (a symlink to one counts). Throws InputError if `dir` is empty,

@@ -133,6 +133,26 @@ TEST_F(AtomicFileTest, UnwritableDirectoryThrows) {
   EXPECT_TRUE(Entries(ro).empty());
 }
 
+// A failure on the second file of a set leaves the first target as it was
+// and no temporary behind.
+TEST_F(AtomicFileTest, SetOfFilesIsAllOrNothingWhileWriting) {
+  const fs::path first = dir_ / "first.yaml";
+  WriteFileAtomically(first.string(), "old\n");
+  const fs::path second = dir_ / "missing_dir" / "second.yaml";
+  try {
+    WriteFilesAtomically({{first.string(), "new\n"}, {second.string(), "x"}});
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr(second.string()));
+  }
+  EXPECT_EQ(ReadAll(first), "old\n");
+  EXPECT_EQ(Entries(dir_), std::set<std::string>{"first.yaml"});
+  WriteFilesAtomically({{first.string(), "new\n"}, {(dir_ / "b").string(), "b"}});
+  EXPECT_EQ(ReadAll(first), "new\n");
+  EXPECT_EQ(ReadAll(dir_ / "b"), "b");
+  EXPECT_EQ(Entries(dir_), (std::set<std::string>{"b", "first.yaml"}));
+}
+
 TEST_F(AtomicFileTest, EnsureDirectoryCreatesNestedAndIsIdempotent) {
   const fs::path nested = dir_ / "a" / "b" / "c";
   EnsureDirectory(nested.string());

@@ -389,20 +389,24 @@ std::string RosCameraInfoYaml(const CameraIntrinsics& cam,
   return out;
 }
 
+std::pair<std::string, std::string> RosCameraInfoPairYaml(
+    const StereoRig& rig, const std::string& left_camera_name,
+    const std::string& right_camera_name) {
+  const StereoRectification rect = ComputeStereoRectification(rig);
+  return {RosCameraInfoYaml(rig.left, left_camera_name,
+                            rect.rect_left_from_left, rect.projection_left),
+          RosCameraInfoYaml(rig.right, right_camera_name,
+                            rect.rect_right_from_right, rect.projection_right)};
+}
+
 void WriteRosCameraInfoPair(const StereoRig& rig, const std::string& left_path,
                             const std::string& right_path,
                             const std::string& left_camera_name,
                             const std::string& right_camera_name) {
-  const StereoRectification rect = ComputeStereoRectification(rig);
-  // Build both before writing either, so a failure leaves neither half new.
-  const std::string left =
-      RosCameraInfoYaml(rig.left, left_camera_name, rect.rect_left_from_left,
-                        rect.projection_left);
-  const std::string right =
-      RosCameraInfoYaml(rig.right, right_camera_name,
-                        rect.rect_right_from_right, rect.projection_right);
-  WriteFileAtomically(left_path, left);
-  WriteFileAtomically(right_path, right);
+  auto [left, right] =
+      RosCameraInfoPairYaml(rig, left_camera_name, right_camera_name);
+  WriteFilesAtomically(
+      {{left_path, std::move(left)}, {right_path, std::move(right)}});
 }
 
 // ------------------------------------------------------------- Kalibr YAML

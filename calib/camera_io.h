@@ -15,6 +15,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 
 #include <opencv2/core.hpp>
 
@@ -63,6 +64,11 @@ std::string RosCameraInfoYaml(const CameraIntrinsics& cam,
                               const std::string& camera_name,
                               const cv::Mat& rectification_3x3,
                               const cv::Mat& projection_3x4);
+
+// Both camera_info files' contents: left gets R1/P1, right R2/P2.
+std::pair<std::string, std::string> RosCameraInfoPairYaml(
+    const StereoRig& rig, const std::string& left_camera_name = "left",
+    const std::string& right_camera_name = "right");
 
 // Writes left and right camera_info files from ComputeStereoRectification:
 // left gets R1/P1, right gets R2/P2.

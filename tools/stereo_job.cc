@@ -21,16 +21,17 @@ namespace mmcal {
 void WriteStereoOutputs(const StereoCalibrationResult& result,
                         const StereoInputs& inputs, const std::string& out) {
   namespace fs = std::filesystem;
-  const std::string stereo_yaml = StereoCalibrationYaml(result, inputs);
-  const std::string opencv_yaml = OpenCvStereoYaml(result.rig);
-  const std::string camchain = KalibrCamchainYaml(result.rig);
+  auto [ros_left, ros_right] = RosCameraInfoPairYaml(result.rig);
   EnsureDirectory(out);
-  WriteFileAtomically((fs::path(out) / "stereo.yaml").string(), stereo_yaml);
-  WriteFileAtomically((fs::path(out) / "opencv_stereo.yaml").string(),
-                      opencv_yaml);
-  WriteFileAtomically((fs::path(out) / "camchain.yaml").string(), camchain);
-  WriteRosCameraInfoPair(result.rig, (fs::path(out) / "left.yaml").string(),
-                         (fs::path(out) / "right.yaml").string());
+  auto in_out = [&](const char* name) {
+    return (fs::path(out) / name).string();
+  };
+  WriteFilesAtomically(
+      {{in_out("stereo.yaml"), StereoCalibrationYaml(result, inputs)},
+       {in_out("opencv_stereo.yaml"), OpenCvStereoYaml(result.rig)},
+       {in_out("camchain.yaml"), KalibrCamchainYaml(result.rig)},
+       {in_out("left.yaml"), std::move(ros_left)},
+       {in_out("right.yaml"), std::move(ros_right)}});
 }
 
 int RunStereoJob(const StereoJobOptions& options,

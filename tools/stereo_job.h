@@ -23,8 +23,9 @@ struct StereoJobOptions {
 };
 
 // Writes stereo.yaml, opencv_stereo.yaml, camchain.yaml, left.yaml and
-// right.yaml into `out` (created if missing), each atomically; every file is
-// rendered before the first is written. Throws InputError.
+// right.yaml into `out` (created if missing) as one step
+// (WriteFilesAtomically: every temporary is on disk before the first rename).
+// Throws InputError.
 void WriteStereoOutputs(const StereoCalibrationResult& result,
                         const StereoInputs& inputs, const std::string& out);
 
