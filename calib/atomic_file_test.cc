@@ -147,7 +147,8 @@ TEST_F(AtomicFileTest, SetOfFilesIsAllOrNothingWhileWriting) {
   }
   EXPECT_EQ(ReadAll(first), "old\n");
   EXPECT_EQ(Entries(dir_), std::set<std::string>{"first.yaml"});
-  WriteFilesAtomically({{first.string(), "new\n"}, {(dir_ / "b").string(), "b"}});
+  WriteFilesAtomically(
+      {{first.string(), "new\n"}, {(dir_ / "b").string(), "b"}});
   EXPECT_EQ(ReadAll(first), "new\n");
   EXPECT_EQ(ReadAll(dir_ / "b"), "b");
   EXPECT_EQ(Entries(dir_), (std::set<std::string>{"b", "first.yaml"}));

@@ -1,12 +1,12 @@
 #include "calib/target.h"
 
-#include <glog/logging.h>
-#include <yaml-cpp/yaml.h>
-
 #include <algorithm>
 #include <cmath>
 #include <optional>
 #include <sstream>
+
+#include <glog/logging.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"

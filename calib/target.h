@@ -54,6 +54,27 @@ struct TargetSpec {
   double tag_spacing = 0.0;    // aprilgrid: gap between tags / tag_size
   std::string tag_family = "tag36h11";  // aprilgrid: only tag36h11
 
+  // A chessboard of rows x cols inner corners and an AprilGrid of rows x cols
+  // tags, as built in code (tests, simulators); files use LoadTargetSpec.
+  static TargetSpec Chessboard(int rows, int cols, double square_size_m) {
+    TargetSpec t;
+    t.type = TargetType::kChessboard;
+    t.rows = rows;
+    t.cols = cols;
+    t.square_size_m = square_size_m;
+    return t;
+  }
+  static TargetSpec AprilGrid(int rows, int cols, double tag_size_m,
+                              double tag_spacing) {
+    TargetSpec t;
+    t.type = TargetType::kAprilGrid;
+    t.rows = rows;
+    t.cols = cols;
+    t.tag_size_m = tag_size_m;
+    t.tag_spacing = tag_spacing;
+    return t;
+  }
+
   // rows * cols (chessboard) or 4 * rows * cols (aprilgrid).
   int NumCorners() const;
   // Number of tags (aprilgrid), 0 for a chessboard.

@@ -61,25 +61,6 @@ cv::Mat Render(const TargetSpec& target, const CameraIntrinsics& camera,
   return RenderBoardImage(target, camera, cam_from_board, options);
 }
 
-TargetSpec Chessboard(int rows, int cols, double square_size_m) {
-  TargetSpec t;
-  t.type = TargetType::kChessboard;
-  t.rows = rows;
-  t.cols = cols;
-  t.square_size_m = square_size_m;
-  return t;
-}
-
-TargetSpec AprilGrid(int rows, int cols, double tag_size_m, double spacing) {
-  TargetSpec t;
-  t.type = TargetType::kAprilGrid;
-  t.rows = rows;
-  t.cols = cols;
-  t.tag_size_m = tag_size_m;
-  t.tag_spacing = spacing;
-  return t;
-}
-
 Eigen::Vector3d BoardCentre(const TargetSpec& t) {
   if (t.type == TargetType::kChessboard) {
     return {0.5 * (t.cols - 1) * t.square_size_m,
@@ -159,7 +140,7 @@ void ExpectEveryIdOnce(const TargetSpec& target,
 
 TEST(DetectTarget, ChessboardAllCornersAccurate) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = Chessboard(6, 9, 0.04);
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
   const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
   const cv::Mat image = Render(target, camera, pose, 1);
   const CornerObservations obs = DetectTarget(target, image);
@@ -182,7 +163,7 @@ TEST(DetectTarget, ChessboardAllCornersAccurate) {
 
 TEST(DetectTarget, ChessboardRefinementHelps) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = Chessboard(6, 9, 0.04);
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
   const Rigid3d pose = ViewPose(target, -0.2, {-0.2, 0.25, 0.0}, 0.7);
   const cv::Mat image = Render(target, camera, pose, 2);
   DetectorOptions coarse;
@@ -201,7 +182,7 @@ TEST(DetectTarget, ChessboardRefinementHelps) {
 // way up the board is seen.
 TEST(DetectTarget, ChessboardIdsFollowTheBoardInAnyOrientation) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = Chessboard(6, 9, 0.03);
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.03);
   for (int quarter = 0; quarter < 4; ++quarter) {
     SCOPED_TRACE("roll " + std::to_string(90 * quarter) + " deg");
     const Rigid3d pose =
@@ -218,7 +199,7 @@ TEST(DetectTarget, ChessboardIdsFollowTheBoardInAnyOrientation) {
 // the other end, corner 0 being the corner nearest the image's top-left.
 TEST(DetectTarget, SymmetricChessboardPutsCornerZeroNearestTopLeft) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = Chessboard(6, 8, 0.03);
+  const TargetSpec target = TargetSpec::Chessboard(6, 8, 0.03);
   const std::vector<Eigen::Vector3d> points = target.CornerPointsInBoard();
   const int n = target.NumCorners();
   for (const bool upside_down : {false, true}) {
@@ -248,7 +229,7 @@ TEST(DetectTarget, SymmetricChessboardPutsCornerZeroNearestTopLeft) {
 
 TEST(DetectTarget, AprilGridAllCornersAccurate) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
+  const TargetSpec target = TargetSpec::AprilGrid(4, 5, 0.05, 0.3);
   const Rigid3d pose = ViewPose(target, 0.2, {0.3, 0.2, 0.0}, 0.55);
   const cv::Mat image = Render(target, camera, pose, 3);
   const cv::Mat untouched = image.clone();
@@ -279,7 +260,7 @@ TEST(DetectTarget, AprilGridAllCornersAccurate) {
 // down or on its side.
 TEST(DetectTarget, AprilGridIdsFollowTheBoardInAnyOrientation) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
+  const TargetSpec target = TargetSpec::AprilGrid(4, 5, 0.05, 0.3);
   for (const double roll_deg : {90.0, 180.0, -100.0}) {
     SCOPED_TRACE("roll " + std::to_string(roll_deg) + " deg");
     const Rigid3d pose =
@@ -315,7 +296,7 @@ bool TagInside(const TargetSpec& t, const CameraIntrinsics& camera,
 
 TEST(DetectTarget, PartialAprilGridGivesTheVisibleTags) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = AprilGrid(4, 5, 0.05, 0.3);
+  const TargetSpec target = TargetSpec::AprilGrid(4, 5, 0.05, 0.3);
   // The board centre sits on the image's left edge: its left half is out.
   const double half_width_m = 0.5 * camera.width / camera.fx() * 0.55;
   const Rigid3d pose =
@@ -350,7 +331,7 @@ TEST(DetectTarget, PartialAprilGridGivesTheVisibleTags) {
 // Tags whose ids lie beyond rows * cols belong to something else.
 TEST(DetectTarget, AprilGridIgnoresTagsNotOnTheBoard) {
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec printed = AprilGrid(4, 5, 0.05, 0.3);
+  const TargetSpec printed = TargetSpec::AprilGrid(4, 5, 0.05, 0.3);
   TargetSpec smaller = printed;
   smaller.rows = 3;  // tags 15..19 are not part of this board
   const Rigid3d pose = ViewPose(printed, 0.0, {0.1, 0.1, 0.0}, 0.55);
@@ -387,8 +368,10 @@ TEST(DetectTarget, NoBoardGivesNothing) {
   const cv::Mat clutter = ClutterImage();
   const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(200));
   for (const cv::Mat& image : {clutter, blank}) {
-    EXPECT_TRUE(DetectTarget(Chessboard(6, 9, 0.04), image).empty());
-    EXPECT_TRUE(DetectTarget(AprilGrid(6, 6, 0.088, 0.3), image).empty());
+    EXPECT_TRUE(
+        DetectTarget(TargetSpec::Chessboard(6, 9, 0.04), image).empty());
+    EXPECT_TRUE(
+        DetectTarget(TargetSpec::AprilGrid(6, 6, 0.088, 0.3), image).empty());
   }
 }
 
@@ -403,12 +386,14 @@ TEST(DetectTarget, NoisyFrameWithoutBoardWithFastCheck) {
   noisy.convertTo(image, CV_8U);
   DetectorOptions fast;
   fast.chessboard_fast_check = true;
-  EXPECT_TRUE(DetectTarget(Chessboard(6, 9, 0.04), image, fast).empty());
-  EXPECT_TRUE(DetectTarget(AprilGrid(6, 6, 0.088, 0.3), image, fast).empty());
+  EXPECT_TRUE(
+      DetectTarget(TargetSpec::Chessboard(6, 9, 0.04), image, fast).empty());
+  EXPECT_TRUE(DetectTarget(TargetSpec::AprilGrid(6, 6, 0.088, 0.3), image, fast)
+                  .empty());
 
   // The fast check still accepts a real board.
   const CameraIntrinsics camera = TestCamera();
-  const TargetSpec target = Chessboard(6, 9, 0.04);
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
   const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
   const cv::Mat board = Render(target, camera, pose, 1);
   const CornerObservations obs = DetectTarget(target, board, fast);

@@ -20,25 +20,6 @@ using ::testing::HasSubstr;
 
 constexpr double kTol = 1e-12;
 
-TargetSpec Chessboard(int rows, int cols, double s) {
-  TargetSpec t;
-  t.type = TargetType::kChessboard;
-  t.rows = rows;
-  t.cols = cols;
-  t.square_size_m = s;
-  return t;
-}
-
-TargetSpec AprilGrid(int rows, int cols, double s, double spacing) {
-  TargetSpec t;
-  t.type = TargetType::kAprilGrid;
-  t.rows = rows;
-  t.cols = cols;
-  t.tag_size_m = s;
-  t.tag_spacing = spacing;
-  return t;
-}
-
 void ExpectPoint(const std::vector<Eigen::Vector3d>& points, int id, double x,
                  double y) {
   SCOPED_TRACE("corner " + std::to_string(id));
@@ -50,7 +31,7 @@ void ExpectPoint(const std::vector<Eigen::Vector3d>& points, int id, double x,
 
 TEST(TargetSpec, ChessboardCorners) {
   // 3 rows x 4 cols of inner corners, 5 cm squares.
-  const TargetSpec t = Chessboard(3, 4, 0.05);
+  const TargetSpec t = TargetSpec::Chessboard(3, 4, 0.05);
   EXPECT_EQ(t.NumCorners(), 12);
   EXPECT_EQ(t.NumTags(), 0);
   const auto p = t.CornerPointsInBoard();
@@ -65,7 +46,7 @@ TEST(TargetSpec, ChessboardCorners) {
 
 TEST(TargetSpec, AprilGridCorners) {
   // 2 rows x 3 cols of 10 cm tags, gap 0.25 * 10 cm = 2.5 cm: pitch 12.5 cm.
-  const TargetSpec t = AprilGrid(2, 3, 0.1, 0.25);
+  const TargetSpec t = TargetSpec::AprilGrid(2, 3, 0.1, 0.25);
   EXPECT_EQ(t.NumTags(), 6);
   EXPECT_EQ(t.NumCorners(), 24);
   const auto p = t.CornerPointsInBoard();
@@ -92,7 +73,7 @@ TEST(TargetSpec, AprilGridCorners) {
 // out on a (2 rows) x (2 cols) grid, grid column c at
 // x = floor(c / 2) * pitch + (c % 2) * s, likewise y for grid row r.
 TEST(TargetSpec, AprilGridMatchesKalibrPointIndex) {
-  const TargetSpec t = AprilGrid(3, 4, 0.088, 0.3);
+  const TargetSpec t = TargetSpec::AprilGrid(3, 4, 0.088, 0.3);
   const double s = t.tag_size_m, pitch = s * (1.0 + t.tag_spacing);
   const auto p = t.CornerPointsInBoard();
   const int grid_cols = 2 * t.cols;
@@ -111,23 +92,24 @@ TEST(TargetSpec, AprilGridMatchesKalibrPointIndex) {
 
 TEST(TargetSpec, Check) {
   std::string why;
-  EXPECT_TRUE(Chessboard(6, 9, 0.04).Check(&why)) << why;
+  EXPECT_TRUE(TargetSpec::Chessboard(6, 9, 0.04).Check(&why)) << why;
   EXPECT_TRUE(why.empty());
-  EXPECT_TRUE(AprilGrid(6, 6, 0.088, 0.3).Check(nullptr));
+  EXPECT_TRUE(TargetSpec::AprilGrid(6, 6, 0.088, 0.3).Check(nullptr));
 
-  EXPECT_FALSE(Chessboard(1, 9, 0.04).Check(&why));
+  EXPECT_FALSE(TargetSpec::Chessboard(1, 9, 0.04).Check(&why));
   EXPECT_THAT(why, HasSubstr("rows"));
-  EXPECT_FALSE(Chessboard(6, 9, 0.0).Check(&why));
+  EXPECT_FALSE(TargetSpec::Chessboard(6, 9, 0.0).Check(&why));
   EXPECT_THAT(why, HasSubstr("square_size_m"));
-  EXPECT_FALSE(Chessboard(6, 9, 40.0).Check(&why));  // millimetres?
+  EXPECT_FALSE(TargetSpec::Chessboard(6, 9, 40.0).Check(&why));  // millimetres?
   EXPECT_THAT(why, HasSubstr("square_size_m"));
-  EXPECT_FALSE(AprilGrid(6, 6, -0.088, 0.3).Check(&why));
+  EXPECT_FALSE(TargetSpec::AprilGrid(6, 6, -0.088, 0.3).Check(&why));
   EXPECT_THAT(why, HasSubstr("tag_size_m"));
-  EXPECT_FALSE(AprilGrid(6, 6, 0.088, 0.0).Check(&why));
+  EXPECT_FALSE(TargetSpec::AprilGrid(6, 6, 0.088, 0.0).Check(&why));
   EXPECT_THAT(why, HasSubstr("tag_spacing"));
-  EXPECT_FALSE(AprilGrid(30, 30, 0.01, 0.3).Check(&why));  // > 587 tags
+  EXPECT_FALSE(
+      TargetSpec::AprilGrid(30, 30, 0.01, 0.3).Check(&why));  // > 587 tags
   EXPECT_THAT(why, HasSubstr("587"));
-  TargetSpec family = AprilGrid(6, 6, 0.088, 0.3);
+  TargetSpec family = TargetSpec::AprilGrid(6, 6, 0.088, 0.3);
   family.tag_family = "tag25h9";
   EXPECT_FALSE(family.Check(&why));
   EXPECT_THAT(why, HasSubstr("tag_family"));
@@ -230,8 +212,8 @@ TEST_F(TargetFileTest, ShippedConfigsLoad) {
 }
 
 TEST_F(TargetFileTest, SaveThenLoadRoundTrips) {
-  for (const TargetSpec& t :
-       {Chessboard(7, 10, 0.0254), AprilGrid(5, 4, 0.0312, 0.3)}) {
+  for (const TargetSpec& t : {TargetSpec::Chessboard(7, 10, 0.0254),
+                              TargetSpec::AprilGrid(5, 4, 0.0312, 0.3)}) {
     const std::string path = (dir_ / "saved.yaml").string();
     SaveTargetSpec(t, path);
     const TargetSpec u = LoadTargetSpec(path);

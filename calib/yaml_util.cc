@@ -2,13 +2,14 @@
 // and line; see yaml_util.h.
 #include "calib/yaml_util.h"
 
-#include <Eigen/SVD>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 #include <system_error>
+
+#include <Eigen/SVD>
 
 #include "calib/input_error.h"
 

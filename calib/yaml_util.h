@@ -9,14 +9,14 @@
 // scene and rig files.
 #pragma once
 
-#include <yaml-cpp/yaml.h>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 #include <cmath>
 #include <string>
 #include <type_traits>
 #include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/rigid.h"
 

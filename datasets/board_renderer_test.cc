@@ -44,15 +44,6 @@ CameraIntrinsics DistortedCamera() {
   return camera;
 }
 
-TargetSpec Chessboard(int rows, int cols, double square_size_m) {
-  TargetSpec t;
-  t.type = TargetType::kChessboard;
-  t.rows = rows;
-  t.cols = cols;
-  t.square_size_m = square_size_m;
-  return t;
-}
-
 // The board's centre `distance_m` in front of the camera on the ray through
 // image point `centre_uv`, facing the camera and tilted by `tilt_rad` about
 // the axis `tilt_axis_in_cam`.
@@ -73,7 +64,7 @@ Rigid3d Pose(const TargetSpec& t, const CameraIntrinsics& camera,
 
 TEST(RenderBoardImage, DistortedChessboardIsDetectedAtTheTrueProjection) {
   const CameraIntrinsics camera = DistortedCamera();
-  const TargetSpec target = Chessboard(11, 15, 0.045);
+  const TargetSpec target = TargetSpec::Chessboard(11, 15, 0.045);
   const Rigid3d cam_from_board =
       Pose(target, camera, {639.5, 359.5}, 1.0, 30.0 * M_PI / 180.0,
            Eigen::Vector3d(1.0, 1.0, 0.0));
@@ -129,7 +120,7 @@ TEST(RenderBoardImage, SameSeedSameBytes) {
   camera.params[2] = 159.5;
   camera.params[3] = 119.5;
   camera.params[0] = camera.params[1] = 300.0;
-  const TargetSpec target = Chessboard(6, 9, 0.03);
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.03);
   const Rigid3d pose =
       Pose(target, camera, {159.5, 119.5}, 0.6, 0.4, {0.3, 1.0, 0.0});
   BoardRenderOptions options;
@@ -170,7 +161,7 @@ TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
   ASSERT_FALSE(camera.Unproject(Eigen::Vector2d(0.0, 179.0)).has_value());
   // A board far larger than the view, seen face-on; the principal point
   // looks at the inside of a square.
-  const TargetSpec target = Chessboard(40, 60, 0.05);
+  const TargetSpec target = TargetSpec::Chessboard(40, 60, 0.05);
   const Rigid3d pose(Eigen::Quaterniond::Identity(),
                      Eigen::Vector3d(-1.51, -1.01, 0.8));
   BoardRenderOptions options;

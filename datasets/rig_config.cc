@@ -1,11 +1,11 @@
 // Reading and writing the rig file (rig_config.h, docs/dataset-format.md).
 #include "datasets/rig_config.h"
 
-#include <glog/logging.h>
-#include <yaml-cpp/yaml.h>
-
 #include <cmath>
 #include <sstream>
+
+#include <glog/logging.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/atomic_file.h"
 #include "calib/camera_model.h"

@@ -16,9 +16,10 @@
 // right_from_cloud = right_from_left * left_from_cloud.
 #pragma once
 
-#include <Eigen/Core>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "calib/rigid.h"
 #include "calib/stereo_rig.h"

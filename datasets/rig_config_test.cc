@@ -4,14 +4,15 @@
 // names the file, the key path and what was expected.
 #include "datasets/rig_config.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <regex>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "calib/input_error.h"
 #include "datasets/synthetic_boards.h"

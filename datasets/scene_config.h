@@ -25,12 +25,13 @@
 //   >= r - 1 mm, and every ball must touch some surface (within 1 mm).
 #pragma once
 
-#include <Eigen/Core>
 #include <cstdint>
 #include <functional>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "calib/rigid.h"
 #include "calib/target.h"

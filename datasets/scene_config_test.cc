@@ -6,13 +6,14 @@
 // camera in a box, overlapping boxes, ...) is reported, not rendered.
 #include "datasets/scene_config.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "calib/input_error.h"
 

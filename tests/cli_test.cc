@@ -117,14 +117,7 @@ Rigid3d TrueRightFromLeft() {
 
 // 6 x 9 inner corners of 30 mm: rows + cols odd, so the square colours fix
 // the corner ids and the left and right images of a view agree on them.
-TargetSpec CaptureTarget() {
-  TargetSpec t;
-  t.type = TargetType::kChessboard;
-  t.rows = 6;
-  t.cols = 9;
-  t.square_size_m = 0.03;
-  return t;
-}
+TargetSpec CaptureTarget() { return TargetSpec::Chessboard(6, 9, 0.03); }
 
 // View i of the good capture: the board's centre between the cameras,
 // 0.45 to 1.0 m away, tilted about x and y (degrees) and rolled.
