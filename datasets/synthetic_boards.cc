@@ -105,7 +105,7 @@ SyntheticBoardData MakeSyntheticBoardViews(
                                     centre_in_left - rotation * board_centre);
       StereoView view;
       view.name = "view_" + std::to_string(v);
-      bool all_left = true;
+      int left_seen = 0;
       int right_seen = 0;
       for (size_t id = 0; id < corners_in_board.size(); ++id) {
         const Eigen::Vector3d p_in_left =
@@ -114,15 +114,14 @@ SyntheticBoardData MakeSyntheticBoardViews(
         Eigen::Vector2d uv;
         if (inside(truth.left, p_in_left, &uv)) {
           view.left.Add(id, uv);
-        } else {
-          all_left = false;
+          ++left_seen;
         }
         if (inside(truth.right, p_in_right, &uv)) {
           view.right.Add(id, uv);
           ++right_seen;
         }
       }
-      if (!all_left ||
+      if (left_seen < options.min_left_visible * corners_in_board.size() ||
           right_seen < options.min_right_visible * corners_in_board.size()) {
         continue;
       }

@@ -28,6 +28,9 @@ struct SyntheticBoardOptions {
   double outlier_max_px = 50.0;
   double margin_px = 5.0;  // corners this close to the border are not seen
   double min_right_visible = 0.5;  // share of corners the right camera must see
+  // Share of corners the left camera must see; 1 = whole boards only (a
+  // chessboard detector needs them), less = partial views (AprilGrids).
+  double min_left_visible = 1.0;
   uint64_t seed = 1;
   bool Check(std::string* why) const;
 };
