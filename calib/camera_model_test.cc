@@ -1,6 +1,7 @@
 #include "calib/camera_model.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include <gtest/gtest.h>
 
@@ -59,6 +60,8 @@ TEST(CameraIntrinsics, RoundTripEveryPixelOfTheImage) {
   }
   EXPECT_EQ(failures, 0);
   EXPECT_LT(worst_px, kRoundTripTolerancePx);
+  std::printf("round trip over %d pixels: worst %.3g px\n", c.width * c.height,
+              worst_px);
 }
 
 TEST(CameraIntrinsics, MonotonicLensIsReportedMonotonic) {
