@@ -21,6 +21,12 @@ if(MMCAL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen assumes an unaligned malloc under ASan and switches to its own
+  # aligned allocator, while the Debian Ceres library (built without ASan)
+  # uses plain malloc: Eigen objects freed across that boundary then read
+  # outside their block. glibc's and ASan's malloc are 16-byte aligned on
+  # x86_64, so keep Eigen's usual assumption in the sanitizer build.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 find_package(Ceres 2.1 REQUIRED)
@@ -45,6 +51,9 @@ function(mmcal_add_test name)
     return()
   endif()
   add_executable(${name} ${ARG_SOURCES})
+  # Tests find the shipped configs/ and test data through the source tree.
+  target_compile_definitions(${name} PRIVATE
+                             MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)

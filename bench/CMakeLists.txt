@@ -11,3 +11,10 @@ if(benchmark_FOUND)
 else()
   message(STATUS "Google Benchmark not found: bench/ is skipped")
 endif()
+
+# simulate_bench: each step of SimulateDataset on the default lab (a plain
+# program; docs/benchmarks.md, "Synthetic dataset generation").
+add_executable(simulate_bench simulate_bench.cc)
+target_link_libraries(simulate_bench PRIVATE mmcal_datasets)
+target_compile_definitions(simulate_bench PRIVATE
+  MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

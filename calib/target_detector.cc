@@ -219,13 +219,20 @@ CornerObservations DetectChessboard(const TargetSpec& target,
                                     const DetectorOptions& options) {
   const cv::Size pattern(target.cols, target.rows);
   std::vector<cv::Point2f> found;
-  // Classic detector + cornerSubPix rather than findChessboardCornersSB:
-  // on target_detector_test's anti-aliased synthetic views the classic
-  // pair is the more accurate (docs/targets.md lists the figures).
-  // CALIB_CB_FAST_CHECK only when asked (DetectorOptions).
-  int flags = cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE;
-  if (options.chessboard_fast_check) flags |= cv::CALIB_CB_FAST_CHECK;
-  if (!cv::findChessboardCorners(gray, pattern, found, flags)) return {};
+  // Sector-based detector first: on a strongly tilted 1280 x 720 view of the
+  // synthetic lab it takes 0.12 s where the classic one takes 15 s (with or
+  // without CALIB_CB_FAST_CHECK). Its corners are then refined by
+  // cornerSubPix like the classic detector's, which is what makes the
+  // classic pair accurate (docs/targets.md). The classic detector is the
+  // fallback only when asked (DetectorOptions::chessboard_classic_fallback).
+  bool ok = cv::findChessboardCornersSB(gray, pattern, found,
+                                        cv::CALIB_CB_NORMALIZE_IMAGE);
+  if (!ok && options.chessboard_classic_fallback) {
+    int flags = cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE;
+    if (options.chessboard_fast_check) flags |= cv::CALIB_CB_FAST_CHECK;
+    ok = cv::findChessboardCorners(gray, pattern, found, flags);
+  }
+  if (!ok) return {};
   if (static_cast<int>(found.size()) != target.NumCorners()) return {};
   found = CanonicalChessboardOrder(gray, found, target.rows, target.cols);
   if (options.subpixel_refine) {

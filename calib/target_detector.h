@@ -51,6 +51,10 @@ struct DetectorOptions {
   // reject blurred boards, but without it findChessboardCorners can spend
   // seconds on a noisy frame that has no board; turn it on for videos.
   bool chessboard_fast_check = false;
+  // Chessboard: when the sector-based detector (findChessboardCornersSB)
+  // finds nothing, try the classic findChessboardCorners too. It can take
+  // seconds to tens of seconds on a tilted 1280 x 720 view.
+  bool chessboard_classic_fallback = false;
   // AprilGrid: libapriltag's quad_decimate; 1 searches quads at full
   // resolution (most reliable on small tags), 2 is faster on large images.
   double apriltag_quad_decimate = 1.0;

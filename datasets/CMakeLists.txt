@@ -29,9 +29,29 @@ mmcal_add_test(datasets_lidar_sweep_timing_test SOURCES
 target_sources(mmcal_datasets PRIVATE rig_config.cc scene_config.cc)
 mmcal_add_test(datasets_scene_config_test SOURCES scene_config_test.cc
   LIBS mmcal_datasets)
-target_compile_definitions(datasets_scene_config_test PRIVATE
-  MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 mmcal_add_test(datasets_rig_config_test SOURCES rig_config_test.cc
   LIBS mmcal_datasets)
-target_compile_definitions(datasets_rig_config_test PRIVATE
-  MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Camera images of the scene (scene_renderer.h) through the true lens's rays
+# (lens_rays.h, shared with board_renderer.cc).
+target_sources(mmcal_datasets PRIVATE lens_rays.cc scene_renderer.cc)
+mmcal_add_test(datasets_scene_renderer_test SOURCES scene_renderer_test.cc
+  LIBS mmcal_datasets)
+# The lab's left and right images at full size from the shipped configs:
+# writes them as PNG, prints the render times (not asserted); "system".
+mmcal_add_test(datasets_scene_renderer_lab_test SOURCES
+  scene_renderer_lab_test.cc LIBS mmcal_datasets LABEL system)
+
+# The on-disk dataset (dataset_io.h), the reference cloud, truth.yaml and
+# SimulateDataset (what `mmcal simulate` runs).
+target_sources(mmcal_datasets PRIVATE dataset_io.cc reference_cloud.cc
+  truth.cc simulate.cc)
+mmcal_add_test(datasets_dataset_io_test SOURCES dataset_io_test.cc
+  LIBS mmcal_datasets)
+mmcal_add_test(datasets_reference_cloud_test SOURCES reference_cloud_test.cc
+  LIBS mmcal_datasets)
+mmcal_add_test(datasets_truth_test SOURCES truth_test.cc LIBS mmcal_datasets)
+# Whole small datasets generated and compared byte for byte; renders
+# 1280 x 720 images, so "system".
+mmcal_add_test(datasets_simulate_test SOURCES simulate_test.cc
+  LIBS mmcal_datasets LABEL system)

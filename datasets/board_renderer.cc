@@ -17,6 +17,8 @@ extern "C" {
 #include <apriltag/tag36h11.h>
 }
 
+#include "datasets/lens_rays.h"
+
 namespace mmcal {
 namespace {
 
@@ -25,13 +27,6 @@ constexpr int kTag36h11Codes = 587;
 
 bool InRange(double value, double lo, double hi) {
   return value >= lo && value <= hi;  // false for NaN
-}
-
-bool HasDistortion(const CameraIntrinsics& camera) {
-  for (int k = BrownConradyModel::kK1; k < BrownConradyModel::kNumParams; ++k) {
-    if (camera.params[k] != 0.0) return true;
-  }
-  return false;
 }
 
 }  // namespace
@@ -146,33 +141,19 @@ cv::Mat RenderBoardImage(const TargetSpec& target,
     return bw > 0.0 ? albedo(bx / bw, by / bw) : background;
   };
 
-  // The normalised ray through image point (u, v); NaN where the lens has
-  // none. A pinhole camera's is affine in (u, v), so interpolating it is
-  // exact.
-  const bool distorted = HasDistortion(camera);
-  const double fold_radius = distorted ? FoldRadius(camera) : 0.0;
-  const Eigen::Vector2d no_ray = Eigen::Vector2d::Constant(std::nan(""));
-  const auto ray_at = [&](double u, double v) -> Eigen::Vector2d {
-    if (!distorted) {
-      return {(u - camera.cx()) / camera.fx(), (v - camera.cy()) / camera.fy()};
-    }
-    return camera.Unproject(Eigen::Vector2d(u, v), fold_radius)
-        .value_or(no_ray);
-  };
-  const auto valid = [](const Eigen::Vector2d& ray) {
-    return std::isfinite(ray.x());
-  };
+  // The TRUE lens's rays (lens_rays.h).
+  const LensRays lens(camera);
 
-  // Two rows of pixel corners, (w + 1) each: corner (i, j) is the image
-  // point (j - 0.5, i - 0.5), the top-left corner of pixel (j, i).
+  // Two rows of pixel corners, (w + 1) each, and the printed intensity
+  // their rays see.
   std::vector<Eigen::Vector2d> rays_top(width + 1), rays_bottom(width + 1);
   std::vector<double> albedo_top(width + 1), albedo_bottom(width + 1);
   const auto fill_corner_row = [&](int i, std::vector<Eigen::Vector2d>* rays,
                                    std::vector<double>* albedos) {
+    lens.CornerRow(i, rays->data());
     for (int j = 0; j <= width; ++j) {
-      (*rays)[j] = ray_at(j - 0.5, i - 0.5);
       (*albedos)[j] =
-          valid((*rays)[j]) ? albedo_of_ray((*rays)[j]) : background;
+          LensRays::Valid((*rays)[j]) ? albedo_of_ray((*rays)[j]) : background;
     }
   };
   fill_corner_row(0, &rays_bottom, &albedo_bottom);
@@ -191,25 +172,14 @@ cv::Mat RenderBoardImage(const TargetSpec& target,
       double mean = a;
       if (albedo_top[u + 1] != a || albedo_bottom[u] != a ||
           albedo_bottom[u + 1] != a) {
-        const Eigen::Vector2d& r00 = rays_top[u];
-        const Eigen::Vector2d& r01 = rays_top[u + 1];
-        const Eigen::Vector2d& r10 = rays_bottom[u];
-        const Eigen::Vector2d& r11 = rays_bottom[u + 1];
-        // Beside the lens's fold a corner has no ray: cast every sample.
-        const bool exact =
-            !(valid(r00) && valid(r01) && valid(r10) && valid(r11));
         double sum = 0.0;
         for (int si = 0; si < n; ++si) {
           const double b = (si + 0.5) * step;
           for (int sj = 0; sj < n; ++sj) {
             const double c = (sj + 0.5) * step;
-            if (exact) {
-              const Eigen::Vector2d ray = ray_at(u - 0.5 + c, v - 0.5 + b);
-              sum += valid(ray) ? albedo_of_ray(ray) : background;
-            } else {
-              sum += albedo_of_ray((1 - b) * ((1 - c) * r00 + c * r01) +
-                                   b * ((1 - c) * r10 + c * r11));
-            }
+            const Eigen::Vector2d ray =
+                lens.Sample(rays_top.data(), rays_bottom.data(), u, v, c, b);
+            sum += LensRays::Valid(ray) ? albedo_of_ray(ray) : background;
           }
         }
         mean = sum / (n * n);

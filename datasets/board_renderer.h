@@ -12,11 +12,12 @@
 // smaller than a pixel may be missed; every printed feature of a usable
 // target spans several pixels.
 //
-// The rays come from the TRUE lens. For a camera with distortion each pixel
-// corner is unprojected by CameraIntrinsics::Unproject (Newton on the
-// distortion map, the lens's fold radius computed once per image) and the
-// rays of the samples inside a pixel are interpolated bilinearly between its
-// four corners: exact for a pinhole camera, at most 5e-4 px off in the
+// The rays come from the TRUE lens (datasets/lens_rays.h, shared with the
+// scene renderer). For a camera with distortion each pixel corner is
+// unprojected by CameraIntrinsics::Unproject (Newton on the distortion map,
+// the lens's fold radius computed once per image) and the rays of the
+// samples inside a pixel are interpolated bilinearly between its four
+// corners: exact for a pinhole camera, at most 5e-4 px off in the
 // corners of a 1280 x 720 image through the k1 = -0.25 lens of
 // seed-method.md. Measured on that lens (Release, one core): 0.24 s per
 // 1280 x 720 image of a 15 x 11 chessboard, against 0.27 s when every sample

@@ -171,9 +171,12 @@ void EmitCamera(YAML::Emitter& out, const CameraIntrinsics& camera) {
 
 RigConfig LoadRig(const std::string& path) {
   const YAML::Node root = LoadYamlFile(path, "rig file");
-  const YamlMapReader doc(path, root, "",
-                          "a map of rig fields (stereo, lidar, servo, "
-                          "left_from_cloud)");
+  return ReadRig(YamlMapReader(path, root, "",
+                               "a map of rig fields (stereo, lidar, servo, "
+                               "left_from_cloud)"));
+}
+
+RigConfig ReadRig(const YamlMapReader& doc) {
   doc.RejectUnknownKeys(
       {"version", "stereo", "lidar", "servo", "left_from_cloud"});
   const std::string version_expected =
@@ -224,9 +227,7 @@ RigConfig LoadRig(const std::string& path) {
   return rig;
 }
 
-void SaveRig(const RigConfig& rig, const std::string& path) {
-  YAML::Emitter out;
-  out.SetDoublePrecision(17);
+void EmitRig(YAML::Emitter& out, const RigConfig& rig) {
   out << YAML::BeginMap;
   out << YAML::Key << "version" << YAML::Value << kRigFormatVersion;
   out << YAML::Key << "stereo" << YAML::Value << YAML::BeginMap;
@@ -255,6 +256,12 @@ void SaveRig(const RigConfig& rig, const std::string& path) {
   out << YAML::Key << "left_from_cloud" << YAML::Value;
   EmitPose(out, rig.left_from_cloud);
   out << YAML::EndMap;
+}
+
+void SaveRig(const RigConfig& rig, const std::string& path) {
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  EmitRig(out, rig);
   WriteFileAtomically(path, std::string(out.c_str()) + "\n");
 }
 

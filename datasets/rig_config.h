@@ -23,6 +23,7 @@
 
 #include "calib/rigid.h"
 #include "calib/stereo_rig.h"
+#include "calib/yaml_util.h"
 #include "datasets/lidar_model.h"
 
 namespace mmcal {
@@ -55,6 +56,14 @@ RigConfig LoadRig(const std::string& path);
 // Writes `rig` in the format LoadRig reads (atomically, 17 significant
 // digits). Throws InputError when the file cannot be written.
 void SaveRig(const RigConfig& rig, const std::string& path);
+
+// The same map inside another YAML file (truth.yaml embeds the true rig
+// under `rig`): ReadRig checks `map` as LoadRig checks a rig file's
+// document, with key paths below map.key_path() ("rig.stereo.left.fx");
+// EmitRig writes the map SaveRig writes (set the emitter's precision to 17
+// for exact round trips).
+RigConfig ReadRig(const YamlMapReader& map);
+void EmitRig(YAML::Emitter& out, const RigConfig& rig);
 
 // A point of the rig that must lie in free space: a camera's optical
 // centre, the servo axis origin, or the scanner's optical centre at one

@@ -5,5 +5,9 @@ add_executable(mmcal
   stereo_job.cc
   calibrate_stereo.cc
   demo.cc
+  simulate.cc
 )
 target_link_libraries(mmcal PRIVATE mmcal_solvers mmcal_datasets)
+# Default config paths (configs/...) resolve against the working directory,
+# then against the source tree (tools/demo.cc).
+target_compile_definitions(mmcal PRIVATE MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

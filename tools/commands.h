@@ -7,5 +7,6 @@ namespace mmcal {
 
 int RunCalibrateStereo(int argc, char** argv);
 int RunDemo(int argc, char** argv);
+int RunSimulate(int argc, char** argv);
 
 }  // namespace mmcal

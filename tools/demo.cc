@@ -1,89 +1,57 @@
-// mmcal demo: the embedded default job. Today (until the synthetic lab's
-// renderer exists) it simulates board observations of the paper's stereo rig
-// (datasets/synthetic_boards.h), calibrates them with the same solver
-// calibrate-stereo uses, writes the outputs, and prints estimate against
-// truth with the reported 1-sigma.
+// mmcal demo: the embedded default job. It simulates the synthetic lab
+// (configs/scenes/lab_static.yaml seen by the paper's rig,
+// configs/rig_paper.yaml) into OUT/dataset, runs the stereo calibration on
+// the rendered board images exactly as `mmcal calibrate-stereo` does (into
+// OUT/calib), and prints every estimated parameter against the truth with its
+// reported 1-sigma. Later stages (lidar cloud, extrinsic, colouring,
+// evaluation) will join the same run.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <tuple>
 
 #include "calib/input_error.h"
-#include "datasets/synthetic_boards.h"
-#include "solvers/stereo_report.h"
+#include "datasets/dataset_io.h"
+#include "datasets/rig_config.h"
+#include "datasets/simulate.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
 #include "tools/stereo_job.h"
 
 namespace mmcal {
+namespace {
 
-int RunDemo(int argc, char** argv) {
-  SyntheticBoardOptions sim;
-  std::string out = "mmcal_demo";
-  int board_rows = 11, board_cols = 15;
-  double square_m = 0.045;
-  double outlier_fraction = 0.02;
-  FlagSet flags("demo", "[--out DIR] [--seed N]",
-                "Simulates the paper's stereo rig (seed-method.md: focal "
-                "lengths, principal\n"
-                "points, stereo extrinsic; a strong monotonic lens) observing "
-                "a chessboard in\n"
-                "seeded random poses, with Gaussian corner noise and gross "
-                "outliers, calibrates\n"
-                "it, writes the calibration files to --out and prints the "
-                "estimate against the\n"
-                "truth.");
-  flags.Add("out", &out, "output directory");
-  flags.Add("seed", &sim.seed, "random seed (same seed, same result)");
-  flags.Add("views", &sim.num_views, "board poses");
-  flags.Add("noise_px", &sim.corner_noise_px,
-            "corner noise sigma per coordinate, pixels");
-  flags.Add("outlier_fraction", &outlier_fraction,
-            "share of corners moved by 10-50 px");
-  flags.Add("board_rows", &board_rows, "chessboard inner-corner rows");
-  flags.Add("board_cols", &board_cols, "chessboard inner-corner columns");
-  flags.Add("square_m", &square_m, "chessboard square size, metres");
-  int code = 0;
-  if (!flags.Parse(argc, argv, 2, &code)) return code;
-  sim.outlier_fraction = outlier_fraction;
-  std::string why;
-  if (!sim.Check(&why) || board_rows < 2 || board_cols < 2 || !(square_m > 0)) {
-    std::fprintf(stderr, "mmcal demo: %s\n",
-                 why.empty() ? "board_rows, board_cols >= 2 and square_m > 0"
-                             : why.c_str());
-    return 2;
-  }
-  const StereoRig truth = PaperStereoRig();
-  const auto board = ChessboardCorners(board_rows, board_cols, square_m);
-  std::cerr << "simulating " << sim.num_views << " board views (seed "
-            << sim.seed << ", " << sim.corner_noise_px << " px noise, "
-            << 100 * outlier_fraction << " % outliers)\n";
-  const SyntheticBoardData data = MakeSyntheticBoardViews(truth, board, sim);
-  std::cerr << "calibrating...\n";
-  const StereoCalibrationResult result =
-      CalibrateStereo(board, data.views, truth.left.width, truth.left.height,
-                      truth.right.width, truth.right.height, {}, {});
-  std::cout << FormatStereoReport(result) << "\n";
+// A default config path: as given when it exists (relative to the working
+// directory), else the same path under the source tree the tool was built
+// from, so `mmcal demo` works from any directory of a checkout.
+std::string FindConfig(const std::string& path) {
+  namespace fs = std::filesystem;
+  if (fs::exists(path) || fs::path(path).is_absolute()) return path;
+  const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
+  return fs::exists(in_source) ? in_source.string() : path;
+}
 
+void PrintAgainstTruth(const StereoCalibrationResult& result,
+                       const StereoRig& truth) {
   const CovarianceReport& cov = result.summary.covariance;
   const Eigen::VectorXd sig =
       cov.ok ? cov.Sigmas() : Eigen::VectorXd::Zero(cov.names.size());
+  std::printf("\nStereo calibration against the truth\n");
   std::printf("%-22s %14s %14s %12s %10s %8s\n", "parameter", "truth",
               "estimate", "1-sigma", "error", "err/sig");
-  auto row = [&](const std::string& name, double t, double e, double scale,
-                 const char* unit) {
-    const int i = cov.IndexOf(name);
-    const double s = i >= 0 ? sig(i) * scale : std::nan("");
-    std::printf("%-22s %14.6f %14.6f %12.6f %10.6f %8.2f  %s\n", name.c_str(),
-                t, e, s, e - t, (e - t) / s, unit);
-  };
   const char* names[8] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"};
   for (auto [prefix, est, tru] :
        {std::tuple{"left_", &result.rig.left, &truth.left},
         std::tuple{"right_", &result.rig.right, &truth.right}}) {
     for (int k = 0; k < 8; ++k) {
-      row(std::string(prefix) + names[k], tru->params[k], est->params[k], 1.0,
-          k < 4 ? "px" : "");
+      const std::string name = std::string(prefix) + names[k];
+      const int i = cov.IndexOf(name);
+      const double s = i >= 0 ? sig(i) : std::nan("");
+      const double e = est->params[k] - tru->params[k];
+      std::printf("%-22s %14.6f %14.6f %12.6f %10.6f %8.2f  %s\n", name.c_str(),
+                  tru->params[k], est->params[k], s, e, e / s,
+                  k < 4 ? "px" : "");
     }
   }
   const Eigen::Matrix<double, 6, 1> e =
@@ -101,24 +69,59 @@ int RunDemo(int argc, char** argv) {
               e.head<3>().norm() * 180 / M_PI,
               1e3 * (result.rig.right_from_left.translation.norm() -
                      truth.right_from_left.translation.norm()));
-  if (!result.summary.usable) {
-    std::fprintf(stderr, "mmcal demo: calibration not usable: %s\n",
-                 result.summary.message.c_str());
-    return 3;
+}
+
+}  // namespace
+
+int RunDemo(int argc, char** argv) {
+  SimulateOptions sim;
+  std::string out = "out/demo";
+  FlagSet flags(
+      "demo", "[--out DIR] [--seed N]",
+      "The embedded default: simulates the synthetic lab (scene, rig, board\n"
+      "captures, scene pair, lidar sweep, reference cloud, truth) into\n"
+      "OUT/dataset, calibrates the stereo pair from the rendered board images\n"
+      "into OUT/calib, and prints the estimate against the truth.");
+  flags.Add("out", &out, "output directory");
+  flags.Add("seed", &sim.seed, "random seed (same seed, same dataset)");
+  flags.Add("scene", &sim.scene_path, "scene file");
+  flags.Add("rig", &sim.rig_path, "rig file (the truth)");
+  flags.Add("views", &sim.max_board_views,
+            "board pairs to render (-1: every pose of the scene file)");
+  flags.Add("threads", &sim.num_threads, "threads (0: all cores)");
+  int code = 0;
+  if (!flags.Parse(argc, argv, 2, &code)) return code;
+  sim.scene_path = FindConfig(sim.scene_path);
+  sim.rig_path = FindConfig(sim.rig_path);
+  namespace fs = std::filesystem;
+  sim.out_dir = (fs::path(out) / "dataset").string();
+  sim.progress = [](const std::string& line) { std::cerr << line << "\n"; };
+  std::string why;
+  if (!sim.Check(&why)) {
+    std::fprintf(stderr, "mmcal demo: %s\n", why.c_str());
+    return 2;
   }
+  StereoRig truth;
   try {
-    StereoInputs inputs{
-        "(simulated)", "(simulated)", "(simulated chessboard)", {}};
-    for (const StereoView& v : data.views) inputs.view_names.push_back(v.name);
-    WriteStereoOutputs(result, inputs, out);
-    std::printf(
-        "wrote %s/{stereo.yaml, opencv_stereo.yaml, camchain.yaml, left.yaml, "
-        "right.yaml}\n",
-        out.c_str());
-  } catch (const InputError& err) {
-    std::fprintf(stderr, "mmcal demo: %s\n", err.what());
+    truth = LoadRig(sim.rig_path).stereo;
+    std::cerr << "simulating the synthetic lab into " << sim.out_dir << "\n";
+    SimulateTimings timings;
+    SimulateDataset(sim, &timings);
+    std::cerr << "dataset ready in " << timings.total_s << " s\n";
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "mmcal demo: %s\n", e.what());
     return 1;
   }
+  StereoJobOptions job;
+  job.left = (fs::path(sim.out_dir) / kDatasetBoardsLeftDir).string();
+  job.right = (fs::path(sim.out_dir) / kDatasetBoardsRightDir).string();
+  job.target = (fs::path(sim.out_dir) / kDatasetTargetFile).string();
+  job.out = (fs::path(out) / "calib").string();
+  job.solver.num_threads = sim.num_threads > 0 ? sim.num_threads : 2;
+  StereoCalibrationResult result;
+  const int status = RunStereoJob(job, &result);
+  if (status != 0) return status;  // already reported
+  PrintAgainstTruth(result, truth);
   return 0;
 }
 

@@ -20,6 +20,9 @@ constexpr Command kCommands[] = {
     {"demo", mmcal::RunDemo,
      "run the whole pipeline on the embedded synthetic lab and print the "
      "results"},
+    {"simulate", mmcal::RunSimulate,
+     "simulate a synthetic dataset (images, lidar sweep, reference cloud, "
+     "truth)"},
     {"calibrate-stereo", mmcal::RunCalibrateStereo,
      "calibrate a stereo pair from board images (stereo.yaml + "
      "OpenCV/ROS/Kalibr exports)"},

@@ -1,0 +1,128 @@
+// The on-disk dataset: one directory layout for real and synthetic
+// captures (docs/dataset-format.md, "Directory layout"), its index file
+// dataset.yaml, and the tape-measured ball distances.
+//
+//   DIR/dataset.yaml                      format, version, what is present,
+//                                         the scene and rig files used, seed
+//   DIR/target.yaml                       the board target (calib/target.h)
+//   DIR/boards/left/board_000.png ...     stereo-calibration pairs, paired by
+//   DIR/boards/right/board_000.png ...    index
+//   DIR/scene/left.png, scene/right.png   the scene pair
+//   DIR/lidar/sweep.sweep                 the sweep (datasets/sweep.h)
+//   DIR/ball_distances.yaml               tape-measured ball distances
+//   DIR/reference/reference.ply           optional reference cloud
+//                                         (datasets/reference_cloud.h)
+//   DIR/truth.yaml                        synthetic only (datasets/truth.h)
+//
+// The file names are fixed; dataset.yaml says which parts are present
+// (and how many board pairs), and ReadDatasetLayout checks that each
+// declared file exists, naming the missing one and what it should hold.
+// Readers throw InputError (file, field, expected); writers are atomic.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace mmcal {
+
+inline constexpr char kDatasetFormat[] = "mmcal-dataset";
+inline constexpr int kDatasetFormatVersion = 1;
+inline constexpr char kBallDistancesFormat[] = "mmcal-ball-distances";
+inline constexpr int kBallDistancesFormatVersion = 1;
+
+// The layout's relative paths.
+inline constexpr char kDatasetFile[] = "dataset.yaml";
+inline constexpr char kDatasetTargetFile[] = "target.yaml";
+inline constexpr char kDatasetBoardsLeftDir[] = "boards/left";
+inline constexpr char kDatasetBoardsRightDir[] = "boards/right";
+inline constexpr char kDatasetSceneLeftImage[] = "scene/left.png";
+inline constexpr char kDatasetSceneRightImage[] = "scene/right.png";
+inline constexpr char kDatasetSweepFile[] = "lidar/sweep.sweep";
+inline constexpr char kDatasetBallDistancesFile[] = "ball_distances.yaml";
+inline constexpr char kDatasetReferenceCloudFile[] = "reference/reference.ply";
+inline constexpr char kDatasetTruthFile[] = "truth.yaml";
+
+// "board_007.png": the file name of board pair `index` (both sides).
+std::string BoardImageName(int index);
+
+// dataset.yaml: what the directory holds and where it came from.
+struct DatasetInfo {
+  bool synthetic = false;  // made by `mmcal simulate` (then truth is present)
+  uint64_t seed = 0;       // synthetic: the simulation seed
+  // Synthetic: the scene and rig files used, as given to the simulator, and
+  // the FNV-1a 64 hash of their bytes ("fnv1a64:0123456789abcdef"). Empty
+  // for a real capture (optional fields).
+  std::string scene_file, scene_hash;
+  std::string rig_file, rig_hash;
+  // The optional parts. The scene pair, the sweep and the ball distances
+  // are always required; board pairs may be 0 (target.yaml is then not
+  // needed either).
+  int board_pairs = 0;
+  bool reference_cloud = false;
+  bool truth = false;
+};
+
+// The YAML text of dataset.yaml (format, format_version, synthetic, seed,
+// sources, contents).
+std::string SerializeDatasetInfo(const DatasetInfo& info);
+// Parses dataset.yaml; InputError (file, field, expected) for a missing or
+// unknown field, another format or version, or a negative board count.
+DatasetInfo ReadDatasetInfo(const std::string& path);
+
+// A dataset directory's files as absolute-or-as-given paths (dir joined
+// with the layout's names). Absent optional parts are empty strings.
+struct Dataset {
+  std::string dir;
+  DatasetInfo info;
+  std::string dataset_file;
+  std::string target_file;  // empty when there are no board pairs
+  std::vector<std::string> board_left_images, board_right_images;
+  std::string scene_left_image, scene_right_image;
+  std::string sweep_file;
+  std::string ball_distances_file;
+  std::string reference_cloud_file;  // empty when absent
+  std::string truth_file;            // empty when absent
+};
+
+// Reads DIR/dataset.yaml and checks that every required part and every
+// optional part it declares is a regular file. A missing one throws an
+// InputError naming the file, the part (the field: `scene_pair`,
+// `lidar_sweep`, `ball_distances`, or the dataset.yaml field that declares
+// it, `contents.board_pairs`, `contents.reference_cloud`, `contents.truth`)
+// and what it should be:
+//   DIR/lidar/sweep.sweep: field 'lidar_sweep': expected the lidar sweep
+//   (a .sweep file, ...), got no such file
+// Only presence is checked here; each file's reader validates its contents.
+Dataset ReadDatasetLayout(const std::string& dir);
+
+// One tape measurement: the distance between the centres of two balls.
+struct BallDistance {
+  int ball_a = 0;  // ids in [0, num_balls), ball_a != ball_b
+  int ball_b = 1;
+  double distance_m = 0.0;  // centre to centre, metres, > 0
+  double sigma_m = 0.001;   // its standard deviation, metres, > 0
+};
+
+// ball_distances.yaml. Balls are numbered 0 .. num_balls - 1; in a
+// synthetic dataset ball i is the scene's spheres[i] (truth.yaml balls[i]).
+struct BallDistances {
+  int num_balls = 0;
+  std::vector<BallDistance> distances;
+};
+
+// The YAML text; CHECK-fails on a measurement the reader would refuse.
+std::string SerializeBallDistances(const BallDistances& d);
+// Parses ball_distances.yaml. Throws InputError naming the file and the
+// field (`distances[3].ids`, `distances[3].distance_m`) for another format
+// or version, a num_balls < 1, an id that is not an integer in [0,
+// num_balls) (a distance naming a ball that does not exist), the same ball
+// twice, a pair measured twice, a distance or sigma that is negative,
+// zero, NaN or infinite, or an unknown field.
+BallDistances ReadBallDistances(const std::string& path);
+void WriteBallDistances(const std::string& path, const BallDistances& d);
+
+// "fnv1a64:<16 hex digits>" of a file's bytes; InputError when unreadable.
+std::string FileHashFnv1a64(const std::string& path);
+
+}  // namespace mmcal
