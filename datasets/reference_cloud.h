@@ -11,8 +11,9 @@
 // coordinates (x/z, y/z) is cast first; each cell is then split into
 // nu x nv sub-rays so that neighbouring hits lie at most max_spacing_m apart
 // on the surface (from the distances between the hits of the cell's four
-// corners when they meet one primitive, else from the range and the angle
-// of incidence), capped at max_subdivision a side (grazing surfaces far
+// corners when they meet one flat face, else the larger of that and an
+// estimate from the range and the angle of incidence), capped at
+// max_subdivision a side (grazing surfaces far
 // away are then sampled more coarsely). The point spacing therefore adapts
 // to the distance: every surface gets <= max_spacing_m whatever its range,
 // and no surface is sampled much finer than it needs. Rays run over the

@@ -7,3 +7,5 @@ mmcal_add_test(stereo_calibration_test SOURCES stereo_calibration_test.cc
 mmcal_add_test(cli_test SOURCES cli_test.cc LIBS mmcal_datasets LABEL system)
 target_compile_definitions(cli_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_test mmcal)
+mmcal_add_test(lab_stereo_test SOURCES lab_stereo_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
