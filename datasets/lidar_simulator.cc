@@ -13,17 +13,12 @@
 
 #include <glog/logging.h>
 
+#include "datasets/parallel.h"
+
 namespace mmcal {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 // One ray of a beam's footprint: offsets from the beam's direction in the
 // scan plane (d_alpha) and across it (d_gamma), and its share of the power.

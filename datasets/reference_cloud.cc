@@ -18,6 +18,7 @@
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "datasets/parallel.h"
 
 namespace mmcal {
 namespace {
@@ -26,40 +27,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kPlyPointBytes = 15;  // 3 float32 + 3 uchar
 constexpr size_t kMaxPlyHeaderBytes = 65536;
 constexpr int64_t kMaxPlyVertices = int64_t{1} << 31;
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-// Runs body(i) for i in [0, n) on `threads` threads, rethrowing the first
-// exception after all have joined.
-template <typename Body>
-void ParallelFor(int n, int threads, const Body& body) {
-  threads = std::max(1, std::min(threads, n));
-  if (threads == 1) {
-    for (int i = 0; i < n; ++i) body(i);
-    return;
-  }
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::atomic<bool> failed{false};
-  auto work = [&]() {
-    for (int i = next++; i < n && !failed; i = next++) {
-      try {
-        body(i);
-      } catch (...) {
-        if (!failed.exchange(true)) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
 
 // One corner ray of the coarse grid.
 struct CornerHit {

@@ -22,6 +22,7 @@
 #include "calib/input_error.h"
 #include "calib/target.h"
 #include "datasets/dataset_io.h"
+#include "datasets/parallel.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/sweep.h"
@@ -42,13 +43,6 @@ enum Stream : uint64_t {
   kTapeStream = 5,
 };
 
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
 uint64_t StreamSeed(uint64_t seed, Stream stream, uint64_t index = 0) {
   return SplitMix64(SplitMix64(SplitMix64(seed) ^ stream) ^ index);
 }
@@ -65,33 +59,6 @@ std::string Megabytes(int64_t bytes) {
   char text[32];
   std::snprintf(text, sizeof(text), "%.1f MB", bytes / 1e6);
   return text;
-}
-
-// Runs body(i) for i in [0, n) on `threads` threads; rethrows the first
-// exception once all have joined.
-template <typename Body>
-void ParallelFor(int n, int threads, const Body& body) {
-  threads = std::max(1, std::min(threads, n));
-  if (threads == 1) {
-    for (int i = 0; i < n; ++i) body(i);
-    return;
-  }
-  std::atomic<int> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  auto work = [&]() {
-    for (int i = next++; i < n && !failed; i = next++) {
-      try {
-        body(i);
-      } catch (...) {
-        if (!failed.exchange(true)) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
 }
 
 // Encodes and writes one PNG; returns its size in bytes.
