@@ -3,7 +3,7 @@
 // between pixel corners, Lambertian shading with shadow rays, and the two
 // culls (camera rays per tile, shadow rays per cell of a grid across the
 // light) that make a 1280 x 720 image of a ~30-primitive room take about a
-// second.
+// second of one core.
 #include "datasets/scene_renderer.h"
 
 #include <algorithm>
@@ -21,6 +21,7 @@
 #include <glog/logging.h>
 
 #include "datasets/lens_rays.h"
+#include "datasets/parallel.h"
 
 namespace mmcal {
 namespace {
@@ -48,13 +49,6 @@ int SamplesPerSide(int samples) {
     if (k * k == samples) return k;
   }
   return 0;
-}
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
 }
 
 // A sphere containing a primitive (world frame, metres).
@@ -433,20 +427,8 @@ cv::Mat RenderSceneImage(const Scene& scene, const CameraIntrinsics& camera,
   const Renderer renderer(scene, camera, cam_from_world, options);  // checks
   cv::Mat image(camera.height, camera.width, CV_8UC3);
   const int bands = renderer.NumBands();
-  int threads = options.num_threads > 0
-                    ? options.num_threads
-                    : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::clamp(threads, 1, bands);
-  std::atomic<int> next_band{0};
-  const auto work = [&] {
-    for (int band; (band = next_band.fetch_add(1)) < bands;) {
-      renderer.RenderBand(band, &image);
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
+  ParallelFor(bands, ResolveThreadCount(options.num_threads),
+              [&](int band) { renderer.RenderBand(band, &image); });
   return image;
 }
 

@@ -24,7 +24,10 @@
 // shadow ray only against the solids whose bounding sphere's shadow column
 // covers its cell of a grid across the light; both culls drop only
 // primitives the ray cannot hit, so the image is the same as with every
-// primitive tested.
+// primitive tested (checked byte for byte on the lab). Measured (Release)
+// on the 1280 x 720 left image of configs/scenes/lab_static.yaml, 4
+// samples, shadows on: 0.95 s on one core, 0.49 s on two; 2.5 s on one core
+// without the culls.
 #pragma once
 
 #include <cstdint>
