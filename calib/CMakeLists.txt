@@ -21,3 +21,9 @@ mmcal_add_test(calib_target_test SOURCES target_test.cc LIBS mmcal_calib)
 mmcal_add_test(calib_target_detector_test SOURCES target_detector_test.cc
   LIBS mmcal_calib mmcal_datasets)
 target_sources(mmcal_calib PRIVATE yaml_util.cc)
+
+# The rotating lidar's sensor model (Hokuyo + MX-28T geometry and noise) and
+# the .sweep file (docs/dataset-format.md, "Lidar sweep").
+target_sources(mmcal_calib PRIVATE lidar_model.cc sweep.cc)
+mmcal_add_test(calib_lidar_model_test SOURCES lidar_model_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_sweep_test SOURCES sweep_test.cc LIBS mmcal_calib)

@@ -11,12 +11,10 @@ mmcal_add_test(datasets_board_renderer_test SOURCES board_renderer_test.cc
 mmcal_add_test(datasets_scene_test SOURCES scene_test.cc LIBS mmcal_datasets)
 
 # Rotating lidar: sensor model, the .sweep file, the simulator.
-target_sources(mmcal_datasets PRIVATE lidar_model.cc lidar_simulator.cc
-  sweep.cc)
+# The sensor model and the .sweep file live in calib/ (the cloud builder
+# and the solvers read them too).
+target_sources(mmcal_datasets PRIVATE lidar_simulator.cc)
 target_link_libraries(mmcal_datasets PUBLIC Threads::Threads)
-mmcal_add_test(datasets_lidar_model_test SOURCES lidar_model_test.cc
-  LIBS mmcal_datasets)
-mmcal_add_test(datasets_sweep_test SOURCES sweep_test.cc LIBS mmcal_datasets)
 mmcal_add_test(datasets_lidar_simulator_test SOURCES lidar_simulator_test.cc
   LIBS mmcal_datasets)
 # A full 180-deg sweep at 2-count steps in a ~30-primitive lab; prints its

@@ -8,7 +8,7 @@
 //   DIR/boards/left/board_000.png ...     stereo-calibration pairs, paired by
 //   DIR/boards/right/board_000.png ...    index
 //   DIR/scene/left.png, scene/right.png   the scene pair
-//   DIR/lidar/sweep.sweep                 the sweep (datasets/sweep.h)
+//   DIR/lidar/sweep.sweep                 the sweep (calib/sweep.h)
 //   DIR/ball_distances.yaml               tape-measured ball distances
 //   DIR/reference/reference.ply           optional reference cloud
 //                                         (datasets/reference_cloud.h)

@@ -1,6 +1,6 @@
 // The rotating-lidar simulator: ray-casts a Hokuyo URG-04LX turned by an
 // MX-28T servo through a Scene and records what the sensor would send, as a
-// Sweep (datasets/sweep.h).
+// Sweep (calib/sweep.h).
 //
 // The servo steps through encoder counts from sweep_start_rad to
 // sweep_end_rad (stop-and-go, optionally several scans a stop) or turns at a
@@ -21,10 +21,10 @@
 #include <string>
 #include <vector>
 
+#include "calib/lidar_model.h"
 #include "calib/rigid.h"
-#include "datasets/lidar_model.h"
+#include "calib/sweep.h"
 #include "datasets/scene.h"
-#include "datasets/sweep.h"
 
 namespace mmcal {
 

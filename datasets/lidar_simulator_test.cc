@@ -10,7 +10,7 @@
 
 #include <gtest/gtest.h>
 
-#include "datasets/sweep.h"
+#include "calib/sweep.h"
 
 namespace mmcal {
 namespace {

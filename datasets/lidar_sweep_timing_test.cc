@@ -12,8 +12,8 @@
 
 #include <gtest/gtest.h>
 
+#include "calib/sweep.h"
 #include "datasets/lidar_simulator.h"
-#include "datasets/sweep.h"
 
 namespace mmcal {
 namespace {

@@ -20,12 +20,12 @@
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "calib/sweep.h"
 #include "calib/target.h"
 #include "datasets/dataset_io.h"
 #include "datasets/parallel.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
-#include "datasets/sweep.h"
 #include "datasets/truth.h"
 
 namespace mmcal {

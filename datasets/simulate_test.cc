@@ -20,10 +20,10 @@
 #include <gtest/gtest.h>
 
 #include "calib/input_error.h"
+#include "calib/sweep.h"
 #include "datasets/dataset_io.h"
 #include "datasets/reference_cloud.h"
 #include "datasets/scene_config.h"
-#include "datasets/sweep.h"
 #include "datasets/truth.h"
 
 namespace mmcal {

@@ -1,6 +1,6 @@
 // The rotating-lidar model: the sensor specs' checks, the encoder's
 // conversions and the servo geometry (eq. 2 with the scanner's offset).
-#include "datasets/lidar_model.h"
+#include "calib/lidar_model.h"
 
 #include <cmath>
 #include <sstream>

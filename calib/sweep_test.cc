@@ -1,6 +1,6 @@
 // Tests of the .sweep file: byte layout, round trip, and one bad file per
 // rejected condition (written to a temporary directory and read back).
-#include "datasets/sweep.h"
+#include "calib/sweep.h"
 
 #include <unistd.h>
 
@@ -15,7 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "calib/input_error.h"
-#include "datasets/lidar_model.h"
+#include "calib/lidar_model.h"
 
 namespace mmcal {
 namespace {

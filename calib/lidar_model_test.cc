@@ -1,6 +1,6 @@
 // Tests of the rotating-lidar model: eq. 2 by hand-computed values, the
 // servo offset, the noise model and the encoder.
-#include "datasets/lidar_model.h"
+#include "calib/lidar_model.h"
 
 #include <cmath>
 

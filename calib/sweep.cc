@@ -1,6 +1,6 @@
 // The `.sweep` file: little-endian encoding and decoding, and the checks the
 // reader and the writer share (docs/dataset-format.md, "Lidar sweep").
-#include "datasets/sweep.h"
+#include "calib/sweep.h"
 
 #include <algorithm>
 #include <cmath>
