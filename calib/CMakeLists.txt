@@ -27,3 +27,7 @@ target_sources(mmcal_calib PRIVATE yaml_util.cc)
 target_sources(mmcal_calib PRIVATE lidar_model.cc sweep.cc)
 mmcal_add_test(calib_lidar_model_test SOURCES lidar_model_test.cc LIBS mmcal_calib)
 mmcal_add_test(calib_sweep_test SOURCES sweep_test.cc LIBS mmcal_calib)
+
+# KD-tree (nanoflann, header-only from libnanoflann-dev).
+target_sources(mmcal_calib PRIVATE kdtree.cc)
+mmcal_add_test(calib_kdtree_test SOURCES kdtree_test.cc LIBS mmcal_calib)

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Installs mmcal's build dependencies (Debian 12 packages) where missing.
 # Used by scripts/demo.sh and scripts/test.sh; safe to run again.
+#   scripts/setup.sh          what the build and `mmcal demo` need
+#   scripts/setup.sh --tests  also what the tests need (Open3D's Python
+#                             reader, the independent check of our PLY/PCD)
 set -euo pipefail
 
 PACKAGES=(
@@ -9,7 +12,11 @@ PACKAGES=(
   libgoogle-glog-dev libgflags-dev
   libopencv-dev libapriltag-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libnanoflann-dev
 )
+if [ "${1:-}" = "--tests" ]; then
+  PACKAGES+=(python3-open3d)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -4,7 +4,7 @@
 # unit tests with AddressSanitizer + UndefinedBehaviorSanitizer and runs them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh --tests
 JOBS=${JOBS:-2}
 
 echo "== clang-format check"
