@@ -4,3 +4,10 @@ target_link_libraries(mmcal_residuals INTERFACE mmcal_calib Ceres::ceres)
 
 mmcal_add_test(residuals_board_reprojection_test
   SOURCES board_reprojection_test.cc LIBS mmcal_residuals)
+
+# Lidar-camera extrinsic: sphere-centre image residuals, tape distances and
+# balls resting on the lidar's wall planes.
+mmcal_add_test(residuals_sphere_centre_projection_test
+  SOURCES sphere_centre_projection_test.cc LIBS mmcal_residuals)
+mmcal_add_test(residuals_ball_constraints_test
+  SOURCES ball_constraints_test.cc LIBS mmcal_residuals)

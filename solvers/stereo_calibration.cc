@@ -15,13 +15,12 @@
 #include "calib/camera_model.h"
 #include "calib/zhang.h"
 #include "residuals/board_reprojection.h"
+#include "solvers/solver_common.h"
 
 namespace mmcal {
 namespace {
 
 using Model = BrownConradyModel;
-using PoseManifold = ceres::ProductManifold<ceres::EigenQuaternionManifold,
-                                            ceres::EuclideanManifold<3>>;
 
 constexpr const char* kIntrinsicNames[9] = {"fx", "fy", "cx", "cy", "k1",
                                             "k2", "p1", "p2", "k3"};
@@ -47,12 +46,6 @@ std::vector<int> FreeIntrinsics(const StereoCalibrationConfig& c) {
       free.push_back(i);
   }
   return free;
-}
-
-ceres::LossFunction* MakeLoss(const std::string& name, double scale) {
-  if (name == "huber") return new ceres::HuberLoss(scale);
-  if (name == "cauchy") return new ceres::CauchyLoss(scale);
-  return nullptr;  // trivial
 }
 
 // One corner observation and where it lives.
@@ -97,9 +90,7 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
       problem.AddResidualBlock(
           BoardReprojectionError<Model>::Create(
               obs[v]->pixels[k], corners_in_board[obs[v]->corner_ids[k]]),
-          loss_name == "trivial" ? nullptr
-                                 : MakeLoss(loss_name, options.loss_scale_px),
-          intrinsics, pose);
+          MakeLoss(loss_name, options.loss_scale_px), intrinsics, pose);
     }
     problem.SetManifold(pose, new PoseManifold);
   }
@@ -175,7 +166,7 @@ bool StereoCalibrationConfig::Check(std::string* why) const { return true; }
 
 bool StereoCalibrationOptions::Check(std::string* why) const {
   std::ostringstream s;
-  if (loss != "trivial" && loss != "huber" && loss != "cauchy") {
+  if (!IsKnownLoss(loss)) {
     s << "loss must be trivial, huber or cauchy, got '" << loss << "'";
   } else if (!(loss_scale_px > 0)) {
     s << "loss_scale_px must be positive";
