@@ -1,5 +1,6 @@
 add_library(mmcal_solvers
   covariance.cc
+  covariance_yaml.cc
   stereo_calibration.cc
   stereo_report.cc
 )
@@ -8,3 +9,5 @@ target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_calib Ceres::ce
 mmcal_add_test(solvers_stereo_report_test SOURCES stereo_report_test.cc
   LIBS mmcal_solvers mmcal_datasets)
 mmcal_add_test(solvers_covariance_test SOURCES covariance_test.cc LIBS mmcal_solvers)
+mmcal_add_test(solvers_covariance_yaml_test SOURCES covariance_yaml_test.cc
+  LIBS mmcal_solvers)

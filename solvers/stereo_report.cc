@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "calib/input_error.h"
+#include "solvers/covariance_yaml.h"
 
 namespace mmcal {
 namespace {
@@ -127,38 +128,14 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   out << YAML::Key << "baseline_m" << YAML::Value << r.translation.norm();
   out << YAML::EndMap;
 
-  out << YAML::Key << "uncertainty" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "ok" << YAML::Value << cov.ok;
-  out << YAML::Key << "message" << YAML::Value << cov.message;
-  out << YAML::Key << "tangent" << YAML::Value
-      << "intrinsics: the parameters themselves; right_from_left: rx ry rz = "
-         "left "
-         "full-angle rotation vector (rad) of the correction R <- Exp(r) R, tx "
-         "ty tz "
-         "additive (m); Ceres's half-angle quaternion tangent converted (x2)";
-  out << YAML::Key << "variance_factor_px2" << YAML::Value << s.variance_factor;
-  out << YAML::Key << "names" << YAML::Value << YAML::Flow << cov.names;
-  out << YAML::Key << "units" << YAML::Value << YAML::Flow << cov.units;
-  const Eigen::VectorXd sig = cov.Sigmas();
-  out << YAML::Key << "sigma" << YAML::Value << YAML::Flow << YAML::BeginSeq;
-  for (int i = 0; i < sig.size(); ++i) out << sig(i);
-  out << YAML::EndSeq;
-  out << YAML::Key << "covariance_row_major" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq;
-  for (int i = 0; i < cov.covariance.rows(); ++i) {
-    for (int j = 0; j < cov.covariance.cols(); ++j) out << cov.covariance(i, j);
-  }
-  out << YAML::EndSeq;
-  out << YAML::Key << "correlation_row_major" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq;
-  const Eigen::MatrixXd corr = cov.Correlation();
-  for (int i = 0; i < corr.rows(); ++i) {
-    for (int j = 0; j < corr.cols(); ++j) out << corr(i, j);
-  }
-  out << YAML::EndSeq;
-  out << YAML::Key << "unobservable" << YAML::Value << YAML::Flow
-      << cov.unobservable;
-  out << YAML::EndMap;
+  out << YAML::Key << "uncertainty" << YAML::Value;
+  EmitCovarianceReport(
+      out, cov,
+      "intrinsics: the parameters themselves; right_from_left: rx ry rz = "
+      "left full-angle rotation vector (rad) of the correction R <- Exp(r) R, "
+      "tx ty tz additive (m); Ceres's half-angle quaternion tangent "
+      "converted (x2)",
+      "variance_factor_px2", s.variance_factor);
 
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "usable" << YAML::Value << s.usable;

@@ -1,0 +1,100 @@
+#include "solvers/covariance_yaml.h"
+
+#include <vector>
+
+#include "calib/input_error.h"
+#include "calib/yaml_util.h"
+
+namespace mmcal {
+
+void EmitCovarianceReport(YAML::Emitter& out, const CovarianceReport& report,
+                          const std::string& tangent,
+                          const std::string& variance_factor_key,
+                          double variance_factor) {
+  out << YAML::BeginMap;
+  out << YAML::Key << "ok" << YAML::Value << report.ok;
+  out << YAML::Key << "message" << YAML::Value << report.message;
+  out << YAML::Key << "tangent" << YAML::Value << tangent;
+  out << YAML::Key << variance_factor_key << YAML::Value << variance_factor;
+  out << YAML::Key << "names" << YAML::Value << YAML::Flow << report.names;
+  out << YAML::Key << "units" << YAML::Value << YAML::Flow << report.units;
+  const Eigen::VectorXd sigma = report.Sigmas();
+  out << YAML::Key << "sigma" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (int i = 0; i < sigma.size(); ++i) out << sigma(i);
+  out << YAML::EndSeq;
+  out << YAML::Key << "covariance_row_major" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq;
+  for (int i = 0; i < report.covariance.rows(); ++i) {
+    for (int j = 0; j < report.covariance.cols(); ++j) {
+      out << report.covariance(i, j);
+    }
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "correlation_row_major" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq;
+  const Eigen::MatrixXd correlation = report.Correlation();
+  for (int i = 0; i < correlation.rows(); ++i) {
+    for (int j = 0; j < correlation.cols(); ++j) out << correlation(i, j);
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "unobservable" << YAML::Value << YAML::Flow
+      << report.unobservable;
+  out << YAML::EndMap;
+}
+
+CovarianceReport ReadCovarianceReport(const YAML::Node& node,
+                                      const std::string& file,
+                                      const std::string& field,
+                                      const std::string& variance_factor_key) {
+  auto require = [&](const std::string& key) {
+    if (!node.IsMap() || !node[key]) {
+      throw InputError(file, field + "." + key, "present", "missing");
+    }
+    return node[key];
+  };
+  auto strings = [&](const std::string& key) {
+    try {
+      return require(key).as<std::vector<std::string>>();
+    } catch (const YAML::Exception&) {
+      throw InputError(file, field + "." + key, "a list of strings",
+                       YamlDescribe(node[key]));
+    }
+  };
+  CovarianceReport report;
+  try {
+    report.ok = require("ok").as<bool>();
+    report.message = require("message").as<std::string>();
+    report.variance_factor = require(variance_factor_key).as<double>();
+  } catch (const YAML::Exception&) {
+    throw InputError(file, field,
+                     "ok (bool), message, " + variance_factor_key + " (number)",
+                     "values of another type");
+  }
+  report.names = strings("names");
+  report.units = strings("units");
+  report.unobservable = strings("unobservable");
+  const size_t n = report.names.size();
+  if (report.units.size() != n) {
+    throw InputError(file, field + ".units",
+                     std::to_string(n) + " units (one per name)",
+                     std::to_string(report.units.size()));
+  }
+  const std::vector<double> values =
+      YamlDoubles(file, require("covariance_row_major"),
+                  field + ".covariance_row_major", static_cast<int>(n * n),
+                  static_cast<int>(n * n), "names^2 numbers, row-major");
+  if (values.size() != n * n) {
+    throw InputError(file, field + ".covariance_row_major",
+                     std::to_string(n * n) + " numbers (names^2)",
+                     std::to_string(values.size()));
+  }
+  report.covariance.resize(n, n);
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = 0; j < n; ++j) report.covariance(i, j) = values[i * n + j];
+  }
+  // The estimate itself lives in the file's own keys, not in this block.
+  report.values = Eigen::VectorXd::Zero(n);
+  return report;
+}
+
+}  // namespace mmcal
