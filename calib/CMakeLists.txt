@@ -31,3 +31,31 @@ mmcal_add_test(calib_sweep_test SOURCES sweep_test.cc LIBS mmcal_calib)
 # KD-tree (nanoflann, header-only from libnanoflann-dev).
 target_sources(mmcal_calib PRIVATE kdtree.cc)
 mmcal_add_test(calib_kdtree_test SOURCES kdtree_test.cc LIBS mmcal_calib)
+
+# Plane segmentation (multi-plane RANSAC with connectivity).
+target_sources(mmcal_calib PRIVATE plane_segmentation.cc)
+mmcal_add_test(calib_plane_segmentation_test SOURCES plane_segmentation_test.cc
+  LIBS mmcal_calib)
+
+# Horn's absolute orientation (unit quaternions).
+target_sources(mmcal_calib PRIVATE horn.cc)
+mmcal_add_test(calib_horn_test SOURCES horn_test.cc LIBS mmcal_calib)
+
+# Point-cloud files: PLY (binary/ASCII), PCD (v0.7) and ASCII XYZ
+# (calib/point_cloud_io.h, docs/evaluation.md).
+target_sources(mmcal_calib PRIVATE point_cloud_io.cc)
+mmcal_add_test(calib_point_cloud_io_test SOURCES point_cloud_io_test.cc LIBS mmcal_calib)
+
+# Sweep -> cloud (error codes counted, static averaging, servo angles).
+target_sources(mmcal_calib PRIVATE lidar_cloud.cc)
+mmcal_add_test(calib_lidar_cloud_test SOURCES lidar_cloud_test.cc LIBS mmcal_calib)
+
+# Correspondence of unlabelled sphere centres (lidar-camera).
+target_sources(mmcal_calib PRIVATE sphere_matching.cc)
+mmcal_add_test(calib_sphere_matching_test SOURCES sphere_matching_test.cc LIBS mmcal_calib)
+
+# Registration (point-to-plane ICP) and the cloud evaluation: distances,
+# density, colour error, scale check, error image (docs/evaluation.md).
+target_sources(mmcal_calib PRIVATE registration.cc cloud_evaluation.cc)
+mmcal_add_test(calib_registration_test SOURCES registration_test.cc LIBS mmcal_calib)
+mmcal_add_test(calib_cloud_evaluation_test SOURCES cloud_evaluation_test.cc LIBS mmcal_calib)

@@ -6,9 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <cstring>
 #include <exception>
-#include <fstream>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -18,15 +16,13 @@
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "calib/point_cloud_io.h"
 #include "datasets/parallel.h"
 
 namespace mmcal {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kPlyPointBytes = 15;  // 3 float32 + 3 uchar
-constexpr size_t kMaxPlyHeaderBytes = 65536;
-constexpr int64_t kMaxPlyVertices = int64_t{1} << 31;
 
 // One corner ray of the coarse grid.
 struct CornerHit {
@@ -40,33 +36,6 @@ bool SamePrimitive(const Hit& a, const Hit& b) {
 
 uint8_t ToByte(double v) {
   return static_cast<uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0));
-}
-
-// Explicit little-endian byte order, whatever the host's.
-void PutF32(float v, char* out) {
-  uint32_t bits;
-  std::memcpy(&bits, &v, 4);
-  for (int k = 0; k < 4; ++k)
-    out[k] = static_cast<char>((bits >> (8 * k)) & 0xff);
-}
-float GetF32(const char* in) {
-  uint32_t bits = 0;
-  for (int k = 0; k < 4; ++k)
-    bits |= static_cast<uint32_t>(static_cast<unsigned char>(in[k])) << (8 * k);
-  float v;
-  std::memcpy(&v, &bits, 4);
-  return v;
-}
-
-std::vector<std::string> Tokens(const std::string& line) {
-  std::istringstream s(line);
-  std::vector<std::string> out;
-  for (std::string t; s >> t;) out.push_back(t);
-  return out;
-}
-
-std::string Quoted(const std::string& s) {
-  return "'" + (s.size() > 60 ? s.substr(0, 60) + "..." : s) + "'";
 }
 
 // Closest point of each primitive's surface to p (inside or outside).
@@ -348,150 +317,60 @@ ReferenceCloud SimulateReferenceCloud(const Scene& scene,
   return cloud;
 }
 
+// The reference cloud's file is a PLY of a fixed layout written and read
+// by calib/point_cloud_io.h (the project's one PLY implementation); this
+// layer only insists on that layout, so that a reference file with other
+// properties or another encoding is refused with the property named.
 std::string SerializePly(const ReferenceCloud& cloud) {
   CHECK_EQ(cloud.points_in_ref.size(), cloud.rgb.size());
-  std::ostringstream header;
-  header << "ply\n"
-         << "format binary_little_endian 1.0\n"
-         << "comment mmcal reference cloud: metres, frame ref "
-            "(docs/dataset-format.md)\n"
-         << "element vertex " << cloud.size() << "\n"
-         << "property float x\nproperty float y\nproperty float z\n"
-         << "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-         << "end_header\n";
-  std::string bytes = header.str();
-  const size_t head = bytes.size();
-  bytes.resize(head + cloud.size() * kPlyPointBytes);
-  char* out = &bytes[head];
-  for (size_t i = 0; i < cloud.size(); ++i, out += kPlyPointBytes) {
-    for (int k = 0; k < 3; ++k) PutF32(cloud.points_in_ref[i][k], out + 4 * k);
-    for (int k = 0; k < 3; ++k)
-      out[12 + k] = static_cast<char>(cloud.rgb[i][k]);
-  }
-  return bytes;
+  PointCloud c;
+  c.xyz = cloud.points_in_ref;
+  c.rgb = cloud.rgb;
+  c.rgb_declared = true;
+  PlyWriteOptions options;
+  options.comments = {
+      "mmcal reference cloud: metres, frame ref (docs/dataset-format.md)"};
+  return EncodePly(c, options);
 }
 
 ReferenceCloud ParsePly(const std::string& bytes, const std::string& file) {
-  // Header lines up to "end_header\n".
-  size_t pos = 0;
-  int line_no = 0;
-  auto next_line = [&](std::string* line) {
-    const size_t end = bytes.find('\n', pos);
-    if (end == std::string::npos || end > kMaxPlyHeaderBytes) return false;
-    *line = bytes.substr(pos, end - pos);
-    if (!line->empty() && line->back() == '\r') line->pop_back();
-    pos = end + 1;
-    ++line_no;
-    return true;
-  };
-  std::string line;
-  if (!next_line(&line) || line != "ply") {
-    throw InputError(file, "magic", "a PLY file (first line 'ply')",
-                     line_no == 0 ? "no header line" : Quoted(line));
+  const PlyHeader header = ParsePlyHeader(bytes, file);
+  if (header.format != "binary_little_endian") {
+    throw InputError(file, "format", "'format binary_little_endian 1.0'",
+                     "'format " + header.format + " " + header.version + "'");
+  }
+  if (header.elements.size() != 1 || header.elements[0].name != "vertex") {
+    std::string got;
+    for (const PlyElement& e : header.elements) got += " '" + e.name + "'";
+    throw InputError(file, "element", "one element 'vertex' (element vertex N)",
+                     got.empty() ? "no element" : "elements" + got);
   }
   static const char* kNames[6] = {"x", "y", "z", "red", "green", "blue"};
-  bool format_seen = false;
-  int64_t count = -1;
-  int properties = 0;
-  bool ended = false;
-  while (next_line(&line)) {
-    const std::vector<std::string> t = Tokens(line);
-    const std::string where = "header line " + std::to_string(line_no);
-    if (t.empty() || t[0] == "comment" || t[0] == "obj_info") continue;
-    if (t[0] == "end_header") {
-      ended = true;
-      break;
-    }
-    if (t[0] == "format") {
-      if (t.size() != 3 || t[1] != "binary_little_endian" || t[2] != "1.0") {
-        throw InputError(file, "format", "'format binary_little_endian 1.0'",
-                         Quoted(line) + " at " + where);
-      }
-      format_seen = true;
-    } else if (t[0] == "element") {
-      if (t.size() != 3 || t[1] != "vertex" || count >= 0) {
-        throw InputError(file, "element",
-                         "one element 'vertex' (element vertex N)",
-                         Quoted(line) + " at " + where);
-      }
-      char* end = nullptr;
-      const long long n = std::strtoll(t[2].c_str(), &end, 10);
-      if (*end != '\0' || n < 0 || n >= kMaxPlyVertices) {
-        throw InputError(file, "element vertex", "a vertex count in [0, 2^31)",
-                         Quoted(t[2]));
-      }
-      count = n;
-    } else if (t[0] == "property") {
-      if (count < 0 || properties >= 6) {
-        throw InputError(file, "property",
-                         "the six properties of 'element vertex' (x y z "
-                         "float, red green blue uchar)",
-                         Quoted(line) + " at " + where);
-      }
-      const bool is_float = properties < 3;
-      const bool type_ok =
-          t.size() == 3 && (is_float ? (t[1] == "float" || t[1] == "float32")
-                                     : (t[1] == "uchar" || t[1] == "uint8"));
-      if (!type_ok || t[2] != kNames[properties]) {
-        throw InputError(
-            file, "element vertex.property[" + std::to_string(properties) + "]",
-            std::string("'property ") + (is_float ? "float " : "uchar ") +
-                kNames[properties] +
-                "' (x y z float, then red green blue uchar)",
-            Quoted(line) + " at " + where);
-      }
-      ++properties;
-    } else {
-      throw InputError(file, "header",
-                       "a PLY header line (format, element, property, "
-                       "comment, end_header)",
-                       Quoted(line) + " at " + where);
+  const std::vector<PlyProperty>& props = header.elements[0].properties;
+  for (size_t k = 0; k < std::min<size_t>(props.size(), 6); ++k) {
+    const bool is_float = k < 3;
+    const std::string& t = props[k].type;
+    const bool type_ok =
+        !props[k].is_list && (is_float ? (t == "float" || t == "float32")
+                                       : (t == "uchar" || t == "uint8"));
+    if (!type_ok || props[k].name != kNames[k]) {
+      throw InputError(
+          file, "element vertex.property[" + std::to_string(k) + "]",
+          std::string("'property ") + (is_float ? "float " : "uchar ") +
+              kNames[k] + "' (x y z float, then red green blue uchar)",
+          "'property " + (props[k].is_list ? "list " : std::string()) + t +
+              " " + props[k].name + "'");
     }
   }
-  if (!ended) {
-    throw InputError(file, "end_header",
-                     "a header ending with 'end_header' within the first " +
-                         std::to_string(kMaxPlyHeaderBytes) + " bytes",
-                     "none");
-  }
-  if (!format_seen) {
-    throw InputError(file, "format", "'format binary_little_endian 1.0'",
-                     "no format line");
-  }
-  if (count < 0) {
-    throw InputError(file, "element", "'element vertex N'", "no element");
-  }
-  if (properties != 6) {
+  if (props.size() != 6) {
     throw InputError(file, "element vertex",
                      "six properties (x y z float, red green blue uchar)",
-                     std::to_string(properties));
+                     std::to_string(props.size()));
   }
-  const size_t expected = static_cast<size_t>(count) * kPlyPointBytes;
-  const size_t have = bytes.size() - pos;
-  if (have != expected) {
-    throw InputError(
-        file, "vertex data",
-        std::to_string(count) + " vertices of 15 bytes (" +
-            std::to_string(expected) + " bytes after the header)",
-        std::to_string(have) + " bytes (" +
-            (have < expected ? "file truncated" : "trailing bytes") + ")");
-  }
+  PointCloud c = DecodePly(bytes, file);
   ReferenceCloud cloud;
-  cloud.points_in_ref.resize(count);
-  cloud.rgb.resize(count);
-  const char* in = bytes.data() + pos;
-  for (int64_t i = 0; i < count; ++i, in += kPlyPointBytes) {
-    for (int k = 0; k < 3; ++k) {
-      const float v = GetF32(in + 4 * k);
-      if (!std::isfinite(v)) {
-        throw InputError(file, "vertex[" + std::to_string(i) + "]." + kNames[k],
-                         "a finite coordinate in metres", std::to_string(v));
-      }
-      cloud.points_in_ref[i][k] = v;
-    }
-    for (int k = 0; k < 3; ++k)
-      cloud.rgb[i][k] = static_cast<uint8_t>(in[12 + k]);
-  }
+  cloud.points_in_ref = std::move(c.xyz);
+  cloud.rgb = std::move(c.rgb);
   return cloud;
 }
 
@@ -500,12 +379,7 @@ void WriteReferenceCloud(const std::string& path, const ReferenceCloud& cloud) {
 }
 
 ReferenceCloud ReadReferenceCloud(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open reference cloud (PLY)");
-  std::string bytes((std::istreambuf_iterator<char>(in)),
-                    std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path + ": cannot read reference cloud");
-  return ParsePly(bytes, path);
+  return ParsePly(ReadFileBytes(path), path);
 }
 
 std::optional<SurfacePoint> NearestSurfacePoint(

@@ -11,3 +11,11 @@ mmcal_add_test(residuals_sphere_centre_projection_test
   SOURCES sphere_centre_projection_test.cc LIBS mmcal_residuals)
 mmcal_add_test(residuals_ball_constraints_test
   SOURCES ball_constraints_test.cc LIBS mmcal_residuals)
+
+# Point-to-plane residuals of the axis-offset calibration.
+mmcal_add_test(residuals_point_to_plane_test SOURCES point_to_plane_test.cc
+  LIBS mmcal_residuals)
+
+# Lidar points on a ball and on the wall it rests on.
+mmcal_add_test(residuals_sphere_point_test SOURCES sphere_point_test.cc
+  LIBS mmcal_residuals)

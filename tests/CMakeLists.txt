@@ -9,3 +9,8 @@ target_compile_definitions(cli_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_test mmcal)
 mmcal_add_test(lab_stereo_test SOURCES lab_stereo_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
+
+# PLY / PCD files of mmcal against Open3D (/usr/bin/python3 with
+# python3-open3d, tests/open3d_read_cloud.py): issue 6, acceptance 5.
+mmcal_add_test(open3d_reader_test SOURCES open3d_reader_test.cc
+  LIBS mmcal_calib LABEL system)
