@@ -18,3 +18,10 @@ add_executable(simulate_bench simulate_bench.cc)
 target_link_libraries(simulate_bench PRIVATE mmcal_datasets)
 target_compile_definitions(simulate_bench PRIVATE
   MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# axis_bench: each stage of the axis-offset calibration on a >= 1 M-point
+# sweep of the default lab (a plain program; docs/axis-calibration.md).
+add_executable(axis_bench axis_bench.cc)
+target_link_libraries(axis_bench PRIVATE mmcal_solvers mmcal_datasets)
+target_compile_definitions(axis_bench PRIVATE
+  MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -37,6 +37,8 @@
 // offset d (metres) is a 1-block; the residual does not change when (n, d)
 // flips sign.
 //
+// AxisPriorError is a weak prior on the four parameters (see there).
+//
 // Two implementations of the same residual: LidarPointToPlaneError, one
 // autodiff functor per point (the reference, and for small problems), and
 // LidarPlanePointsCost, one analytic cost function for a batch of points on
@@ -148,6 +150,38 @@ struct LidarPointToPlaneError {
   double cos_beta, sin_beta;
   double inv_sigma;
   AxisGauge gauge;
+};
+
+// A weak prior on the axis block: (axis - prior) / sigma per parameter.
+// It keeps the solver where the prior puts it along the directions a scene
+// cannot determine (a sweep too narrow leaves offsets free, and
+// Levenberg-Marquardt would wander along them); with sigmas of centimetres
+// and degrees it changes a determined estimate by far less than its own
+// sigma. Parameter block: axis [4]. Residuals: 4 (dimensionless).
+struct AxisPriorError {
+  AxisPriorError(const std::array<double, kNumAxisParams>& prior,
+                 const std::array<double, kNumAxisParams>& sigma)
+      : prior(prior) {
+    for (int k = 0; k < kNumAxisParams; ++k) inv_sigma[k] = 1.0 / sigma[k];
+  }
+
+  template <typename T>
+  bool operator()(const T* axis, T* residuals) const {
+    for (int k = 0; k < kNumAxisParams; ++k)
+      residuals[k] = (axis[k] - prior[k]) * inv_sigma[k];
+    return true;
+  }
+
+  static ceres::CostFunction* Create(
+      const std::array<double, kNumAxisParams>& prior,
+      const std::array<double, kNumAxisParams>& sigma) {
+    return new ceres::AutoDiffCostFunction<AxisPriorError, kNumAxisParams,
+                                           kNumAxisParams>(
+        new AxisPriorError(prior, sigma));
+  }
+
+  std::array<double, kNumAxisParams> prior;
+  std::array<double, kNumAxisParams> inv_sigma{};
 };
 
 // One return of a batch: its measurement and its range sigma.

@@ -200,6 +200,28 @@ TEST(LidarPlanePointsCost, GradientCheck) {
       << results.error_log;
 }
 
+// (axis - prior) / sigma: tilt 0.01 rad over a prior of 0 with sigma 0.1:
+// 0.1; offset 0.02 m over 0.01 with sigma 0.05: 0.2.
+TEST(AxisPriorError, HandComputedValueAndGradient) {
+  std::unique_ptr<ceres::CostFunction> cost(AxisPriorError::Create(
+      {0.0, 0.001, 0.01, -0.01}, {0.1, 0.1, 0.05, 0.05}));
+  const double axis[4] = {0.01, 0.001, 0.02, -0.02};
+  const double* params[1] = {axis};
+  double r[4];
+  ASSERT_TRUE(cost->Evaluate(params, r, nullptr));
+  EXPECT_NEAR(r[0], 0.1, kValueTolerance);
+  EXPECT_NEAR(r[1], 0.0, kValueTolerance);
+  EXPECT_NEAR(r[2], 0.2, kValueTolerance);
+  EXPECT_NEAR(r[3], -0.2, kValueTolerance);
+  ceres::GradientChecker checker(
+      cost.get(),
+      static_cast<const std::vector<const ceres::Manifold*>*>(nullptr),
+      ceres::NumericDiffOptions());
+  ceres::GradientChecker::ProbeResults results;
+  EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
+      << results.error_log;
+}
+
 // psi(r)^2 is Ceres's rho(r^2) for both kernels, and psi' its derivative.
 TEST(PointRobustifier, SquaresToCeresLosses) {
   for (auto [kernel, loss] :

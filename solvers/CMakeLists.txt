@@ -11,3 +11,9 @@ mmcal_add_test(solvers_stereo_report_test SOURCES stereo_report_test.cc
 mmcal_add_test(solvers_covariance_test SOURCES covariance_test.cc LIBS mmcal_solvers)
 mmcal_add_test(solvers_covariance_yaml_test SOURCES covariance_yaml_test.cc
   LIBS mmcal_solvers)
+
+# axis: the lidar's axis-offset calibration (design brief, problem 2).
+target_sources(mmcal_solvers PRIVATE axis_calibration.cc)
+target_sources(mmcal_solvers PRIVATE axis_report.cc)
+mmcal_add_test(solvers_axis_report_test SOURCES axis_report_test.cc
+  LIBS mmcal_solvers)

@@ -26,22 +26,19 @@
 #include "calib/rigid.h"
 #include "calib/target.h"
 #include "datasets/board_renderer.h"
-
-#include <sys/wait.h>
-
-#ifndef MMCAL_BINARY
-#error "MMCAL_BINARY must be the path of the mmcal program"
-#endif
+#include "tests/cli_support.h"
 
 namespace mmcal {
 namespace {
 
 namespace fs = std::filesystem;
 
-// Exit codes of docs/cli.md.
-constexpr int kExitBadInput = 1;
-constexpr int kExitBadFlags = 2;
-constexpr int kExitSolveRefused = 3;
+using testing_cli::Contains;
+using testing_cli::kExitBadFlags;
+using testing_cli::kExitBadInput;
+using testing_cli::kExitSolveRefused;
+using testing_cli::RunMmcal;
+using testing_cli::RunResult;
 // Accuracy the good capture must reach (8 rendered views; the detected
 // corners are good to ~0.05 px, so these are loose).
 constexpr double kFocalTolerancePx = 2.0;
@@ -51,50 +48,9 @@ constexpr double kBaselineToleranceM = 1e-3;
 constexpr int kBlankWidth = 160;
 constexpr int kBlankHeight = 120;
 
-struct RunResult {
-  int exit_code = -1;  // 128 + signal when killed by one
-  std::string output;  // stdout and stderr, interleaved
-};
-
-std::string ShellQuote(const std::string& s) {
-  std::string out = "'";
-  for (const char c : s) {
-    if (c == '\'') {
-      out += "'\\''";
-    } else {
-      out += c;
-    }
-  }
-  return out + "'";
-}
-
 // Runs `mmcal calibrate-stereo args...` and captures its output.
 RunResult RunCalibrateStereo(const std::vector<std::string>& args) {
-  std::string command = ShellQuote(MMCAL_BINARY) + " calibrate-stereo";
-  for (const std::string& a : args) command += " " + ShellQuote(a);
-  command += " 2>&1";
-  RunResult result;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) {
-    ADD_FAILURE() << "popen failed: " << command;
-    return result;
-  }
-  std::array<char, 4096> buffer;
-  size_t n;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) {
-    result.output.append(buffer.data(), n);
-  }
-  const int status = pclose(pipe);
-  if (WIFEXITED(status)) {
-    result.exit_code = WEXITSTATUS(status);
-  } else if (WIFSIGNALED(status)) {
-    result.exit_code = 128 + WTERMSIG(status);
-  }
-  return result;
-}
-
-bool Contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
+  return RunMmcal("calibrate-stereo", args);
 }
 
 // The stereo capture of the good case: a mildly distorting 640 x 360 camera

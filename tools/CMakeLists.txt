@@ -4,6 +4,9 @@ add_executable(mmcal
   flags.cc
   stereo_job.cc
   calibrate_stereo.cc
+  lidar_job.cc
+  calibrate_axis.cc
+  cloud.cc
   demo.cc
   simulate.cc
 )

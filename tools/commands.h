@@ -5,7 +5,9 @@
 
 namespace mmcal {
 
+int RunCalibrateAxis(int argc, char** argv);
 int RunCalibrateStereo(int argc, char** argv);
+int RunCloud(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunSimulate(int argc, char** argv);
 

@@ -26,6 +26,11 @@ constexpr Command kCommands[] = {
     {"calibrate-stereo", mmcal::RunCalibrateStereo,
      "calibrate a stereo pair from board images (stereo.yaml + "
      "OpenCV/ROS/Kalibr exports)"},
+    {"calibrate-axis", mmcal::RunCalibrateAxis,
+     "calibrate the lidar's offset from the servo axis from the scene's "
+     "planes (axis.yaml)"},
+    {"cloud", mmcal::RunCloud,
+     "build the 3D cloud of a sweep, paper mode or with axis.yaml (PLY/PCD)"},
 };
 
 void PrintUsage(FILE* f) {

@@ -60,6 +60,8 @@ int RunSimulate(int argc, char** argv) {
   flags.Add("sweep_end_deg", &sweep_end_deg, "last servo angle, degrees");
   flags.Add("step_counts", &o.lidar.step_counts,
             "encoder counts between scans (4096 a turn)");
+  flags.Add("scans_per_stop", &o.lidar.scans_per_stop,
+            "stop-and-go: repeated scans at each servo angle (static mode)");
   flags.Add("continuous", &o.lidar.continuous,
             "the servo turns during each scan (else stop-and-go)");
   flags.Add("reference", &o.reference_cloud, "simulate the reference cloud");

@@ -1,0 +1,70 @@
+// mmcal calibrate-axis: flags -> AxisJobOptions -> RunAxisJob.
+#include "tools/commands.h"
+#include "tools/flags.h"
+#include "tools/lidar_job.h"
+
+namespace mmcal {
+
+int RunCalibrateAxis(int argc, char** argv) {
+  AxisJobOptions o;
+  FlagSet flags(
+      "calibrate-axis", "--dataset DIR_OR_SWEEP --out axis.yaml",
+      "Calibrates the rotating lidar's mount on the servo axis "
+      "(servo_from_lidar) from\n"
+      "the planarity of the scene: multi-plane RANSAC on the nominal (eq. 2) "
+      "cloud,\n"
+      "one Ceres problem over the 4 observable parameters (tilts about x and "
+      "z,\n"
+      "offsets along x and z) and the planes, robust rounds with "
+      "re-segmentation,\n"
+      "then a least-squares solve with k-sigma rejection and the covariance. "
+      "The 2\n"
+      "gauge parameters (rotation about and translation along the servo axis) "
+      "are\n"
+      "fixed. Writes axis.yaml (docs/axis-calibration.md) only when the scene "
+      "determines\n"
+      "every parameter; otherwise names what it cannot determine and exits "
+      "3.");
+  flags.Add("dataset", &o.dataset,
+            "dataset directory (its lidar/sweep.sweep) or a .sweep file");
+  flags.Add("out", &o.out, "axis.yaml to write");
+  flags.Add("cloud_out", &o.cloud_out,
+            "also write the calibrated cloud (.ply binary or .pcd)");
+  flags.Add("average", &o.average_repeated_scans,
+            "average the repeated scans of a stop beam by beam (static mode)");
+  flags.Add("max_points", &o.solver.max_points,
+            "random subsample of the cloud in the solve (0: every point)");
+  flags.Add("loss", &o.solver.loss,
+            "robust loss of the rounds: trivial, huber or cauchy");
+  flags.Add("loss_scale", &o.solver.loss_scale,
+            "scale of the robust loss, in range sigmas");
+  flags.Add("rounds", &o.solver.rounds,
+            "segmentation + robust solve rounds before the final solve");
+  flags.Add("outlier_k_sigma", &o.solver.outlier_k_sigma,
+            "final solve: reject points beyond k range sigmas");
+  flags.Add("near_sigma_m", &o.solver.noise.near_sigma_m,
+            "range 1-sigma below near_limit_m (Hokuyo: 30 mm / 3)");
+  flags.Add("far_relative_sigma", &o.solver.noise.far_relative_sigma,
+            "range 1-sigma / range beyond near_limit_m (Hokuyo: 3 % / 3)");
+  flags.Add("near_limit_m", &o.solver.noise.near_limit_m,
+            "where the relative noise branch starts, m");
+  flags.Add("threads", &o.solver.num_threads, "Ceres and assignment threads");
+  flags.Add("seed", &o.solver.seed, "subsampling and segmentation seed");
+  flags.Add("progress", &o.progress, "print a line per stage on stderr");
+  int code = 0;
+  if (!flags.Parse(argc, argv, 2, &code)) return code;
+  if (o.dataset.empty() || o.out.empty()) {
+    std::fprintf(stderr,
+                 "mmcal calibrate-axis: --dataset and --out are required\n\n%s",
+                 flags.Help().c_str());
+    return 2;
+  }
+  std::string why;
+  if (!o.solver.Check(&why)) {
+    std::fprintf(stderr, "mmcal calibrate-axis: %s\n", why.c_str());
+    return 2;
+  }
+  return RunAxisJob(o, nullptr);
+}
+
+}  // namespace mmcal
