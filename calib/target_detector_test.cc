@@ -4,6 +4,10 @@
 // around the board and seeded Gaussian noise). The detected corners are
 // compared with the true projections of TargetSpec::CornerPointsInBoard,
 // which checks the ids and the pixel convention as well as the accuracy.
+// Chessboard views cover a tilted board, a strongly foreshortened one (the
+// X-junction fit against cornerSubPix), a blurred one, a blotted corner
+// (dropped by the fit's own checks) and a grazing view found only by the
+// oblique search.
 #include "calib/target_detector.h"
 
 #include <algorithm>
@@ -13,6 +17,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -28,6 +33,10 @@ namespace {
 
 // Accuracy required of the detected corners against the true projection.
 constexpr double kChessboardRmsTolerancePx = 0.1;
+// The X-junction fit (the default chessboard refinement) on the views below:
+// measured 0.004 ... 0.016 px RMS, 0.07 px at most (docs/targets.md).
+constexpr double kChessboardFitRmsTolerancePx = 0.03;
+constexpr double kChessboardFitMaxErrorPx = 0.12;
 constexpr double kAprilGridRmsTolerancePx = 0.2;
 // A pixel-convention error would show as a mean offset of 0.5 px.
 constexpr double kMaxMeanBiasPx = 0.05;
@@ -148,6 +157,8 @@ TEST(DetectTarget, ChessboardAllCornersAccurate) {
   const Errors e = CompareWithTruth(target, camera, pose, obs);
   Report("chessboard 9x6, tilted", e);
   EXPECT_LT(e.rms_px, kChessboardRmsTolerancePx);
+  EXPECT_LT(e.rms_px, kChessboardFitRmsTolerancePx);
+  EXPECT_LT(e.max_px, kChessboardFitMaxErrorPx);
   EXPECT_LT(e.mean_px.norm(), kMaxMeanBiasPx);
 
   // A BGR image gives the same corners.
@@ -176,6 +187,112 @@ TEST(DetectTarget, ChessboardRefinementHelps) {
   Report("chessboard 9x6, refined", e_fine);
   EXPECT_LT(e_fine.rms_px, e_coarse.rms_px);
   EXPECT_LT(e_fine.rms_px, kChessboardRmsTolerancePx);
+}
+
+// A strongly foreshortened view (the board ~65 deg from the line of sight,
+// its squares thin parallelograms): cornerSubPix's square window, cut to half
+// the smallest square, leaves some corners pixels off (as on two of the lab's
+// views, docs/targets.md); the fit's window follows the grid.
+TEST(DetectTarget, ChessboardFitOnForeshortenedView) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, -0.4, {0.6, -0.8, 0.0}, 0.9);
+  const cv::Mat image = Render(target, camera, pose, 30);
+  DetectionReport report;
+  const CornerObservations obs = DetectTarget(target, image, {}, &report);
+  EXPECT_TRUE(report.found);
+  EXPECT_EQ(report.RejectedCorners(), 0);
+  ExpectEveryIdOnce(target, obs);
+  const Errors e_fit = CompareWithTruth(target, camera, pose, obs);
+  DetectorOptions subpix;
+  subpix.chessboard_refinement = ChessboardRefinement::kCornerSubPix;
+  const CornerObservations obs_subpix = DetectTarget(target, image, subpix);
+  ExpectEveryIdOnce(target, obs_subpix);
+  const Errors e_subpix = CompareWithTruth(target, camera, pose, obs_subpix);
+  Report("chessboard 9x6, foreshortened, X-junction fit", e_fit);
+  Report("chessboard 9x6, foreshortened, cornerSubPix", e_subpix);
+  EXPECT_LT(e_fit.rms_px, kChessboardFitRmsTolerancePx);
+  EXPECT_LT(e_fit.max_px, kChessboardFitMaxErrorPx);
+  EXPECT_LT(e_fit.mean_px.norm(), kMaxMeanBiasPx);
+  // The reason for the fit: cornerSubPix is several times worse here.
+  EXPECT_LT(3.0 * e_fit.rms_px, e_subpix.rms_px);
+}
+
+// Optics blur (a Gaussian of 1.2 px on top of the pixel's area) is fitted,
+// so it neither biases nor drops corners.
+TEST(DetectTarget, ChessboardFitOnBlurredView) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
+  cv::Mat image = Render(target, camera, pose, 31);
+  cv::GaussianBlur(image, image, cv::Size(0, 0), 1.2);
+  DetectionReport report;
+  const CornerObservations obs = DetectTarget(target, image, {}, &report);
+  EXPECT_EQ(report.RejectedCorners(), 0);
+  ExpectEveryIdOnce(target, obs);
+  const Errors e = CompareWithTruth(target, camera, pose, obs);
+  Report("chessboard 9x6, blurred 1.2 px", e);
+  EXPECT_LT(e.rms_px, kChessboardFitRmsTolerancePx);
+  EXPECT_LT(e.max_px, kChessboardFitMaxErrorPx);
+  EXPECT_LT(e.mean_px.norm(), kMaxMeanBiasPx);
+}
+
+// A white blot next to one corner (a glint, a finger) breaks its
+// X-junction: the fit's own checks drop it (and any neighbour whose window
+// it reaches), and every corner returned is still accurate.
+TEST(DetectTarget, ChessboardCornerUnderABlotIsDropped) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, 0.1, {0.3, -0.2, 0.0}, 0.75);
+  cv::Mat image = Render(target, camera, pose, 32);
+  // The blot: a disc of 0.3 square radius, centred 0.2 square from corner
+  // 22 along its row (placed from the truth; the detector does not see it).
+  const std::vector<Eigen::Vector3d> points = target.CornerPointsInBoard();
+  constexpr int kBlotted = 22;
+  const Eigen::Vector2d a = Project(camera, pose, points[kBlotted]);
+  const Eigen::Vector2d b = Project(camera, pose, points[kBlotted + 1]);
+  const Eigen::Vector2d centre = a + 0.2 * (b - a);
+  cv::circle(
+      image,
+      cv::Point(static_cast<int>(centre.x()), static_cast<int>(centre.y())),
+      static_cast<int>(0.3 * (b - a).norm()), cv::Scalar(215), cv::FILLED,
+      cv::LINE_AA);
+  DetectionReport report;
+  const CornerObservations obs = DetectTarget(target, image, {}, &report);
+  ASSERT_TRUE(report.found);
+  EXPECT_GE(report.RejectedCorners(), 1);
+  EXPECT_EQ(static_cast<int>(obs.size()) + report.RejectedCorners(),
+            target.NumCorners());
+  EXPECT_EQ(std::count(obs.corner_ids.begin(), obs.corner_ids.end(), kBlotted),
+            0);
+  const Errors e = CompareWithTruth(target, camera, pose, obs);
+  std::printf("blotted corner %d: %d corners dropped (residual %d, shape %d)\n",
+              kBlotted, report.RejectedCorners(), report.rejected_residual,
+              report.rejected_shape);
+  Report("chessboard 9x6, one corner blotted, the rest", e);
+  EXPECT_LT(e.rms_px, kChessboardFitRmsTolerancePx);
+  EXPECT_LT(e.max_px, kChessboardFitMaxErrorPx);
+}
+
+// At ~70 deg from the line of sight findChessboardCornersSB finds nothing;
+// the oblique search (off by default) stretches the board's region and
+// finds it, and the fit refines its corners at full resolution.
+TEST(DetectTarget, GrazingChessboardNeedsTheObliqueSearch) {
+  const CameraIntrinsics camera = TestCamera();
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.04);
+  const Rigid3d pose = ViewPose(target, 0.3, {0.8, 0.9, 0.0}, 1.0);
+  const cv::Mat image = Render(target, camera, pose, 33);
+  DetectorOptions oblique;
+  oblique.chessboard_oblique_search = true;
+  DetectionReport report;
+  const CornerObservations obs = DetectTarget(target, image, oblique, &report);
+  // The search runs only when SB found nothing.
+  EXPECT_TRUE(report.oblique_search_used);
+  ExpectEveryIdOnce(target, obs);
+  const Errors e = CompareWithTruth(target, camera, pose, obs);
+  Report("chessboard 9x6, grazing view, oblique search", e);
+  EXPECT_LT(e.rms_px, kChessboardFitRmsTolerancePx);
+  EXPECT_LT(e.max_px, kChessboardFitMaxErrorPx);
 }
 
 // 9 x 6 has rows + cols odd: the square colours fix the labelling whichever
@@ -238,6 +355,10 @@ TEST(DetectTarget, AprilGridAllCornersAccurate) {
       << "DetectTarget modified the image";
   ExpectEveryIdOnce(target, obs);
   EXPECT_TRUE(std::is_sorted(obs.corner_ids.begin(), obs.corner_ids.end()));
+  DetectionReport report;
+  DetectTarget(target, image, {}, &report);
+  EXPECT_TRUE(report.found);
+  EXPECT_EQ(report.tags_unrefined, 0);
   const Errors e = CompareWithTruth(target, camera, pose, obs);
   Report("aprilgrid 4x5, refined", e);
   EXPECT_LT(e.rms_px, kAprilGridRmsTolerancePx);
@@ -368,10 +489,16 @@ TEST(DetectTarget, NoBoardGivesNothing) {
   const cv::Mat clutter = ClutterImage();
   const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(200));
   for (const cv::Mat& image : {clutter, blank}) {
+    DetectionReport report;
+    report.found = true;  // DetectTarget resets it
     EXPECT_TRUE(
-        DetectTarget(TargetSpec::Chessboard(6, 9, 0.04), image).empty());
-    EXPECT_TRUE(
-        DetectTarget(TargetSpec::AprilGrid(6, 6, 0.088, 0.3), image).empty());
+        DetectTarget(TargetSpec::Chessboard(6, 9, 0.04), image, {}, &report)
+            .empty());
+    EXPECT_FALSE(report.found);
+    EXPECT_TRUE(DetectTarget(TargetSpec::AprilGrid(6, 6, 0.088, 0.3), image, {},
+                             &report)
+                    .empty());
+    EXPECT_FALSE(report.found);
   }
 }
 
@@ -413,6 +540,18 @@ TEST(DetectorOptions, Check) {
   o = DetectorOptions{};
   o.min_border_distance_px = -1.0;
   EXPECT_FALSE(o.Check());
+  o = DetectorOptions{};
+  o.chessboard_fit_window_px = 1.0;
+  std::string why;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("chessboard_fit_window_px"), std::string::npos) << why;
+  o = DetectorOptions{};
+  o.chessboard_max_corner_sigma_px = 0.0;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("chessboard_max_corner_sigma_px"), std::string::npos)
+      << why;
+  EXPECT_TRUE(DetectorOptions{}.Check(&why));
+  EXPECT_TRUE(why.empty());
 }
 
 }  // namespace

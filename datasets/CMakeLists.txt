@@ -53,3 +53,9 @@ mmcal_add_test(datasets_truth_test SOURCES truth_test.cc LIBS mmcal_datasets)
 # 1280 x 720 images, so "system".
 mmcal_add_test(datasets_simulate_test SOURCES simulate_test.cc
   LIBS mmcal_datasets LABEL system)
+
+# Whether each coloured point took its colour from its own surface, for
+# the evaluation of synthetic datasets (issue 6).
+target_sources(mmcal_datasets PRIVATE colour_truth.cc)
+mmcal_add_test(datasets_colour_truth_test SOURCES colour_truth_test.cc
+  LIBS mmcal_datasets)

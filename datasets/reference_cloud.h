@@ -99,12 +99,13 @@ ReferenceCloud SimulateReferenceCloud(const Scene& scene,
 // 15 bytes a point. CHECK-fails when the colour and point counts differ.
 std::string SerializePly(const ReferenceCloud& cloud);
 
-// Parses a PLY in exactly that layout; `file` names it in errors. Throws
-// InputError (file, field, expected) for a missing or bad magic, a format
-// other than binary_little_endian 1.0, an element other than `vertex`,
-// properties other than x y z float then red green blue uchar, a bad vertex
-// count, a missing end_header, data shorter or longer than the count says,
-// or a non-finite coordinate.
+// Parses a PLY in exactly that layout (calib/point_cloud_io.h parses it,
+// the project's one PLY implementation; this layer checks the layout);
+// `file` names it in errors. Throws InputError (file, field, expected) for
+// a missing or bad magic, a format other than binary_little_endian 1.0, an
+// element other than `vertex`, properties other than x y z float then red
+// green blue uchar, a bad vertex count, a missing end_header, data shorter
+// or longer than the count says, or a non-finite coordinate.
 ReferenceCloud ParsePly(const std::string& bytes, const std::string& file);
 
 // Writes atomically (WriteFileAtomically) / reads and parses a PLY file.

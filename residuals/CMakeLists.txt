@@ -12,10 +12,14 @@ mmcal_add_test(residuals_sphere_centre_projection_test
 mmcal_add_test(residuals_ball_constraints_test
   SOURCES ball_constraints_test.cc LIBS mmcal_residuals)
 
-# Point-to-plane residuals of the axis-offset calibration.
+# axis: point-to-plane residuals of the axis-offset calibration.
 mmcal_add_test(residuals_point_to_plane_test SOURCES point_to_plane_test.cc
   LIBS mmcal_residuals)
 
-# Lidar points on a ball and on the wall it rests on.
+# spherelidar: lidar points on a ball and on the wall it rests on.
 mmcal_add_test(residuals_sphere_point_test SOURCES sphere_point_test.cc
   LIBS mmcal_residuals)
+
+# stereowall: a wall plane seen by the lidar and by the stereo camera.
+mmcal_add_test(residuals_plane_correspondence_test
+  SOURCES plane_correspondence_test.cc LIBS mmcal_residuals)

@@ -6,11 +6,6 @@
 //   far more precise than anything else in the problem (sigma ~ 1 mm against
 //   several mm for a lidar ball centre), which makes it a hard residual in
 //   practice; its final value is reported after the solve.
-// - BallOnPlaneError: a ball of radius r resting on a wall whose plane
-//   n . p + d = 0 (unit n towards the ball) the lidar measured: the centre
-//   lies one radius in front of it, (n . ball + d - r) / sigma. With the
-//   image residuals this ties the camera's ball centres to the lidar's wall
-//   planes, which pins the rotation far better than the balls alone.
 // - BallCentreMeasurementError: a ball centre measured in the cloud frame
 //   by the lidar fit (calib/sphere_cloud.h, the ball fitted with its wall)
 //   with covariance C: L^-1 (ball - measured), L L^T = C. It carries what the
@@ -50,39 +45,6 @@ struct TapeDistanceError {
   }
 
   double distance_m;
-  double inverse_sigma;
-};
-
-// Parameter blocks: ball_in_cloud [3]. The plane (unit normal towards the
-// ball, offset) is a constant of the residual.
-// Residuals: 1, (n . ball + offset - radius) / sigma_m.
-struct BallOnPlaneError {
-  BallOnPlaneError(const Eigen::Vector3d& normal_in_cloud, double offset_m,
-                   double radius_m, double sigma_m)
-      : normal_in_cloud(normal_in_cloud),
-        offset_m(offset_m),
-        radius_m(radius_m),
-        inverse_sigma(1.0 / sigma_m) {}
-
-  template <typename T>
-  bool operator()(const T* ball_in_cloud, T* residual) const {
-    const T distance = T(normal_in_cloud.x()) * ball_in_cloud[0] +
-                       T(normal_in_cloud.y()) * ball_in_cloud[1] +
-                       T(normal_in_cloud.z()) * ball_in_cloud[2] + T(offset_m);
-    residual[0] = (distance - T(radius_m)) * T(inverse_sigma);
-    return true;
-  }
-
-  static ceres::CostFunction* Create(const Eigen::Vector3d& normal_in_cloud,
-                                     double offset_m, double radius_m,
-                                     double sigma_m) {
-    return new ceres::AutoDiffCostFunction<BallOnPlaneError, 1, 3>(
-        new BallOnPlaneError(normal_in_cloud, offset_m, radius_m, sigma_m));
-  }
-
-  Eigen::Vector3d normal_in_cloud;
-  double offset_m;
-  double radius_m;
   double inverse_sigma;
 };
 

@@ -26,19 +26,6 @@ TEST(TapeDistanceError, HandComputedValue) {
   EXPECT_NEAR(residual, 2.0, 1e-9);
 }
 
-// Wall x = 4 facing -x: n = (-1, 0, 0), d = 4. A ball of radius 0.02 at
-// x = 3.975 is 0.025 in front of it: residual (0.025 - 0.02) / 0.002 = 2.5.
-TEST(BallOnPlaneError, HandComputedValue) {
-  const double ball[3] = {3.975, 1.0, 2.0};
-  std::unique_ptr<ceres::CostFunction> cost(
-      BallOnPlaneError::Create(Eigen::Vector3d(-1, 0, 0), 4.0, 0.02, 0.002));
-  const double* params[1] = {ball};
-  double residual;
-  ASSERT_TRUE(cost->Evaluate(params, &residual, nullptr));
-  EXPECT_NEAR(residual, 2.5,
-              kValueTolerance * 1e3);  // 3.975 has no exact binary form
-}
-
 // Covariance diag(1, 4, 9) mm^2: an offset of (1, 2, 3) mm whitens to
 // (1, 1, 1).
 TEST(BallCentreMeasurementError, HandComputedValue) {
@@ -83,19 +70,6 @@ TEST(BallConstraints, GradientCheck) {
     const double a[3] = {1.1, -0.2, 0.3};
     const double b[3] = {1.4, 0.1, 0.65};
     const double* params[2] = {a, b};
-    EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
-        << results.error_log;
-  }
-  {
-    const Eigen::Vector3d normal =
-        Eigen::Vector3d(-0.7, -0.7, 0.1).normalized();
-    std::unique_ptr<ceres::CostFunction> cost(
-        BallOnPlaneError::Create(normal, 3.2, 0.02, 0.001));
-    ceres::GradientChecker checker(cost.get(), no_manifolds,
-                                   ceres::NumericDiffOptions());
-    ceres::GradientChecker::ProbeResults results;
-    const double ball[3] = {1.9, 0.4, 0.2};
-    const double* params[1] = {ball};
     EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
         << results.error_log;
   }

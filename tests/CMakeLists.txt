@@ -10,6 +10,11 @@ add_dependencies(cli_test mmcal)
 mmcal_add_test(lab_stereo_test SOURCES lab_stereo_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 
+# stereowall: the lab's corner walls measured by dense stereo in the left
+# camera frame against truth (docs/stereo-planes.md).
+mmcal_add_test(stereo_planes_lab_test SOURCES stereo_planes_lab_test.cc
+  LIBS mmcal_calib mmcal_datasets LABEL system)
+
 # PLY / PCD files of mmcal against Open3D (/usr/bin/python3 with
 # python3-open3d, tests/open3d_read_cloud.py): issue 6, acceptance 5.
 mmcal_add_test(open3d_reader_test SOURCES open3d_reader_test.cc
@@ -20,9 +25,31 @@ mmcal_add_test(open3d_reader_test SOURCES open3d_reader_test.cc
 mmcal_add_test(axis_calibration_test SOURCES axis_calibration_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 
+# spherelidar: spheres in the SphereCalib clouds (acceptance 3 of issue 5)
+# and the 8 lab balls in a simulated Hokuyo sweep.
+mmcal_add_test(spherecalib_example1_test SOURCES spherecalib_example1_test.cc
+  LIBS mmcal_solvers LABEL system)
+mmcal_add_test(lidar_balls_lab_test SOURCES lidar_balls_lab_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
+
 # `mmcal calibrate-axis` and `mmcal cloud` run as a user runs them: bad
 # sweeps (issue 4, acceptance 6) and a simulated lab sweep.
 mmcal_add_test(cli_lidar_test SOURCES cli_lidar_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 target_compile_definitions(cli_lidar_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_lidar_test mmcal)
+
+# The lidar-camera extrinsic on the simulated lab, end to end (issue 5,
+# acceptance 1).
+mmcal_add_test(extrinsic_lab_test SOURCES extrinsic_lab_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
+
+# sphereimg: the lab's 8 balls found in the rendered scene pair, centre
+# image points against the true projections, stereo triangulation.
+mmcal_add_test(sphere_image_lab_test SOURCES sphere_image_lab_test.cc
+  LIBS mmcal_calib mmcal_datasets LABEL system)
+
+# singlecam: single-camera extrinsics on the real SphereCalib example3
+# captures, leave-one-scene-out (issue 5, acceptance 4).
+mmcal_add_test(spherecalib_example3_extrinsic_test
+  SOURCES spherecalib_example3_extrinsic_test.cc LIBS mmcal_solvers LABEL system)

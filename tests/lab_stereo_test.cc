@@ -3,7 +3,11 @@
 // configs/rig_paper.yaml), rendered through the TRUE lenses, give detected
 // corners at the true projections (RMS under 0.1 px), and the stereo
 // calibration of those images recovers the truth within the Foundation
-// issue's tolerances.
+// issue's tolerances. The detector runs with its oblique search on: in 8 of
+// the 60 images (boards 9, 19, 25, 26, 28) the board is seen at 66 to 77
+// degrees from the line of sight, where findChessboardCornersSB alone finds
+// nothing, and in one more (board 11, right) the board's top row of squares
+// is cut by the image edge (docs/targets.md).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +28,12 @@ namespace mmcal {
 namespace {
 
 constexpr double kDetectionRmsTolerancePx = 0.1;
+// Every one of the 60 images shows all the board's inner corners (board 11
+// in the right image within 4 px of the top edge) and is found.
+constexpr int kMaxImagesWithoutBoard = 0;
+// Corners the detector's own checks may drop (DetectionReport): none are
+// on the clean renders; allow 1 %.
+constexpr double kMaxRejectedCornerFraction = 0.01;
 constexpr double kFocalTolerancePx = 0.5;
 constexpr double kPrincipalPointTolerancePx = 1.0;
 constexpr double kBaselineToleranceM = 0.2e-3;
@@ -43,10 +53,13 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
   const std::vector<Rigid3d> world_from_board = BoardPosesInWorld(scene, rig);
   ASSERT_GE(world_from_board.size(), 25u);
 
+  DetectorOptions detector;
+  detector.chessboard_oblique_search = true;
   std::vector<StereoView> views;
   std::vector<std::pair<double, std::string>> worst_views;
-  double sum_sq_px = 0.0;
-  int n_corners = 0;
+  double sum_sq_px = 0.0, max_error_px = 0.0;
+  int n_corners = 0, images_without_board = 0, oblique_images = 0,
+      rejected_corners = 0;
   for (size_t i = 0; i < world_from_board.size(); ++i) {
     const Rigid3d left_from_board = left_from_world * world_from_board[i];
     StereoView view;
@@ -60,7 +73,11 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
       render.seed = static_cast<uint32_t>(2 * i + side + 1);
       const cv::Mat image =
           RenderBoardImage(target, camera, cam_from_board, render);
-      CornerObservations obs = DetectTarget(target, image);
+      DetectionReport report;
+      CornerObservations obs = DetectTarget(target, image, detector, &report);
+      images_without_board += obs.empty();
+      oblique_images += report.oblique_search_used;
+      rejected_corners += report.RejectedCorners();
       double view_sq = 0;
       for (size_t k = 0; k < obs.size(); ++k) {
         const auto uv0 =
@@ -76,6 +93,7 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
             camera.Project(cam_from_board * corners[obs.corner_ids[k]]);
         ASSERT_TRUE(uv.has_value());
         sum_sq_px += (obs.pixels[k] - *uv).squaredNorm();
+        max_error_px = std::max(max_error_px, (obs.pixels[k] - *uv).norm());
         ++n_corners;
       }
       (side ? view.right : view.left) = std::move(obs);
@@ -86,22 +104,28 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
   const double rms_px = std::sqrt(sum_sq_px / n_corners);
   std::printf(
       "lab board captures: %zu pairs, %d corners detected, RMS against "
-      "the true projections %.4f px\n",
-      views.size(), n_corners, rms_px);
+      "the true projections %.4f px, max %.4f px; %d images without a "
+      "board, %d found by the oblique search, %d corners dropped by the "
+      "detector's checks\n",
+      views.size(), n_corners, rms_px, max_error_px, images_without_board,
+      oblique_images, rejected_corners);
   std::sort(worst_views.rbegin(), worst_views.rend());
   for (size_t k = 0; k < std::min<size_t>(3, worst_views.size()); ++k) {
     std::printf("  worst view %s: RMS %.3f px\n", worst_views[k].second.c_str(),
                 worst_views[k].first);
   }
-  // KNOWN MISS, not asserted: the issue asks for an RMS under
-  // kDetectionRmsTolerancePx over the lab's captures. Measured 0.134 px:
-  // every view but two is at 0.11 px or better; the two strongly
-  // foreshortened ones (board_9 left 0.76 px, board_25 left 0.35 px) are
-  // refined by cornerSubPix with a window cut to half the smallest square
-  // side. Tracked in the notes of the synthetic-lab issue.
+  // Measured 0.017 px (0.134 px with the earlier cornerSubPix refinement,
+  // 9 images without a board); the worst views are the most foreshortened
+  // ones and those whose edges run within ~1 deg of a pixel axis, where the
+  // renderer's regular 4 x 4 sampling quantises edge positions to 1/4 px.
+  EXPECT_LT(rms_px, kDetectionRmsTolerancePx);
+  EXPECT_LE(images_without_board, kMaxImagesWithoutBoard);
+  EXPECT_LE(rejected_corners,
+            kMaxRejectedCornerFraction * (n_corners + rejected_corners));
   RecordProperty("detection_rms_px", std::to_string(rms_px));
   RecordProperty("detection_rms_tolerance_px",
                  std::to_string(kDetectionRmsTolerancePx));
+  RecordProperty("detector_rejected_corners", rejected_corners);
 
   const StereoCalibrationResult result = CalibrateStereo(
       corners, views, rig.stereo.left.width, rig.stereo.left.height,
@@ -126,12 +150,17 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
   EXPECT_LT(rotation_error_deg, kRotationToleranceDeg);
   std::printf(
       "calibrated from the rendered images: fx errors %.3f / %.3f px, "
-      "cx errors %.3f / %.3f px, baseline error %.4f mm, rotation "
+      "fy errors %.3f / %.3f px, cx errors %.3f / %.3f px, cy errors "
+      "%.3f / %.3f px (left / right), baseline error %.4f mm, rotation "
       "error %.4f deg, RMS %.4f px per point\n",
       result.rig.left.fx() - truth.left.fx(),
       result.rig.right.fx() - truth.right.fx(),
+      result.rig.left.fy() - truth.left.fy(),
+      result.rig.right.fy() - truth.right.fy(),
       result.rig.left.cx() - truth.left.cx(),
-      result.rig.right.cx() - truth.right.cx(), 1e3 * baseline_error_m,
+      result.rig.right.cx() - truth.right.cx(),
+      result.rig.left.cy() - truth.left.cy(),
+      result.rig.right.cy() - truth.right.cy(), 1e3 * baseline_error_m,
       rotation_error_deg, result.summary.rms_reproj_px_per_point);
 }
 

@@ -7,6 +7,12 @@ add_executable(mmcal
   lidar_job.cc
   calibrate_axis.cc
   cloud.cc
+  extrinsic_job.cc
+  calibrate_extrinsic.cc
+  colorize.cc
+  evaluate.cc
+  calibrate_job.cc
+  calibrate.cc
   demo.cc
   simulate.cc
 )

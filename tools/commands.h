@@ -5,9 +5,13 @@
 
 namespace mmcal {
 
+int RunCalibrate(int argc, char** argv);
 int RunCalibrateAxis(int argc, char** argv);
+int RunCalibrateExtrinsic(int argc, char** argv);
 int RunCalibrateStereo(int argc, char** argv);
 int RunCloud(int argc, char** argv);
+int RunColorize(int argc, char** argv);
+int RunEvaluate(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunSimulate(int argc, char** argv);
 

@@ -15,6 +15,8 @@
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
 #include "datasets/simulate.h"
+#include "datasets/truth.h"
+#include "tools/calibrate_job.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
 #include "tools/stereo_job.h"
@@ -71,6 +73,61 @@ void PrintAgainstTruth(const StereoCalibrationResult& result,
                      truth.right_from_left.translation.norm()));
 }
 
+// The paper's Table 5 beside paper mode and full mmcal on our data.
+void PrintResultsTable(const MethodFigures& full, const MethodFigures& paper,
+                       const Rigid3d& true_left_from_cloud) {
+  auto mm = [](double m) {
+    char b[32];
+    std::snprintf(b, sizeof(b), std::isnan(m) ? "-" : "%.1f", 1e3 * m);
+    return std::string(b);
+  };
+  auto count = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof(b), std::isnan(v) ? "-" : "%.0f", v);
+    return std::string(b);
+  };
+  auto percent = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof(b), std::isnan(v) ? "-" : "%.2f %%", 100 * v);
+    return std::string(b);
+  };
+  auto extrinsic = [&](const MethodFigures& f) {
+    if (!f.ok) return std::string("-");
+    const Eigen::Matrix<double, 6, 1> e =
+        LeftTangentError(f.left_from_cloud, true_left_from_cloud);
+    char b[64];
+    std::snprintf(b, sizeof(b), "%.3f deg / %.1f mm",
+                  e.head<3>().norm() * 180 / M_PI, 1e3 * e.tail<3>().norm());
+    return std::string(b);
+  };
+  std::printf(
+      "\nResults (the paper's Table 5; paper mode: eq. 2 cloud, Horn "
+      "extrinsic, pinhole nearest-pixel colouring without occlusion "
+      "test)\n");
+  std::printf("%-34s %18s %20s %20s\n", "", "paper (its rig)",
+              "paper mode, our data", "mmcal, our data");
+  auto row = [](const char* name, const std::string& a, const std::string& b,
+                const std::string& c) {
+    std::printf("%-34s %18s %20s %20s\n", name, a.c_str(), b.c_str(),
+                c.c_str());
+  };
+  row("RMSE vs reference (mm)", "29.4", mm(paper.rmse_m), mm(full.rmse_m));
+  row("MAE (mm)", "21.7", mm(paper.mae_m), mm(full.mae_m));
+  row("STD (mm)", "13.2", mm(paper.std_m), mm(full.std_m));
+  row("density, whole cloud (points/m^2)", "42931",
+      count(paper.density_all_per_m2), count(full.density_all_per_m2));
+  row("density within 1 m (points/m^2)", "-", count(paper.density_near_per_m2),
+      count(full.density_near_per_m2));
+  row("extrinsic error (rotation / translation)", "-", extrinsic(paper),
+      extrinsic(full));
+  row("wrong-colour share", "-", percent(paper.wrong_colour_share),
+      percent(full.wrong_colour_share));
+  if (!paper.ok && !paper.failed_stage.empty()) {
+    std::printf("paper mode stopped at its %s stage\n",
+                paper.failed_stage.c_str());
+  }
+}
+
 }  // namespace
 
 int RunDemo(int argc, char** argv) {
@@ -89,6 +146,11 @@ int RunDemo(int argc, char** argv) {
   flags.Add("views", &sim.max_board_views,
             "board pairs to render (-1: every pose of the scene file)");
   flags.Add("threads", &sim.num_threads, "threads (0: all cores)");
+  // Static mode: 4 scans a servo stop, averaged beam by beam (the paper
+  // took one). It halves the range noise, which the 20 mm balls need.
+  sim.lidar.scans_per_stop = 4;
+  flags.Add("scans_per_stop", &sim.lidar.scans_per_stop,
+            "lidar scans at each servo stop (static mode)");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   sim.scene_path = FindConfig(sim.scene_path);
@@ -112,16 +174,23 @@ int RunDemo(int argc, char** argv) {
     std::fprintf(stderr, "mmcal demo: %s\n", e.what());
     return 1;
   }
-  StereoJobOptions job;
-  job.left = (fs::path(sim.out_dir) / kDatasetBoardsLeftDir).string();
-  job.right = (fs::path(sim.out_dir) / kDatasetBoardsRightDir).string();
-  job.target = (fs::path(sim.out_dir) / kDatasetTargetFile).string();
+  CalibrateJobOptions job;
+  job.dataset = sim.out_dir;
   job.out = (fs::path(out) / "calib").string();
-  job.solver.num_threads = sim.num_threads > 0 ? sim.num_threads : 2;
-  StereoCalibrationResult result;
-  const int status = RunStereoJob(job, &result);
+  job.threads = sim.num_threads > 0 ? sim.num_threads : 2;
+  StereoCalibrationResult stereo;
+  MethodFigures full, paper;
+  const int status = RunCalibrateJob(job, &full, &paper, &stereo);
+  if (stereo.summary.usable) PrintAgainstTruth(stereo, truth);
   if (status != 0) return status;  // already reported
-  PrintAgainstTruth(result, truth);
+  try {
+    const DatasetTruth dataset_truth =
+        ReadTruth((fs::path(sim.out_dir) / kDatasetTruthFile).string());
+    PrintResultsTable(full, paper, dataset_truth.rig.left_from_cloud);
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "mmcal demo: %s\n", e.what());
+    return 1;
+  }
   return 0;
 }
 

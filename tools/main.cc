@@ -23,14 +23,24 @@ constexpr Command kCommands[] = {
     {"simulate", mmcal::RunSimulate,
      "simulate a synthetic dataset (images, lidar sweep, reference cloud, "
      "truth)"},
+    {"calibrate", mmcal::RunCalibrate,
+     "every stage in order on one dataset: stereo, axis, extrinsic, colour, "
+     "evaluate"},
     {"calibrate-stereo", mmcal::RunCalibrateStereo,
      "calibrate a stereo pair from board images (stereo.yaml + "
      "OpenCV/ROS/Kalibr exports)"},
     {"calibrate-axis", mmcal::RunCalibrateAxis,
      "calibrate the lidar's offset from the servo axis from the scene's "
      "planes (axis.yaml)"},
+    {"calibrate-extrinsic", mmcal::RunCalibrateExtrinsic,
+     "calibrate the lidar-camera extrinsic from balls at a room corner "
+     "(extrinsic.yaml)"},
     {"cloud", mmcal::RunCloud,
      "build the 3D cloud of a sweep, paper mode or with axis.yaml (PLY/PCD)"},
+    {"colorize", mmcal::RunColorize,
+     "colour a cloud from the left image with the calibrations (PLY/PCD)"},
+    {"evaluate", mmcal::RunEvaluate,
+     "register a cloud to a reference and report RMSE, MAE, STD, density"},
 };
 
 void PrintUsage(FILE* f) {

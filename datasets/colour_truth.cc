@@ -1,0 +1,95 @@
+#include "datasets/colour_truth.h"
+
+#include <atomic>
+#include <cmath>
+#include <sstream>
+
+#include <glog/logging.h>
+
+#include "datasets/parallel.h"
+#include "datasets/reference_cloud.h"
+
+namespace mmcal {
+
+bool ColourTruthOptions::Check(std::string* why) const {
+  std::ostringstream s;
+  if (!(max_surface_distance_m > 0) || !(max_point_to_surface_m > 0)) {
+    s << "max_surface_distance_m and max_point_to_surface_m must be > 0";
+  } else if (num_threads < 0) {
+    s << "num_threads must be >= 0";
+  }
+  if (why != nullptr) *why = s.str();
+  return s.str().empty();
+}
+
+ColourTruthSummary JudgeColours(const Scene& scene, const DatasetTruth& truth,
+                                const CameraIntrinsics& estimated_left,
+                                const Rigid3d& estimated_left_from_cloud,
+                                const std::vector<Eigen::Vector3d>& points,
+                                const std::vector<bool>& coloured,
+                                const ColourTruthOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  CHECK_EQ(points.size(), coloured.size());
+  const CameraIntrinsics& true_left = truth.rig.stereo.left;
+  const double fold = FoldRadius(true_left);
+  const Rigid3d world_from_left = truth.WorldFromLeft();
+  const int n = static_cast<int>(points.size());
+  constexpr int kBlock = 4096;
+  std::atomic<int64_t> judged{0}, wrong{0}, unknown{0};
+  ParallelFor(
+      (n + kBlock - 1) / kBlock, ResolveThreadCount(options.num_threads),
+      [&](int block) {
+        int64_t j = 0, w = 0, u = 0;
+        const int end = std::min(n, (block + 1) * kBlock);
+        for (int i = block * kBlock; i < end; ++i) {
+          if (!coloured[i]) continue;
+          const Eigen::Vector3d p_in_left =
+              estimated_left_from_cloud * points[i];
+          std::optional<Eigen::Vector2d> uv;
+          if (options.paper_mode) {
+            if (p_in_left.z() > 0) {
+              const double* k = estimated_left.params.data();
+              uv = Eigen::Vector2d(k[0] * p_in_left.x() / p_in_left.z() + k[2],
+                                   k[1] * p_in_left.y() / p_in_left.z() + k[3]);
+            }
+          } else {
+            uv = estimated_left.Project(p_in_left);
+          }
+          const std::optional<SurfacePoint> own =
+              NearestSurfacePoint(scene, truth.world_from_cloud * points[i],
+                                  options.max_point_to_surface_m);
+          if (!uv || !own) {
+            ++u;
+            continue;
+          }
+          const Eigen::Vector2d pixel(std::round(uv->x()), std::round(uv->y()));
+          const std::optional<Eigen::Vector2d> xy =
+              true_left.Unproject(pixel, fold);
+          if (!xy) {
+            ++u;
+            continue;
+          }
+          const Eigen::Vector3d ray_in_world =
+              world_from_left.rotation *
+              Eigen::Vector3d(xy->x(), xy->y(), 1.0).normalized();
+          const std::optional<Hit> hit =
+              Intersect(scene, world_from_left.translation, ray_in_world);
+          ++j;
+          if (!hit || (hit->point_in_world - own->point_in_world).norm() >
+                          options.max_surface_distance_m) {
+            ++w;
+          }
+        }
+        judged += j;
+        wrong += w;
+        unknown += u;
+      });
+  ColourTruthSummary s;
+  s.judged = judged;
+  s.wrong = wrong;
+  s.unknown = unknown;
+  return s;
+}
+
+}  // namespace mmcal

@@ -1,0 +1,55 @@
+// Whether each point of a coloured cloud of a synthetic dataset took its
+// colour from its own surface (issue 6, "the share of wrongly coloured
+// points"). The scene is known, so no colour comparison is needed (the
+// rendered image is shaded, the scene's albedo is not): a point coloured
+// from pixel (u, v) of the left image is right when the TRUE camera's ray
+// through (u, v) first meets the scene within max_surface_distance_m of the
+// point's own surface point (the nearest scene surface to the point, placed
+// in the world by the true world_from_cloud). A point coloured through a
+// wrong extrinsic, a wrong lens model or past an occluder meets another
+// surface, or the same one far away.
+//
+// The pixel is found as the colouriser finds it, with the ESTIMATED camera
+// and left_from_cloud (paper mode: pinhole, no distortion), rounded to the
+// nearest pixel centre. Frames: cloud, left (estimated and true), world.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/camera_model.h"
+#include "calib/rigid.h"
+#include "datasets/scene.h"
+#include "datasets/truth.h"
+
+namespace mmcal {
+
+struct ColourTruthOptions {
+  double max_surface_distance_m = 0.02;  // right within this of its surface
+  double max_point_to_surface_m = 0.05;  // farther points: not judged
+  bool paper_mode = false;  // the pixel without distortion (paper mode)
+  int num_threads = 2;
+  bool Check(std::string* why) const;
+};
+
+struct ColourTruthSummary {
+  int64_t judged = 0;   // coloured points with a surface within reach
+  int64_t wrong = 0;    // coloured from another surface (or far along)
+  int64_t unknown = 0;  // coloured points left unjudged
+  double WrongShare() const {
+    return judged > 0 ? static_cast<double>(wrong) / judged : 0.0;
+  }
+};
+
+// `coloured[i]` says whether point i was coloured (flag 0 of the
+// colouriser); the others are skipped.
+ColourTruthSummary JudgeColours(const Scene& scene, const DatasetTruth& truth,
+                                const CameraIntrinsics& estimated_left,
+                                const Rigid3d& estimated_left_from_cloud,
+                                const std::vector<Eigen::Vector3d>& points,
+                                const std::vector<bool>& coloured,
+                                const ColourTruthOptions& options);
+
+}  // namespace mmcal

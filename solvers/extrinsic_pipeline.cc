@@ -1,0 +1,427 @@
+// The extrinsic pipeline (extrinsic_pipeline.h): detection in both sensors,
+// unlabelled matching, Horn, the corner walls in both sensors, the solve.
+#include "solvers/extrinsic_pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+#include <glog/logging.h>
+
+namespace mmcal {
+namespace {
+
+double Since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t)
+      .count();
+}
+
+// An isotropic sigma for a 3D covariance: the RMS of its axes.
+double IsotropicSigma(const Eigen::Matrix3d& covariance) {
+  return std::sqrt(std::max(0.0, covariance.trace() / 3.0));
+}
+
+// The larger axis of a 2D covariance's ellipse (px): a conservative
+// isotropic sigma for an image point.
+double LargerSigma(const Eigen::Matrix2d& covariance) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance);
+  return std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
+}
+
+// A camera-side ball: a stereo match, or a left-only detection placed by
+// its known radius.
+struct CameraBall {
+  Eigen::Vector3d centre_in_left = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d covariance_m2 = Eigen::Matrix3d::Identity();
+  int left = -1, right = -1, stereo = -1;
+};
+
+std::vector<CameraBall> CameraBalls(const SphereDetectionResult& left,
+                                    const StereoSphereResult& stereo) {
+  std::vector<CameraBall> balls;
+  for (size_t m = 0; m < stereo.matches.size(); ++m) {
+    const StereoSphereMatch& s = stereo.matches[m];
+    CameraBall b;
+    b.centre_in_left = s.centre_in_left;
+    b.covariance_m2 = s.centre_covariance_m2;
+    b.left = s.left;
+    b.right = s.right;
+    b.stereo = static_cast<int>(m);
+    balls.push_back(b);
+  }
+  for (const int l : stereo.unmatched_left) {
+    const SphereImageFit& fit = left.detections[l].fit;
+    if (!fit.usable || !fit.centre_in_cam) continue;
+    CameraBall b;
+    b.centre_in_left = *fit.centre_in_cam;
+    b.covariance_m2 = fit.centre_covariance_m2;
+    b.left = l;
+    balls.push_back(b);
+  }
+  return balls;
+}
+
+// Orients a lidar wall's normal towards the sensor (the cloud origin),
+// which looks into the room.
+ExtrinsicWall WallFacingSensor(const Plane3d& plane) {
+  ExtrinsicWall w;
+  const double norm = plane.normal.norm();
+  w.normal_in_cloud = plane.normal / norm;
+  w.offset_m = plane.offset_m / norm;
+  if (w.offset_m < 0) {  // the origin's signed distance is the offset
+    w.normal_in_cloud = -w.normal_in_cloud;
+    w.offset_m = -w.offset_m;
+  }
+  return w;
+}
+
+// The wall refitted from the lidar: the segmented plane's points away from
+// every ball (a ball stands 2 radii off its wall, inside the segmentation
+// band) and beyond grazing incidence, by weighted total least squares with
+// each point's sigma across the plane (range sigma x |cos incidence|, the
+// sensor at the cloud origin), rejecting beyond reject_k_sigma and refitting.
+// The segmentation's own least-squares refit takes balls, mixed returns and
+// the corner's edges with it: tenths of a degree that a plane
+// correspondence, which pins the rotation, cannot absorb.
+PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
+                                const std::vector<double>& range_sigmas_m,
+                                const std::vector<int>& inliers,
+                                const Plane3d& initial,
+                                const std::vector<LidarSphere>& balls,
+                                double exclusion_m, double reject_k_sigma) {
+  Eigen::Vector3d normal = initial.normal.normalized();
+  double offset = initial.offset_m / initial.normal.norm();
+  PlaneMeasurement fit;
+  for (int round = 0; round < 3; ++round) {
+    std::vector<Eigen::Vector3d> kept;
+    std::vector<double> sigmas;
+    for (const int i : inliers) {
+      const Eigen::Vector3d& p = points[i];
+      bool near_ball = false;
+      for (const LidarSphere& b : balls) {
+        near_ball |= (p - b.sphere.centre).norm() < exclusion_m;
+      }
+      if (near_ball) continue;
+      const double cosine = std::abs(normal.dot(p.normalized()));
+      if (cosine < 0.2) continue;  // beyond ~78 deg incidence
+      const double sigma = range_sigmas_m[i] * cosine;
+      if (round > 0 &&
+          std::abs(normal.dot(p) + offset) > reject_k_sigma * sigma) {
+        continue;
+      }
+      kept.push_back(p);
+      sigmas.push_back(sigma);
+    }
+    fit = FitPlaneWeighted(kept, sigmas, normal, 1.0, true);
+    if (!fit.ok) return fit;
+    normal = fit.normal_in_left;  // "left" is this frame: the cloud's
+    offset = fit.offset_m;
+  }
+  return fit;
+}
+
+// The covariance of a plane correspondence's residual (t1 . n, t2 . n,
+// n . c + d) at the stereo measurement: the stereo plane's own covariance
+// plus the lidar plane's, carried into the stereo tangent basis (rotated by
+// left_from_cloud) and to the stereo centroid (the offset's sigma grows
+// with the distance from the lidar centroid along the tilts).
+Eigen::Matrix3d CorrespondenceCovariance(const PlaneMeasurement& stereo,
+                                         const PlaneMeasurement& lidar,
+                                         const Rigid3d& left_from_cloud) {
+  const Eigen::Matrix3d r = left_from_cloud.rotation.toRotationMatrix();
+  const Eigen::Vector3d lt1 = r * lidar.tangent_1, lt2 = r * lidar.tangent_2;
+  // Lidar tangent parameters (b1, b2, s) to the residual: the normal tilts
+  // by b1 lt1 + b2 lt2; the offset at the stereo centroid changes by s +
+  // (c - c0) . (tilt) with c0 the lidar centroid in the left frame.
+  const Eigen::Vector3d arm =
+      stereo.centroid_in_left - left_from_cloud * lidar.centroid_in_left;
+  Eigen::Matrix3d j = Eigen::Matrix3d::Zero();
+  j(0, 0) = stereo.tangent_1.dot(lt1);
+  j(0, 1) = stereo.tangent_1.dot(lt2);
+  j(1, 0) = stereo.tangent_2.dot(lt1);
+  j(1, 1) = stereo.tangent_2.dot(lt2);
+  j(2, 0) = arm.dot(lt1);
+  j(2, 1) = arm.dot(lt2);
+  j(2, 2) = 1.0;
+  return stereo.covariance + j * lidar.covariance * j.transpose();
+}
+
+}  // namespace
+
+ExtrinsicPipelineOptions ExtrinsicPipelineOptions::PingPongBalls(
+    double radius_m) {
+  ExtrinsicPipelineOptions o;
+  o.ball_radius_m = radius_m;
+  o.lidar = LidarSphereFinderOptions::BallsOnWalls(radius_m);
+  o.image = PingPongBallOptions(radius_m);
+  // A ball or two may hide from one sensor (a single pass of the Hokuyo
+  // misses a 20 mm ball now and then); 6 of 8 still determine the match.
+  o.matching.max_unmatched = 2;
+  return o;
+}
+
+bool ExtrinsicPipelineOptions::Check(std::string* why) const {
+  std::ostringstream s;
+  std::string sub;
+  if (!(ball_radius_m > 0)) {
+    s << "ball_radius_m must be > 0";
+  } else if (!lidar.Check(&sub)) {
+    s << "lidar: " << sub;
+  } else if (!image.Check(&sub)) {
+    s << "image: " << sub;
+  } else if (!stereo_match.Check(&sub)) {
+    s << "stereo_match: " << sub;
+  } else if (!matching.Check(&sub)) {
+    s << "matching: " << sub;
+  } else if (min_balls_per_wall < 1) {
+    s << "min_balls_per_wall must be >= 1";
+  } else if (!planes.Check(&sub)) {
+    s << "planes: " << sub;
+  } else if (!(plane_band_m > 0) || !(ball_exclusion_radii >= 1)) {
+    s << "plane_band_m must be > 0 and ball_exclusion_radii >= 1";
+  } else if (!config.Check(&sub)) {
+    s << "config: " << sub;
+  } else if (!solver.Check(&sub)) {
+    s << "solver: " << sub;
+  }
+  if (why != nullptr) *why = s.str();
+  return s.str().empty();
+}
+
+ExtrinsicPipelineResult RunExtrinsicPipeline(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const cv::Mat& left_image,
+    const cv::Mat& right_image, const StereoRig& rig, const BallTape* tape,
+    const ExtrinsicPipelineOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  ExtrinsicPipelineResult out;
+  auto fail = [&](const std::string& stage, const std::string& message) {
+    out.ok = false;
+    out.stage = stage;
+    out.message = message;
+    return out;
+  };
+
+  // 1. Balls in the lidar cloud.
+  auto t = std::chrono::steady_clock::now();
+  LidarSphereFinderOptions lidar_options = options.lidar;
+  out.lidar = FindLidarSpheres(points_in_cloud, range_sigmas_m, lidar_options);
+  out.lidar_time_s = Since(t);
+  if (out.lidar.spheres.size() < 3) {
+    return fail("lidar", "found " + std::to_string(out.lidar.spheres.size()) +
+                             " balls in the lidar cloud; at least 3 are "
+                             "needed");
+  }
+
+  // 2. Balls in the images, matched left to right.
+  t = std::chrono::steady_clock::now();
+  SphereImageOptions image_options = options.image;
+  image_options.radius_m = options.ball_radius_m;
+  out.left = DetectSpheres(left_image, rig.left, image_options);
+  out.right = DetectSpheres(right_image, rig.right, image_options);
+  out.stereo = MatchStereoSpheres(out.left.detections, out.right.detections,
+                                  rig, options.stereo_match);
+  out.image_time_s = Since(t);
+  const std::vector<CameraBall> camera = CameraBalls(out.left, out.stereo);
+  if (camera.size() < 3) {
+    return fail("images",
+                "found " + std::to_string(camera.size()) +
+                    " balls in the images (" +
+                    std::to_string(out.left.detections.size()) + " left, " +
+                    std::to_string(out.right.detections.size()) + " right, " +
+                    std::to_string(out.stereo.matches.size()) +
+                    " stereo matches); at least 3 are needed");
+  }
+
+  // 3. Lidar balls against camera balls, by pairwise distances.
+  SphereCentreSet lidar_set, camera_set;
+  for (const LidarSphere& s : out.lidar.spheres) {
+    lidar_set.centres.push_back(s.sphere.centre);
+    lidar_set.sigmas_m.push_back(IsotropicSigma(s.centre_covariance_m2));
+  }
+  for (const CameraBall& b : camera) {
+    camera_set.centres.push_back(b.centre_in_left);
+    camera_set.sigmas_m.push_back(IsotropicSigma(b.covariance_m2));
+  }
+  out.matching = MatchSpheres(lidar_set, camera_set, options.matching, tape);
+  if (!out.matching.ok) {
+    return fail("matching", "the " + std::to_string(lidar_set.centres.size()) +
+                                " lidar balls and the " +
+                                std::to_string(camera_set.centres.size()) +
+                                " camera balls could not be matched: " +
+                                out.matching.message);
+  }
+  if (!out.matching.horn.ok) {
+    return fail("horn", out.matching.horn.message);
+  }
+  out.stages.horn = out.matching.horn.b_from_a;
+  out.stages.horn_rms_m = out.matching.horn.rms;
+
+  // 4. The problem's balls, in matching order.
+  ExtrinsicProblem& problem = out.problem;
+  problem.stereo = rig;
+  problem.ball_radius_m = options.ball_radius_m;
+  problem.left_from_cloud_initial = out.stages.horn;
+  std::map<int, int> problem_ball_of_id;
+  for (const SphereMatch& pair : out.matching.pairs) {
+    const LidarSphere& lidar = out.lidar.spheres[pair.index_a];
+    const CameraBall& cam = camera[pair.index_b];
+    ExtrinsicBall ball;
+    ExtrinsicBallSource source;
+    source.lidar = pair.index_a;
+    source.left = cam.left;
+    source.right = cam.right;
+    source.stereo = cam.stereo;
+    source.ball_id = pair.ball_id;
+    ball.name = pair.ball_id >= 0
+                    ? "ball " + std::to_string(pair.ball_id)
+                    : "lidar ball " + std::to_string(pair.index_a);
+    const SphereImageFit& left_fit = out.left.detections[cam.left].fit;
+    ball.centre_left_px = left_fit.centre_px;
+    ball.centre_left_sigma_px = LargerSigma(left_fit.centre_covariance_px2);
+    if (cam.right >= 0) {
+      const SphereImageFit& right_fit = out.right.detections[cam.right].fit;
+      ball.centre_right_px = right_fit.centre_px;
+      ball.centre_right_sigma_px = LargerSigma(right_fit.centre_covariance_px2);
+    }
+    ball.centre_in_cloud = lidar.sphere.centre;
+    ball.centre_covariance_m2 = lidar.centre_covariance_m2;
+    for (const int i : lidar.points) {
+      ball.points_in_cloud.push_back(points_in_cloud[i]);
+      ball.point_sigmas_m.push_back(range_sigmas_m.empty()
+                                        ? out.lidar.range_sigmas_m[i]
+                                        : range_sigmas_m[i]);
+    }
+    if (pair.ball_id >= 0) {
+      problem_ball_of_id[pair.ball_id] = static_cast<int>(problem.balls.size());
+    }
+    problem.balls.push_back(std::move(ball));
+    out.sources.push_back(source);
+  }
+  if (tape != nullptr) {
+    for (const TapeDistance& d : tape->distances) {
+      const auto a = problem_ball_of_id.find(d.ball_i);
+      const auto b = problem_ball_of_id.find(d.ball_j);
+      if (a == problem_ball_of_id.end() || b == problem_ball_of_id.end()) {
+        continue;  // a ball the sensors did not both see
+      }
+      TapeDistance mapped = d;
+      mapped.ball_i = a->second;
+      mapped.ball_j = b->second;
+      problem.tapes.push_back(mapped);
+    }
+  }
+
+  // 5. The walls carrying the balls, in the lidar and (through Horn) in the
+  // stereo images.
+  t = std::chrono::steady_clock::now();
+  std::map<int, int> balls_on_wall;
+  for (const ExtrinsicBallSource& s : out.sources) {
+    const int wall = out.lidar.spheres[s.lidar].wall;
+    if (wall >= 0) ++balls_on_wall[wall];
+  }
+  std::vector<int> wall_plane_index;  // per problem wall: lidar plane
+  std::vector<PlaneMeasurement> lidar_walls;
+  const std::vector<double>& sigmas =
+      range_sigmas_m.empty() ? out.lidar.range_sigmas_m : range_sigmas_m;
+  for (const auto& [plane, count] : balls_on_wall) {
+    if (count < options.min_balls_per_wall) continue;
+    const SegmentedPlane& segmented = out.lidar.planes[plane];
+    const ExtrinsicWall facing = WallFacingSensor(segmented.plane);
+    Plane3d initial;
+    initial.normal = facing.normal_in_cloud;
+    initial.offset_m = facing.offset_m;
+    const PlaneMeasurement refit = RefitLidarWall(
+        points_in_cloud, sigmas, segmented.inliers, initial, out.lidar.spheres,
+        options.wall_ball_exclusion_radii * options.ball_radius_m,
+        options.wall_reject_k_sigma);
+    // The refit is oriented like the initial plane: towards the sensor.
+    ExtrinsicWall wall = facing;
+    if (refit.ok) {
+      wall.normal_in_cloud = refit.normal_in_left;
+      wall.offset_m = refit.offset_m;
+    }
+    problem.walls.push_back(wall);
+    lidar_walls.push_back(refit);
+    wall_plane_index.push_back(plane);
+  }
+  out.lidar_walls = lidar_walls;
+  if (options.measure_camera_planes && !problem.walls.empty()) {
+    const Rigid3d& left_from_cloud = out.stages.horn;
+    std::vector<PlanePrior> priors;
+    for (size_t w = 0; w < problem.walls.size(); ++w) {
+      const ExtrinsicWall& wall = problem.walls[w];
+      PlanePrior prior;
+      prior.name = "wall " + std::to_string(w);
+      prior.normal_in_left = left_from_cloud.rotation * wall.normal_in_cloud;
+      prior.offset_m =
+          wall.offset_m - prior.normal_in_left.dot(left_from_cloud.translation);
+      prior.band_m = options.plane_band_m;
+      Eigen::AlignedBox3d box;
+      const std::vector<int>& inliers =
+          out.lidar.planes[wall_plane_index[w]].inliers;
+      const size_t step = std::max<size_t>(1, inliers.size() / 20000);
+      for (size_t k = 0; k < inliers.size(); k += step) {
+        box.extend(left_from_cloud * points_in_cloud[inliers[k]]);
+      }
+      const Eigen::Vector3d margin = Eigen::Vector3d::Constant(0.05);
+      prior.box_in_left =
+          Eigen::AlignedBox3d(box.min() - margin, box.max() + margin);
+      priors.push_back(prior);
+    }
+    std::vector<ImageDisc> excluded;
+    for (const SphereDetection& d : out.left.detections) {
+      ImageDisc disc;
+      disc.centre_px = d.fit.ellipse_centre_px;
+      disc.radius_px = options.ball_exclusion_radii *
+                       d.fit.ellipse_undistorted.semi_major_px;
+      excluded.push_back(disc);
+    }
+    const StereoPlanesResult planes = MeasureStereoPlanes(
+        rig, left_image, right_image, priors, excluded, options.planes);
+    out.camera_planes = planes.planes;
+    for (size_t w = 0; w < planes.planes.size(); ++w) {
+      const PlaneMeasurement& m = planes.planes[w];
+      if (!m.ok) continue;
+      ExtrinsicCameraPlane cp;
+      cp.wall = static_cast<int>(w);
+      cp.normal_in_left = m.normal_in_left;
+      cp.centroid_in_left = m.centroid_in_left;
+      cp.covariance =
+          lidar_walls[w].ok
+              ? CorrespondenceCovariance(m, lidar_walls[w], left_from_cloud)
+              : m.covariance;
+      problem.camera_planes.push_back(cp);
+    }
+  }
+  out.planes_time_s = Since(t);
+
+  // 6. The solves: balls only (for comparison), then everything.
+  t = std::chrono::steady_clock::now();
+  if (options.balls_only_stage) {
+    ExtrinsicCalibrationConfig balls_only = options.config;
+    balls_only.use_walls = false;
+    balls_only.use_tapes = false;
+    balls_only.use_camera_planes = false;
+    ExtrinsicCalibrationOptions quick = options.solver;
+    quick.compute_covariance = false;
+    const ExtrinsicCalibrationResult r =
+        CalibrateExtrinsic(problem, balls_only, quick);
+    out.stages.balls_only = r.left_from_cloud;
+    out.stages.balls_only_valid = r.summary.usable;
+  }
+  out.result = CalibrateExtrinsic(problem, options.config, options.solver);
+  out.solve_time_s = Since(t);
+  if (!out.result.summary.usable) {
+    return fail("solve", out.result.summary.message);
+  }
+  out.ok = true;
+  out.message = "ok";
+  return out;
+}
+
+}  // namespace mmcal

@@ -1,0 +1,225 @@
+#include "solvers/extrinsic_report.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+#include "calib/input_error.h"
+#include "calib/yaml_util.h"
+#include "solvers/covariance_yaml.h"
+
+namespace mmcal {
+namespace {
+
+constexpr const char* kTangent =
+    "left_from_cloud: rx ry rz = left full-angle rotation vector (rad) of the "
+    "correction R <- Exp(r) R, tx ty tz additive (m); Ceres's half-angle "
+    "quaternion tangent converted (x2); ball<j>_x..z: the centre in the cloud "
+    "frame (m)";
+constexpr const char* kVarianceFactorKey = "variance_factor";
+
+void EmitRigid(YAML::Emitter& out, const Rigid3d& b_from_a) {
+  const Eigen::Vector3d w = QuaternionToRotationVector(b_from_a.rotation);
+  const Eigen::Matrix3d r = b_from_a.rotation.toRotationMatrix();
+  out << YAML::BeginMap;
+  out << YAML::Key << "rotation_vector_rad" << YAML::Value;
+  EmitVector(out, w);
+  out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq << b_from_a.rotation.x() << b_from_a.rotation.y()
+      << b_from_a.rotation.z() << b_from_a.rotation.w() << YAML::EndSeq;
+  out << YAML::Key << "rotation_matrix" << YAML::Value << YAML::BeginSeq;
+  for (int i = 0; i < 3; ++i) {
+    out << YAML::Flow << YAML::BeginSeq << r(i, 0) << r(i, 1) << r(i, 2)
+        << YAML::EndSeq;
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "translation_m" << YAML::Value;
+  EmitVector(out, b_from_a.translation);
+  out << YAML::EndMap;
+}
+
+}  // namespace
+
+std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
+                                     const ExtrinsicStages& stages,
+                                     const ExtrinsicInputs& inputs) {
+  const ExtrinsicCalibrationSummary& s = result.summary;
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::Comment(
+      "mmcal lidar-camera extrinsic: p_in_left = left_from_cloud * "
+      "p_in_cloud (docs/formats.md)");
+  out << YAML::BeginMap;
+  out << YAML::Key << "format" << YAML::Value << kExtrinsicFormatName;
+  out << YAML::Key << "format_version" << YAML::Value
+      << kExtrinsicFormatVersion;
+  out << YAML::Key << "left_from_cloud" << YAML::Value;
+  EmitRigid(out, result.left_from_cloud);
+  out << YAML::Key << "cloud_from_left" << YAML::Value;
+  EmitRigid(out, Inverse(result.left_from_cloud));
+  out << YAML::Key << "balls_in_cloud_m" << YAML::Value << YAML::BeginSeq;
+  for (const Eigen::Vector3d& b : result.balls_in_cloud) EmitVector(out, b);
+  out << YAML::EndSeq;
+  out << YAML::Key << "uncertainty" << YAML::Value;
+  EmitCovarianceReport(out, s.covariance, kTangent, kVarianceFactorKey,
+                       s.variance_factor);
+
+  out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "usable" << YAML::Value << s.usable;
+  out << YAML::Key << "message" << YAML::Value << s.message;
+  out << YAML::Key << "termination" << YAML::Value << s.termination;
+  out << YAML::Key << "iterations" << YAML::Value << s.iterations;
+  out << YAML::Key << "solve_time_s" << YAML::Value << s.solve_time_s;
+  out << YAML::Key << "num_balls" << YAML::Value << s.num_balls;
+  out << YAML::Key << "num_image_points_left" << YAML::Value
+      << s.num_image_points_left;
+  out << YAML::Key << "num_image_points_right" << YAML::Value
+      << s.num_image_points_right;
+  out << YAML::Key << "num_lidar_residuals" << YAML::Value
+      << s.num_lidar_residuals;
+  out << YAML::Key << "num_wall_contacts" << YAML::Value << s.num_wall_contacts;
+  out << YAML::Key << "num_plane_correspondences" << YAML::Value
+      << s.num_plane_correspondences;
+  out << YAML::Key << "ball_wall" << YAML::Value << YAML::Flow << s.ball_wall;
+  out << YAML::Key << "rms_image_left_px" << YAML::Value << s.rms_image_left_px;
+  out << YAML::Key << "rms_image_right_px" << YAML::Value
+      << s.rms_image_right_px;
+  out << YAML::Key << "rms_lidar_m" << YAML::Value << s.rms_lidar_m;
+  out << YAML::Key << "rms_wall_m" << YAML::Value << s.rms_wall_m;
+  out << YAML::Key << "rms_tape_m" << YAML::Value << s.rms_tape_m;
+  out << YAML::Key << "degrees_of_freedom" << YAML::Value
+      << s.degrees_of_freedom;
+  out << YAML::Key << "tape_residuals" << YAML::Value << YAML::BeginSeq;
+  for (const TapeResidual& t : s.tape_residuals) {
+    out << YAML::Flow << YAML::BeginMap << YAML::Key << "balls" << YAML::Value
+        << YAML::Flow << YAML::BeginSeq << t.ball_a << t.ball_b << YAML::EndSeq
+        << YAML::Key << "taped_m" << YAML::Value << t.taped_m << YAML::Key
+        << "estimated_m" << YAML::Value << t.estimated_m << YAML::Key
+        << "residual_m" << YAML::Value << t.residual_m << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+  out << YAML::EndMap;
+
+  out << YAML::Key << "stages" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "horn_left_from_cloud" << YAML::Value;
+  EmitRigid(out, stages.horn);
+  out << YAML::Key << "horn_rms_m" << YAML::Value << stages.horn_rms_m;
+  if (stages.balls_only_valid) {
+    out << YAML::Key << "balls_only_left_from_cloud" << YAML::Value;
+    EmitRigid(out, stages.balls_only);
+  }
+  out << YAML::EndMap;
+
+  out << YAML::Key << "inputs" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "dataset" << YAML::Value << inputs.dataset;
+  out << YAML::Key << "stereo" << YAML::Value << inputs.stereo;
+  out << YAML::Key << "axis" << YAML::Value << inputs.axis;
+  out << YAML::EndMap;
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+ExtrinsicFile ReadExtrinsicYaml(const std::string& path) {
+  const YAML::Node root = LoadYamlFile(path, "an mmcal extrinsic.yaml");
+  const YamlMapReader doc(path, root, "", "an mmcal extrinsic.yaml mapping");
+  const std::string format = doc.Get<std::string>("format", "a string");
+  if (format != kExtrinsicFormatName) {
+    throw InputError(path, "format",
+                     std::string("'") + kExtrinsicFormatName + "'",
+                     "'" + format + "'");
+  }
+  const int version = doc.Get<int>("format_version", "an integer");
+  if (version != kExtrinsicFormatVersion) {
+    throw InputError(path, "format_version",
+                     std::to_string(kExtrinsicFormatVersion),
+                     std::to_string(version));
+  }
+  const YamlMapReader pose(path, doc.Node("left_from_cloud"), "left_from_cloud",
+                           "a pose map");
+  ExtrinsicFile file;
+  const std::vector<double> q =
+      pose.GetDoubles("quaternion_xyzw", 4, 4, "4 numbers [qx, qy, qz, qw]");
+  const std::vector<double> t =
+      pose.GetDoubles("translation_m", 3, 3, "3 numbers (m)");
+  const Eigen::Quaterniond rotation(q[3], q[0], q[1], q[2]);
+  if (std::abs(rotation.norm() - 1.0) > kYamlUnitTolerance) {
+    throw InputError(path, "left_from_cloud.quaternion_xyzw",
+                     "a unit quaternion",
+                     "norm " + std::to_string(rotation.norm()));
+  }
+  file.left_from_cloud.rotation = rotation.normalized();
+  file.left_from_cloud.translation = Eigen::Vector3d(t[0], t[1], t[2]);
+  if (!doc.Has("uncertainty")) {
+    throw InputError(path, "uncertainty", "the uncertainty block", "missing");
+  }
+  file.covariance = ReadCovarianceReport(doc.Node("uncertainty"), path,
+                                         "uncertainty", kVarianceFactorKey);
+  return file;
+}
+
+std::string FormatExtrinsicReport(const ExtrinsicCalibrationResult& result,
+                                  const ExtrinsicStages& stages) {
+  const ExtrinsicCalibrationSummary& s = result.summary;
+  std::ostringstream o;
+  char line[256];
+  o << "Lidar-camera extrinsic (left_from_cloud): " << s.message << "\n";
+  const Eigen::Vector3d w =
+      QuaternionToRotationVector(result.left_from_cloud.rotation);
+  const Eigen::Vector3d& t = result.left_from_cloud.translation;
+  const CovarianceReport& cov = s.covariance;
+  const char* names[6] = {"rx", "ry", "rz", "tx", "ty", "tz"};
+  const double values[6] = {w.x(), w.y(), w.z(), t.x(), t.y(), t.z()};
+  const Eigen::VectorXd sigma =
+      cov.ok ? cov.Sigmas() : Eigen::VectorXd::Zero(cov.names.size());
+  for (int k = 0; k < 6; ++k) {
+    const int i = cov.IndexOf(std::string("left_from_cloud_") + names[k]);
+    const bool rot = k < 3;
+    const double scale = rot ? 180.0 / M_PI : 1e3;
+    std::snprintf(line, sizeof(line), "  %s %12.4f +- %8.4f %s\n", names[k],
+                  values[k] * scale, i >= 0 ? sigma(i) * scale : NAN,
+                  rot ? "deg (rotation vector)" : "mm");
+    o << line;
+  }
+  std::snprintf(line, sizeof(line),
+                "  residual RMS: left %.3f px, right %.3f px, lidar %.2f mm, "
+                "walls %.2f mm (%d balls on walls), tapes %.2f mm (%d)\n",
+                s.rms_image_left_px, s.rms_image_right_px, 1e3 * s.rms_lidar_m,
+                1e3 * s.rms_wall_m, s.num_wall_contacts, 1e3 * s.rms_tape_m,
+                s.num_tapes);
+  o << line;
+  std::snprintf(line, sizeof(line),
+                "  variance factor %.3f (%d dof), %d iterations, %.3f s, %s\n",
+                s.variance_factor, s.degrees_of_freedom, s.iterations,
+                s.solve_time_s, s.termination.c_str());
+  o << line;
+  double worst = 0.0;
+  for (const TapeResidual& r : s.tape_residuals) {
+    worst = std::max(worst, std::abs(r.residual_m));
+  }
+  if (!s.tape_residuals.empty()) {
+    std::snprintf(line, sizeof(line),
+                  "  tape residuals: largest |estimated - taped| %.2f mm\n",
+                  1e3 * worst);
+    o << line;
+  }
+  const auto compare = [&](const char* label, const Rigid3d& other) {
+    const Eigen::Matrix<double, 6, 1> d =
+        LeftTangentError(other, result.left_from_cloud);
+    std::snprintf(line, sizeof(line), "  %-22s differs by %.4f deg, %.2f mm\n",
+                  label, d.head<3>().norm() * 180.0 / M_PI,
+                  1e3 * d.tail<3>().norm());
+    o << line;
+  };
+  std::snprintf(line, sizeof(line),
+                "  Horn (closed form): alignment RMS %.2f mm\n",
+                1e3 * stages.horn_rms_m);
+  o << line;
+  compare("Horn", stages.horn);
+  if (stages.balls_only_valid)
+    compare("balls-only refinement", stages.balls_only);
+  return o.str();
+}
+
+}  // namespace mmcal

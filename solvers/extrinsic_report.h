@@ -1,0 +1,58 @@
+// The lidar-camera extrinsic's file (extrinsic.yaml) and its printed report.
+//
+// extrinsic.yaml (format "mmcal-extrinsic", version 1; docs/formats.md):
+// left_from_cloud (p_in_left = left_from_cloud * p_in_cloud, the paper's
+// R_PL, T_PL) as a rotation vector, a quaternion, a rotation matrix and a
+// translation; the ball centres in the cloud frame; the uncertainty block
+// (solvers/covariance_yaml.h); the solve (residual RMS per kind, every tape
+// residual, which ball rests on which wall); and the inputs' names. The
+// colouriser and the evaluation read it back with ReadExtrinsicYaml.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "calib/rigid.h"
+#include "solvers/covariance.h"
+#include "solvers/extrinsic_calibration.h"
+
+namespace mmcal {
+
+constexpr const char* kExtrinsicFormatName = "mmcal-extrinsic";
+constexpr int kExtrinsicFormatVersion = 1;
+
+struct ExtrinsicInputs {
+  std::string dataset;  // the dataset directory
+  std::string stereo;   // stereo.yaml
+  std::string axis;     // axis.yaml
+};
+
+// Comparison figures printed and stored beside the final estimate.
+struct ExtrinsicStages {
+  Rigid3d horn;             // Horn's closed form on the ball centres
+  double horn_rms_m = 0.0;  // its alignment RMS (the paper's 26.5 mm)
+  Rigid3d balls_only;       // refinement without walls and tapes
+  bool balls_only_valid = false;
+};
+
+std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
+                                     const ExtrinsicStages& stages,
+                                     const ExtrinsicInputs& inputs);
+
+// What the later stages need back.
+struct ExtrinsicFile {
+  Rigid3d left_from_cloud;
+  // left_from_cloud_rx .. tz (and ball centres) as written; may be !ok.
+  CovarianceReport covariance;
+};
+
+// Throws InputError naming the file and the key for a missing file, another
+// format or version, or ill-formed values.
+ExtrinsicFile ReadExtrinsicYaml(const std::string& path);
+
+// The printed summary: left_from_cloud +- 1-sigma (deg, mm), the residual
+// RMS per kind, the tape residuals, the comparison stages.
+std::string FormatExtrinsicReport(const ExtrinsicCalibrationResult& result,
+                                  const ExtrinsicStages& stages);
+
+}  // namespace mmcal

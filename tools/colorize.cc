@@ -1,0 +1,347 @@
+// mmcal colorize: a lidar cloud coloured from the left image with the
+// calibrated stereo.yaml (left intrinsics) and extrinsic.yaml
+// (left_from_cloud), by calib/colorizer.h (docs/evaluation.md,
+// "Colouring").
+//
+// Frames and units: the cloud is read and written in the `cloud` frame,
+// metres; p_in_left = left_from_cloud * p_in_cloud; pixels with centres at
+// integer coordinates. The output (binary little-endian PLY or PCD v0.7 by
+// the extension) has x y z (float, m), red green blue (uchar), flag (uchar
+// ColourFlag: 0 coloured, 1 out of view, 2 behind the camera, 3 occluded,
+// 4 invalid) and sigma (float, px: the major semi-axis of the projection's
+// 1-sigma ellipse from the covariances of left_from_cloud and of the left
+// intrinsics; NaN for points not in view and for every point when the
+// files carry no usable covariance). Uncoloured points are kept with their
+// flag unless --drop_uncoloured, and the counts are printed either way.
+//
+// Exit codes: 0 written; 1 bad input (a message naming the file and the
+// field: an image of another size than the calibration, an extrinsic of
+// another format or version, an empty or corrupt cloud); 2 bad flags; 3 no
+// point of the cloud could be coloured (nothing written: the extrinsic or
+// the image does not belong to this cloud).
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <limits>
+#include <sstream>
+#include <string>
+
+#include <opencv2/imgcodecs.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "calib/camera_io.h"
+#include "calib/colorizer.h"
+#include "calib/input_error.h"
+#include "calib/point_cloud_io.h"
+#include "calib/stereo_rig.h"
+#include "solvers/covariance.h"
+#include "solvers/covariance_yaml.h"
+#include "solvers/extrinsic_report.h"
+#include "solvers/stereo_report.h"
+#include "tools/commands.h"
+#include "tools/flags.h"
+
+namespace mmcal {
+namespace {
+
+static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float),
+              "PointCloud::xyz must be packed x y z floats");
+
+// stereo.yaml of `mmcal calibrate-stereo` (format mmcal-stereo), or an
+// OpenCV stereo YAML (K1 D1 K2 D2 R T, calib/camera_io.h) recognised by
+// its "%YAML:1.0" directive or its !!opencv-matrix tags.
+bool IsOpenCvYaml(const std::string& path) {
+  const std::string bytes = ReadFileBytes(path);
+  return bytes.rfind("%YAML:", 0) == 0 ||
+         bytes.find("opencv-matrix") != std::string::npos;
+}
+
+StereoRig ReadStereoFile(const std::string& path) {
+  return IsOpenCvYaml(path) ? ReadOpenCvStereoYaml(path)
+                            : ReadStereoCalibrationYaml(path);
+}
+
+// The left intrinsics' fx fy cx cy covariance of an mmcal stereo.yaml
+// (its `uncertainty` block); false when there is none or it is not ok.
+bool LeftIntrinsicsCovariance(const std::string& path, Eigen::Matrix4d* cov,
+                              std::string* why) {
+  if (IsOpenCvYaml(path)) {
+    *why = "an OpenCV stereo YAML has no covariance";
+    return false;
+  }
+  const YAML::Node root = YAML::LoadFile(path);  // parsed once already
+  if (!root["uncertainty"]) {
+    *why = "no uncertainty block";
+    return false;
+  }
+  const CovarianceReport report = ReadCovarianceReport(
+      root["uncertainty"], path, "uncertainty", "variance_factor_px2");
+  if (!report.ok) {
+    *why = "uncertainty not ok: " + report.message;
+    return false;
+  }
+  const char* names[4] = {"left_fx", "left_fy", "left_cx", "left_cy"};
+  int index[4];
+  for (int i = 0; i < 4; ++i) {
+    index[i] = report.IndexOf(names[i]);
+    if (index[i] < 0) {
+      *why = std::string("no ") + names[i] + " in the uncertainty block";
+      return false;
+    }
+  }
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      (*cov)(i, j) = report.covariance(index[i], index[j]);
+  return true;
+}
+
+// left_from_cloud's covariance in the extrinsic's report order rx ry rz tx
+// ty tz (left full-angle tangent, docs/conventions.md); false when absent.
+bool PoseCovariance(const ExtrinsicFile& extrinsic,
+                    Eigen::Matrix<double, 6, 6>* cov, std::string* why) {
+  const CovarianceReport& report = extrinsic.covariance;
+  if (!report.ok) {
+    *why = "uncertainty not ok: " + report.message;
+    return false;
+  }
+  const char* names[6] = {"rx", "ry", "rz", "tx", "ty", "tz"};
+  int index[6];
+  for (int i = 0; i < 6; ++i) {
+    index[i] = report.IndexOf(std::string("left_from_cloud_") + names[i]);
+    if (index[i] < 0) {
+      *why = std::string("no left_from_cloud_") + names[i] +
+             " in the uncertainty block";
+      return false;
+    }
+  }
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j)
+      (*cov)(i, j) = report.covariance(index[i], index[j]);
+  return true;
+}
+
+cv::Mat ReadColourImage(const std::string& path) {
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError(path, "image", "a PNG, JPEG, BMP or TIFF image",
+                     "an unreadable file (" + e.err + ")");
+  }
+  if (image.empty()) {
+    throw InputError(path, "image", "a PNG, JPEG, BMP or TIFF image",
+                     "a file OpenCV cannot decode, or no such file");
+  }
+  return image;
+}
+
+PointCloud ToOutputCloud(const ColouredCloud& coloured) {
+  PointCloud out;
+  const size_t n = coloured.size();
+  out.xyz.resize(n);
+  out.rgb.resize(n);
+  out.rgb_declared = true;
+  for (size_t i = 0; i < n; ++i) {
+    out.xyz[i] = Eigen::Vector3f(coloured.xyz[3 * i], coloured.xyz[3 * i + 1],
+                                 coloured.xyz[3 * i + 2]);
+    out.rgb[i] = {coloured.rgb[3 * i], coloured.rgb[3 * i + 1],
+                  coloured.rgb[3 * i + 2]};
+  }
+  ScalarField& flag = out.AddScalar("flag", ScalarType::kUInt8);
+  flag.u8.assign(coloured.flag.begin(), coloured.flag.end());
+  ScalarField& sigma = out.AddScalar("sigma", ScalarType::kFloat32);
+  if (coloured.sigma_px.empty()) {
+    sigma.f32.assign(n, std::numeric_limits<float>::quiet_NaN());
+  } else {
+    sigma.f32.assign(coloured.sigma_px.begin(), coloured.sigma_px.end());
+  }
+  return out;
+}
+
+}  // namespace
+
+int RunColorize(int argc, char** argv) {
+  std::string cloud_path, image_path, stereo_path, extrinsic_path, out_path;
+  bool paper = false, drop_uncoloured = false, sigma = true, progress = true;
+  ColorizeOptions options;
+  double occlusion_tolerance_m = options.occlusion_abs_tolerance_m;
+  FlagSet flags(
+      "colorize",
+      "--cloud cloud.ply --image left.png --stereo stereo.yaml --extrinsic "
+      "extrinsic.yaml --out coloured.ply",
+      "Colours a lidar cloud from the left camera's image: each point moved "
+      "into the\n"
+      "left camera with extrinsic.yaml's left_from_cloud, projected with the "
+      "calibrated\n"
+      "distortion, tested for occlusion against a depth buffer of the cloud "
+      "itself and\n"
+      "sampled bilinearly; every point gets a flag (0 coloured, 1 out of "
+      "view, 2 behind\n"
+      "the camera, 3 occluded, 4 invalid) and its projection 1-sigma in px "
+      "from the\n"
+      "calibration covariances. --paper colours as the paper did (no "
+      "distortion,\n"
+      "nearest pixel, no occlusion test). Writes a binary PLY (.ply) or PCD "
+      "(.pcd) with\n"
+      "x y z red green blue flag sigma (docs/evaluation.md, \"Colouring\").");
+  flags.Add("cloud", &cloud_path, "lidar cloud, cloud frame (.ply .pcd .xyz)");
+  flags.Add("image", &image_path, "the left camera's image of the scene");
+  flags.Add("stereo", &stereo_path,
+            "stereo.yaml from `mmcal calibrate-stereo` (or an OpenCV stereo "
+            "YAML)");
+  flags.Add("extrinsic", &extrinsic_path,
+            "extrinsic.yaml from `mmcal calibrate-extrinsic`");
+  flags.Add("out", &out_path, "coloured cloud to write (.ply or .pcd)");
+  flags.Add("paper", &paper,
+            "the paper's colouring: no distortion, nearest pixel, no "
+            "occlusion test");
+  flags.Add("drop_uncoloured", &drop_uncoloured,
+            "leave out the points that were not coloured (counted)");
+  flags.Add("occlusion_tolerance_m", &occlusion_tolerance_m,
+            "depth beyond the nearest one in the window that counts as "
+            "occluded, m (plus occlusion_rel_tolerance x depth)");
+  flags.Add("occlusion_rel_tolerance", &options.occlusion_rel_tolerance,
+            "relative part of the occlusion tolerance");
+  flags.Add("occlusion_radius_cells", &options.occlusion_radius_cells,
+            "half-width of the nearest-depth window, depth cells");
+  flags.Add("depth_cell_px", &options.depth_cell_px,
+            "side of a depth-buffer cell, px");
+  flags.Add("z_min_m", &options.z_min_m,
+            "points nearer than this in front of the camera are 'behind', m");
+  flags.Add("sigma", &sigma,
+            "compute each point's projection 1-sigma from the covariances");
+  flags.Add("threads", &options.num_threads, "threads (0: all cores)");
+  flags.Add("progress", &progress, "print what was done on stderr");
+  int code = 0;
+  if (!flags.Parse(argc, argv, 2, &code)) return code;
+  if (cloud_path.empty() || image_path.empty() || stereo_path.empty() ||
+      extrinsic_path.empty() || out_path.empty()) {
+    std::fprintf(stderr,
+                 "mmcal colorize: --cloud, --image, --stereo, --extrinsic and "
+                 "--out are required\n\n%s",
+                 flags.Help().c_str());
+    return 2;
+  }
+  if (paper) {
+    ColorizeOptions p = ColorizeOptions::Paper();
+    p.z_min_m = options.z_min_m;
+    p.num_threads = options.num_threads;
+    options = p;
+  }
+  options.occlusion_abs_tolerance_m = occlusion_tolerance_m;
+  options.keep_uncoloured = !drop_uncoloured;
+  std::string why;
+  if (!options.Check(&why)) {
+    std::fprintf(stderr, "mmcal colorize: %s\n", why.c_str());
+    return 2;
+  }
+  try {
+    const PointCloudFormat format = FormatFromPath(out_path);
+    if (format == PointCloudFormat::kXyz) {
+      throw InputError(out_path, "extension", ".ply or .pcd (XYZ is read-only)",
+                       "'" + out_path + "'");
+    }
+    const StereoRig rig = ReadStereoFile(stereo_path);
+    const ExtrinsicFile extrinsic = ReadExtrinsicYaml(extrinsic_path);
+    const cv::Mat image = ReadColourImage(image_path);
+    const CameraIntrinsics& left = rig.left;
+    if (image.cols != left.width || image.rows != left.height) {
+      std::ostringstream expected, got;
+      expected << left.width << " x " << left.height
+               << " px, the left camera's image size in " << stereo_path;
+      got << image.cols << " x " << image.rows
+          << " px (calibration files from another image size or camera "
+             "mode?)";
+      throw InputError(image_path, "image size", expected.str(), got.str());
+    }
+    if (!CheckColorizeInputs(image, left, &why)) {
+      throw InputError(stereo_path + " with " + image_path, "cameras.left",
+                       "intrinsics the image can be coloured with", why);
+    }
+    const PointCloud cloud = ReadPointCloud(cloud_path);
+    if (cloud.size() == 0) {
+      throw InputError(cloud_path, "points", "at least one point",
+                       "an empty cloud");
+    }
+
+    ProjectionCovariance covariance;
+    bool has_covariance = false;
+    if (sigma) {
+      Eigen::Matrix<double, 6, 6> pose_cov;
+      Eigen::Matrix4d intrinsics_cov;
+      std::string pose_why, intr_why;
+      if (PoseCovariance(extrinsic, &pose_cov, &pose_why)) {
+        has_covariance = true;
+        if (LeftIntrinsicsCovariance(stereo_path, &intrinsics_cov, &intr_why)) {
+          covariance = ProjectionCovariance::FromPoseAndIntrinsics(
+              pose_cov, intrinsics_cov);
+        } else {
+          covariance = ProjectionCovariance::FromPose(pose_cov);
+          if (progress)
+            std::cerr << "colorize: " << stereo_path << ": " << intr_why
+                      << "; sigma from left_from_cloud only\n";
+        }
+        if (!covariance.Check(&why)) {
+          throw InputError(extrinsic_path, "uncertainty",
+                           "a symmetric positive semi-definite covariance",
+                           why);
+        }
+      } else if (progress) {
+        std::cerr << "colorize: " << extrinsic_path << ": " << pose_why
+                  << "; sigma written as NaN\n";
+      }
+    }
+
+    Colorizer colorizer(left, extrinsic.left_from_cloud, options,
+                        has_covariance ? &covariance : nullptr);
+    ColouredCloud coloured;
+    const ColorizeSummary summary =
+        colorizer.Run(cloud.xyz[0].data(), cloud.size(), image, &coloured);
+    std::ostringstream counts;
+    for (int f = 0; f < kNumColourFlags; ++f) {
+      counts << (f ? ", " : "") << ColourFlagName(static_cast<ColourFlag>(f))
+             << " " << summary.counts[f];
+    }
+    if (progress) {
+      std::cerr << "colorize: " << summary.input_points << " points ("
+                << counts.str() << ") in " << summary.total_s * 1e3 << " ms, "
+                << (paper ? "paper mode" : "full mode") << "\n";
+    }
+    if (summary.Count(ColourFlag::kColoured) == 0) {
+      std::cerr << "mmcal colorize: no point of " << cloud_path
+                << " could be coloured (" << counts.str()
+                << "): does the extrinsic " << extrinsic_path
+                << " belong to this cloud and camera? Nothing written.\n";
+      return 3;
+    }
+    const PointCloud out = ToOutputCloud(coloured);
+    if (format == PointCloudFormat::kPly) {
+      PlyWriteOptions ply;
+      ply.comments = {
+          "mmcal colorize: cloud frame, metres",
+          "flag: 0 coloured, 1 out_of_view, 2 behind, 3 occluded, 4 invalid",
+          std::string("sigma: projection 1-sigma in px") +
+              (has_covariance ? "" : " (NaN: no covariance)"),
+          std::string("mode: ") + (paper ? "paper" : "full")};
+      WritePly(out_path, out, ply);
+    } else {
+      WritePcd(out_path, out);
+    }
+    std::cout << "wrote " << out_path << " (" << out.size() << " points, "
+              << summary.Count(ColourFlag::kColoured) << " coloured"
+              << (drop_uncoloured
+                      ? ", " + std::to_string(summary.dropped) + " dropped"
+                      : std::string())
+              << ")\n";
+    return 0;
+  } catch (const InputError& e) {
+    std::cerr << "mmcal: " << e.what() << "\n";
+    return 1;
+  } catch (const YAML::Exception& e) {
+    std::cerr << "mmcal: " << stereo_path
+              << ": cannot read the YAML: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace mmcal

@@ -1,0 +1,427 @@
+// mmcal evaluate: how good a (coloured) lidar cloud is against a reference
+// cloud, by calib/cloud_evaluation.h (docs/evaluation.md, "Metrics").
+//
+// Frames and units: the cloud is in `cloud` (metres), the reference in
+// `ref`; point-to-plane ICP finds ref_from_cloud (p_in_ref =
+// ref_from_cloud * p_in_cloud) starting from --initial (a YAML file with a
+// `ref_from_cloud` pose map, docs/dataset-format.md "Poses"; a synthetic
+// dataset's truth.yaml is one) or from the identity. Then, per point, the
+// nearest-neighbour and point-to-plane distances: RMSE, MAE, STD, bias and
+// the 50/90/99 % percentiles (mm in print, m in the report), the outlier
+// share, the surface density in points per m^2 (PCA tangent plane at each
+// of a seeded sample of points, points within a 25 mm disc of it and a
+// 50 mm slab, median over the samples; whole cloud and within 1 m of the
+// sensor), and with --reference_colours_as_truth the colour error against
+// the nearest reference point's colour. When the cloud has the colouriser's
+// `flag` scalar only its coloured points (flag 0) are evaluated (the
+// reference covers what the camera sees), unless --all_points.
+//
+// Exit codes: 0 evaluated (and the report / PNG written); 1 bad input (a
+// message naming the file and the field: a corrupt or empty cloud, a
+// reference in other units than the cloud, --initial without
+// ref_from_cloud, a camera file of another format); 2 bad flags; 3 the
+// registration failed (not converged, degenerate, too few correspondences:
+// the message says which; nothing written).
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include <yaml-cpp/yaml.h>
+
+#include "calib/atomic_file.h"
+#include "calib/camera_io.h"
+#include "calib/cloud_evaluation.h"
+#include "calib/input_error.h"
+#include "calib/kdtree.h"
+#include "calib/point_cloud_io.h"
+#include "calib/registration.h"
+#include "calib/stereo_rig.h"
+#include "calib/yaml_util.h"
+#include "solvers/extrinsic_report.h"
+#include "solvers/stereo_report.h"
+#include "tools/commands.h"
+#include "tools/flags.h"
+
+namespace mmcal {
+namespace {
+
+constexpr const char* kEvaluationFormatName = "mmcal-evaluation";
+constexpr int kEvaluationFormatVersion = 1;
+
+// stereo.yaml (mmcal-stereo) or an OpenCV stereo YAML (calib/camera_io.h).
+StereoRig ReadStereoFile(const std::string& path) {
+  const std::string bytes = ReadFileBytes(path);
+  const bool opencv = bytes.rfind("%YAML:", 0) == 0 ||
+                      bytes.find("opencv-matrix") != std::string::npos;
+  return opencv ? ReadOpenCvStereoYaml(path) : ReadStereoCalibrationYaml(path);
+}
+
+// The ref_from_cloud pose map of a YAML file (a transform file, or a
+// dataset's truth.yaml).
+Rigid3d ReadInitialTransform(const std::string& path) {
+  const YAML::Node root = LoadYamlFile(path, "transform file");
+  const YamlMapReader doc(path, root, "",
+                          "a map with a ref_from_cloud pose map");
+  if (!doc.Has("ref_from_cloud")) {
+    throw InputError(path, "ref_from_cloud",
+                     "a pose map {rotation_vector_rad | quaternion_xyzw | "
+                     "rotation_matrix, translation_m} giving p_in_ref = "
+                     "ref_from_cloud * p_in_cloud",
+                     "nothing (field missing)");
+  }
+  return ReadPose(doc.Map("ref_from_cloud", "a pose map"));
+}
+
+std::string Mm(double m) {
+  char s[32];
+  std::snprintf(s, sizeof(s), "%.2f", m * 1e3);
+  return s;
+}
+
+void PrintStats(const char* name, const DistanceStats& d) {
+  std::printf(
+      "  %-16s RMSE %7s  MAE %7s  STD %7s  bias %+8.3f  p50/p90/p99 "
+      "%s/%s/%s  max %s mm  (%lld points)\n",
+      name, Mm(d.rmse_m).c_str(), Mm(d.mae_m).c_str(), Mm(d.std_m).c_str(),
+      d.mean_m * 1e3, Mm(d.p50_m).c_str(), Mm(d.p90_m).c_str(),
+      Mm(d.p99_m).c_str(), Mm(d.max_m).c_str(),
+      static_cast<long long>(d.count));
+}
+
+void EmitStats(YAML::Emitter& out, const char* key, const DistanceStats& d) {
+  out << YAML::Key << key << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "count" << YAML::Value << d.count;
+  out << YAML::Key << "rmse_m" << YAML::Value << d.rmse_m;
+  out << YAML::Key << "mae_m" << YAML::Value << d.mae_m;
+  out << YAML::Key << "std_m" << YAML::Value << d.std_m;
+  out << YAML::Key << "bias_m" << YAML::Value << d.mean_m;
+  out << YAML::Key << "p50_m" << YAML::Value << d.p50_m;
+  out << YAML::Key << "p90_m" << YAML::Value << d.p90_m;
+  out << YAML::Key << "p99_m" << YAML::Value << d.p99_m;
+  out << YAML::Key << "max_m" << YAML::Value << d.max_m;
+  out << YAML::EndMap;
+}
+
+void EmitDensity(YAML::Emitter& out, const char* key, const SurfaceDensity& d) {
+  out << YAML::Key << key << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "region_points" << YAML::Value << d.region_points;
+  out << YAML::Key << "samples" << YAML::Value << d.samples;
+  out << YAML::Key << "median_points_per_m2" << YAML::Value
+      << d.median_points_per_m2;
+  out << YAML::Key << "p10_points_per_m2" << YAML::Value << d.p10_points_per_m2;
+  out << YAML::Key << "p90_points_per_m2" << YAML::Value << d.p90_points_per_m2;
+  out << YAML::EndMap;
+}
+
+struct ReportInputs {
+  std::string cloud, reference, initial;
+  bool coloured_only = false;
+};
+
+std::string EvaluationYaml(const CloudEvaluation& ev,
+                           const CloudEvaluationOptions& options,
+                           const ReportInputs& in) {
+  YAML::Emitter out;
+  out.SetDoublePrecision(10);
+  out << YAML::BeginMap;
+  out << YAML::Key << "format" << YAML::Value << kEvaluationFormatName;
+  out << YAML::Key << "format_version" << YAML::Value
+      << kEvaluationFormatVersion;
+  out << YAML::Key << "inputs" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "cloud" << YAML::Value << in.cloud;
+  out << YAML::Key << "reference" << YAML::Value << in.reference;
+  out << YAML::Key << "initial" << YAML::Value
+      << (in.initial.empty() ? std::string("identity") : in.initial);
+  out << YAML::Key << "points_evaluated" << YAML::Value
+      << (in.coloured_only ? "coloured (flag 0)" : "all");
+  out << YAML::EndMap;
+  out << YAML::Key << "ref_from_cloud" << YAML::Value;
+  EmitPose(out, ev.ref_from_cloud);
+  if (ev.registration) {
+    const IcpSummary& r = *ev.registration;
+    out << YAML::Key << "registration" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "status" << YAML::Value << ToString(r.status);
+    out << YAML::Key << "iterations" << YAML::Value << r.iterations;
+    out << YAML::Key << "correspondences" << YAML::Value << r.correspondences;
+    out << YAML::Key << "source_points_used" << YAML::Value
+        << r.source_points_used;
+    out << YAML::Key << "rms_m" << YAML::Value << r.rms_m;
+    out << YAML::Key << "inlier_share" << YAML::Value << r.inlier_share;
+    out << YAML::EndMap;
+  }
+  out << YAML::Key << "points" << YAML::Value << ev.points;
+  out << YAML::Key << "included" << YAML::Value << ev.included;
+  out << YAML::Key << "evaluated" << YAML::Value << ev.evaluated;
+  out << YAML::Key << "outliers" << YAML::Value << ev.outliers;
+  out << YAML::Key << "outlier_share" << YAML::Value << ev.outlier_share;
+  out << YAML::Key << "max_distance_m" << YAML::Value << options.max_distance_m;
+  EmitStats(out, "point_to_plane", ev.point_to_plane);
+  EmitStats(out, "nearest_neighbour", ev.nearest_neighbour);
+  out << YAML::Key << "density" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "method" << YAML::Value
+      << "at a seeded sample of points: PCA tangent plane of the points "
+         "within density_normal_radius_m, count of points projecting within "
+         "density_radius_m and within density_half_thickness_m of the "
+         "plane, over pi r^2; the median over the samples";
+  out << YAML::Key << "density_radius_m" << YAML::Value
+      << options.density_radius_m;
+  out << YAML::Key << "density_normal_radius_m" << YAML::Value
+      << options.density_normal_radius_m;
+  out << YAML::Key << "density_half_thickness_m" << YAML::Value
+      << options.density_half_thickness_m;
+  out << YAML::Key << "near_sensor_radius_m" << YAML::Value
+      << options.near_sensor_radius_m;
+  EmitDensity(out, "whole_cloud", ev.density_all);
+  EmitDensity(out, "near_sensor", ev.density_near_sensor);
+  out << YAML::EndMap;
+  if (ev.colour) {
+    const ColourStats& c = *ev.colour;
+    out << YAML::Key << "colour" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "truth" << YAML::Value
+        << "the nearest reference point's colour";
+    out << YAML::Key << "compared" << YAML::Value << c.compared;
+    out << YAML::Key << "no_truth" << YAML::Value << c.no_truth;
+    out << YAML::Key << "mae_levels" << YAML::Value << c.mae_levels;
+    out << YAML::Key << "p90_levels" << YAML::Value << c.p90_levels;
+    out << YAML::Key << "wrong" << YAML::Value << c.wrong;
+    out << YAML::Key << "wrong_share" << YAML::Value << c.wrong_share;
+    out << YAML::Key << "threshold_levels" << YAML::Value << c.threshold_levels;
+    out << YAML::EndMap;
+  }
+  out << YAML::Key << "message" << YAML::Value << ev.message;
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+}  // namespace
+
+int RunEvaluate(int argc, char** argv) {
+  std::string cloud_path, reference_path, initial_path, out_path, png_path;
+  std::string stereo_path, extrinsic_path;
+  bool all_points = false, colour_truth = false, signed_error = false;
+  double colour_truth_radius_m = 0.01, png_max_error_m = 0.05;
+  double sensor_x = 0, sensor_y = 0, sensor_z = 0;
+  IcpOptions icp;
+  CloudEvaluationOptions options;
+  FlagSet flags(
+      "evaluate",
+      "--cloud coloured.ply --reference reference.ply [--initial "
+      "transform.yaml] [--out report.yaml] [--error_png error.png --stereo "
+      "stereo.yaml --extrinsic extrinsic.yaml]",
+      "Registers a lidar cloud to a reference cloud (point-to-plane ICP from "
+      "--initial's\n"
+      "ref_from_cloud, or from the identity) and prints its distances to the "
+      "reference\n"
+      "(RMSE, MAE, STD, bias, 50/90/99 % percentiles; point-to-plane and "
+      "nearest\n"
+      "neighbour), the outlier share and the surface density (points per "
+      "m^2, whole\n"
+      "cloud and within 1 m of the sensor). A reference in other units than "
+      "the cloud\n"
+      "is refused. Optionally writes the figures as YAML and a PNG of the "
+      "cloud seen\n"
+      "from the left camera, coloured by each point's error "
+      "(docs/evaluation.md).");
+  flags.Add("cloud", &cloud_path,
+            "cloud to evaluate, cloud frame (.ply .pcd .xyz; the output of "
+            "`mmcal colorize`)");
+  flags.Add("reference", &reference_path, "reference cloud, ref frame");
+  flags.Add("initial", &initial_path,
+            "YAML with a ref_from_cloud pose map: ICP's start (default: "
+            "identity)");
+  flags.Add("out", &out_path, "report YAML to write");
+  flags.Add("error_png", &png_path,
+            "PNG of the point-to-plane errors seen from the left camera "
+            "(needs --stereo and --extrinsic)");
+  flags.Add("stereo", &stereo_path, "stereo.yaml, for --error_png");
+  flags.Add("extrinsic", &extrinsic_path, "extrinsic.yaml, for --error_png");
+  flags.Add("error_signed", &signed_error,
+            "--error_png: signed distances, blue (behind) to red (in front)");
+  flags.Add("error_max_m", &png_max_error_m,
+            "--error_png: top of the colour scale, m");
+  flags.Add("all_points", &all_points,
+            "evaluate every point, not only the coloured ones (flag 0)");
+  flags.Add("reference_colours_as_truth", &colour_truth,
+            "colour error against the nearest reference point's colour (a "
+            "reference coloured with the scene's rendered colour)");
+  flags.Add("colour_truth_radius_m", &colour_truth_radius_m,
+            "no colour truth where the nearest reference point is farther, m");
+  flags.Add("max_distance_m", &options.max_distance_m,
+            "points farther than this from the reference are outliers, m");
+  flags.Add("near_sensor_radius_m", &options.near_sensor_radius_m,
+            "radius of the near-sensor density region, m");
+  flags.Add("sensor_x", &sensor_x, "sensor position in the cloud frame, m");
+  flags.Add("sensor_y", &sensor_y, "sensor position in the cloud frame, m");
+  flags.Add("sensor_z", &sensor_z, "sensor position in the cloud frame, m");
+  flags.Add("threads", &options.num_threads, "threads (0: all cores)");
+  int code = 0;
+  if (!flags.Parse(argc, argv, 2, &code)) return code;
+  if (cloud_path.empty() || reference_path.empty()) {
+    std::fprintf(stderr,
+                 "mmcal evaluate: --cloud and --reference are required\n\n%s",
+                 flags.Help().c_str());
+    return 2;
+  }
+  if (!png_path.empty() && (stereo_path.empty() || extrinsic_path.empty())) {
+    std::fprintf(stderr,
+                 "mmcal evaluate: --error_png needs --stereo and "
+                 "--extrinsic (the camera it is seen from)\n");
+    return 2;
+  }
+  options.sensor_in_cloud = Eigen::Vector3d(sensor_x, sensor_y, sensor_z);
+  icp.num_threads = options.num_threads;
+  ErrorImageOptions png_options;
+  png_options.signed_error = signed_error;
+  png_options.max_error_m = png_max_error_m;
+  std::string why;
+  if (!options.Check(&why) || !icp.Check(&why) ||
+      (!png_path.empty() && !png_options.Check(&why)) ||
+      !options.sensor_in_cloud.allFinite() || !(colour_truth_radius_m > 0.0)) {
+    if (why.empty()) why = "sensor_* and colour_truth_radius_m: bad value";
+    std::fprintf(stderr, "mmcal evaluate: %s\n", why.c_str());
+    return 2;
+  }
+  try {
+    const Rigid3d initial =
+        initial_path.empty() ? Rigid3d() : ReadInitialTransform(initial_path);
+    std::optional<StereoRig> rig;
+    std::optional<ExtrinsicFile> extrinsic;
+    if (!png_path.empty()) {
+      rig = ReadStereoFile(stereo_path);
+      extrinsic = ReadExtrinsicYaml(extrinsic_path);
+    }
+    const PointCloud cloud = ReadPointCloud(cloud_path);
+    if (cloud.size() == 0)
+      throw InputError(cloud_path, "points", "at least one point",
+                       "an empty cloud");
+    const PointCloud reference = ReadPointCloud(reference_path);
+    if (reference.size() == 0)
+      throw InputError(reference_path, "points", "at least one point",
+                       "an empty cloud");
+
+    std::vector<uint8_t> include;
+    const ScalarField* flag = cloud.FindScalar("flag");
+    const bool coloured_only = !all_points && flag != nullptr;
+    if (coloured_only) {
+      include.resize(cloud.size());
+      size_t kept = 0;
+      for (size_t i = 0; i < cloud.size(); ++i) {
+        include[i] = flag->Value(i) == 0.0;
+        kept += include[i];
+      }
+      if (kept == 0) {
+        throw InputError(cloud_path, "flag",
+                         "at least one coloured point (flag 0); --all_points "
+                         "evaluates them all",
+                         "none");
+      }
+    }
+
+    TruthColourFn truth;
+    std::optional<KdTree3d> reference_tree;
+    if (colour_truth) {
+      if (!reference.has_rgb() || reference.rgb.empty()) {
+        throw InputError(reference_path, "red green blue",
+                         "colours (--reference_colours_as_truth)", "none");
+      }
+      if (!cloud.has_rgb() || cloud.rgb.empty()) {
+        throw InputError(cloud_path, "red green blue",
+                         "colours (--reference_colours_as_truth)", "none");
+      }
+      reference_tree.emplace(reference.PointsAsDouble());
+      const double r2 = colour_truth_radius_m * colour_truth_radius_m;
+      truth = [&reference, &reference_tree, r2](const Eigen::Vector3d& p_in_ref)
+          -> std::optional<Eigen::Vector3d> {
+        double d2 = 0.0;
+        const int k = reference_tree->Nearest(p_in_ref, &d2);
+        if (k < 0 || d2 > r2) return std::nullopt;
+        const auto& c = reference.rgb[k];
+        return Eigen::Vector3d(c[0], c[1], c[2]) / 255.0;
+      };
+    }
+
+    const CloudEvaluation ev =
+        RegisterAndEvaluate(cloud, reference, initial, icp, options, truth,
+                            coloured_only ? &include : nullptr);
+    if (!ev.scale.ok) RequireSameScale(ev.scale, reference_path);
+    if (!ev.usable) {
+      std::cerr << "mmcal evaluate: " << ev.message
+                << " (nothing written; a better --initial may help)\n";
+      return 3;
+    }
+
+    std::printf("Evaluation of %s against %s\n", cloud_path.c_str(),
+                reference_path.c_str());
+    if (ev.registration) {
+      const IcpSummary& r = *ev.registration;
+      const Eigen::Vector3d rv =
+          QuaternionToRotationVector(ev.ref_from_cloud.rotation);
+      std::printf(
+          "  registration     %s in %d steps, %d of %d samples matched, rms "
+          "%.2f mm; ref_from_cloud rotation vector (%.4f, %.4f, %.4f) deg, "
+          "translation (%.1f, %.1f, %.1f) mm\n",
+          ToString(r.status), r.iterations, r.correspondences,
+          r.source_points_used, r.rms_m * 1e3, rv.x() * 180 / M_PI,
+          rv.y() * 180 / M_PI, rv.z() * 180 / M_PI,
+          ev.ref_from_cloud.translation.x() * 1e3,
+          ev.ref_from_cloud.translation.y() * 1e3,
+          ev.ref_from_cloud.translation.z() * 1e3);
+    }
+    std::printf(
+        "  points           %lld in the cloud, %lld evaluated (%s), %lld "
+        "outliers beyond %.0f mm (%.2f %%)\n",
+        static_cast<long long>(ev.points), static_cast<long long>(ev.evaluated),
+        coloured_only ? "coloured only" : "all",
+        static_cast<long long>(ev.outliers), options.max_distance_m * 1e3,
+        100.0 * ev.outlier_share);
+    PrintStats("point-to-plane", ev.point_to_plane);
+    PrintStats("nearest point", ev.nearest_neighbour);
+    std::printf(
+        "  density          %.0f points/m^2 (whole cloud, median of %d "
+        "samples), %.0f points/m^2 within %.1f m of the sensor (%lld "
+        "points)\n",
+        ev.density_all.median_points_per_m2, ev.density_all.samples,
+        ev.density_near_sensor.median_points_per_m2,
+        options.near_sensor_radius_m,
+        static_cast<long long>(ev.density_near_sensor.region_points));
+    if (ev.colour) {
+      std::printf(
+          "  colour           MAE %.2f levels, p90 %.2f, wrong %.2f %% "
+          "(beyond %.1f levels; %lld compared)\n",
+          ev.colour->mae_levels, ev.colour->p90_levels,
+          100.0 * ev.colour->wrong_share, ev.colour->threshold_levels,
+          static_cast<long long>(ev.colour->compared));
+    }
+    std::printf("  time             %.2f s\n", ev.timings.total.wall_s);
+
+    // Everything rendered before the first file is written.
+    cv::Mat image;
+    if (!png_path.empty()) {
+      std::vector<float> error = ev.plane_distance_m;
+      if (!signed_error)
+        for (float& e : error) e = std::abs(e);
+      image = RenderErrorImage(cloud.xyz, error, rig->left,
+                               extrinsic->left_from_cloud, png_options);
+    }
+    if (!out_path.empty()) {
+      WriteFileAtomically(
+          out_path, EvaluationYaml(ev, options,
+                                   {cloud_path, reference_path, initial_path,
+                                    coloured_only}));
+    }
+    if (!png_path.empty()) {
+      WritePngImage(png_path, image);
+      std::printf("wrote %s\n", png_path.c_str());
+    }
+    if (!out_path.empty()) std::printf("wrote %s\n", out_path.c_str());
+    return 0;
+  } catch (const InputError& e) {
+    std::cerr << "mmcal: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace mmcal

@@ -1,0 +1,231 @@
+// The extrinsic job behind `mmcal calibrate-extrinsic` (extrinsic_job.h):
+// every input is read and checked before the detection, and the outputs are
+// rendered in full before the first file is written.
+#include "tools/extrinsic_job.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "calib/atomic_file.h"
+#include "calib/input_error.h"
+#include "datasets/dataset_io.h"
+#include "solvers/axis_report.h"
+#include "solvers/stereo_report.h"
+#include "tools/lidar_job.h"
+
+namespace mmcal {
+namespace {
+
+cv::Mat ReadColourImage(const std::string& path, const CameraIntrinsics& camera,
+                        const std::string& stereo_yaml, const char* side) {
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": cannot read the image: " + e.err);
+  }
+  if (image.empty()) {
+    throw InputError(path +
+                     ": cannot read the image (expected a PNG, JPEG, "
+                     "BMP or TIFF file)");
+  }
+  if (image.cols != camera.width || image.rows != camera.height) {
+    throw InputError(
+        path, "size",
+        std::to_string(camera.width) + "x" + std::to_string(camera.height) +
+            ", the " + side + " camera's size in " + stereo_yaml,
+        std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+            " (calibrations from another image size do not "
+            "apply)");
+  }
+  return image;
+}
+
+std::string Mm(double m) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.1f", 1e3 * m);
+  return b;
+}
+
+// The per-ball table and the stages' times.
+std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
+  std::ostringstream s;
+  s << "lidar: " << r.lidar.spheres.size() << " balls ("
+    << r.lidar.num_candidates << " candidates) in " << r.lidar_time_s
+    << " s; images: " << r.left.detections.size() << " left, "
+    << r.right.detections.size() << " right, " << r.stereo.matches.size()
+    << " stereo matches in " << r.image_time_s << " s\n";
+  s << "matching: " << r.matching.pairs.size() << " pairs"
+    << (r.matching.labelled ? ", labelled by the tape" : ", not labelled")
+    << ", Horn alignment RMS " << Mm(r.stages.horn_rms_m) << " mm\n";
+  s << "walls: " << r.problem.walls.size() << " lidar walls carrying balls, "
+    << r.problem.camera_planes.size() << " measured by stereo ("
+    << r.planes_time_s << " s)\n";
+  for (const PlaneMeasurement& m : r.camera_planes) {
+    s << "  " << m.name << ": " << (m.ok ? "ok" : m.message);
+    if (m.ok) {
+      s << ", " << m.num_inliers << " points, normal 1-sigma "
+        << m.angle_sigma_rad * 180 / M_PI << " deg, offset 1-sigma "
+        << Mm(m.offset_sigma_m) << " mm";
+    }
+    s << "\n";
+  }
+  if (!r.result.balls_in_cloud.empty()) {
+    s << "  ball            lidar centre - estimate (mm)   left px   right "
+         "px\n";
+    for (size_t b = 0; b < r.problem.balls.size(); ++b) {
+      const ExtrinsicBall& ball = r.problem.balls[b];
+      const Eigen::Vector3d d =
+          ball.centre_in_cloud - r.result.balls_in_cloud[b];
+      char line[160];
+      std::snprintf(line, sizeof(line),
+                    "  %-14s  %+6.1f %+6.1f %+6.1f (|%.1f|)   %6.2f   %6.2f\n",
+                    ball.name.c_str(), 1e3 * d.x(), 1e3 * d.y(), 1e3 * d.z(),
+                    1e3 * d.norm(), ball.centre_left_sigma_px,
+                    ball.centre_right_px ? ball.centre_right_sigma_px : 0.0);
+      s << line;
+    }
+  }
+  return s.str();
+}
+
+// The image with the ball detections and the lidar's ball points projected
+// through left_from_cloud (and right_from_left for the right image).
+std::string OverlayPng(const cv::Mat& image, const CameraIntrinsics& camera,
+                       const SphereDetectionResult& detections,
+                       const Rigid3d& cam_from_cloud,
+                       const std::vector<ExtrinsicBall>& balls) {
+  std::vector<Eigen::Vector2d> lidar_px;
+  for (const ExtrinsicBall& ball : balls) {
+    for (const Eigen::Vector3d& p : ball.points_in_cloud) {
+      const std::optional<Eigen::Vector2d> uv =
+          camera.Project(cam_from_cloud * p);
+      if (uv) lidar_px.push_back(*uv);
+    }
+  }
+  cv::Mat canvas = image.clone();
+  DrawSphereDetections(&canvas, camera, detections.detections, lidar_px);
+  std::vector<uchar> png;
+  cv::imencode(".png", canvas, png);
+  return std::string(png.begin(), png.end());
+}
+
+}  // namespace
+
+int RunExtrinsicJob(const ExtrinsicJobOptions& options,
+                    ExtrinsicPipelineResult* result_out) {
+  namespace fs = std::filesystem;
+  try {
+    if (options.out.empty()) {
+      throw InputError("--out: expected the extrinsic.yaml file to write");
+    }
+    if (options.stereo.empty()) {
+      throw InputError(
+          "--stereo: expected the stereo.yaml of "
+          "`mmcal calibrate-stereo`");
+    }
+    const auto start = std::chrono::steady_clock::now();
+    const Dataset dataset = ReadDatasetLayout(options.dataset);
+    const StereoRig rig = ReadStereoCalibrationYaml(options.stereo);
+    const cv::Mat left = ReadColourImage(dataset.scene_left_image, rig.left,
+                                         options.stereo, "left");
+    const cv::Mat right = ReadColourImage(dataset.scene_right_image, rig.right,
+                                          options.stereo, "right");
+    CloudOptions cloud_options;
+    if (options.axis.empty()) {
+      cloud_options.paper_mode = true;
+      std::cerr << "mmcal: no --axis: the cloud is built in paper mode (the "
+                   "scanner on the servo axis)\n";
+    } else {
+      cloud_options.servo_from_lidar =
+          ReadAxisCalibrationYaml(options.axis).servo_from_lidar;
+    }
+    const BallDistances distances =
+        ReadBallDistances(dataset.ball_distances_file);
+    BallTape tape;
+    tape.num_balls = distances.num_balls;
+    for (const BallDistance& d : distances.distances) {
+      tape.distances.push_back({d.ball_a, d.ball_b, d.distance_m, d.sigma_m});
+    }
+    std::string sweep_path;
+    const Sweep sweep = ReadSweepOfDataset(options.dataset, &sweep_path);
+    const LidarCloud cloud = BuildLidarCloud(sweep, cloud_options, sweep_path);
+    if (options.progress) {
+      std::cerr << "cloud: " << DescribeCloud(cloud) << "\n"
+                << "finding the balls in the cloud and the images, matching, "
+                   "Horn, walls, solve\n";
+    }
+    std::vector<Eigen::Vector3d> points;
+    std::vector<double> sigmas;
+    points.reserve(cloud.points.size());
+    sigmas.reserve(cloud.points.size());
+    for (const CloudPoint& p : cloud.points) {
+      points.push_back(p.p_in_cloud);
+      sigmas.push_back(p.range_sigma_m);
+    }
+    ExtrinsicPipelineOptions pipeline = options.pipeline;
+    pipeline.ball_radius_m = options.ball_radius_m;
+    pipeline.lidar =
+        LidarSphereFinderOptions::BallsOnWalls(options.ball_radius_m);
+    pipeline.image.radius_m = options.ball_radius_m;
+    std::string why;
+    if (!pipeline.Check(&why)) throw InputError("options: " + why);
+    ExtrinsicPipelineResult r =
+        RunExtrinsicPipeline(points, sigmas, left, right, rig, &tape, pipeline);
+    std::cout << FormatPipeline(r);
+    if (!r.ok) {
+      std::cerr << "mmcal: extrinsic calibration failed at the " << r.stage
+                << " stage: " << r.message << "\nmmcal: no output written\n";
+      if (result_out) *result_out = std::move(r);
+      return 3;
+    }
+    std::cout << FormatExtrinsicReport(r.result, r.stages);
+    ExtrinsicInputs inputs{options.dataset, options.stereo, options.axis};
+    const std::string overlay_dir =
+        options.overlay_dir.empty()
+            ? (fs::path(options.out).parent_path() / "extrinsic_overlays")
+                  .string()
+            : options.overlay_dir;
+    EnsureDirectory(overlay_dir);
+    const Rigid3d right_from_cloud =
+        rig.right_from_left * r.result.left_from_cloud;
+    std::vector<std::pair<std::string, std::string>> files = {
+        {options.out, ExtrinsicCalibrationYaml(r.result, r.stages, inputs)},
+        {(fs::path(overlay_dir) / "left.png").string(),
+         OverlayPng(left, rig.left, r.left, r.result.left_from_cloud,
+                    r.problem.balls)},
+        {(fs::path(overlay_dir) / "right.png").string(),
+         OverlayPng(right, rig.right, r.right, right_from_cloud,
+                    r.problem.balls)}};
+    if (!options.horn_out.empty()) {
+      ExtrinsicCalibrationResult horn = r.result;
+      horn.left_from_cloud = r.stages.horn;
+      horn.summary.covariance = CovarianceReport();
+      horn.summary.covariance.message =
+          "Horn's closed form on the ball centres: no covariance";
+      horn.summary.message = "Horn's closed form only (paper-mode comparison)";
+      files.push_back(
+          {options.horn_out, ExtrinsicCalibrationYaml(horn, r.stages, inputs)});
+    }
+    WriteFilesAtomically(files);
+    const double elapsed_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count();
+    char seconds[32];
+    std::snprintf(seconds, sizeof(seconds), "%.1f", elapsed_s);
+    std::cout << "\nwrote " << options.out << " and " << overlay_dir
+              << "/{left.png, right.png} in " << seconds << " s\n";
+    if (result_out) *result_out = std::move(r);
+    return 0;
+  } catch (const InputError& e) {
+    std::cerr << "mmcal: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace mmcal
