@@ -12,13 +12,17 @@ files=$(git ls-files '*.h' '*.cc' 2>/dev/null || find calib residuals solvers to
 clang-format --dry-run --Werror $files
 
 echo "== Release build and all tests"
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > /dev/null
+# The benchmarks are measurement programs, not tests: CI leaves them out to
+# stay within its time budget (docs/benchmarks.md builds and runs them).
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > /dev/null
 cmake --build build -j"$JOBS"
 ctest --test-dir build --output-on-failure -j"$JOBS"
 
 echo "== ASan+UBSan build of the unit tests"
+# -O1 -g1 (line tables only): the sanitizers' reports keep file and line, and
+# it compiles faster than -O2 -g.
 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMMCAL_SANITIZE=ON -DMMCAL_BUILD_SYSTEM=OFF \
-  -DMMCAL_BUILD_BENCH=OFF > /dev/null
+  -DMMCAL_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" > /dev/null
 cmake --build build-asan -j"$JOBS"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan -L unit --output-on-failure -j"$JOBS"

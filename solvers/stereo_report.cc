@@ -9,7 +9,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "calib/camera_io.h"
 #include "calib/input_error.h"
+#include "calib/point_cloud_io.h"
 #include "solvers/covariance_yaml.h"
 
 namespace mmcal {
@@ -349,6 +351,17 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   }
   o << "\n";
   return o.str();
+}
+
+bool IsOpenCvStereoYaml(const std::string& path) {
+  const std::string bytes = ReadFileBytes(path);
+  return bytes.rfind("%YAML:", 0) == 0 ||
+         bytes.find("opencv-matrix") != std::string::npos;
+}
+
+StereoRig ReadStereoRigFile(const std::string& path) {
+  return IsOpenCvStereoYaml(path) ? ReadOpenCvStereoYaml(path)
+                                  : ReadStereoCalibrationYaml(path);
 }
 
 }  // namespace mmcal

@@ -35,6 +35,13 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
 // for a missing file, another format or version, or ill-formed values.
 StereoRig ReadStereoCalibrationYaml(const std::string& path);
 
+// Either calibration file a later stage accepts: stereo.yaml of `mmcal
+// calibrate-stereo` (format mmcal-stereo), or an OpenCV stereo YAML (K1 D1
+// K2 D2 R T, calib/camera_io.h) recognised by its "%YAML:" directive or its
+// !!opencv-matrix tags. Throws InputError like the two readers.
+StereoRig ReadStereoRigFile(const std::string& path);
+bool IsOpenCvStereoYaml(const std::string& path);  // the test it uses
+
 // The printed summary: parameters with 1-sigma (tables 3 and 4 of the paper),
 // the rotation also in degrees and the translation in mm, RMS per point and
 // per coordinate, rejected corners, and the worst views.

@@ -53,3 +53,24 @@ mmcal_add_test(sphere_image_lab_test SOURCES sphere_image_lab_test.cc
 # captures, leave-one-scene-out (issue 5, acceptance 4).
 mmcal_add_test(spherecalib_example3_extrinsic_test
   SOURCES spherecalib_example3_extrinsic_test.cc LIBS mmcal_solvers LABEL system)
+
+# `mmcal calibrate-extrinsic` on bad and degenerate input (issue 5,
+# acceptance 5).
+mmcal_add_test(cli_extrinsic_test SOURCES cli_extrinsic_test.cc
+  LIBS mmcal_datasets LABEL system)
+target_compile_definitions(cli_extrinsic_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(cli_extrinsic_test mmcal)
+
+# `mmcal colorize` and `mmcal evaluate` on bad input and one good run each
+# (issue 6, acceptance 6).
+mmcal_add_test(cli_colour_test SOURCES cli_colour_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
+target_compile_definitions(cli_colour_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(cli_colour_test mmcal)
+
+# `mmcal calibrate-extrinsic-single` on bad input and on the SphereCalib
+# example3 captures, camera 1 (issue 5, the single-camera mode).
+mmcal_add_test(cli_single_camera_test SOURCES cli_single_camera_test.cc
+  LIBS mmcal_solvers LABEL system)
+target_compile_definitions(cli_single_camera_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(cli_single_camera_test mmcal)

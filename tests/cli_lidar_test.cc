@@ -40,21 +40,11 @@ constexpr double kMaxSigmas = 3.0;  // axis.yaml against the truth
 constexpr int kGoodStepCounts = 16;
 constexpr int kGoodScansPerStop = 2;
 
-// 4 scans of 5 beams at 4 servo stops, every range valid.
+// 4 scans of 5 beams at 4 servo stops, every range valid (1.0 .. 1.4 m).
 Sweep SmallSweep() {
-  Sweep s;
-  for (int k = 0; k < 4; ++k) {
-    SweepScan scan;
-    scan.timestamp_s = 0.1 * k;
-    scan.servo_counts_start = scan.servo_counts_end = 10 * k;
-    scan.servo_angle_start_rad = scan.servo_angle_end_rad =
-        10 * k * 2 * M_PI / 4096;
-    scan.angle_min_rad = -0.5;
-    scan.angle_increment_rad = 0.25;
-    scan.ranges_m = {1.0f, 1.1f, 1.2f, 1.3f, 1.4f};
-    s.scans.push_back(scan);
-  }
-  return s;
+  return testing_cli::StopAndGoSweep(4, 5, 10, -0.5, 0.25, [](double a) {
+    return static_cast<float>(1.0 + 0.4 * (a + 0.5));
+  });
 }
 
 constexpr size_t kRecordBytes = kSweepScanHeaderBytes + 5 * sizeof(float);

@@ -7,12 +7,16 @@
 #include <unistd.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include "calib/sweep.h"
 
 #include <sys/wait.h>
 
@@ -73,6 +77,29 @@ inline RunResult RunMmcal(const std::string& command,
 
 inline bool Contains(const std::string& haystack, const std::string& needle) {
   return haystack.find(needle) != std::string::npos;
+}
+
+// A small stop-and-go sweep: `scans` scans of `beams` beams, one a stop,
+// `step_counts` encoder counts apart (4096 a turn), 0.1 s apart, beams from
+// angle_min_rad in steps of increment_rad, range_m(beam angle) per beam.
+inline Sweep StopAndGoSweep(int scans, int beams, int step_counts,
+                            double angle_min_rad, double increment_rad,
+                            const std::function<float(double)>& range_m) {
+  Sweep s;
+  for (int k = 0; k < scans; ++k) {
+    SweepScan scan;
+    scan.timestamp_s = 0.1 * k;
+    scan.servo_counts_start = scan.servo_counts_end = step_counts * k;
+    scan.servo_angle_start_rad = scan.servo_angle_end_rad =
+        step_counts * k * 2 * M_PI / 4096;
+    scan.angle_min_rad = angle_min_rad;
+    scan.angle_increment_rad = increment_rad;
+    for (int b = 0; b < beams; ++b) {
+      scan.ranges_m.push_back(range_m(scan.BeamAngle(b)));
+    }
+    s.scans.push_back(scan);
+  }
+  return s;
 }
 
 // One test's scratch directory (under the system temporary directory,

@@ -15,6 +15,7 @@ add_executable(mmcal
   calibrate.cc
   demo.cc
   simulate.cc
+  calibrate_single.cc
 )
 target_link_libraries(mmcal PRIVATE mmcal_solvers mmcal_datasets)
 # Default config paths (configs/...) resolve against the working directory,

@@ -76,7 +76,7 @@ double WrongColourShare(const Dataset& dataset, const MethodFigures& f,
                         int threads) {
   const DatasetTruth truth = ReadTruth(dataset.truth_file);
   const SceneConfig scene = LoadSceneConfig(dataset.info.scene_file, truth.rig);
-  const StereoRig rig = ReadStereoCalibrationYaml(stereo_yaml);
+  const StereoRig rig = ReadStereoRigFile(stereo_yaml);
   const PointCloud cloud = ReadPointCloud(f.coloured_cloud);
   const ScalarField* flag = cloud.FindScalar("flag");
   if (flag == nullptr) {

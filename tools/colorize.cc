@@ -47,25 +47,11 @@ namespace {
 static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float),
               "PointCloud::xyz must be packed x y z floats");
 
-// stereo.yaml of `mmcal calibrate-stereo` (format mmcal-stereo), or an
-// OpenCV stereo YAML (K1 D1 K2 D2 R T, calib/camera_io.h) recognised by
-// its "%YAML:1.0" directive or its !!opencv-matrix tags.
-bool IsOpenCvYaml(const std::string& path) {
-  const std::string bytes = ReadFileBytes(path);
-  return bytes.rfind("%YAML:", 0) == 0 ||
-         bytes.find("opencv-matrix") != std::string::npos;
-}
-
-StereoRig ReadStereoFile(const std::string& path) {
-  return IsOpenCvYaml(path) ? ReadOpenCvStereoYaml(path)
-                            : ReadStereoCalibrationYaml(path);
-}
-
 // The left intrinsics' fx fy cx cy covariance of an mmcal stereo.yaml
 // (its `uncertainty` block); false when there is none or it is not ok.
 bool LeftIntrinsicsCovariance(const std::string& path, Eigen::Matrix4d* cov,
                               std::string* why) {
-  if (IsOpenCvYaml(path)) {
+  if (IsOpenCvStereoYaml(path)) {
     *why = "an OpenCV stereo YAML has no covariance";
     return false;
   }
@@ -241,7 +227,7 @@ int RunColorize(int argc, char** argv) {
       throw InputError(out_path, "extension", ".ply or .pcd (XYZ is read-only)",
                        "'" + out_path + "'");
     }
-    const StereoRig rig = ReadStereoFile(stereo_path);
+    const StereoRig rig = ReadStereoRigFile(stereo_path);
     const ExtrinsicFile extrinsic = ReadExtrinsicYaml(extrinsic_path);
     const cv::Mat image = ReadColourImage(image_path);
     const CameraIntrinsics& left = rig.left;

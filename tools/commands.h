@@ -8,6 +8,7 @@ namespace mmcal {
 int RunCalibrate(int argc, char** argv);
 int RunCalibrateAxis(int argc, char** argv);
 int RunCalibrateExtrinsic(int argc, char** argv);
+int RunCalibrateExtrinsicSingle(int argc, char** argv);
 int RunCalibrateStereo(int argc, char** argv);
 int RunCloud(int argc, char** argv);
 int RunColorize(int argc, char** argv);

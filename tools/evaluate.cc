@@ -51,14 +51,6 @@ namespace {
 constexpr const char* kEvaluationFormatName = "mmcal-evaluation";
 constexpr int kEvaluationFormatVersion = 1;
 
-// stereo.yaml (mmcal-stereo) or an OpenCV stereo YAML (calib/camera_io.h).
-StereoRig ReadStereoFile(const std::string& path) {
-  const std::string bytes = ReadFileBytes(path);
-  const bool opencv = bytes.rfind("%YAML:", 0) == 0 ||
-                      bytes.find("opencv-matrix") != std::string::npos;
-  return opencv ? ReadOpenCvStereoYaml(path) : ReadStereoCalibrationYaml(path);
-}
-
 // The ref_from_cloud pose map of a YAML file (a transform file, or a
 // dataset's truth.yaml).
 Rigid3d ReadInitialTransform(const std::string& path) {
@@ -290,7 +282,7 @@ int RunEvaluate(int argc, char** argv) {
     std::optional<StereoRig> rig;
     std::optional<ExtrinsicFile> extrinsic;
     if (!png_path.empty()) {
-      rig = ReadStereoFile(stereo_path);
+      rig = ReadStereoRigFile(stereo_path);
       extrinsic = ReadExtrinsicYaml(extrinsic_path);
     }
     const PointCloud cloud = ReadPointCloud(cloud_path);

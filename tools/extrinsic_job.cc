@@ -131,7 +131,7 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
     }
     const auto start = std::chrono::steady_clock::now();
     const Dataset dataset = ReadDatasetLayout(options.dataset);
-    const StereoRig rig = ReadStereoCalibrationYaml(options.stereo);
+    const StereoRig rig = ReadStereoRigFile(options.stereo);
     const cv::Mat left = ReadColourImage(dataset.scene_left_image, rig.left,
                                          options.stereo, "left");
     const cv::Mat right = ReadColourImage(dataset.scene_right_image, rig.right,

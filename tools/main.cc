@@ -35,6 +35,9 @@ constexpr Command kCommands[] = {
     {"calibrate-extrinsic", mmcal::RunCalibrateExtrinsic,
      "calibrate the lidar-camera extrinsic from balls at a room corner "
      "(extrinsic.yaml)"},
+    {"calibrate-extrinsic-single", mmcal::RunCalibrateExtrinsicSingle,
+     "one camera's lidar extrinsic from many scenes of one sphere "
+     "(SphereCalib-style)"},
     {"cloud", mmcal::RunCloud,
      "build the 3D cloud of a sweep, paper mode or with axis.yaml (PLY/PCD)"},
     {"colorize", mmcal::RunColorize,
@@ -51,7 +54,7 @@ void PrintUsage(FILE* f) {
                "--help for its flags)\n\n"
                "commands:\n");
   for (const Command& c : kCommands)
-    std::fprintf(f, "  %-18s %s\n", c.name, c.summary);
+    std::fprintf(f, "  %-28s %s\n", c.name, c.summary);
 }
 
 }  // namespace
