@@ -86,8 +86,20 @@ ExtrinsicWall WallFacingSensor(const Plane3d& plane) {
 // The segmentation's own least-squares refit takes balls, mixed returns and
 // the corner's edges with it: tenths of a degree that a plane
 // correspondence, which pins the rotation, cannot absorb.
+//
+// Each point's range sigma is re-evaluated at the range where its beam meets
+// the current plane, not at its measured range (as the axis calibration
+// does, docs/axis-calibration.md): the Hokuyo's sigma grows with the range
+// (1 % of it beyond 1 m), so a sigma taken at the measured range gives the
+// returns that came back short the larger weights and pulls the plane
+// towards the sensor, by 2 r s^2 for a relative sigma s. With 4 returns
+// averaged (s = 0.5 %) on the lab's walls at 1.5-2.5 m that is 0.08-0.12
+// mm, and, as it grows with the range across the wall, a tilt of ~0.004 deg:
+// a bias 5 to 7 times the fit's own sigmas, which the plane correspondence
+// passed straight into the rotation (mean NEES 17 over 30 seeds).
 PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<double>& range_sigmas_m,
+                                const RangeNoiseModel& noise,
                                 const std::vector<int>& inliers,
                                 const Plane3d& initial,
                                 const std::vector<LidarSphere>& balls,
@@ -105,9 +117,18 @@ PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
         near_ball |= (p - b.sphere.centre).norm() < exclusion_m;
       }
       if (near_ball) continue;
-      const double cosine = std::abs(normal.dot(p.normalized()));
+      const double range_m = p.norm();
+      const Eigen::Vector3d ray = p / range_m;
+      const double cosine = std::abs(normal.dot(ray));
       if (cosine < 0.2) continue;  // beyond ~78 deg incidence
-      const double sigma = range_sigmas_m[i] * cosine;
+      // Where the beam meets the plane: n . (r_plane ray) + offset = 0.
+      const double plane_range_m = -offset / normal.dot(ray);
+      const double range_sigma_m = plane_range_m > 0 && noise.Sigma(range_m) > 0
+                                       ? range_sigmas_m[i] *
+                                             noise.Sigma(plane_range_m) /
+                                             noise.Sigma(range_m)
+                                       : range_sigmas_m[i];
+      const double sigma = range_sigma_m * cosine;
       if (round > 0 &&
           std::abs(normal.dot(p) + offset) > reject_k_sigma * sigma) {
         continue;
@@ -180,6 +201,12 @@ bool ExtrinsicPipelineOptions::Check(std::string* why) const {
     s << "min_balls_per_wall must be >= 1";
   } else if (!planes.Check(&sub)) {
     s << "planes: " << sub;
+  } else if (!(wall_angle_floor_sigma_rad >= 0) ||
+             !(wall_offset_floor_sigma_m >= 0)) {
+    s << "wall_angle_floor_sigma_rad and wall_offset_floor_sigma_m must be "
+         ">= 0";
+  } else if (!(camera_plane_variance_factor >= 1)) {
+    s << "camera_plane_variance_factor must be >= 1";
   } else if (!(plane_band_m > 0) || !(ball_exclusion_radii >= 1)) {
     s << "plane_band_m must be > 0 and ball_exclusion_radii >= 1";
   } else if (!config.Check(&sub)) {
@@ -335,13 +362,18 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     Plane3d initial;
     initial.normal = facing.normal_in_cloud;
     initial.offset_m = facing.offset_m;
-    const PlaneMeasurement refit = RefitLidarWall(
-        points_in_cloud, sigmas, segmented.inliers, initial, out.lidar.spheres,
+    PlaneMeasurement refit = RefitLidarWall(
+        points_in_cloud, sigmas, options.lidar.detection.noise,
+        segmented.inliers, initial, out.lidar.spheres,
         options.wall_ball_exclusion_radii * options.ball_radius_m,
         options.wall_reject_k_sigma);
     // The refit is oriented like the initial plane: towards the sensor.
     ExtrinsicWall wall = facing;
     if (refit.ok) {
+      const double a2 = std::pow(options.wall_angle_floor_sigma_rad, 2);
+      refit.covariance(0, 0) += a2;
+      refit.covariance(1, 1) += a2;
+      refit.covariance(2, 2) += std::pow(options.wall_offset_floor_sigma_m, 2);
       wall.normal_in_cloud = refit.normal_in_left;
       wall.offset_m = refit.offset_m;
     }
@@ -391,10 +423,12 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
       cp.wall = static_cast<int>(w);
       cp.normal_in_left = m.normal_in_left;
       cp.centroid_in_left = m.centroid_in_left;
-      cp.covariance =
-          lidar_walls[w].ok
-              ? CorrespondenceCovariance(m, lidar_walls[w], left_from_cloud)
-              : m.covariance;
+      PlaneMeasurement stereo = m;
+      stereo.covariance *= options.camera_plane_variance_factor;
+      cp.covariance = lidar_walls[w].ok
+                          ? CorrespondenceCovariance(stereo, lidar_walls[w],
+                                                     left_from_cloud)
+                          : stereo.covariance;
       problem.camera_planes.push_back(cp);
     }
   }

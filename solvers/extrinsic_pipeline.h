@@ -23,6 +23,7 @@
 // with the stage and the reason; nothing CHECK-fails on data.
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -52,8 +53,23 @@ struct ExtrinsicPipelineOptions {
   // radii of a ball, rejecting beyond wall_reject_k_sigma.
   double wall_ball_exclusion_radii = 3.0;
   double wall_reject_k_sigma = 3.0;
+  // Model error of a lidar wall refit, added in quadrature to its
+  // covariance (each normal angle, and the offset at its centroid): what
+  // the cloud's geometry leaves beyond the range noise (the axis
+  // calibration's error warps the cloud; a residual pull of the offset
+  // towards the sensor). Measured over 30 seeds of the lab against the true
+  // walls: errors of 0.0022-0.0028 deg RMS per angle and 0.06 mm in offset
+  // against noise-only sigmas of 0.0009-0.0016 deg and 0.015 mm
+  // (docs/extrinsic-calibration.md).
+  double wall_angle_floor_sigma_rad = 0.0022 * M_PI / 180.0;
+  double wall_offset_floor_sigma_m = 0.00006;
   bool measure_camera_planes = true;
   StereoPlanesOptions planes;
+  // The stereo planes' covariance is multiplied by this (a variance
+  // factor): their photometric covariance is 15-20 % optimistic in sigma
+  // (docs/stereo-planes.md) and 1.4-1.6 times in variance against the true
+  // walls over 30 seeds of the lab (docs/extrinsic-calibration.md).
+  double camera_plane_variance_factor = 1.5;
   double plane_band_m = 0.10;         // stereo points within this of the prior
   double ball_exclusion_radii = 2.0;  // image discs of this many radii
                                       // around the balls are not wall
@@ -85,10 +101,13 @@ struct ExtrinsicPipelineResult {
   SphereDetectionResult left, right;
   StereoSphereResult stereo;
   SphereMatchingResult matching;
-  std::vector<ExtrinsicBallSource> sources;     // parallel to problem.balls
-  std::vector<PlaneMeasurement> camera_planes;  // one per problem wall
+  std::vector<ExtrinsicBallSource> sources;  // parallel to problem.balls
+  // One per problem wall, as measured (without
+  // camera_plane_variance_factor; problem.camera_planes carry it).
+  std::vector<PlaneMeasurement> camera_planes;
   // The lidar's refit of each problem wall (cloud frame, despite the
-  // field names of PlaneMeasurement), with its covariance.
+  // field names of PlaneMeasurement), with its covariance (the wall floors
+  // of the options included).
   std::vector<PlaneMeasurement> lidar_walls;
   ExtrinsicProblem problem;
   ExtrinsicStages stages;
