@@ -69,7 +69,7 @@ ExtrinsicProblem MakeProblem(const LabTruth& lab, uint32_t seed,
                              std::vector<Eigen::Vector3d>* true_balls) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> normal(0.0, 1.0);
-  auto noise3 = [&](double sigma) {
+  auto noise3 = [&](double sigma) -> Eigen::Vector3d {
     return Eigen::Vector3d(normal(rng), normal(rng), normal(rng)) * sigma;
   };
   ExtrinsicProblem problem;
