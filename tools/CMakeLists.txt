@@ -5,6 +5,7 @@ add_executable(mmcal
   stereo_job.cc
   calibrate_stereo.cc
   lidar_job.cc
+  image_file.cc
   calibrate_axis.cc
   cloud.cc
   extrinsic_job.cc

@@ -53,6 +53,7 @@
 #include "solvers/single_camera_extrinsic.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
+#include "tools/image_file.h"
 
 namespace mmcal {
 namespace {
@@ -235,25 +236,9 @@ std::vector<Eigen::Vector3d> ReadCloud(const std::string& path) {
 }
 
 cv::Mat ReadImage(const std::string& path, const CameraIntrinsics& camera) {
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": cannot read the image: " + e.err);
-  }
-  if (image.empty()) {
-    throw InputError(path +
-                     ": cannot read the image (expected a PNG, JPEG, BMP or "
-                     "TIFF file)");
-  }
-  if (image.cols != camera.width || image.rows != camera.height) {
-    throw InputError(
-        path, "size",
-        std::to_string(camera.width) + "x" + std::to_string(camera.height) +
-            ", the size given in --camera",
-        std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-            " (intrinsics of another image size do not apply)");
-  }
+  const cv::Mat image = ReadColourImage(path);
+  RequireImageSize(image, path, camera, "the size given in --camera",
+                   "intrinsics of another image size do not apply");
   return image;
 }
 

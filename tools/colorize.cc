@@ -40,6 +40,7 @@
 #include "solvers/stereo_report.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
+#include "tools/image_file.h"
 
 namespace mmcal {
 namespace {
@@ -104,21 +105,6 @@ bool PoseCovariance(const ExtrinsicFile& extrinsic,
     for (int j = 0; j < 6; ++j)
       (*cov)(i, j) = report.covariance(index[i], index[j]);
   return true;
-}
-
-cv::Mat ReadColourImage(const std::string& path) {
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    throw InputError(path, "image", "a PNG, JPEG, BMP or TIFF image",
-                     "an unreadable file (" + e.err + ")");
-  }
-  if (image.empty()) {
-    throw InputError(path, "image", "a PNG, JPEG, BMP or TIFF image",
-                     "a file OpenCV cannot decode, or no such file");
-  }
-  return image;
 }
 
 PointCloud ToOutputCloud(const ColouredCloud& coloured) {

@@ -16,35 +16,11 @@
 #include "datasets/dataset_io.h"
 #include "solvers/axis_report.h"
 #include "solvers/stereo_report.h"
+#include "tools/image_file.h"
 #include "tools/lidar_job.h"
 
 namespace mmcal {
 namespace {
-
-cv::Mat ReadColourImage(const std::string& path, const CameraIntrinsics& camera,
-                        const std::string& stereo_yaml, const char* side) {
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": cannot read the image: " + e.err);
-  }
-  if (image.empty()) {
-    throw InputError(path +
-                     ": cannot read the image (expected a PNG, JPEG, "
-                     "BMP or TIFF file)");
-  }
-  if (image.cols != camera.width || image.rows != camera.height) {
-    throw InputError(
-        path, "size",
-        std::to_string(camera.width) + "x" + std::to_string(camera.height) +
-            ", the " + side + " camera's size in " + stereo_yaml,
-        std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-            " (calibrations from another image size do not "
-            "apply)");
-  }
-  return image;
-}
 
 std::string Mm(double m) {
   char b[32];
@@ -132,10 +108,15 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
     const auto start = std::chrono::steady_clock::now();
     const Dataset dataset = ReadDatasetLayout(options.dataset);
     const StereoRig rig = ReadStereoRigFile(options.stereo);
-    const cv::Mat left = ReadColourImage(dataset.scene_left_image, rig.left,
-                                         options.stereo, "left");
-    const cv::Mat right = ReadColourImage(dataset.scene_right_image, rig.right,
-                                          options.stereo, "right");
+    const cv::Mat left = ReadColourImage(dataset.scene_left_image);
+    const cv::Mat right = ReadColourImage(dataset.scene_right_image);
+    const std::string other_size =
+        "calibrations from another image size do not apply";
+    RequireImageSize(left, dataset.scene_left_image, rig.left,
+                     "the left camera's size in " + options.stereo, other_size);
+    RequireImageSize(right, dataset.scene_right_image, rig.right,
+                     "the right camera's size in " + options.stereo,
+                     other_size);
     CloudOptions cloud_options;
     if (options.axis.empty()) {
       cloud_options.paper_mode = true;
