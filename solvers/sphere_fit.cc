@@ -115,6 +115,29 @@ bool SphereFitOptions::Check(std::string* why) const {
   if (why) *why = s.str();
   return s.str().empty();
 }
+// The end of a usable fit: the centre's covariance (and the radius's sigma
+// when it is estimated), or not usable with the reason. Shared by the free
+// sphere fit and the ball-with-wall fit.
+template <typename Options, typename Result>
+void FinishWithCovariance(ceres::Problem* problem, double* centre,
+                          double* radius, const Options& options,
+                          Result* result) {
+  if (options.compute_covariance) {
+    result->covariance = CentreCovariance(
+        problem, centre, radius, options.estimate_radius,
+        CovarianceScale(options.covariance_scaling, result->variance_factor));
+    if (!result->covariance.ok) {
+      result->message = "covariance: " + result->covariance.message;
+      return;
+    }
+    result->centre_covariance_m2 =
+        result->covariance.covariance.template topLeftCorner<3, 3>();
+    if (options.estimate_radius)
+      result->radius_sigma_m = std::sqrt(result->covariance.covariance(3, 3));
+  }
+  result->usable = true;
+  result->message = "ok";
+}
 
 SphereFitResult FitSphereToPoints(const std::vector<Eigen::Vector3d>& points,
                                   const std::vector<double>& range_sigmas_m,
@@ -201,21 +224,7 @@ SphereFitResult FitSphereToPoints(const std::vector<Eigen::Vector3d>& points,
     result.message = "the fit diverged";
     return result;
   }
-  if (options.compute_covariance) {
-    result.covariance = CentreCovariance(
-        problem.get(), centre, radius, options.estimate_radius,
-        CovarianceScale(options.covariance_scaling, result.variance_factor));
-    if (!result.covariance.ok) {
-      result.message = "covariance: " + result.covariance.message;
-      return result;
-    }
-    result.centre_covariance_m2 =
-        result.covariance.covariance.topLeftCorner<3, 3>();
-    if (options.estimate_radius)
-      result.radius_sigma_m = std::sqrt(result.covariance.covariance(3, 3));
-  }
-  result.usable = true;
-  result.message = "ok";
+  FinishWithCovariance(problem.get(), centre, radius, options, &result);
   return result;
 }
 
@@ -611,21 +620,7 @@ BallWallFitResult FitBallWithWallFrom(
     result.message = reason.str();
     return result;
   }
-  if (options.compute_covariance) {
-    result.covariance = CentreCovariance(
-        problem.get(), centre, radius, options.estimate_radius,
-        CovarianceScale(options.covariance_scaling, result.variance_factor));
-    if (!result.covariance.ok) {
-      result.message = "covariance: " + result.covariance.message;
-      return result;
-    }
-    result.centre_covariance_m2 =
-        result.covariance.covariance.topLeftCorner<3, 3>();
-    if (options.estimate_radius)
-      result.radius_sigma_m = std::sqrt(result.covariance.covariance(3, 3));
-  }
-  result.usable = true;
-  result.message = "ok";
+  FinishWithCovariance(problem.get(), centre, radius, options, &result);
   return result;
 }
 
