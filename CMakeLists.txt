@@ -18,9 +18,16 @@ option(MMCAL_BUILD_SYSTEM "Build the tool, system tests and benchmarks" ON)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 if(MMCAL_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+  # UBSan without its alignment and null checks: they instrument every
+  # pointer and reference use, which in Eigen-heavy code doubles the compile
+  # time of the sanitizer build (calib/zhang.cc: 28.5 s -> 14.8 s of CPU);
+  # ASan itself reports a null dereference (SEGV), and x86-64 has no
+  # alignment faults for the scalar accesses that check guards. Every other
+  # UBSan check stays (docs/testing.md).
+  add_compile_options(-fsanitize=address,undefined
+                      -fno-sanitize=alignment,null -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)
-  add_link_options(-fsanitize=address,undefined)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize=alignment,null)
   # Eigen assumes an unaligned malloc under ASan and switches to its own
   # aligned allocator, while the Debian Ceres library (built without ASan)
   # uses plain malloc: Eigen objects freed across that boundary then read

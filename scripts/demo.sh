@@ -4,7 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > build-configure.log 2>&1 \
+source scripts/cmake_generator.sh
+cmake_generator_args build
+cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > build-configure.log 2>&1 \
   || { cat build-configure.log >&2; exit 1; }
 rm -f build-configure.log
 cmake --build build -j2 --target mmcal

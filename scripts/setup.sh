@@ -7,7 +7,7 @@
 set -euo pipefail
 
 PACKAGES=(
-  build-essential cmake pkg-config clang-format
+  build-essential cmake ninja-build pkg-config clang-format
   libceres-dev libeigen3-dev libsuitesparse-dev
   libgoogle-glog-dev libgflags-dev
   libopencv-dev libapriltag-dev libyaml-cpp-dev

@@ -5,24 +5,32 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh --tests
+source scripts/cmake_generator.sh
 JOBS=${JOBS:-2}
+START=$SECONDS
+phase() { echo "== $1 (at $((SECONDS - START)) s)"; }
 
-echo "== clang-format check"
+phase "clang-format check"
 files=$(git ls-files '*.h' '*.cc' 2>/dev/null || find calib residuals solvers tools datasets tests bench -name '*.h' -o -name '*.cc')
 clang-format --dry-run --Werror $files
 
-echo "== Release build and all tests"
+phase "Release build"
 # The benchmarks are measurement programs, not tests: CI leaves them out to
 # stay within its time budget (docs/benchmarks.md builds and runs them).
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > /dev/null
+cmake_generator_args build
+cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > /dev/null
 cmake --build build -j"$JOBS"
+phase "Release tests"
 ctest --test-dir build --output-on-failure -j"$JOBS"
 
-echo "== ASan+UBSan build of the unit tests"
+phase "ASan+UBSan build of the unit tests"
 # -O1 -g1 (line tables only): the sanitizers' reports keep file and line, and
 # it compiles faster than -O2 -g.
-cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMMCAL_SANITIZE=ON -DMMCAL_BUILD_SYSTEM=OFF \
+cmake_generator_args build-asan
+cmake -S . -B build-asan "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMMCAL_SANITIZE=ON -DMMCAL_BUILD_SYSTEM=OFF \
   -DMMCAL_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" > /dev/null
 cmake --build build-asan -j"$JOBS"
+phase "ASan+UBSan unit tests"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan -L unit --output-on-failure -j"$JOBS"
+phase "done"
