@@ -1,5 +1,5 @@
 # mmcal: calibration and bundle adjustment for a rotating-2D-lidar + stereo rig.
-cmake_minimum_required(VERSION 3.16)
+cmake_minimum_required(VERSION 3.18)
 project(mmcal VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
@@ -15,8 +15,18 @@ option(MMCAL_BUILD_BENCH "Build the benchmarks in bench/" ON)
 # OFF builds the libraries and their unit tests only (the sanitizer build in
 # CI): no tools/, no tests/ and no test registered with LABEL system.
 option(MMCAL_BUILD_SYSTEM "Build the tool, system tests and benchmarks" ON)
+# OFF leaves out the unit tests (label unit): CI's Release build, whose unit
+# tests run in the sanitizer build instead (docs/testing.md).
+option(MMCAL_BUILD_UNIT_TESTS "Build the unit tests" ON)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# gold (part of binutils) links the ~60 test executables about twice as
+# fast as the default ld.bfd (docs/testing.md).
+include(CheckLinkerFlag)
+check_linker_flag(CXX "-fuse-ld=gold" MMCAL_LINKER_GOLD)
+if(MMCAL_LINKER_GOLD)
+  add_link_options(-fuse-ld=gold)
+endif()
 if(MMCAL_SANITIZE)
   # UBSan without its alignment and null checks: they instrument every
   # pointer and reference use, which in Eigen-heavy code doubles the compile
@@ -55,6 +65,9 @@ include(GoogleTest)
 function(mmcal_add_test name)
   cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
   if(NOT MMCAL_BUILD_SYSTEM AND "${ARG_LABEL}" STREQUAL "system")
+    return()
+  endif()
+  if(NOT MMCAL_BUILD_UNIT_TESTS AND NOT ARG_LABEL)
     return()
   endif()
   add_executable(${name} ${ARG_SOURCES})

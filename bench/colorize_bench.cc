@@ -44,7 +44,7 @@
 
 #include "calib/colorizer.h"
 #include "calib/input_error.h"
-#include "datasets/parallel.h"
+#include "calib/parallel.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene.h"
 #include "datasets/scene_config.h"

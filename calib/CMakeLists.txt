@@ -2,6 +2,7 @@ add_library(mmcal_calib
   atomic_file.cc
   camera_io.cc
   camera_model.cc
+  eigen_solvers.cc
   rigid.cc
   target.cc
   target_detector.cc

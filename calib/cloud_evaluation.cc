@@ -3,14 +3,11 @@
 #include "calib/cloud_evaluation.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <ctime>
-#include <exception>
 #include <limits>
 #include <sstream>
-#include <thread>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
@@ -18,6 +15,7 @@
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "calib/parallel.h"
 
 namespace mmcal {
 namespace {
@@ -43,68 +41,6 @@ class Stopwatch {
   std::clock_t cpu_;
 };
 
-int Threads(int num_threads) {
-  return num_threads > 0
-             ? num_threads
-             : std::max(1,
-                        static_cast<int>(std::thread::hardware_concurrency()));
-}
-
-// body(begin, end) over fixed chunks of [0, n) on `threads` threads (the
-// same helper as in registration.cc; calib/ has no shared parallel loop).
-template <typename Body>
-void ParallelChunks(int64_t n, int threads, const Body& body) {
-  constexpr int64_t kChunk = 2048;
-  const int64_t chunks = (n + kChunk - 1) / kChunk;
-  threads = static_cast<int>(
-      std::max<int64_t>(1, std::min<int64_t>(threads, chunks)));
-  if (threads == 1) {
-    for (int64_t c = 0; c < chunks; ++c)
-      body(c * kChunk, std::min(n, (c + 1) * kChunk));
-    return;
-  }
-  std::atomic<int64_t> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  auto work = [&]() {
-    for (int64_t c = next++; c < chunks && !failed; c = next++) {
-      try {
-        body(c * kChunk, std::min(n, (c + 1) * kChunk));
-      } catch (...) {
-        if (!failed.exchange(true)) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-// A seeded subset of `wanted` entries of `from` (all when it has fewer).
-std::vector<int> Sample(const std::vector<int>& from, int wanted,
-                        uint64_t seed) {
-  if (wanted <= 0 || static_cast<size_t>(wanted) >= from.size()) return from;
-  std::vector<int> all = from;
-  uint64_t state = seed;
-  for (int i = 0; i < wanted; ++i) {
-    state = SplitMix64(state);
-    const size_t j =
-        i + static_cast<size_t>(state % static_cast<uint64_t>(all.size() - i));
-    std::swap(all[i], all[j]);
-  }
-  all.resize(wanted);
-  std::sort(all.begin(), all.end());
-  return all;
-}
-
 std::vector<int> Iota(int n) {
   std::vector<int> v(n);
   for (int i = 0; i < n; ++i) v[i] = i;
@@ -123,7 +59,8 @@ double Percentile(std::vector<double>* v, double p) {
 // The robust extent (1-99 % box diagonal) and median spacing of a sample.
 void ExtentAndSpacing(const KdTree3d& tree, int samples, uint64_t seed,
                       double* extent, double* spacing) {
-  const std::vector<int> picked = Sample(Iota(tree.size()), samples, seed);
+  const std::vector<int> picked =
+      SeededSubset(Iota(tree.size()), samples, seed);
   double diag_sq = 0;
   for (int k = 0; k < 3; ++k) {
     std::vector<double> c;
@@ -304,7 +241,7 @@ SurfaceDensity ComputeSurfaceDensity(const KdTree3d& tree,
   out.region_points = static_cast<int64_t>(region.size());
   if (region.empty()) return out;
   const std::vector<int> picked =
-      Sample(region, options.density_samples, options.seed);
+      SeededSubset(region, options.density_samples, options.seed);
   const double r = options.density_radius_m;
   const double h = options.density_half_thickness_m;
   const double query_radius =
@@ -314,8 +251,8 @@ SurfaceDensity ComputeSurfaceDensity(const KdTree3d& tree,
   std::vector<int> counts(picked.size(), 0);
   const auto& pts = tree.points();
   ParallelChunks(
-      static_cast<int64_t>(picked.size()), Threads(options.num_threads),
-      [&](int64_t begin, int64_t end) {
+      static_cast<int64_t>(picked.size()),
+      ResolveThreadCount(options.num_threads), [&](int64_t begin, int64_t end) {
         std::vector<double> d2;
         std::vector<int> for_plane;
         for (int64_t k = begin; k < end; ++k) {
@@ -394,7 +331,7 @@ CloudEvaluation EvaluateCloudImpl(
   std::string why;
   CHECK(options.Check(&why)) << why;
   if (include != nullptr) CHECK_EQ(include->size(), cloud.size());
-  const int threads = Threads(options.num_threads);
+  const int threads = ResolveThreadCount(options.num_threads);
   CloudEvaluation ev;
   ev.ref_from_cloud = ref_from_cloud;
   ev.points = static_cast<int64_t>(cloud.size());

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <random>
 #include <string>
 #include <vector>
@@ -26,6 +27,7 @@
 #include <gtest/gtest.h>
 
 #include "calib/camera_model.h"
+#include "calib/eigen_solvers.h"
 #include "calib/rigid.h"
 #include "datasets/scene.h"
 
@@ -600,6 +602,52 @@ TEST(Colorizer, SamplingIsBilinearOrNearestAsAsked) {
   EXPECT_EQ(nn.rgb[8], 120);
 }
 
+// The AVX2 build of the passes (gathers, 8 floats an instruction) and the
+// x86-64 baseline build give the same bits: flags, colours and sigmas, in
+// full and nearest-pixel modes, over blocks and their tails (10,007
+// points: 39 blocks of 256 and a tail of 23 on one thread).
+TEST(Colorizer, Avx2AndBaselineBuildsGiveTheSameBits) {
+  const CameraIntrinsics camera = TestCamera();
+  cv::Mat image(camera.height, camera.width, CV_8UC3);
+  cv::RNG(7).fill(image, cv::RNG::UNIFORM, 0, 256);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> lateral(-1.5, 1.5), depth(0.5, 4.0);
+  std::vector<Eigen::Vector3d> points(10007);
+  for (Eigen::Vector3d& p : points) {
+    const double z = depth(rng);
+    p = Eigen::Vector3d(lateral(rng) * z / 2, lateral(rng) * z / 3, z);
+  }
+  Eigen::Matrix<double, 6, 6> pose = Eigen::Matrix<double, 6, 6>::Zero();
+  pose.diagonal() << 1e-6, 1e-6, 1e-6, 1e-5, 1e-5, 1e-5;
+  const ProjectionCovariance cov = ProjectionCovariance::FromPoseAndIntrinsics(
+      pose, Eigen::Vector4d(1, 1, 0.5, 0.5).asDiagonal());
+  for (bool bilinear : {true, false}) {
+    ColorizeOptions o;
+    o.bilinear = bilinear;
+    o.num_threads = 1;
+    ColorizeOptions baseline = o;
+    baseline.use_avx2 = false;
+    const ColouredCloud a =
+        ColorizeCloud(points, image, camera, Rigid3d(), o, &cov);
+    const ColouredCloud b =
+        ColorizeCloud(points, image, camera, Rigid3d(), baseline, &cov);
+    int64_t coloured = 0, occluded = 0;
+    for (uint8_t f : a.flag) {
+      coloured += f == static_cast<uint8_t>(ColourFlag::kColoured);
+      occluded += f == static_cast<uint8_t>(ColourFlag::kOccluded);
+    }
+    // Both kinds are present, so both paths are exercised.
+    EXPECT_GT(coloured, 1000) << "bilinear " << bilinear;
+    EXPECT_GT(occluded, 100) << "bilinear " << bilinear;
+    EXPECT_EQ(a.flag, b.flag) << "bilinear " << bilinear;
+    EXPECT_EQ(a.rgb, b.rgb) << "bilinear " << bilinear;
+    ASSERT_EQ(a.sigma_px.size(), b.sigma_px.size());
+    EXPECT_EQ(0, std::memcmp(a.sigma_px.data(), b.sigma_px.data(),
+                             a.sigma_px.size() * sizeof(float)))
+        << "bilinear " << bilinear;
+  }
+}
+
 TEST(Colorizer, BehindInvalidAndOutOfViewFlags) {
   const CameraIntrinsics camera = TestCamera();
   cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar(1, 2, 3));
@@ -803,9 +851,7 @@ TEST(Colorizer, SigmaMatchesMonteCarloOfPoseAndIntrinsics) {
     const Eigen::Matrix2d c =
         (sum2[i] - kSamples * mean * mean.transpose()) / (kSamples - 1);
     const double sigma_mc =
-        std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c)
-                      .eigenvalues()
-                      .maxCoeff());
+        std::sqrt(SymmetricEigen<Eigen::Matrix2d>(c).eigenvalues().maxCoeff());
     const double rel = out.sigma_px[i] / sigma_mc - 1.0;
     worst = std::max(worst, std::abs(rel));
     EXPECT_NEAR(out.sigma_px[i], sigma_mc, kSigmaRelativeTolerance * sigma_mc)

@@ -7,6 +7,8 @@
 #include <Eigen/SVD>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
+
 namespace mmcal {
 namespace {
 
@@ -20,7 +22,8 @@ Eigen::Vector3d SpreadSingularValues(const std::vector<Eigen::Vector3d>& p,
     scatter += w[i] * d * d.transpose();
   }
   // Eigenvalues of the scatter are the squared singular values.
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig =
+      SymmetricEigen<Eigen::Matrix3d>(scatter);
   const Eigen::Vector3d ev = eig.eigenvalues().cwiseMax(0.0);  // ascending
   return Eigen::Vector3d(std::sqrt(ev(2)), std::sqrt(ev(1)), std::sqrt(ev(0)));
 }
@@ -150,7 +153,8 @@ HornResult AbsoluteOrientation(const std::vector<Eigen::Vector3d>& points_in_a,
     sum_b2 += w[i] * b.squaredNorm();
   }
   const Eigen::Matrix4d big_n = HornMatrix(m);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(big_n);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig =
+      SymmetricEigen<Eigen::Matrix4d>(big_n);
   const Eigen::Vector4d ev = eig.eigenvalues();  // ascending
   result.n_eigenvalues = Eigen::Vector4d(ev(3), ev(2), ev(1), ev(0));
   const double magnitude = ev.cwiseAbs().maxCoeff();

@@ -13,6 +13,7 @@
 #include <Eigen/Eigenvalues>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
 #include "calib/kdtree.h"
 
 namespace mmcal {
@@ -150,7 +151,8 @@ Plane3d FitPlane(const std::vector<Eigen::Vector3d>& points,
     const Eigen::Vector3d d = points[i] - centroid;
     scatter.noalias() += d * d.transpose();
   }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig =
+      SymmetricEigen<Eigen::Matrix3d>(scatter);
   plane.normal = eig.eigenvectors().col(0).normalized();  // smallest
   plane.offset_m = -plane.normal.dot(centroid);
   if (plane.offset_m < 0) {

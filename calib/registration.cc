@@ -3,83 +3,21 @@
 #include "calib/registration.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <exception>
+#include <numeric>
 #include <sstream>
-#include <thread>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
+#include "calib/parallel.h"
+
 namespace mmcal {
 namespace {
-
-int Threads(int num_threads) {
-  return num_threads > 0
-             ? num_threads
-             : std::max(1,
-                        static_cast<int>(std::thread::hardware_concurrency()));
-}
-
-// body(begin, end) over fixed chunks of [0, n) on `threads` threads; the
-// chunking does not depend on the thread count. Rethrows the first
-// exception after all threads joined.
-template <typename Body>
-void ParallelChunks(int64_t n, int threads, const Body& body) {
-  constexpr int64_t kChunk = 2048;
-  const int64_t chunks = (n + kChunk - 1) / kChunk;
-  threads = static_cast<int>(
-      std::max<int64_t>(1, std::min<int64_t>(threads, chunks)));
-  if (threads == 1) {
-    for (int64_t c = 0; c < chunks; ++c)
-      body(c * kChunk, std::min(n, (c + 1) * kChunk));
-    return;
-  }
-  std::atomic<int64_t> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  auto work = [&]() {
-    for (int64_t c = next++; c < chunks && !failed; c = next++) {
-      try {
-        body(c * kChunk, std::min(n, (c + 1) * kChunk));
-      } catch (...) {
-        if (!failed.exchange(true)) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-// A seeded subset of `wanted` of [0, n) in increasing order (partial
-// Fisher-Yates with SplitMix64, the same on every platform).
-std::vector<int> SampleIndices(int n, int wanted, uint64_t seed) {
-  std::vector<int> all(n);
-  for (int i = 0; i < n; ++i) all[i] = i;
-  if (wanted <= 0 || wanted >= n) return all;
-  uint64_t state = seed;
-  for (int i = 0; i < wanted; ++i) {
-    state = SplitMix64(state);
-    const int j = i + static_cast<int>(state % static_cast<uint64_t>(n - i));
-    std::swap(all[i], all[j]);
-  }
-  all.resize(wanted);
-  std::sort(all.begin(), all.end());
-  return all;
-}
 
 // The correspondences of one iteration.
 struct Correspondences {
@@ -290,7 +228,7 @@ void RegistrationTarget::EnsurePlanes(const std::vector<int>& indices,
     todo.push_back(i);
   }
   ParallelChunks(
-      static_cast<int64_t>(todo.size()), Threads(threads),
+      static_cast<int64_t>(todo.size()), ResolveThreadCount(threads),
       [&](int64_t begin, int64_t end) {
         for (int64_t k = begin; k < end; ++k) {
           const int i = todo[k];
@@ -386,7 +324,7 @@ IcpSummary RegisterPointToPlane(
   std::string why;
   CHECK(options.Check(&why)) << why;
   CHECK(target != nullptr);
-  const int threads = Threads(options.num_threads);
+  const int threads = ResolveThreadCount(options.num_threads);
   IcpSummary summary;
   summary.target_from_source = initial_target_from_source;
   auto finish = [&]() {
@@ -401,9 +339,10 @@ IcpSummary RegisterPointToPlane(
                                                : "the target cloud is empty";
     return finish();
   }
+  std::vector<int> all(points_in_source.size());
+  std::iota(all.begin(), all.end(), 0);
   const std::vector<int> picked =
-      SampleIndices(static_cast<int>(points_in_source.size()),
-                    options.max_source_points, options.seed);
+      SeededSubset(std::move(all), options.max_source_points, options.seed);
   std::vector<Eigen::Vector3d> samples;
   samples.reserve(picked.size());
   for (int i : picked) samples.push_back(points_in_source[i]);
@@ -461,7 +400,8 @@ IcpSummary RegisterPointToPlane(
         h.noalias() += w * j * j.transpose();
         g.noalias() += w * r * j;
       }
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(h);
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig =
+          SymmetricEigen<Eigen::Matrix<double, 6, 6>>(h);
       const double lmin = eig.eigenvalues()[0], lmax = eig.eigenvalues()[5];
       if (!(lmax > 0) || lmin < options.min_eigenvalue_ratio * lmax) {
         const Eigen::Matrix<double, 6, 1> weak = eig.eigenvectors().col(0);

@@ -6,6 +6,8 @@
 #include <Eigen/Eigenvalues>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
+
 namespace mmcal {
 
 Eigen::Matrix4d Rigid3d::ToMatrix() const {
@@ -80,7 +82,8 @@ Eigen::Quaterniond AverageQuaternions(
     const Eigen::Vector4d v = q.normalized().coeffs();
     m += v * v.transpose();
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> solver(m);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> solver =
+      SymmetricEigen<Eigen::Matrix4d>(m);
   const Eigen::Vector4d top = solver.eigenvectors().col(3);
   Eigen::Quaterniond mean(top(3), top(0), top(1), top(2));
   return mean.normalized();

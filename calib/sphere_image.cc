@@ -13,6 +13,8 @@
 #include <glog/logging.h>
 #include <opencv2/imgproc.hpp>
 
+#include "calib/eigen_solvers.h"
+
 namespace mmcal {
 namespace {
 
@@ -190,7 +192,8 @@ std::optional<Ellipse2d> EllipseFromConic(const Eigen::Matrix3d& conic) {
   const double f_centre = c(2, 2) + c.block<2, 1>(0, 2).dot(centre);
   if (!(std::abs(f_centre) > 0.0)) return std::nullopt;
   const Eigen::Matrix2d mn = m / (-f_centre);  // (p - c)^T mn (p - c) = 1
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(mn);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es =
+      SymmetricEigen<Eigen::Matrix2d>(mn);
   const Eigen::Vector2d lambda = es.eigenvalues();  // ascending
   if (!(lambda[0] > 0.0)) return std::nullopt;      // not an ellipse
   Ellipse2d e;
@@ -263,7 +266,8 @@ std::optional<Eigen::Matrix3d> AlgebraicConic(
     a.row(r) = DesignRow(n.Apply(pts[idx[r]].q)).transpose();
   }
   Eigen::Matrix<double, 6, 6> ata = a.transpose() * a;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(ata);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es =
+      SymmetricEigen<Eigen::Matrix<double, 6, 6>>(ata);
   const Eigen::Matrix<double, 6, 1> k = es.eigenvectors().col(0);
   const Eigen::Matrix3d t = n.T();
   return Eigen::Matrix3d(t.transpose() * ConicMatrix(k) * t);
@@ -332,7 +336,8 @@ std::optional<Eigen::Vector3d> ConeFromConic(const Eigen::Matrix3d& conic_q,
   const Eigen::Matrix3d k = camera.K();
   Eigen::Matrix3d cn = k.transpose() * conic_q * k;
   cn = 0.5 * (cn + cn.transpose());
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cn);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es =
+      SymmetricEigen<Eigen::Matrix3d>(cn);
   Eigen::Vector3d l = es.eigenvalues();
   Eigen::Matrix3d v = es.eigenvectors();
   const int positives = (l.array() > 0.0).count();
@@ -630,7 +635,8 @@ std::optional<Eigen::Vector3d> RansacCone(const std::vector<PreparedPoint>& pts,
     }
     Eigen::Matrix<double, 5, 6> a;
     for (int k = 0; k < 5; ++k) a.row(k) = DesignRow(nrm.Apply(pts[s[k]].q));
-    Eigen::JacobiSVD<Eigen::Matrix<double, 5, 6>> svd(a, Eigen::ComputeFullV);
+    Eigen::JacobiSVD<Eigen::Matrix<double, 5, 6>> svd =
+        JacobiSvd<Eigen::Matrix<double, 5, 6>>(a, Eigen::ComputeFullV);
     const Eigen::Matrix<double, 6, 1> k6 = svd.matrixV().col(5);
     const Eigen::Matrix3d c = t.transpose() * ConicMatrix(k6) * t;
     const auto e = EllipseFromConic(c);

@@ -11,6 +11,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "calib/eigen_solvers.h"
 #include "calib/input_error.h"
 
 namespace mmcal {
@@ -400,8 +401,8 @@ PlaneMeasurement FitCandidates(const StereoPointCloud& cloud,
   m.covariance(1, 1) += floor_angle2;
   m.covariance(2, 2) +=
       options.systematic_offset_sigma_m * options.systematic_offset_sigma_m;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles(
-      m.covariance.topLeftCorner<2, 2>());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles =
+      SymmetricEigen<Eigen::Matrix2d>(m.covariance.topLeftCorner<2, 2>());
   m.angle_sigma_rad = std::sqrt(std::max(0.0, angles.eigenvalues()(1)));
   m.offset_sigma_m = std::sqrt(m.covariance(2, 2));
   // The inliers sit on the rectified grid every point_stride_px pixels,
@@ -657,7 +658,8 @@ PlaneMeasurement FitPlaneWeighted(const std::vector<Eigen::Vector3d>& points,
     const Eigen::Vector3d q = points[i] - centroid;
     scatter.noalias() += q * q.transpose() / (sigmas_m[i] * sigmas_m[i]);
   }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig =
+      SymmetricEigen<Eigen::Matrix3d>(scatter);
   const Eigen::Vector3d lambda = eig.eigenvalues();
   if (!(lambda(1) > 1e-9 * lambda(2))) {
     return Failed("", "the points are collinear: no plane");
@@ -694,8 +696,8 @@ PlaneMeasurement FitPlaneWeighted(const std::vector<Eigen::Vector3d>& points,
       correlation_factor *
       (inflate_by_variance_factor ? std::max(1.0, m.variance_factor) : 1.0);
   m.covariance = information.inverse() * m.covariance_inflation;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles(
-      m.covariance.topLeftCorner<2, 2>());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles =
+      SymmetricEigen<Eigen::Matrix2d>(m.covariance.topLeftCorner<2, 2>());
   m.angle_sigma_rad = std::sqrt(std::max(0.0, angles.eigenvalues()(1)));
   m.offset_sigma_m = std::sqrt(m.covariance(2, 2));
   return m;
@@ -1214,8 +1216,9 @@ PlaneMeasurement RefinePlanePhotometric(
       }
     }
     const Eigen::MatrixXd sandwich = h_inverse * meat * h_inverse.transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> check(
-        0.5 * (sandwich + sandwich.transpose()));
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> check =
+        SymmetricEigen<Eigen::MatrixXd>(0.5 *
+                                        (sandwich + sandwich.transpose()));
     if (check.eigenvalues().minCoeff() > 0) {
       hac_factor = sandwich(2, 2) / covariance(2, 2);  // reported only
       covariance = 0.5 * (sandwich + sandwich.transpose());
@@ -1273,8 +1276,8 @@ PlaneMeasurement RefinePlanePhotometric(
   // extra patch factor.
   m.correlation_factor = hac_factor * correlation_factor;
   m.covariance_inflation = m.correlation_factor;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles(
-      m.covariance.topLeftCorner<2, 2>());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles =
+      SymmetricEigen<Eigen::Matrix2d>(m.covariance.topLeftCorner<2, 2>());
   m.angle_sigma_rad = std::sqrt(std::max(0.0, angles.eigenvalues()(1)));
   m.offset_sigma_m = std::sqrt(m.covariance(2, 2));
   m.photometric_rms = std::sqrt(sum_e2 / inliers);

@@ -18,6 +18,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "calib/eigen_solvers.h"
+
 extern "C" {
 #include <apriltag/apriltag.h>
 #include <apriltag/tag36h11.h>
@@ -494,7 +496,8 @@ XFit FitXJunction(const std::vector<WindowPixel>& pixels,
     const double variance = cost / (n - kXParams);
     const Eigen::Matrix2d cov =
         variance * jtj.ldlt().solve(XMatrix::Identity()).topLeftCorner<2, 2>();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig =
+        SymmetricEigen<Eigen::Matrix2d>(cov);
     fit.corner_sigma_px = std::sqrt(std::max(0.0, eig.eigenvalues()[1]));
   } else {
     fit.corner_sigma_px = std::numeric_limits<double>::infinity();
@@ -1011,7 +1014,8 @@ Line2 FitLine(const std::vector<Eigen::Vector2d>& points) {
   mean /= static_cast<double>(points.size());
   Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
   for (const auto& p : points) scatter += (p - mean) * (p - mean).transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(scatter);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig =
+      SymmetricEigen<Eigen::Matrix2d>(scatter);
   return {mean, eig.eigenvectors().col(1)};  // largest eigenvalue
 }
 

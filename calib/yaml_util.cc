@@ -11,6 +11,7 @@
 
 #include <Eigen/SVD>
 
+#include "calib/eigen_solvers.h"
 #include "calib/input_error.h"
 
 namespace mmcal {
@@ -275,8 +276,8 @@ Eigen::Quaterniond ReadRotation(const YamlMapReader& map, bool required) {
     map.Fail(key, want.str(), got.str());
   }
   // Nearest rotation (polar decomposition by SVD).
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(
-      m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd =
+      JacobiSvd<Eigen::Matrix3d>(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
   return Eigen::Quaterniond(svd.matrixU() * svd.matrixV().transpose())
       .normalized();
 }
@@ -310,12 +311,29 @@ void EmitVector(YAML::Emitter& out, const Eigen::Vector3d& v) {
       << YAML::EndSeq;
 }
 
-void EmitPose(YAML::Emitter& out, const Rigid3d& b_from_a) {
-  out << YAML::BeginMap;
+void EmitPoseKeys(YAML::Emitter& out, const Rigid3d& b_from_a,
+                  const PoseKeys& keys) {
   out << YAML::Key << "rotation_vector_rad" << YAML::Value;
   EmitVector(out, QuaternionToRotationVector(b_from_a.rotation));
+  if (keys.quaternion) {
+    const Eigen::Quaterniond& q = b_from_a.rotation;
+    out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow
+        << YAML::BeginSeq << q.x() << q.y() << q.z() << q.w() << YAML::EndSeq;
+  }
+  if (keys.rotation_matrix) {
+    const Eigen::Matrix3d r = b_from_a.rotation.toRotationMatrix();
+    out << YAML::Key << "rotation_matrix" << YAML::Value << YAML::BeginSeq;
+    for (int i = 0; i < 3; ++i) EmitVector(out, r.row(i).transpose());
+    out << YAML::EndSeq;
+  }
   out << YAML::Key << "translation_m" << YAML::Value;
   EmitVector(out, b_from_a.translation);
+}
+
+void EmitPose(YAML::Emitter& out, const Rigid3d& b_from_a,
+              const PoseKeys& keys) {
+  out << YAML::BeginMap;
+  EmitPoseKeys(out, b_from_a, keys);
   out << YAML::EndMap;
 }
 

@@ -163,6 +163,17 @@ Eigen::Vector3d ReadUnitVector(const YamlMapReader& map,
 // pose map {rotation_vector_rad, translation_m}. Set the emitter's double
 // precision to 17 for exact round trips.
 void EmitVector(YAML::Emitter& out, const Eigen::Vector3d& v);
-void EmitPose(YAML::Emitter& out, const Rigid3d& b_from_a);
+// The redundant forms a pose map may add for other readers (ReadPose takes
+// either rotation key alone): quaternion_xyzw after rotation_vector_rad,
+// then rotation_matrix (3 rows).
+struct PoseKeys {
+  bool quaternion = false;
+  bool rotation_matrix = false;
+};
+void EmitPose(YAML::Emitter& out, const Rigid3d& b_from_a,
+              const PoseKeys& keys = {});
+// The same keys into a map the caller has begun (and may add to).
+void EmitPoseKeys(YAML::Emitter& out, const Rigid3d& b_from_a,
+                  const PoseKeys& keys = {});
 
 }  // namespace mmcal

@@ -6,6 +6,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include "calib/eigen_solvers.h"
+
 namespace mmcal {
 namespace {
 
@@ -55,7 +57,8 @@ std::optional<Eigen::Matrix3d> ZhangIntrinsics(
     a.row(2 * k + 1) = V(h, 0, 0) - V(h, 1, 1);
   }
   a.row(a.rows() - 1) << 0, 1, 0, 0, 0, 0;  // zero skew: B12 = 0
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd =
+      JacobiSvd<Eigen::MatrixXd>(a, Eigen::ComputeFullV);
   const Eigen::Matrix<double, 6, 1> b = svd.matrixV().col(5);
   const double b11 = b(0), b12 = b(1), b22 = b(2), b13 = b(3), b23 = b(4),
                b33 = b(5);

@@ -24,15 +24,6 @@ namespace {
 // Accuracy required of the detected corners against camera.Project of the
 // true corner position.
 constexpr double kDistortedChessboardRmsTolerancePx = 0.1;
-// A 1280 x 720 distorted image must render in well under 2 s on one core
-// (~0.25 s measured in Release). Asserted in optimised builds without the
-// sanitizers only; other builds print the time.
-constexpr double kMaxRenderTimeS = 2.0;
-#if defined(__OPTIMIZE__) && !defined(__SANITIZE_ADDRESS__)
-constexpr bool kAssertRenderTime = true;
-#else
-constexpr bool kAssertRenderTime = false;
-#endif
 
 // The paper's left camera with the monotonic lens of seed-method.md.
 CameraIntrinsics DistortedCamera() {
@@ -79,9 +70,6 @@ TEST(RenderBoardImage, DistortedChessboardIsDetectedAtTheTrueProjection) {
   ASSERT_EQ(image.type(), CV_8UC1);
   ASSERT_EQ(image.cols, camera.width);
   ASSERT_EQ(image.rows, camera.height);
-  if (kAssertRenderTime) {
-    EXPECT_LT(render_s, kMaxRenderTimeS);
-  }
 
   const CornerObservations obs = DetectTarget(target, image);
   ASSERT_EQ(static_cast<int>(obs.size()), target.NumCorners());

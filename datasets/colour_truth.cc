@@ -6,7 +6,7 @@
 
 #include <glog/logging.h>
 
-#include "datasets/parallel.h"
+#include "calib/parallel.h"
 #include "datasets/reference_cloud.h"
 
 namespace mmcal {

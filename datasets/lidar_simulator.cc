@@ -13,7 +13,7 @@
 
 #include <glog/logging.h>
 
-#include "datasets/parallel.h"
+#include "calib/parallel.h"
 
 namespace mmcal {
 namespace {

@@ -16,8 +16,8 @@
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "calib/parallel.h"
 #include "calib/point_cloud_io.h"
-#include "datasets/parallel.h"
 
 namespace mmcal {
 namespace {

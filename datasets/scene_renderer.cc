@@ -20,8 +20,8 @@
 #include <Eigen/Geometry>
 #include <glog/logging.h>
 
+#include "calib/parallel.h"
 #include "datasets/lens_rays.h"
-#include "datasets/parallel.h"
 
 namespace mmcal {
 namespace {

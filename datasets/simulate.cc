@@ -20,10 +20,10 @@
 
 #include "calib/atomic_file.h"
 #include "calib/input_error.h"
+#include "calib/parallel.h"
 #include "calib/sweep.h"
 #include "calib/target.h"
 #include "datasets/dataset_io.h"
-#include "datasets/parallel.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/truth.h"

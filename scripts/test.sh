@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command (README; .ci/run calls it): installs what is missing,
-# checks formatting, builds in Release and runs every test, then builds the
-# unit tests with AddressSanitizer + UndefinedBehaviorSanitizer and runs them.
+# checks formatting, builds the tool and the system tests in Release and runs
+# them, then builds the unit tests with AddressSanitizer +
+# UndefinedBehaviorSanitizer and runs them (docs/testing.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh --tests
@@ -15,10 +16,13 @@ files=$(git ls-files '*.h' '*.cc' 2>/dev/null || find calib residuals solvers to
 clang-format --dry-run --Werror $files
 
 phase "Release build"
-# The benchmarks are measurement programs, not tests: CI leaves them out to
-# stay within its time budget (docs/benchmarks.md builds and runs them).
+# The tool and the system tests. The benchmarks are measurement programs,
+# not tests (docs/benchmarks.md builds and runs them); the unit tests are
+# built and run once, in the sanitizer build below (docs/testing.md: CI's
+# 25-minute budget on 2 cores).
 cmake_generator_args build
-cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > /dev/null
+cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF \
+  -DMMCAL_BUILD_UNIT_TESTS=OFF > /dev/null
 cmake --build build -j"$JOBS"
 phase "Release tests"
 ctest --test-dir build --output-on-failure -j"$JOBS"

@@ -22,6 +22,7 @@
 #include <ceres/sphere_manifold.h>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
 #include "calib/kdtree.h"
 
 namespace mmcal {
@@ -378,7 +379,8 @@ class AxisProblem {
     const Eigen::MatrixXd hpp = h.bottomRightCorner(np, np);
     // Pseudo-inverse of the (block-diagonal) plane part: a degenerate plane
     // is not the axis' business.
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(hpp);
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig =
+        SymmetricEigen<Eigen::MatrixXd>(hpp);
     const double max_ev = std::max(eig.eigenvalues().maxCoeff(), 0.0);
     Eigen::VectorXd inv = eig.eigenvalues();
     for (int i = 0; i < inv.size(); ++i)
@@ -429,7 +431,8 @@ ScaledSpectrum Spectrum(const Eigen::Matrix4d& information,
   const Eigen::Matrix4d scaled = scale.cwiseInverse().asDiagonal() *
                                  information *
                                  scale.cwiseInverse().asDiagonal();
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(scaled);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig =
+      SymmetricEigen<Eigen::Matrix4d>(scaled);
   ScaledSpectrum out;
   out.eigenvalues = eig.eigenvalues();
   out.eigenvectors = eig.eigenvectors();

@@ -11,6 +11,7 @@
 #include <ceres/problem.h>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
 #include "calib/rigid.h"
 
 namespace mmcal {
@@ -89,7 +90,8 @@ std::vector<std::string> FindUnobservable(
   const Eigen::MatrixXd normalised = scale.cwiseInverse().asDiagonal() *
                                      normal.jtj *
                                      scale.cwiseInverse().asDiagonal();
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(normalised);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig =
+      SymmetricEigen<Eigen::MatrixXd>(normalised);
   const double max_ev = eig.eigenvalues().maxCoeff();
   std::vector<std::string> out;
   for (int i = 0; i < eig.eigenvalues().size(); ++i) {

@@ -14,6 +14,7 @@
 #include <glog/logging.h>
 
 #include "calib/camera_model.h"
+#include "calib/eigen_solvers.h"
 #include "residuals/ball_constraints.h"
 #include "residuals/plane_correspondence.h"
 #include "residuals/sphere_centre_projection.h"
@@ -34,7 +35,8 @@ Eigen::Vector2d LargestSpreads(const std::vector<Eigen::Vector3d>& points) {
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
   for (const auto& p : points) scatter += (p - mean) * (p - mean).transpose();
   scatter /= static_cast<double>(points.size());
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig =
+      SymmetricEigen<Eigen::Matrix3d>(scatter);
   const Eigen::Vector3d values = eig.eigenvalues().cwiseMax(0.0);  // ascending
   return {std::sqrt(values[2]), std::sqrt(values[1])};
 }

@@ -11,6 +11,8 @@
 #include <Eigen/Eigenvalues>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
+
 namespace mmcal {
 namespace {
 
@@ -27,7 +29,8 @@ double IsotropicSigma(const Eigen::Matrix3d& covariance) {
 // The larger axis of a 2D covariance's ellipse (px): a conservative
 // isotropic sigma for an image point.
 double LargerSigma(const Eigen::Matrix2d& covariance) {
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig =
+      SymmetricEigen<Eigen::Matrix2d>(covariance);
   return std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
 }
 

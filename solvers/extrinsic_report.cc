@@ -20,24 +20,10 @@ constexpr const char* kTangent =
     "frame (m)";
 constexpr const char* kVarianceFactorKey = "variance_factor";
 
+// Extrinsic poses carry every rotation form (other tools' readers).
 void EmitRigid(YAML::Emitter& out, const Rigid3d& b_from_a) {
-  const Eigen::Vector3d w = QuaternionToRotationVector(b_from_a.rotation);
-  const Eigen::Matrix3d r = b_from_a.rotation.toRotationMatrix();
-  out << YAML::BeginMap;
-  out << YAML::Key << "rotation_vector_rad" << YAML::Value;
-  EmitVector(out, w);
-  out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq << b_from_a.rotation.x() << b_from_a.rotation.y()
-      << b_from_a.rotation.z() << b_from_a.rotation.w() << YAML::EndSeq;
-  out << YAML::Key << "rotation_matrix" << YAML::Value << YAML::BeginSeq;
-  for (int i = 0; i < 3; ++i) {
-    out << YAML::Flow << YAML::BeginSeq << r(i, 0) << r(i, 1) << r(i, 2)
-        << YAML::EndSeq;
-  }
-  out << YAML::EndSeq;
-  out << YAML::Key << "translation_m" << YAML::Value;
-  EmitVector(out, b_from_a.translation);
-  out << YAML::EndMap;
+  EmitPose(out, b_from_a,
+           PoseKeys{/*quaternion=*/true, /*rotation_matrix=*/true});
 }
 
 }  // namespace

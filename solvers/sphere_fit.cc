@@ -12,6 +12,7 @@
 #include <ceres/sphere_manifold.h>
 #include <glog/logging.h>
 
+#include "calib/eigen_solvers.h"
 #include "residuals/sphere_point.h"
 #include "solvers/solver_common.h"
 
@@ -581,7 +582,8 @@ BallWallFitResult FitBallWithWallFrom(
     Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
     for (const Eigen::Vector2d& f : flat)
       spread += (f - mean) * (f - mean).transpose();
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(spread);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig =
+        SymmetricEigen<Eigen::Matrix2d>(spread);
     centroid_offset = mean.norm();
     isotropy = eig.eigenvalues()(1) > 0
                    ? eig.eigenvalues()(0) / eig.eigenvalues()(1)

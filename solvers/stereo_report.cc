@@ -12,6 +12,7 @@
 #include "calib/camera_io.h"
 #include "calib/input_error.h"
 #include "calib/point_cloud_io.h"
+#include "calib/yaml_util.h"
 #include "solvers/covariance_yaml.h"
 
 namespace mmcal {
@@ -117,16 +118,8 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   EmitCamera(out, result.rig.right);
   out << YAML::EndMap;
   const Rigid3d& r = result.rig.right_from_left;
-  const Eigen::Vector3d w = QuaternionToRotationVector(r.rotation);
   out << YAML::Key << "right_from_left" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq << r.rotation.x() << r.rotation.y() << r.rotation.z()
-      << r.rotation.w() << YAML::EndSeq;
-  out << YAML::Key << "rotation_vector_rad" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq << w.x() << w.y() << w.z() << YAML::EndSeq;
-  out << YAML::Key << "translation_m" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq << r.translation.x() << r.translation.y()
-      << r.translation.z() << YAML::EndSeq;
+  EmitPoseKeys(out, r, PoseKeys{/*quaternion=*/true});
   out << YAML::Key << "baseline_m" << YAML::Value << r.translation.norm();
   out << YAML::EndMap;
 

@@ -36,8 +36,8 @@
 #include <gtest/gtest.h>
 
 #include "calib/lidar_cloud.h"
+#include "calib/parallel.h"
 #include "datasets/lidar_simulator.h"
-#include "datasets/parallel.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "solvers/axis_report.h"

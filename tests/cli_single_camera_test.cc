@@ -164,8 +164,6 @@ constexpr double kMaxFitRmsPx = 1.0;
 constexpr double kMinRadiusM = 0.28;
 constexpr double kMaxRadiusM = 0.32;
 constexpr double kUnitQuaternionTolerance = 1e-9;
-// The command on 8 scenes with leave-one-out (measured ~10 s).
-constexpr double kMaxRunTimeS = 60.0;
 
 std::string Example3Dir() {
   return std::string(MMCAL_SOURCE_DIR) + "/../shared/data/spherecalib_example3";
@@ -203,7 +201,6 @@ TEST_F(SingleCameraCli, SphereCalibExample3Camera1) {
           .count();
   std::printf("%s\nrun time %.1f s\n", r.output.c_str(), elapsed_s);
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_LT(elapsed_s, kMaxRunTimeS);
   EXPECT_TRUE(Contains(r.output, "leave-one-scene-out"));
 
   const YAML::Node doc = YAML::LoadFile(out_);

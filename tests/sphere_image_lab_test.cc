@@ -61,7 +61,6 @@ constexpr double kMaxMahalanobis = 3.72;
 // ~9 px apparent radius: 1.7 m * 0.05 px / 9 px ~ 9 mm).
 constexpr double kStereoToleranceM = 0.010;        // measured max 3.9 mm
 constexpr double kSingleCameraToleranceM = 0.015;  // measured max 7.5 mm
-constexpr double kMaxSeconds = 60.0;
 
 double Since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
@@ -261,7 +260,9 @@ TEST_F(SphereImageLab, EveryBallFoundInBothImagesWithHonestSigma) {
   }
   EXPECT_GE(mean_nees, band.first);
   EXPECT_LE(mean_nees, band.second);
-  EXPECT_LT(lab.render_s + left_->detect_s + right_->detect_s, kMaxSeconds);
+  // Times are printed, not asserted (bench/ measures speed).
+  std::printf("render %.2f s, detection %.2f + %.2f s\n", lab.render_s,
+              left_->detect_s, right_->detect_s);
 }
 
 TEST_F(SphereImageLab, StereoMatchesByEpipolarLineAndTriangulates) {

@@ -53,8 +53,6 @@ constexpr double kMaxImageRadiusDifferenceM = 0.025;
 constexpr double kMinCameraDistanceM = 0.05;
 constexpr double kMaxCameraDistanceM = 1.0;
 constexpr double kMaxAxisAngleDeg = 10.0;
-// Whole test, both cameras.
-constexpr double kMaxRunTimeS = 60.0;
 
 std::string DataDir() {
   return std::string(MMCAL_SOURCE_DIR) + "/../shared/data/spherecalib_example3";
@@ -272,7 +270,6 @@ TEST(SphereCalibExample3Extrinsic, LeaveOneSceneOutBothCameras) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
           .count();
   std::printf("run time %.1f s\n", elapsed_s);
-  EXPECT_LT(elapsed_s, kMaxRunTimeS);
 }
 
 // The files as labelled (C<c>_S<k> for camera c in every scene): each

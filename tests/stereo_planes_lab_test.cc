@@ -30,6 +30,7 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include "calib/eigen_solvers.h"
 #include "calib/stereo_planes.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
@@ -354,8 +355,8 @@ TEST(StereoPlanesLab, CornerWallsFromPerturbedPriors) {
     ASSERT_TRUE(g.ok) << g.message;
     const Eigen::Matrix3d propagated =
         g.jacobian * calibration * g.jacobian.transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles(
-        propagated.topLeftCorner<2, 2>());
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles =
+        SymmetricEigen<Eigen::Matrix2d>(propagated.topLeftCorner<2, 2>());
     std::printf(
         "    a typical stereo calibration (0.1 px, 0.01 deg, 10 um) would "
         "add sigma %.4f deg to the normal and %.3f mm to the offset\n",

@@ -277,16 +277,7 @@ CovarianceReport PoseCovarianceReport(const SingleCameraExtrinsicResult& r) {
 }
 
 void EmitRigid(YAML::Emitter& out, const Rigid3d& b_from_a) {
-  const Eigen::Vector3d w = QuaternionToRotationVector(b_from_a.rotation);
-  out << YAML::BeginMap;
-  out << YAML::Key << "rotation_vector_rad" << YAML::Value;
-  EmitVector(out, w);
-  out << YAML::Key << "quaternion_xyzw" << YAML::Value << YAML::Flow
-      << YAML::BeginSeq << b_from_a.rotation.x() << b_from_a.rotation.y()
-      << b_from_a.rotation.z() << b_from_a.rotation.w() << YAML::EndSeq;
-  out << YAML::Key << "translation_m" << YAML::Value;
-  EmitVector(out, b_from_a.translation);
-  out << YAML::EndMap;
+  EmitPose(out, b_from_a, PoseKeys{/*quaternion=*/true});
 }
 
 void EmitVector2(YAML::Emitter& out, const Eigen::Vector2d& v) {
