@@ -13,10 +13,6 @@
 
 #include <sys/mman.h>
 
-#if defined(__GNUC__) && defined(__x86_64__)
-#include <immintrin.h>
-#endif
-
 namespace mmcal {
 namespace {
 
@@ -167,7 +163,7 @@ struct Colorizer::FloatCamera {
                        const float* xyz, float* depth, uint8_t* flag,
                        float* xyz_out);
   static void Pass2For(const Colorizer& c, size_t begin, size_t end,
-                       const float* xyz, const uint32_t* pixels, uint8_t* flag,
+                       const float* xyz, const cv::Mat& image, uint8_t* flag,
                        uint8_t* rgb, float* sigma);
 #if MMCAL_COLORIZER_AVX2
   MMCAL_TARGET_AVX2 static void Pass1Avx2(const Colorizer& c, size_t begin,
@@ -176,7 +172,7 @@ struct Colorizer::FloatCamera {
                                           float* xyz_out);
   MMCAL_TARGET_AVX2 static void Pass2Avx2(const Colorizer& c, size_t begin,
                                           size_t end, const float* xyz,
-                                          const uint32_t* pixels, uint8_t* flag,
+                                          const cv::Mat& image, uint8_t* flag,
                                           uint8_t* rgb, float* sigma);
 #endif
 };
@@ -533,118 +529,14 @@ float Colorizer::SigmaAt(const float* p) const {
   return std::sqrt(std::max(0.0f, major));
 }
 
-namespace {
-
-// The colours of a block of points from the packed image (R | G << 8 |
-// B << 16 a pixel, row-major, `w` pixels a row): bilinear between the
-// pixels index[j], index[j] + 1, index[j] + w and index[j] + w + 1 with
-// weights wx[j], wy[j] in 1/2048, or the pixel index[j] (nearest); 0 where
-// keep[j] is 0. Integer arithmetic: the AVX2 version below computes the
-// same bits eight points at a time.
-MMCAL_ALWAYS_INLINE void SampleBlockScalar(const uint32_t* __restrict px, int w,
-                                           bool bilinear,
-                                           const int32_t* __restrict index,
-                                           const int32_t* __restrict wx,
-                                           const int32_t* __restrict wy,
-                                           const int32_t* __restrict keep,
-                                           int n, uint32_t* __restrict out) {
-  if (!bilinear) {
-    for (int j = 0; j < n; ++j) out[j] = keep[j] ? px[index[j]] : 0u;
-    return;
-  }
-  for (int j = 0; j < n; ++j) {
-    const uint32_t* a = px + index[j];
-    const uint32_t p00 = a[0], p01 = a[1], p10 = a[w], p11 = a[w + 1];
-    uint32_t value = 0;
-    for (int shift = 0; shift <= 16; shift += 8) {
-      const int c00 = (p00 >> shift) & 255, c01 = (p01 >> shift) & 255;
-      const int c10 = (p10 >> shift) & 255, c11 = (p11 >> shift) & 255;
-      const int top = (c00 << 11) + wx[j] * (c01 - c00);
-      const int bot = (c10 << 11) + wx[j] * (c11 - c10);
-      value |= static_cast<uint32_t>(
-                   ((top << 11) + wy[j] * (bot - top) + (1 << 21)) >> 22)
-               << shift;
-    }
-    out[j] = keep[j] ? value : 0u;
-  }
-}
-
-#if MMCAL_COLORIZER_AVX2
-// SampleBlockScalar with AVX2 gathers, eight points an iteration (the
-// compiler does not vectorise the gathers itself); the tail goes through
-// the scalar loop.
-MMCAL_TARGET_AVX2 void SampleBlockAvx2(const uint32_t* px, int w, bool bilinear,
-                                       const int32_t* index, const int32_t* wx,
-                                       const int32_t* wy, const int32_t* keep,
-                                       int n, uint32_t* out) {
-  const int* base = reinterpret_cast<const int*>(px);
-  const __m256i zero = _mm256_setzero_si256();
-  const __m256i m255 = _mm256_set1_epi32(255);
-  const __m256i half = _mm256_set1_epi32(1 << 21);
-  int j = 0;
-  for (; j + 8 <= n; j += 8) {
-    const __m256i idx =
-        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(index + j));
-    const __m256i drop = _mm256_cmpeq_epi32(
-        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(keep + j)), zero);
-    __m256i value;
-    if (!bilinear) {
-      value = _mm256_i32gather_epi32(base, idx, 4);
-    } else {
-      const __m256i p00 = _mm256_i32gather_epi32(base, idx, 4);
-      const __m256i p01 = _mm256_i32gather_epi32(base + 1, idx, 4);
-      const __m256i p10 = _mm256_i32gather_epi32(base + w, idx, 4);
-      const __m256i p11 = _mm256_i32gather_epi32(base + w + 1, idx, 4);
-      const __m256i wxv =
-          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wx + j));
-      const __m256i wyv =
-          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wy + j));
-      value = zero;
-      for (int shift = 0; shift <= 16; shift += 8) {
-        const __m128i count = _mm_cvtsi32_si128(shift);
-        const __m256i c00 =
-            _mm256_and_si256(_mm256_srl_epi32(p00, count), m255);
-        const __m256i c01 =
-            _mm256_and_si256(_mm256_srl_epi32(p01, count), m255);
-        const __m256i c10 =
-            _mm256_and_si256(_mm256_srl_epi32(p10, count), m255);
-        const __m256i c11 =
-            _mm256_and_si256(_mm256_srl_epi32(p11, count), m255);
-        const __m256i top = _mm256_add_epi32(
-            _mm256_slli_epi32(c00, 11),
-            _mm256_mullo_epi32(wxv, _mm256_sub_epi32(c01, c00)));
-        const __m256i bot = _mm256_add_epi32(
-            _mm256_slli_epi32(c10, 11),
-            _mm256_mullo_epi32(wxv, _mm256_sub_epi32(c11, c10)));
-        const __m256i mixed = _mm256_add_epi32(
-            _mm256_add_epi32(
-                _mm256_slli_epi32(top, 11),
-                _mm256_mullo_epi32(wyv, _mm256_sub_epi32(bot, top))),
-            half);
-        value = _mm256_or_si256(
-            value, _mm256_sll_epi32(_mm256_srli_epi32(mixed, 22), count));
-      }
-    }
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + j),
-                        _mm256_andnot_si256(drop, value));
-  }
-  SampleBlockScalar(px, w, bilinear, index + j, wx + j, wy + j, keep + j, n - j,
-                    out + j);
-}
-#endif
-
-}  // namespace
-
 // Pass 2 over [begin, end): occlusion test, sampling, sigma. The pixel
 // coordinates are recomputed by the same ProjectBlock as in pass 1 (the
 // same floats), which costs less than storing them; the flags of pass 1
 // decide, and the indices are clamped all the same (a point whose
 // recomputed flag differed would still read inside the grid and image).
-// `pixels` is the image packed by PackImageRows.
-template <bool kAvx2>
 MMCAL_ALWAYS_INLINE void Colorizer::Pass2(size_t begin, size_t end,
                                           const float* xyz,
-                                          const uint32_t* pixels, uint8_t* flag,
+                                          const cv::Mat& image, uint8_t* flag,
                                           uint8_t* rgb, float* sigma) const {
   const FloatCamera cam = Camera();
   const bool occlusion = options_.occlusion_test;
@@ -655,23 +547,25 @@ MMCAL_ALWAYS_INLINE void Colorizer::Pass2(size_t begin, size_t end,
   const float inv_cell = inv_cell_;
   const int grid_w = grid_w_, cx_max = grid_w_ - 1, cy_max = grid_h_ - 1;
   const float* nearest = depth_nearest_.data();
-  const int w = left_.width;
-  const int x_max = left_.width - 2, y_max = left_.height - 2;
+  const int x_max = image.cols - 2, y_max = image.rows - 2;
+  const uint8_t* data = image.data;
+  // Pixel offsets in int32 (vectorised loops): images below 2 GiB.
+  CHECK_LT(static_cast<uint64_t>(image.rows) * image.step[0],
+           uint64_t{1} << 31);
+  const int step = static_cast<int>(image.step[0]);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const int32_t outside = grid_w_ * grid_h_;
   constexpr int kBlock = FloatCamera::kBlock;
   float ub[kBlock], vb[kBlock], zb[kBlock];
-  int32_t fb[kBlock], cell[kBlock], occluded[kBlock], index[kBlock],
-      wxb[kBlock], wyb[kBlock], keep[kBlock];
-  uint32_t colour[kBlock];
-  for (int j = 0; j < kBlock; ++j) occluded[j] = 0;
+  int32_t fb[kBlock], cell[kBlock], occluded[kBlock], offset[kBlock],
+      wxb[kBlock], wyb[kBlock];
   for (size_t b = begin; b < end; b += kBlock) {
     const int m = static_cast<int>(std::min<size_t>(kBlock, end - b));
     cam.ProjectBlock(xyz + 3 * b, m, ub, vb, zb, fb);
-    // Branch-free loops over the block (the compiler vectorises them): the
-    // occlusion test against the window minimum (the spare cell of points
-    // not in view is +inf: never occluded), then where to sample, then the
-    // samples. Points not in view sample pixel (0, 0), unused.
+    // Branch-free loops over the block first (the compiler vectorises
+    // them): the occlusion test against the window minimum (the spare cell
+    // of points not in view is +inf: never occluded), then where to
+    // sample. Points not in view sample pixel (0, 0), unused.
     if (occlusion) {
       FloatCamera::CellBlock(ub, vb, fb, m, inv_cell, grid_w, cx_max, cy_max,
                              outside, cell);
@@ -692,7 +586,7 @@ MMCAL_ALWAYS_INLINE void Colorizer::Pass2(size_t begin, size_t end,
             static_cast<int>((u - static_cast<float>(x0)) * 2048.0f + 0.5f);
         wyb[j] =
             static_cast<int>((v - static_cast<float>(y0)) * 2048.0f + 0.5f);
-        index[j] = y0 * w + x0;
+        offset[j] = y0 * step + 3 * x0;
       }
     } else {
       // u in [-0.5, w - 0.5): the nearest centre is floor(u + 0.5).
@@ -701,63 +595,44 @@ MMCAL_ALWAYS_INLINE void Colorizer::Pass2(size_t begin, size_t end,
         const float u = in_view ? ub[j] : 0.0f, v = in_view ? vb[j] : 0.0f;
         const int x = std::min(static_cast<int>(u + 0.5f), x_max + 1);
         const int y = std::min(static_cast<int>(v + 0.5f), y_max + 1);
-        index[j] = y * w + x;
+        offset[j] = y * step + 3 * x;
       }
     }
-    uint8_t* fl = flag + b;
     for (int j = 0; j < m; ++j) {
-      const bool in_view = fl[j] == kFlagColoured;
-      keep[j] = in_view & (occluded[j] == 0);
-      fl[j] = in_view & (occluded[j] != 0) ? kFlagOccluded : fl[j];
-    }
-#if MMCAL_COLORIZER_AVX2
-    if (kAvx2) {
-      SampleBlockAvx2(pixels, w, bilinear, index, wxb, wyb, keep, m, colour);
-    } else {
-      SampleBlockScalar(pixels, w, bilinear, index, wxb, wyb, keep, m, colour);
-    }
-#else
-    SampleBlockScalar(pixels, w, bilinear, index, wxb, wyb, keep, m, colour);
-#endif
-    uint8_t* out = rgb + 3 * b;
-    for (int j = 0; j < m; ++j) {
-      out[3 * j] = static_cast<uint8_t>(colour[j]);
-      out[3 * j + 1] = static_cast<uint8_t>(colour[j] >> 8);
-      out[3 * j + 2] = static_cast<uint8_t>(colour[j] >> 16);
-    }
-    if (sigma != nullptr) {
-      // Coloured and occluded points (in view) get their sigma.
-      for (int j = 0; j < m; ++j) {
-        const size_t i = b + j;
-        if (fl[j] != kFlagColoured && fl[j] != kFlagOccluded) {
-          sigma[i] = nan;
-        } else {
-          const float* p = xyz + 3 * i;
-          sigma[i] =
-              has_intrinsics_covariance_ ? SigmaAt<10>(p) : SigmaAt<6>(p);
+      const size_t i = b + j;
+      uint8_t* out = rgb + 3 * i;
+      out[0] = out[1] = out[2] = 0;
+      if (flag[i] != kFlagColoured) {
+        if (sigma != nullptr) sigma[i] = nan;
+        continue;
+      }
+      if (sigma != nullptr) {
+        const float* p = xyz + 3 * i;
+        sigma[i] = has_intrinsics_covariance_ ? SigmaAt<10>(p) : SigmaAt<6>(p);
+      }
+      if (occlusion && occluded[j]) {
+        flag[i] = kFlagOccluded;
+        continue;
+      }
+      const uint8_t* a = data + offset[j];
+      if (bilinear) {
+        const int wx = wxb[j], wy = wyb[j];
+        const uint8_t* c = a + step;
+        // BGR in, RGB out.
+        for (int ch = 0; ch < 3; ++ch) {
+          const int top = (a[ch] << 11) + wx * (a[ch + 3] - a[ch]);
+          const int bot = (c[ch] << 11) + wx * (c[ch + 3] - c[ch]);
+          out[2 - ch] = static_cast<uint8_t>(
+              ((top << 11) + wy * (bot - top) + (1 << 21)) >> 22);
         }
+      } else {
+        out[0] = a[2];
+        out[1] = a[1];
+        out[2] = a[0];
       }
     }
   }
 }
-
-namespace {
-
-// The image as one uint32 a pixel, R | G << 8 | B << 16 (BGR in), rows
-// [y0, y1): what SampleBlock* gathers from.
-void PackImageRows(const cv::Mat& image, int y0, int y1, uint32_t* pixels) {
-  const int w = image.cols;
-  for (int y = y0; y < y1; ++y) {
-    const uint8_t* src = image.ptr<uint8_t>(y);
-    uint32_t* dst = pixels + static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x)
-      dst[x] = static_cast<uint32_t>(src[3 * x + 2]) |
-               static_cast<uint32_t>(src[3 * x + 1]) << 8 |
-               static_cast<uint32_t>(src[3 * x]) << 16;
-  }
-}
-
-}  // namespace
 
 #if MMCAL_COLORIZER_AVX2
 namespace {
@@ -775,8 +650,8 @@ MMCAL_TARGET_AVX2 void Colorizer::FloatCamera::Pass1Avx2(
 
 MMCAL_TARGET_AVX2 void Colorizer::FloatCamera::Pass2Avx2(
     const Colorizer& c, size_t begin, size_t end, const float* xyz,
-    const uint32_t* pixels, uint8_t* flag, uint8_t* rgb, float* sigma) {
-  c.Pass2<true>(begin, end, xyz, pixels, flag, rgb, sigma);
+    const cv::Mat& image, uint8_t* flag, uint8_t* rgb, float* sigma) {
+  c.Pass2(begin, end, xyz, image, flag, rgb, sigma);
 }
 #endif
 
@@ -795,15 +670,15 @@ void Colorizer::FloatCamera::Pass1For(const Colorizer& c, size_t begin,
 
 void Colorizer::FloatCamera::Pass2For(const Colorizer& c, size_t begin,
                                       size_t end, const float* xyz,
-                                      const uint32_t* pixels, uint8_t* flag,
+                                      const cv::Mat& image, uint8_t* flag,
                                       uint8_t* rgb, float* sigma) {
 #if MMCAL_COLORIZER_AVX2
   if (c.options_.use_avx2 && CpuHasAvx2()) {
-    Pass2Avx2(c, begin, end, xyz, pixels, flag, rgb, sigma);
+    Pass2Avx2(c, begin, end, xyz, image, flag, rgb, sigma);
     return;
   }
 #endif
-  c.Pass2<false>(begin, end, xyz, pixels, flag, rgb, sigma);
+  c.Pass2(begin, end, xyz, image, flag, rgb, sigma);
 }
 
 int Colorizer::ThreadsFor(size_t n) const {
@@ -866,18 +741,8 @@ ColorizeSummary Colorizer::RunImpl(const float* xyz, size_t n,
   float* xyz_out = copy_xyz ? out->xyz.data() : nullptr;
   uint8_t* flag = out->flag.data();
 
-  // The image packed one uint32 a pixel (pass 2 gathers from it), rows
-  // split among the threads of pass 1.
-  // Pixel indices are int32 (the vectorised loops): below 2^31 pixels.
-  CHECK_LT(static_cast<uint64_t>(image.cols) * image.rows, uint64_t{1} << 31);
-  image_rgb32_.resize(static_cast<size_t>(image.cols) * image.rows);
-  uint32_t* pixels = image_rgb32_.data();
-
   Clock::time_point t0 = Clock::now();
   RunOnThreads(threads, [&](int t) {
-    PackImageRows(image, static_cast<int>(ChunkBegin(image.rows, threads, t)),
-                  static_cast<int>(ChunkBegin(image.rows, threads, t + 1)),
-                  pixels);
     float* depth = nullptr;
     if (occlusion) {
       depth = depth_threads_.data() + t * (cells + 1);
@@ -901,7 +766,7 @@ ColorizeSummary Colorizer::RunImpl(const float* xyz, size_t n,
   RunOnThreads(threads, [&](int t) {
     const size_t b = ChunkBegin(n, threads, t),
                  e = ChunkBegin(n, threads, t + 1);
-    FloatCamera::Pass2For(*this, b, e, xyz_src, pixels, flag, out->rgb.data(),
+    FloatCamera::Pass2For(*this, b, e, xyz_src, image, flag, out->rgb.data(),
                           sigma);
     int64_t counts[kNumColourFlags] = {0, 0, 0, 0, 0};
     for (size_t i = b; i < e; ++i) ++counts[flag[i]];

@@ -36,11 +36,9 @@
 // chunks; per-thread depth grids merged and min-filtered in between), float
 // arithmetic in blocks of 256 points with branch-free loops the compiler
 // vectorises (compiled for the x86-64 baseline and for AVX2, picked at run
-// time; the same bits either way); the image is packed one uint32 a pixel so
-// that the AVX2 build samples eight points at a time with gathers; no
-// per-point allocation; a Colorizer object keeps its scratch between calls.
-// Figures in docs/evaluation.md, "Colouring" > "Speed"
-// (bench/colorize_bench.cc).
+// time; the same bits either way), no per-point allocation; a Colorizer
+// object keeps its scratch between calls. Figures in docs/evaluation.md,
+// "Colouring" > "Speed" (bench/colorize_bench.cc).
 #pragma once
 
 #include <cstddef>
@@ -241,8 +239,7 @@ class Colorizer {
                           ColouredCloud* out, bool copy_xyz);
   void Pass1(size_t begin, size_t end, const float* xyz, float* depth,
              uint8_t* flag, float* xyz_out) const;
-  template <bool kAvx2>
-  void Pass2(size_t begin, size_t end, const float* xyz, const uint32_t* pixels,
+  void Pass2(size_t begin, size_t end, const float* xyz, const cv::Mat& image,
              uint8_t* flag, uint8_t* rgb, float* sigma) const;
   void FilterDepth(int threads);
   template <int kParams>
@@ -267,8 +264,6 @@ class Colorizer {
   BulkVector<float> depth_threads_;
   BulkVector<float> depth_rows_;
   BulkVector<float> depth_nearest_;
-  // The image, one uint32 a pixel (R | G << 8 | B << 16), for pass 2.
-  BulkVector<uint32_t> image_rgb32_;
   std::vector<int64_t> thread_counts_;
 };
 
