@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <thread>
 
 #include <Eigen/Cholesky>
 #include <glog/logging.h>
@@ -22,11 +23,22 @@ double SecondsSince(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Runs fn(t) once for each t in [0, threads), in parallel: the colouriser
-// needs a fixed split into contiguous chunks (each t owns its depth grid).
+// Runs fn(t) for t in [0, threads): threads - 1 new threads and the caller
+// (chunk 0). The colouriser needs a fixed split into contiguous chunks (each
+// t owns its depth grid). Not ParallelFor (calib/parallel.h), which leaves
+// the caller idle: with it a one-shot colouring of 2 M points took ~30 %
+// longer (bench/colorize_bench, "one-shot").
 template <typename Fn>
 void RunOnThreads(int threads, const Fn& fn) {
-  ParallelFor(threads, threads, fn);
+  if (threads <= 1) {
+    fn(0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  for (int t = 1; t < threads; ++t) pool.emplace_back([&fn, t] { fn(t); });
+  fn(0);
+  for (std::thread& th : pool) th.join();
 }
 
 // Chunk t of [0, n) split in `parts` nearly equal contiguous ranges.
