@@ -65,30 +65,9 @@ void ParallelFor(int n, int threads, const Body& body) {
 template <typename Body>
 void ParallelChunks(int64_t n, int threads, const Body& body) {
   constexpr int64_t kChunk = 2048;
-  const int64_t chunks = (n + kChunk - 1) / kChunk;
-  threads = static_cast<int>(
-      std::max<int64_t>(1, std::min<int64_t>(threads, chunks)));
-  if (threads == 1) {
-    for (int64_t c = 0; c < chunks; ++c)
-      body(c * kChunk, std::min(n, (c + 1) * kChunk));
-    return;
-  }
-  std::atomic<int64_t> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  auto work = [&]() {
-    for (int64_t c = next++; c < chunks && !failed; c = next++) {
-      try {
-        body(c * kChunk, std::min(n, (c + 1) * kChunk));
-      } catch (...) {
-        if (!failed.exchange(true)) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  const int64_t chunks = (n + kChunk - 1) / kChunk;  // < 2^31 for n < 4e12
+  ParallelFor(static_cast<int>(chunks), threads,
+              [&](int c) { body(c * kChunk, std::min(n, (c + 1) * kChunk)); });
 }
 
 // A seeded subset of `wanted` entries of `from`, in increasing order of
