@@ -41,12 +41,6 @@ class Stopwatch {
   std::clock_t cpu_;
 };
 
-std::vector<int> Iota(int n) {
-  std::vector<int> v(n);
-  for (int i = 0; i < n; ++i) v[i] = i;
-  return v;
-}
-
 // Nearest-rank percentile of sorted-in-place values (p in (0, 1]).
 double Percentile(std::vector<double>* v, double p) {
   if (v->empty()) return 0.0;

@@ -70,6 +70,14 @@ void ParallelChunks(int64_t n, int threads, const Body& body) {
               [&](int c) { body(c * kChunk, std::min(n, (c + 1) * kChunk)); });
 }
 
+// The indices 0, 1, ..., n - 1 (the `from` of SeededSubset over a whole
+// array).
+inline std::vector<int> Iota(int n) {
+  std::vector<int> v(n);
+  for (int i = 0; i < n; ++i) v[i] = i;
+  return v;
+}
+
 // A seeded subset of `wanted` entries of `from`, in increasing order of
 // their position in `from` (all of `from` when wanted <= 0 or it has no
 // more): a partial Fisher-Yates shuffle driven by SplitMix64, the same on

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <numeric>
 #include <sstream>
 
 #include <Eigen/Cholesky>
@@ -339,10 +338,9 @@ IcpSummary RegisterPointToPlane(
                                                : "the target cloud is empty";
     return finish();
   }
-  std::vector<int> all(points_in_source.size());
-  std::iota(all.begin(), all.end(), 0);
   const std::vector<int> picked =
-      SeededSubset(std::move(all), options.max_source_points, options.seed);
+      SeededSubset(Iota(static_cast<int>(points_in_source.size())),
+                   options.max_source_points, options.seed);
   std::vector<Eigen::Vector3d> samples;
   samples.reserve(picked.size());
   for (int i : picked) samples.push_back(points_in_source[i]);

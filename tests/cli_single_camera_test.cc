@@ -26,6 +26,7 @@
 
 #include "solvers/covariance_yaml.h"
 #include "tests/cli_support.h"
+#include "tests/shared_data.h"
 
 namespace mmcal {
 namespace {
@@ -166,7 +167,7 @@ constexpr double kMaxRadiusM = 0.32;
 constexpr double kUnitQuaternionTolerance = 1e-9;
 
 std::string Example3Dir() {
-  return std::string(MMCAL_SOURCE_DIR) + "/../shared/data/spherecalib_example3";
+  return testing_data::SharedDataDir() + "/spherecalib_example3";
 }
 
 // The file of camera 1 (the viewpoint of C1_S1) in scene k = 1..8: the

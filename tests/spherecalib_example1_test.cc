@@ -11,13 +11,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
 #include "solvers/sphere_fit.h"
+#include "tests/shared_data.h"
 
 namespace mmcal {
 namespace {
@@ -44,17 +44,8 @@ constexpr double kMaxBallRadiusM = 0.32;
 constexpr double kStatedRadiusM = 0.3;
 constexpr double kMaxMedianRadiusErrorM = 0.01;
 
-std::string DataDir() {
-  return std::string(MMCAL_SOURCE_DIR) + "/../shared/data";
-}
-
-std::vector<Eigen::Vector3d> LoadXyz(const std::string& path) {
-  std::ifstream in(path);
-  std::vector<Eigen::Vector3d> points;
-  double x, y, z;
-  while (in >> x >> y >> z) points.emplace_back(x, y, z);
-  return points;
-}
+using testing_data::ReadXyzDoubles;
+using testing_data::SharedDataDir;
 
 TEST(SphereCalibExample1, NoisyCentresWithinOneCentimetre) {
   const Eigen::Vector3d truth[4] = {{-1.18619101, -1.74628193, -15.23562981},
@@ -71,9 +62,10 @@ TEST(SphereCalibExample1, NoisyCentresWithinOneCentimetre) {
       LidarSphereFinderOptions::FreeSpheres(2.0, 2.0, noise);
   for (const char* variant : {"noisy/", ""}) {
     for (int k = 0; k < 4; ++k) {
-      const std::string path = DataDir() + "/spherecalib_example1/" + variant +
-                               "L1_S" + std::to_string(k + 1) + ".xyz";
-      const std::vector<Eigen::Vector3d> points = LoadXyz(path);
+      const std::string path = SharedDataDir() + "/spherecalib_example1/" +
+                               variant + "L1_S" + std::to_string(k + 1) +
+                               ".xyz";
+      const std::vector<Eigen::Vector3d> points = ReadXyzDoubles(path);
       ASSERT_GT(points.size(), 1000u) << path;
       const LidarSphereResult r = FindLidarSpheres(points, {}, options);
       ASSERT_GE(r.spheres.size(), 1u) << path;
@@ -106,9 +98,10 @@ TEST(SphereCalibExample3, GymBallInEveryScene) {
   double min_r = 1e9, max_r = 0.0;
   std::vector<double> radii;
   for (int k = 1; k <= 8; ++k) {
-    const std::string path = DataDir() + "/spherecalib_example3/scans/L1_S" +
+    const std::string path = SharedDataDir() +
+                             "/spherecalib_example3/scans/L1_S" +
                              std::to_string(k) + ".xyz";
-    const std::vector<Eigen::Vector3d> points = LoadXyz(path);
+    const std::vector<Eigen::Vector3d> points = ReadXyzDoubles(path);
     ASSERT_GT(points.size(), 10000u) << path;
     const LidarSphereResult r = FindLidarSpheres(points, {}, options);
     ASSERT_GE(r.spheres.size(), 1u) << path;

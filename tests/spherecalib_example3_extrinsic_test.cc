@@ -10,7 +10,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <string>
 #include <vector>
 
@@ -18,6 +17,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "solvers/single_camera_extrinsic.h"
+#include "tests/shared_data.h"
 
 namespace mmcal {
 namespace {
@@ -54,16 +54,10 @@ constexpr double kMinCameraDistanceM = 0.05;
 constexpr double kMaxCameraDistanceM = 1.0;
 constexpr double kMaxAxisAngleDeg = 10.0;
 
-std::string DataDir() {
-  return std::string(MMCAL_SOURCE_DIR) + "/../shared/data/spherecalib_example3";
-}
+using testing_data::ReadXyzDoubles;
 
-std::vector<Eigen::Vector3d> LoadXyz(const std::string& path) {
-  std::ifstream in(path);
-  std::vector<Eigen::Vector3d> points;
-  double x, y, z;
-  while (in >> x >> y >> z) points.emplace_back(x, y, z);
-  return points;
+std::string DataDir() {
+  return testing_data::SharedDataDir() + "/spherecalib_example3";
 }
 
 // The stored files do NOT keep one camera per label: the background (the
@@ -118,7 +112,7 @@ TEST(SphereCalibExample3Extrinsic, LeaveOneSceneOutBothCameras) {
   for (int k = 0; k < kScenes; ++k) {
     const std::string path =
         DataDir() + "/scans/L1_S" + std::to_string(k + 1) + ".xyz";
-    clouds[k] = LoadXyz(path);
+    clouds[k] = ReadXyzDoubles(path);
     ASSERT_GT(clouds[k].size(), 10000u) << path;
     lidar[k] = MeasureLidarSphere(clouds[k], options);
     ASSERT_TRUE(lidar[k].found) << path << ": " << lidar[k].message;
@@ -286,8 +280,8 @@ TEST(SphereCalibExample3Extrinsic, AsLabelledFilesMixTwoViewpoints) {
   std::vector<LidarSphereMeasurement> lidar(kScenes);
   std::vector<std::vector<Eigen::Vector3d>> clouds(kScenes);
   for (int k = 0; k < kScenes; ++k) {
-    clouds[k] =
-        LoadXyz(DataDir() + "/scans/L1_S" + std::to_string(k + 1) + ".xyz");
+    clouds[k] = ReadXyzDoubles(DataDir() + "/scans/L1_S" +
+                               std::to_string(k + 1) + ".xyz");
     lidar[k] = MeasureLidarSphere(clouds[k], options);
     ASSERT_TRUE(lidar[k].found) << lidar[k].message;
   }
