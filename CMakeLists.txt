@@ -30,7 +30,7 @@ endif()
 if(MMCAL_SANITIZE)
   # UBSan without its alignment and null checks: they instrument every
   # pointer and reference use, which in Eigen-heavy code doubles the compile
-  # time of the sanitizer build (calib/zhang.cc: 28.5 s -> 14.8 s of CPU);
+  # time of the sanitizer build (calib/camera/zhang.cc: 28.5 s -> 14.8 s of CPU);
   # ASan itself reports a null dereference (SEGV), and x86-64 has no
   # alignment faults for the scalar accesses that check guards. Every other
   # UBSan check stays (docs/testing.md).
@@ -88,6 +88,7 @@ add_subdirectory(calib)
 add_subdirectory(residuals)
 add_subdirectory(datasets)
 add_subdirectory(solvers)
+add_subdirectory(pipeline)
 if(MMCAL_BUILD_SYSTEM)
   add_subdirectory(tools)
   add_subdirectory(tests)

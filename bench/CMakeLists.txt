@@ -29,11 +29,12 @@ target_compile_definitions(axis_bench PRIVATE
 # evaluate_bench: RegisterAndEvaluate of 1 M against 1 M points, each
 # stage's time (a plain program; docs/evaluation.md, "Figures").
 add_executable(evaluate_bench evaluate_bench.cc)
-target_link_libraries(evaluate_bench PRIVATE mmcal_calib)
+target_link_libraries(evaluate_bench PRIVATE mmcal_cloud)
 
 # colorize_bench: the colouriser on a 2 M-point cloud of the default lab,
 # with the occlusion test, against cv::projectPoints + a nearest-pixel loop
-# in the same run (a plain program; docs/colorize.md, "Speed").
+# in the same run (a plain program; docs/evaluation.md, "Colouring" >
+# "Speed").
 add_executable(colorize_bench colorize_bench.cc)
 target_link_libraries(colorize_bench PRIVATE mmcal_datasets opencv_calib3d)
 target_compile_definitions(colorize_bench PRIVATE

@@ -2,7 +2,7 @@
 // (`mmcal calibrate-axis`) on a sweep of the default lab
 // (configs/scenes/lab_static.yaml, configs/rig_paper.yaml) of at least 1 M
 // points: 180 deg in 1-count steps (2049 stops x 683 beams). Target: the
-// calibration under 10 s on 2 cores (issue 4, acceptance 5;
+// calibration under 10 s on 2 cores (docs/method.md, "Targets";
 // docs/axis-calibration.md, "Benchmark"). Simulating the sweep is timed
 // too but is not part of the target. A plain program, not Google
 // Benchmark: one run takes seconds and each stage's time is the figure.
@@ -19,7 +19,7 @@
 #include <map>
 #include <string>
 
-#include "calib/lidar_cloud.h"
+#include "calib/lidar/lidar_cloud.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"

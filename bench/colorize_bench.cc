@@ -3,9 +3,9 @@
 // the occlusion test, against the obvious alternative measured in the same
 // run: one cv::projectPoints call over the whole cloud (with the lens's
 // distortion) followed by a nearest-pixel lookup loop, no occlusion test,
-// one thread (docs/evaluation.md, "Colouring" > "Speed"; issue 6, acceptance 3:
-// at least 20 M points/s on this 2-core machine and at least 10x the
-// alternative).
+// one thread (docs/evaluation.md, "Colouring" > "Speed"). Target
+// (docs/method.md, "Targets"): at least 20 M points/s on this 2-core machine
+// and at least 10x the alternative.
 //
 // The cloud: rays from the cloud origin (the lidar's centre) on a regular
 // azimuth x elevation grid over the left camera's field of view plus a
@@ -42,9 +42,9 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
-#include "calib/colorizer.h"
-#include "calib/input_error.h"
-#include "calib/parallel.h"
+#include "calib/cloud/colorizer.h"
+#include "calib/core/input_error.h"
+#include "calib/core/parallel.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene.h"
 #include "datasets/scene_config.h"

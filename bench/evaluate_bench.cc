@@ -1,6 +1,6 @@
 // evaluate_bench: the evaluation of a 1 M-point coloured cloud against a
-// 1 M-point reference, registration included (issue 6, acceptance 4:
-// under 5 s on this 2-core machine), with the time of each stage
+// 1 M-point reference, registration included (target: under 5 s on this
+// 2-core machine, docs/method.md, "Targets"), with the time of each stage
 // (docs/evaluation.md, "Figures").
 //
 // The scene is a synthetic room (floor, ceiling, four walls, two boxes and
@@ -28,10 +28,10 @@
 #include <string>
 #include <vector>
 
-#include "calib/cloud_evaluation.h"
-#include "calib/point_cloud_io.h"
-#include "calib/registration.h"
-#include "calib/rigid.h"
+#include "calib/cloud/cloud_evaluation.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/cloud/registration.h"
+#include "calib/core/rigid.h"
 
 namespace {
 

@@ -22,7 +22,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 #include "datasets/dataset_io.h"
 #include "datasets/reference_cloud.h"
 #include "datasets/simulate.h"

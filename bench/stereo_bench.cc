@@ -48,8 +48,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
 
-#include "calib/rigid.h"
-#include "calib/stereo_rig.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/core/rigid.h"
 #include "datasets/synthetic_boards.h"
 #include "solvers/stereo_calibration.h"
 

@@ -1,12 +1,13 @@
-# The true rig of the paper (seed-method.md, Table 1), the sensors the
+# The true rig of the paper (docs/method.md, Table 1), the sensors the
 # synthetic lab is rendered and scanned with and the truth calibrations are
 # scored against. Format and frames: docs/dataset-format.md, "Rig file".
 # Units: metres, radians, pixels.
 version: 1
 
 # MYNT EYE D1000-50/Color, 1280 x 720. The paper's own k1 = -0.4739,
-# k2 = 0.0894 fold back inside the image (seed-method.md), so both cameras
-# carry the monotonic lens of seed-method.md; the values are those of
+# k2 = 0.0894 fold back inside the image (docs/method.md, "The paper's
+# figures"), so both cameras carry the monotonic synthetic-truth lens given
+# there; the values are those of
 # PaperStereoRig() (datasets/synthetic_boards.h). The right camera has the
 # paper's focal lengths and, as the paper gives none, the left's principal
 # point.

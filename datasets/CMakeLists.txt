@@ -1,10 +1,9 @@
 add_library(mmcal_datasets
   board_renderer.cc
-  image_list.cc
   scene.cc
   synthetic_boards.cc
 )
-target_link_libraries(mmcal_datasets PUBLIC mmcal_calib)
+target_link_libraries(mmcal_datasets PUBLIC mmcal_camera mmcal_lidar mmcal_cloud)
 
 mmcal_add_test(datasets_board_renderer_test SOURCES board_renderer_test.cc
   LIBS mmcal_datasets)
@@ -55,7 +54,7 @@ mmcal_add_test(datasets_simulate_test SOURCES simulate_test.cc
   LIBS mmcal_datasets LABEL system)
 
 # Whether each coloured point took its colour from its own surface, for
-# the evaluation of synthetic datasets (issue 6).
+# the evaluation of synthetic datasets (docs/evaluation.md, "Colour error").
 target_sources(mmcal_datasets PRIVATE colour_truth.cc)
 mmcal_add_test(datasets_colour_truth_test SOURCES colour_truth_test.cc
   LIBS mmcal_datasets)

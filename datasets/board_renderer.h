@@ -1,5 +1,5 @@
 // Synthetic images of a calibration target: the printed board (chessboard or
-// AprilGrid, laid out as calib/target.h describes) seen by a camera in a
+// AprilGrid, laid out as calib/camera/target.h describes) seen by a camera in a
 // known pose, 8-bit grey, with area anti-aliasing and seeded sensor noise.
 // Tests render boards with it and compare DetectTarget's corners with the
 // true projections; tools and benchmarks render whole captures.
@@ -19,7 +19,7 @@
 // samples inside a pixel are interpolated bilinearly between its four
 // corners: exact for a pinhole camera, at most 5e-4 px off in the
 // corners of a 1280 x 720 image through the k1 = -0.25 lens of
-// seed-method.md. Measured on that lens (Release, one core): 0.24 s per
+// docs/method.md. Measured on that lens (Release, one core): 0.24 s per
 // 1280 x 720 image of a 15 x 11 chessboard, against 0.27 s when every sample
 // of the sub-sampled pixels is unprojected. Where a pixel corner has no ray
 // (beyond the lens's fold) that pixel's samples are unprojected one by one,
@@ -32,9 +32,9 @@
 
 #include <opencv2/core.hpp>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
-#include "calib/target.h"
+#include "calib/camera/camera_model.h"
+#include "calib/camera/target.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 

@@ -4,7 +4,7 @@
 // and the anti-aliasing together), the render is reproducible from its seed,
 // pixels beyond a lens's fold get the background, and the options are
 // checked. The pinhole and AprilGrid paths are exercised by
-// calib/target_detector_test.cc.
+// calib/camera/target_detector_test.cc.
 #include "datasets/board_renderer.h"
 
 #include <chrono>
@@ -16,7 +16,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
-#include "calib/target_detector.h"
+#include "calib/camera/target_detector.h"
 
 namespace mmcal {
 namespace {
@@ -25,7 +25,7 @@ namespace {
 // true corner position.
 constexpr double kDistortedChessboardRmsTolerancePx = 0.1;
 
-// The paper's left camera with the monotonic lens of seed-method.md.
+// The paper's left camera with the monotonic lens of docs/method.md.
 CameraIntrinsics DistortedCamera() {
   CameraIntrinsics camera;
   camera.width = 1280;

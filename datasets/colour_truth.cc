@@ -6,7 +6,7 @@
 
 #include <glog/logging.h>
 
-#include "calib/parallel.h"
+#include "calib/core/parallel.h"
 #include "datasets/reference_cloud.h"
 
 namespace mmcal {

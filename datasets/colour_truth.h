@@ -1,13 +1,13 @@
 // Whether each point of a coloured cloud of a synthetic dataset took its
-// colour from its own surface (issue 6, "the share of wrongly coloured
-// points"). The scene is known, so no colour comparison is needed (the
-// rendered image is shaded, the scene's albedo is not): a point coloured
-// from pixel (u, v) of the left image is right when the TRUE camera's ray
-// through (u, v) first meets the scene within max_surface_distance_m of the
-// point's own surface point (the nearest scene surface to the point, placed
-// in the world by the true world_from_cloud). A point coloured through a
-// wrong extrinsic, a wrong lens model or past an occluder meets another
-// surface, or the same one far away.
+// colour from its own surface (docs/evaluation.md, "Colour error": the
+// share of wrongly coloured points). The scene is known, so no colour
+// comparison is needed (the rendered image is shaded, the scene's albedo is
+// not): a point coloured from pixel (u, v) of the left image is right when the
+// TRUE camera's ray through (u, v) first meets the scene within
+// max_surface_distance_m of the point's own surface point (the nearest scene
+// surface to the point, placed in the world by the true world_from_cloud). A
+// point coloured through a wrong extrinsic, a wrong lens model or past an
+// occluder meets another surface, or the same one far away.
 //
 // The pixel is found as the colouriser finds it, with the ESTIMATED camera
 // and left_from_cloud (paper mode: pinhole, no distortion), rounded to the
@@ -19,8 +19,8 @@
 
 #include <Eigen/Core>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
+#include "calib/camera/camera_model.h"
+#include "calib/core/rigid.h"
 #include "datasets/scene.h"
 #include "datasets/truth.h"
 

@@ -13,9 +13,10 @@
 #include <glog/logging.h>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/atomic_file.h"
-#include "calib/input_error.h"
-#include "calib/yaml_util.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/core/io_counters.h"
+#include "calib/io/yaml_util.h"
 
 namespace mmcal {
 namespace {
@@ -154,6 +155,7 @@ DatasetInfo ReadDatasetInfo(const std::string& path) {
 }
 
 Dataset ReadDatasetLayout(const std::string& dir) {
+  Count(&GlobalIoCounters().dataset_layout_reads);
   std::error_code ec;
   if (!fs::is_directory(fs::status(dir, ec))) {
     throw InputError(dir + ": not a dataset directory (no such directory)");
@@ -218,12 +220,12 @@ Dataset ReadDatasetLayout(const std::string& dir) {
 namespace {
 
 // The reason a measurement is refused, or "" when it is fine.
-std::string BallDistanceProblem(const BallDistance& m, int num_balls) {
-  if (m.ball_a < 0 || m.ball_a >= num_balls || m.ball_b < 0 ||
-      m.ball_b >= num_balls) {
+std::string BallDistanceProblem(const TapeDistance& m, int num_balls) {
+  if (m.ball_i < 0 || m.ball_i >= num_balls || m.ball_j < 0 ||
+      m.ball_j >= num_balls) {
     return "ids out of range";
   }
-  if (m.ball_a == m.ball_b) return "one ball twice";
+  if (m.ball_i == m.ball_j) return "one ball twice";
   if (!std::isfinite(m.distance_m) || !(m.distance_m > 0)) return "distance";
   if (!std::isfinite(m.sigma_m) || !(m.sigma_m > 0)) return "sigma";
   return "";
@@ -231,7 +233,7 @@ std::string BallDistanceProblem(const BallDistance& m, int num_balls) {
 
 }  // namespace
 
-std::string SerializeBallDistances(const BallDistances& d) {
+std::string SerializeBallDistances(const BallTape& d) {
   CHECK_GE(d.num_balls, 1);
   YAML::Emitter out;
   out.SetDoublePrecision(17);
@@ -242,15 +244,15 @@ std::string SerializeBallDistances(const BallDistances& d) {
   out << YAML::Key << "num_balls" << YAML::Value << d.num_balls;
   out << YAML::Key << "distances" << YAML::Value << YAML::BeginSeq;
   std::set<std::pair<int, int>> seen;
-  for (const BallDistance& m : d.distances) {
+  for (const TapeDistance& m : d.distances) {
     const std::string problem = BallDistanceProblem(m, d.num_balls);
-    CHECK(problem.empty()) << problem << " in ball distance " << m.ball_a << "-"
-                           << m.ball_b;
-    CHECK(seen.insert(std::minmax(m.ball_a, m.ball_b)).second)
+    CHECK(problem.empty()) << problem << " in ball distance " << m.ball_i << "-"
+                           << m.ball_j;
+    CHECK(seen.insert(std::minmax(m.ball_i, m.ball_j)).second)
         << "pair measured twice";
     out << YAML::Flow << YAML::BeginMap;
     out << YAML::Key << "ids" << YAML::Value << YAML::Flow << YAML::BeginSeq
-        << m.ball_a << m.ball_b << YAML::EndSeq;
+        << m.ball_i << m.ball_j << YAML::EndSeq;
     out << YAML::Key << "distance_m" << YAML::Value << m.distance_m;
     out << YAML::Key << "sigma_m" << YAML::Value << m.sigma_m;
     out << YAML::EndMap;
@@ -259,14 +261,14 @@ std::string SerializeBallDistances(const BallDistances& d) {
   return std::string(out.c_str()) + "\n";
 }
 
-BallDistances ReadBallDistances(const std::string& path) {
+BallTape ReadBallDistances(const std::string& path) {
   const YAML::Node root = LoadYamlFile(path, "ball distance file");
   const YamlMapReader doc(path, root, "",
                           "a map with format, format_version, num_balls and "
                           "distances");
   doc.RejectUnknownKeys({"format", "format_version", "num_balls", "distances"});
   CheckFormat(doc, kBallDistancesFormat, kBallDistancesFormatVersion);
-  BallDistances d;
+  BallTape d;
   const std::string balls_expected =
       "a positive integer number of balls (ids 0 .. num_balls - 1)";
   d.num_balls = doc.Get<int>("num_balls", balls_expected);
@@ -280,7 +282,7 @@ BallDistances ReadBallDistances(const std::string& path) {
                    "a list of measurements {ids, distance_m, sigma_m}",
                    "a measurement map {ids: [a, b], distance_m, sigma_m}")) {
     item.RejectUnknownKeys({"ids", "distance_m", "sigma_m"});
-    BallDistance m;
+    TapeDistance m;
     const YAML::Node ids = item.Sequence("ids", id_expected);
     if (ids.size() != 2) {
       item.Fail("ids", id_expected, Text(ids.size()) + " values");
@@ -302,12 +304,12 @@ BallDistances ReadBallDistances(const std::string& path) {
     if (values[0] == values[1]) {
       item.Fail("ids", id_expected, "ball " + Text(values[0]) + " twice");
     }
-    m.ball_a = values[0];
-    m.ball_b = values[1];
-    if (!seen.insert(std::minmax(m.ball_a, m.ball_b)).second) {
+    m.ball_i = values[0];
+    m.ball_j = values[1];
+    if (!seen.insert(std::minmax(m.ball_i, m.ball_j)).second) {
       item.Fail(
           "ids", "each pair of balls measured once",
-          "balls " + Text(m.ball_a) + " and " + Text(m.ball_b) + " again");
+          "balls " + Text(m.ball_i) + " and " + Text(m.ball_j) + " again");
     }
     const std::string distance_expected =
         "a positive, finite distance in metres between the ball centres";
@@ -328,7 +330,7 @@ BallDistances ReadBallDistances(const std::string& path) {
   return d;
 }
 
-void WriteBallDistances(const std::string& path, const BallDistances& d) {
+void WriteBallDistances(const std::string& path, const BallTape& d) {
   WriteFileAtomically(path, SerializeBallDistances(d));
 }
 

@@ -4,11 +4,11 @@
 //
 //   DIR/dataset.yaml                      format, version, what is present,
 //                                         the scene and rig files used, seed
-//   DIR/target.yaml                       the board target (calib/target.h)
-//   DIR/boards/left/board_000.png ...     stereo-calibration pairs, paired by
-//   DIR/boards/right/board_000.png ...    index
-//   DIR/scene/left.png, scene/right.png   the scene pair
-//   DIR/lidar/sweep.sweep                 the sweep (calib/sweep.h)
+//   DIR/target.yaml                       the board target
+//   (calib/camera/target.h) DIR/boards/left/board_000.png ...
+//   stereo-calibration pairs, paired by DIR/boards/right/board_000.png ...
+//   index DIR/scene/left.png, scene/right.png   the scene pair
+//   DIR/lidar/sweep.sweep                 the sweep (calib/lidar/sweep.h)
 //   DIR/ball_distances.yaml               tape-measured ball distances
 //   DIR/reference/reference.ply           optional reference cloud
 //                                         (datasets/reference_cloud.h)
@@ -23,6 +23,8 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "calib/spheres/ball_tape.h"
 
 namespace mmcal {
 
@@ -96,31 +98,17 @@ struct Dataset {
 // Only presence is checked here; each file's reader validates its contents.
 Dataset ReadDatasetLayout(const std::string& dir);
 
-// One tape measurement: the distance between the centres of two balls.
-struct BallDistance {
-  int ball_a = 0;  // ids in [0, num_balls), ball_a != ball_b
-  int ball_b = 1;
-  double distance_m = 0.0;  // centre to centre, metres, > 0
-  double sigma_m = 0.001;   // its standard deviation, metres, > 0
-};
-
-// ball_distances.yaml. Balls are numbered 0 .. num_balls - 1; in a
-// synthetic dataset ball i is the scene's spheres[i] (truth.yaml balls[i]).
-struct BallDistances {
-  int num_balls = 0;
-  std::vector<BallDistance> distances;
-};
-
+// ball_distances.yaml holds a BallTape (calib/spheres/ball_tape.h).
 // The YAML text; CHECK-fails on a measurement the reader would refuse.
-std::string SerializeBallDistances(const BallDistances& d);
+std::string SerializeBallDistances(const BallTape& d);
 // Parses ball_distances.yaml. Throws InputError naming the file and the
 // field (`distances[3].ids`, `distances[3].distance_m`) for another format
 // or version, a num_balls < 1, an id that is not an integer in [0,
 // num_balls) (a distance naming a ball that does not exist), the same ball
 // twice, a pair measured twice, a distance or sigma that is negative,
 // zero, NaN or infinite, or an unknown field.
-BallDistances ReadBallDistances(const std::string& path);
-void WriteBallDistances(const std::string& path, const BallDistances& d);
+BallTape ReadBallDistances(const std::string& path);
+void WriteBallDistances(const std::string& path, const BallTape& d);
 
 // "fnv1a64:<16 hex digits>" of a file's bytes; InputError when unreadable.
 std::string FileHashFnv1a64(const std::string& path);

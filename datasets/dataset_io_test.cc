@@ -11,7 +11,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 
 namespace mmcal {
 namespace {
@@ -221,8 +221,8 @@ TEST_F(DatasetIoTest, EveryMissingPartIsNamed) {
               HasSubstr("no such directory"));
 }
 
-BallDistances ThreeBalls() {
-  BallDistances d;
+BallTape ThreeBalls() {
+  BallTape d;
   d.num_balls = 3;
   d.distances = {{0, 1, 0.31234567890123456, 0.001},
                  {0, 2, 0.5, 0.002},
@@ -231,15 +231,15 @@ BallDistances ThreeBalls() {
 }
 
 TEST_F(DatasetIoTest, BallDistancesRoundTrip) {
-  const BallDistances d = ThreeBalls();
+  const BallTape d = ThreeBalls();
   const std::string path = (dir_ / "b.yaml").string();
   WriteBallDistances(path, d);
-  const BallDistances back = ReadBallDistances(path);
+  const BallTape back = ReadBallDistances(path);
   EXPECT_EQ(back.num_balls, 3);
   ASSERT_EQ(back.distances.size(), 3u);
   for (size_t i = 0; i < 3; ++i) {
-    EXPECT_EQ(back.distances[i].ball_a, d.distances[i].ball_a);
-    EXPECT_EQ(back.distances[i].ball_b, d.distances[i].ball_b);
+    EXPECT_EQ(back.distances[i].ball_i, d.distances[i].ball_i);
+    EXPECT_EQ(back.distances[i].ball_j, d.distances[i].ball_j);
     EXPECT_EQ(back.distances[i].distance_m, d.distances[i].distance_m);
     EXPECT_EQ(back.distances[i].sigma_m, d.distances[i].sigma_m);
   }

@@ -10,7 +10,7 @@
 // grid is the image point (j - 0.5, i - 0.5), the top-left corner of pixel
 // (j, i). Interpolating is exact for a pinhole camera and at most 5e-4 px
 // off in the corners of a 1280 x 720 image through the k1 = -0.25 lens of
-// seed-method.md; it saves one Newton solve per sample. A sample whose
+// docs/method.md; it saves one Newton solve per sample. A sample whose
 // pixel has a corner without a ray (beyond the lens's fold) is unprojected
 // by itself, and may have no ray either (NaN).
 #pragma once
@@ -19,7 +19,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/camera_model.h"
+#include "calib/camera/camera_model.h"
 
 namespace mmcal {
 

@@ -13,7 +13,7 @@
 
 #include <glog/logging.h>
 
-#include "calib/parallel.h"
+#include "calib/core/parallel.h"
 
 namespace mmcal {
 namespace {

@@ -1,6 +1,6 @@
 // The rotating-lidar simulator: ray-casts a Hokuyo URG-04LX turned by an
 // MX-28T servo through a Scene and records what the sensor would send, as a
-// Sweep (calib/sweep.h).
+// Sweep (calib/lidar/sweep.h).
 //
 // The servo steps through encoder counts from sweep_start_rad to
 // sweep_end_rad (stop-and-go, optionally several scans a stop) or turns at a
@@ -21,9 +21,9 @@
 #include <string>
 #include <vector>
 
-#include "calib/lidar_model.h"
-#include "calib/rigid.h"
-#include "calib/sweep.h"
+#include "calib/core/rigid.h"
+#include "calib/lidar/lidar_model.h"
+#include "calib/lidar/sweep.h"
 #include "datasets/scene.h"
 
 namespace mmcal {

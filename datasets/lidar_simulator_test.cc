@@ -10,7 +10,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/sweep.h"
+#include "calib/lidar/sweep.h"
 
 namespace mmcal {
 namespace {

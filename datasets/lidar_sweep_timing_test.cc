@@ -12,7 +12,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/sweep.h"
+#include "calib/lidar/sweep.h"
 #include "datasets/lidar_simulator.h"
 
 namespace mmcal {

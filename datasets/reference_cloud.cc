@@ -14,10 +14,10 @@
 
 #include <glog/logging.h>
 
-#include "calib/atomic_file.h"
-#include "calib/input_error.h"
-#include "calib/parallel.h"
-#include "calib/point_cloud_io.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/core/parallel.h"
 
 namespace mmcal {
 namespace {
@@ -318,7 +318,7 @@ ReferenceCloud SimulateReferenceCloud(const Scene& scene,
 }
 
 // The reference cloud's file is a PLY of a fixed layout written and read
-// by calib/point_cloud_io.h (the project's one PLY implementation); this
+// by calib/cloud/point_cloud_io.h (the project's one PLY implementation); this
 // layer only insists on that layout, so that a reference file with other
 // properties or another encoding is refused with the property named.
 std::string SerializePly(const ReferenceCloud& cloud) {

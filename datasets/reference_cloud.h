@@ -36,8 +36,8 @@
 
 #include <Eigen/Core>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
+#include "calib/camera/camera_model.h"
+#include "calib/core/rigid.h"
 #include "datasets/scene.h"
 
 namespace mmcal {
@@ -99,7 +99,7 @@ ReferenceCloud SimulateReferenceCloud(const Scene& scene,
 // 15 bytes a point. CHECK-fails when the colour and point counts differ.
 std::string SerializePly(const ReferenceCloud& cloud);
 
-// Parses a PLY in exactly that layout (calib/point_cloud_io.h parses it,
+// Parses a PLY in exactly that layout (calib/cloud/point_cloud_io.h parses it,
 // the project's one PLY implementation; this layer checks the layout);
 // `file` names it in errors. Throws InputError (file, field, expected) for
 // a missing or bad magic, a format other than binary_little_endian 1.0, an

@@ -19,7 +19,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 

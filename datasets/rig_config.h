@@ -1,7 +1,7 @@
 // The rig file (docs/dataset-format.md, "Rig file"): the TRUE rig of the
 // synthetic lab, i.e. the sensors the simulator renders and scans with and
 // the truth every calibration is compared against. configs/rig_paper.yaml
-// is the paper's rig (seed-method.md, Table 1).
+// is the paper's rig (docs/method.md, Table 1).
 //
 // Frames (docs/conventions.md):
 // - `left`, `right`: camera frames, x right, y down, z forward (OpenCV).
@@ -10,7 +10,7 @@
 // - `servo` = `cloud`: the servo's fixed frame, rotation axis = y; the 3D
 //   cloud is expressed in it. At servo angle beta the scanner sits at
 //   cloud_from_lidar(beta) = Rservo(beta) * servo_from_lidar
-//   (calib/lidar_model.h).
+//   (calib/lidar/lidar_model.h).
 // The rig file gives servo_from_lidar (the scanner's small mount offset the
 // axis calibration estimates) and left_from_cloud (the paper's R_PL, T_PL);
 // right_from_cloud = right_from_left * left_from_cloud.
@@ -21,10 +21,10 @@
 
 #include <Eigen/Core>
 
-#include "calib/lidar_model.h"
-#include "calib/rigid.h"
-#include "calib/stereo_rig.h"
-#include "calib/yaml_util.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/core/rigid.h"
+#include "calib/io/yaml_util.h"
+#include "calib/lidar/lidar_model.h"
 
 namespace mmcal {
 
@@ -32,7 +32,7 @@ struct RigConfig {
   // Both cameras (intrinsics and image size) and right_from_left.
   StereoRig stereo;
   // The scanner (angles, beams, ranges, scan period) and the servo's
-  // encoder, the types calib/lidar_model.h defines for the simulator.
+  // encoder, the types calib/lidar/lidar_model.h defines for the simulator.
   LidarSpec lidar;
   ServoSpec servo;
   // p_in_servo = servo_from_lidar * p_in_lidar at servo angle 0: the

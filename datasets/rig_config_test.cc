@@ -14,7 +14,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 #include "datasets/synthetic_boards.h"
 
 namespace mmcal {
@@ -205,7 +205,7 @@ TEST_F(RigFileTest, UnknownKey) {
 }
 
 TEST_F(RigFileTest, PaperLensIsRejected) {
-  // The paper's own k1, k2 fold back inside the image (seed-method.md).
+  // The paper's own k1, k2 fold back inside the image (docs/method.md).
   const std::string m = ErrorFor(Edited(R"(distortion: \[-0.25, 0.05)",
                                         "distortion: [-0.4739, "
                                         "0.0894"),

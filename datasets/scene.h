@@ -15,7 +15,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 

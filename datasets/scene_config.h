@@ -33,8 +33,8 @@
 
 #include <Eigen/Core>
 
-#include "calib/rigid.h"
-#include "calib/target.h"
+#include "calib/camera/target.h"
+#include "calib/core/rigid.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene.h"
 
@@ -57,12 +57,13 @@ struct BoardPoseGenerator {
 };
 
 // Where the calibration board is shown: either explicit world_from_board
-// poses or a generator; `target_path` is the target file (calib/target.h)
-// the board is printed from. The board captures for the stereo calibration
-// are a session of their own (the rig in place, the board held in front of
-// it, rendered alone on a plain background by board_renderer.h), so the
-// poses are given in the world frame but not checked against the scene's
-// solids; ValidateBoardPoses does that for a renderer that composes them.
+// poses or a generator; `target_path` is the target file
+// (calib/camera/target.h) the board is printed from. The board captures for the
+// stereo calibration are a session of their own (the rig in place, the board
+// held in front of it, rendered alone on a plain background by
+// board_renderer.h), so the poses are given in the world frame but not checked
+// against the scene's solids; ValidateBoardPoses does that for a renderer that
+// composes them.
 struct BoardPoses {
   std::string
       target_path;  // as resolved when loaded (absolute or cwd-relative)

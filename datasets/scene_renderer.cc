@@ -20,7 +20,7 @@
 #include <Eigen/Geometry>
 #include <glog/logging.h>
 
-#include "calib/parallel.h"
+#include "calib/core/parallel.h"
 #include "datasets/lens_rays.h"
 
 namespace mmcal {

@@ -36,8 +36,8 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
+#include "calib/camera/camera_model.h"
+#include "calib/core/rigid.h"
 #include "datasets/scene.h"
 
 namespace mmcal {

@@ -20,7 +20,7 @@
 namespace mmcal {
 namespace {
 
-// The paper's left camera with the monotonic lens of seed-method.md.
+// The paper's left camera with the monotonic lens of docs/method.md.
 CameraIntrinsics StrongLens() {
   CameraIntrinsics camera;
   camera.width = 1280;

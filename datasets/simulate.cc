@@ -18,11 +18,11 @@
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "calib/atomic_file.h"
-#include "calib/input_error.h"
-#include "calib/parallel.h"
-#include "calib/sweep.h"
-#include "calib/target.h"
+#include "calib/camera/target.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/core/parallel.h"
+#include "calib/lidar/sweep.h"
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
@@ -360,16 +360,16 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
 
     // 5. Ball distances: every pair, centre to centre, plus tape noise.
     t0 = Clock::now();
-    BallDistances tape;
+    BallTape tape;
     tape.num_balls = static_cast<int>(scene.spheres.size());
     {
       std::mt19937_64 rng(StreamSeed(options.seed, kTapeStream));
       std::normal_distribution<double> noise(0.0, 1.0);
       for (int a = 0; a < tape.num_balls; ++a) {
         for (int b = a + 1; b < tape.num_balls; ++b) {
-          BallDistance m;
-          m.ball_a = a;
-          m.ball_b = b;
+          TapeDistance m;
+          m.ball_i = a;
+          m.ball_j = b;
           m.sigma_m = options.ball_distance_sigma_m;
           const double d = (scene.spheres[a].centre_in_world -
                             scene.spheres[b].centre_in_world)

@@ -30,7 +30,7 @@
 #include <functional>
 #include <string>
 
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
 #include "datasets/board_renderer.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/reference_cloud.h"

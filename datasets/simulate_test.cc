@@ -19,8 +19,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "calib/input_error.h"
-#include "calib/sweep.h"
+#include "calib/core/input_error.h"
+#include "calib/lidar/sweep.h"
 #include "datasets/dataset_io.h"
 #include "datasets/reference_cloud.h"
 #include "datasets/scene_config.h"
@@ -231,12 +231,12 @@ TEST_F(SimulateTest, ReadsBackWithTheTruth) {
             1e-15);
 
   // Ball distances: all three pairs, within 5 sigma of the truth.
-  const BallDistances tape = ReadBallDistances(d.ball_distances_file);
+  const BallTape tape = ReadBallDistances(d.ball_distances_file);
   EXPECT_EQ(tape.num_balls, 3);
   ASSERT_EQ(tape.distances.size(), 3u);
-  for (const BallDistance& m : tape.distances) {
-    const double true_m = (truth.balls[m.ball_a].centre_in_world -
-                           truth.balls[m.ball_b].centre_in_world)
+  for (const TapeDistance& m : tape.distances) {
+    const double true_m = (truth.balls[m.ball_i].centre_in_world -
+                           truth.balls[m.ball_j].centre_in_world)
                               .norm();
     EXPECT_NEAR(m.distance_m, true_m, 5 * m.sigma_m);
     EXPECT_NE(m.distance_m, true_m);

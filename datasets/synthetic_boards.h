@@ -10,9 +10,9 @@
 
 #include <Eigen/Core>
 
-#include "calib/observations.h"
-#include "calib/rigid.h"
-#include "calib/stereo_rig.h"
+#include "calib/camera/observations.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 
@@ -47,7 +47,7 @@ struct SyntheticBoardData {
   std::vector<Outlier> outliers;
 };
 
-// The paper's rig (seed-method.md) with the monotonic lens for both cameras:
+// The paper's rig (docs/method.md) with the monotonic lens for both cameras:
 // left fx 755.7, fy 749.4, cx 671.3, cy 279.4; right fx 737.0797, fy 738.1565
 // with the principal point of the left (the paper gives none for the right);
 // k1 -0.25, k2 0.05, p1 0.0008, p2 -0.0011; 1280 x 720; right_from_left =

@@ -6,9 +6,9 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "calib/atomic_file.h"
-#include "calib/input_error.h"
-#include "calib/yaml_util.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
 
 namespace mmcal {
 namespace {

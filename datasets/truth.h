@@ -20,8 +20,8 @@
 
 #include <Eigen/Core>
 
-#include "calib/lidar_model.h"
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
+#include "calib/lidar/lidar_model.h"
 #include "datasets/rig_config.h"
 
 namespace mmcal {

@@ -11,7 +11,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 
 namespace mmcal {
 namespace {

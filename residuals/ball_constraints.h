@@ -1,5 +1,6 @@
 // Geometric constraints between the balls of the lidar-camera extrinsic
-// (design brief, problem 3), on ball centres in the cloud frame (metres):
+// (docs/extrinsic-calibration.md, "The problem"), on ball centres in the cloud
+// frame (metres):
 //
 // - TapeDistanceError: the tape-measured distance d_ab between two ball
 //   centres, (|ball_a - ball_b| - d_ab) / sigma_ab. A tape measurement is
@@ -7,10 +8,10 @@
 //   several mm for a lidar ball centre), which makes it a hard residual in
 //   practice; its final value is reported after the solve.
 // - BallCentreMeasurementError: a ball centre measured in the cloud frame
-//   by the lidar fit (calib/sphere_cloud.h, the ball fitted with its wall)
-//   with covariance C: L^-1 (ball - measured), L L^T = C. It carries what the
-//   ball's lidar points say about the centre, wall mixing included, in three
-//   residuals.
+//   by the lidar fit (calib/spheres/sphere_cloud.h, the ball fitted with its
+//   wall) with covariance C: L^-1 (ball - measured), L L^T = C. It carries what
+//   the ball's lidar points say about the centre, wall mixing included, in
+//   three residuals.
 //
 // All are whitened, so their residuals are dimensionless.
 #pragma once

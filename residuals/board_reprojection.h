@@ -1,15 +1,15 @@
-// Reprojection residuals of calibration-board corners (design brief, problem
-// 1: stereo bundle adjustment). For a corner X_j in the board frame seen at
-// pixel z_ij in view i the energy is
+// Reprojection residuals of calibration-board corners (the stereo bundle
+// adjustment, docs/stereo-calibration.md). For a corner X_j in the board frame
+// seen at pixel z_ij in view i the energy is
 //   sum_ij || pi(K_c, c_from_board_i * X_j) - z_ij ||^2          (pixels)
 // with c_from_board_i = left_from_board_i for the left camera and
 // right_from_left * left_from_board_i for the right one. The left camera is
 // the reference frame of the rig, so no gauge freedom remains.
 //
-// Both functors are templated on the camera model (calib/camera_model.h), so a
-// new lens model is one more struct. The residual is predicted minus observed,
-// in pixels, unweighted: the a-posteriori variance factor of the solve scales
-// the covariance.
+// Both functors are templated on the camera model
+// (calib/camera/camera_model.h), so a new lens model is one more struct. The
+// residual is predicted minus observed, in pixels, unweighted: the a-posteriori
+// variance factor of the solve scales the covariance.
 #pragma once
 
 #include <Eigen/Core>

@@ -8,8 +8,8 @@
 #include <ceres/product_manifold.h>
 #include <gtest/gtest.h>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
+#include "calib/camera/camera_model.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 namespace {

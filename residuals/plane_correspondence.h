@@ -1,8 +1,8 @@
-// A wall plane seen by both sensors (issue 5, "the room corner itself"):
+// A wall plane seen by both sensors (docs/extrinsic-calibration.md):
 // the lidar measures the plane n_c . p + d_c = 0 in the cloud frame (unit
 // n_c), the stereo camera measures it in the left frame
-// (calib/stereo_planes.h: unit normal n_l, the inliers' centroid c_l and the
-// covariance C of the measurement). Through the extrinsic left_from_cloud
+// (calib/camera/stereo_planes.h: unit normal n_l, the inliers' centroid c_l and
+// the covariance C of the measurement). Through the extrinsic left_from_cloud
 // (R, t) the lidar's plane predicts, in the left frame,
 //   n = R n_c,   d = d_c - n . t
 // (from n_c . R^T (p - t) + d_c = 0), and the energy is
@@ -26,7 +26,7 @@
 #include <Eigen/Geometry>
 #include <ceres/autodiff_cost_function.h>
 
-#include "calib/stereo_planes.h"
+#include "calib/camera/stereo_planes.h"
 
 namespace mmcal {
 
@@ -74,7 +74,7 @@ struct PlaneCorrespondenceError {
                                      covariance));
   }
 
-  // From a stereo measurement (calib/stereo_planes.h), which must be ok.
+  // From a stereo measurement (calib/camera/stereo_planes.h), which must be ok.
   static ceres::CostFunction* Create(const Eigen::Vector3d& normal_in_cloud,
                                      double offset_in_cloud_m,
                                      const PlaneMeasurement& measured) {

@@ -9,7 +9,7 @@
 #include <ceres/product_manifold.h>
 #include <gtest/gtest.h>
 
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 namespace {

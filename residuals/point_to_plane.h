@@ -1,9 +1,9 @@
 // Point-to-plane residuals of the rotating lidar's axis-offset calibration
-// (design brief, problem 2). A return of range r on beam alpha at servo angle
+// (docs/axis-calibration.md). A return of range r on beam alpha at servo angle
 // beta (all three measured) is re-projected through the scanner's mount
 // servo_from_lidar and must lie on its plane n . p + d = 0:
 //   p_in_cloud = Rservo(beta) * (R p_in_lidar + t),  p_in_lidar = r (cos a,
-//   sin a, 0),  Rservo(beta) = AngleAxis(-beta, y)   (calib/lidar_model.h)
+//   sin a, 0),  Rservo(beta) = AngleAxis(-beta, y) (calib/lidar/lidar_model.h)
 //   u          = Rservo(beta) * R (cos a, sin a, 0)  (the beam, unit)
 //   residual   = (n . p_in_cloud + d) / ((n . u) * range_sigma_m)
 // Energy: sum over planes and their points of residual^2.
@@ -58,7 +58,7 @@
 #include <ceres/cost_function.h>
 #include <ceres/rotation.h>
 
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 

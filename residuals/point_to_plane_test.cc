@@ -1,5 +1,5 @@
 // The axis-offset point-to-plane residual: hand-computed values, agreement
-// with calib/lidar_model.h's PointInCloud, the batch cost against the
+// with calib/lidar/lidar_model.h's PointInCloud, the batch cost against the
 // autodiff functor, and both against numeric differences on their manifolds.
 #include "residuals/point_to_plane.h"
 
@@ -13,7 +13,7 @@
 #include <ceres/sphere_manifold.h>
 #include <gtest/gtest.h>
 
-#include "calib/lidar_model.h"
+#include "calib/lidar/lidar_model.h"
 
 namespace mmcal {
 namespace {

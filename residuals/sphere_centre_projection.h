@@ -1,8 +1,9 @@
-// Image residual of a sphere's centre (design brief, problem 3: the
-// lidar-camera extrinsic). A ball j whose centre is ball_in_cloud_j is seen
-// by camera c (left or right) at the image point z_cj of its centre (the
+// Image residual of a sphere's centre (the lidar-camera extrinsic,
+// docs/extrinsic-calibration.md). A ball j whose centre is ball_in_cloud_j is
+// seen by camera c (left or right) at the image point z_cj of its centre (the
 // exact image of the centre, recovered from the ball's outline by
-// calib/sphere_image.h; not the outline's ellipse centre). The energy is
+// calib/spheres/sphere_image.h; not the outline's ellipse centre). The energy
+// is
 //   sum_cj || (pi(K_c, c_from_left * left_from_cloud * ball_in_cloud_j)
 //              - z_cj) / sigma_cj ||^2
 // whitened by the measurement's standard deviation sigma_cj (pixels), so
@@ -10,8 +11,8 @@
 // (identity for the left camera, right_from_left for the right one) come
 // from the stereo calibration and are held constant here.
 //
-// The ball centres are parameterised in the cloud frame, not the left one
-// as the design brief writes: the optimum is the same (a change of
+// The ball centres are parameterised in the cloud frame, not in the left
+// one (`ball_in_left_j`): the optimum is the same (a change of
 // variables by the unknown left_from_cloud), and in the cloud frame the
 // lidar's point and wall residuals do not depend on the extrinsic at all.
 #pragma once
@@ -21,8 +22,8 @@
 #include <Eigen/Core>
 #include <ceres/autodiff_cost_function.h>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
+#include "calib/camera/camera_model.h"
+#include "calib/core/rigid.h"
 #include "residuals/pose.h"
 
 namespace mmcal {

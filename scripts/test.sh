@@ -15,6 +15,10 @@ phase "clang-format check"
 files=$(git ls-files '*.h' '*.cc' 2>/dev/null || find calib residuals solvers tools datasets tests bench -name '*.h' -o -name '*.cc')
 clang-format --dry-run --Werror $files
 
+phase "function lengths"
+# No function over 150 lines in the libraries (docs/architecture.md).
+python3 scripts/function_lengths.py --max 150 --top 5 calib solvers pipeline
+
 phase "Release build"
 # The tool and the system tests. The benchmarks are measurement programs,
 # not tests (docs/benchmarks.md builds and runs them); the unit tests are

@@ -1,16 +1,17 @@
 add_library(mmcal_solvers
   covariance.cc
   covariance_yaml.cc
+  solve_summary.cc
   stereo_calibration.cc
   stereo_report.cc
 )
-target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_calib Ceres::ceres)
+target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_spheres mmcal_cloud Ceres::ceres)
 
 mmcal_add_test(solvers_stereo_report_test SOURCES stereo_report_test.cc
   LIBS mmcal_solvers mmcal_datasets)
 mmcal_add_test(solvers_covariance_test SOURCES covariance_test.cc LIBS mmcal_solvers)
 
-# The lidar-camera extrinsic (design brief, problem 3).
+# The lidar-camera extrinsic (docs/extrinsic-calibration.md).
 target_sources(mmcal_solvers PRIVATE extrinsic_calibration.cc)
 mmcal_add_test(solvers_extrinsic_calibration_test
   SOURCES extrinsic_calibration_test.cc LIBS mmcal_solvers mmcal_datasets)
@@ -18,7 +19,7 @@ mmcal_add_test(solvers_covariance_yaml_test SOURCES covariance_yaml_test.cc
   LIBS mmcal_solvers)
 target_sources(mmcal_solvers PRIVATE extrinsic_report.cc)
 
-# axis: the lidar's axis-offset calibration (design brief, problem 2).
+# axis: the lidar's axis-offset calibration (docs/axis-calibration.md).
 target_sources(mmcal_solvers PRIVATE axis_calibration.cc)
 target_sources(mmcal_solvers PRIVATE axis_report.cc)
 mmcal_add_test(solvers_axis_report_test SOURCES axis_report_test.cc
@@ -33,7 +34,7 @@ mmcal_add_test(solvers_sphere_fit_test SOURCES sphere_fit_test.cc LIBS mmcal_sol
 target_sources(mmcal_solvers PRIVATE extrinsic_pipeline.cc)
 
 # singlecam: the single-camera lidar extrinsic from many scenes of one sphere
-# (issue 5, SphereCalib-style captures).
+# (SphereCalib-style captures; docs/single-camera-extrinsic.md).
 target_sources(mmcal_solvers PRIVATE single_camera_extrinsic.cc)
 mmcal_add_test(solvers_single_camera_extrinsic_test
   SOURCES single_camera_extrinsic_test.cc LIBS mmcal_solvers)

@@ -4,7 +4,6 @@
 #include "solvers/axis_calibration.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -22,17 +21,12 @@
 #include <ceres/sphere_manifold.h>
 #include <glog/logging.h>
 
-#include "calib/eigen_solvers.h"
-#include "calib/kdtree.h"
+#include "calib/core/eigen_solvers.h"
+#include "calib/core/kdtree.h"
+#include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double Since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
 
 std::string Sprintf(const char* fmt, double a) {
   char buf[64];
@@ -266,12 +260,15 @@ std::vector<double> WhitenedRms(const LidarCloud& sub,
   return out;
 }
 
-// The limit of a plane's whitened RMS: max_ratio times the median over the
-// planes, or times 1 (the noise model) when that is larger. A plane that is
-// no plane, or a mixture of surfaces, stands out against the others, and a
-// noise model too small overall does not drop them all.
+// The limit of a plane's whitened RMS: max_ratio times the (upper) median
+// over the planes, or times 1 (the noise model) when that is larger. A plane
+// that is no plane, or a mixture of surfaces, stands out against the others,
+// and a noise model too small overall does not drop them all.
 double WhitenedLimit(std::vector<double> rms, double max_ratio) {
   if (rms.empty()) return 0.0;
+  // The upper median (for an even count the larger of the two middle
+  // values), as this limit has always been taken; calib/core/stats.h's
+  // Median averages the two and could drop other planes.
   std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
   return max_ratio * std::max(1.0, rms[rms.size() / 2]);
 }
@@ -450,6 +447,507 @@ std::vector<int> WeakDirections(const Eigen::Matrix4d& information,
   return Spectrum(information, options).weak;
 }
 
+// Step 1's nested random subsamples (docs/axis-calibration.md): the solve
+// subsample `sub`, re-projected with the prior; the rounds' `rsub` within
+// it; and the segmentation's points within that (prefixes of random
+// permutations).
+struct AxisSubsamples {
+  std::vector<int> order;  // sub's points as indices into the cloud, asc.
+  LidarCloud sub;
+  std::vector<Eigen::Vector3d> nominal;  // sub's positions under the prior
+  LidarCloud rsub;
+  std::vector<int> seg_index;  // into rsub, ascending
+};
+
+AxisSubsamples Subsample(const LidarCloud& cloud, const Rigid3d& prior_model,
+                         const AxisCalibrationOptions& options) {
+  AxisSubsamples s;
+  std::mt19937_64 rng(options.seed);
+  const int n_cloud = static_cast<int>(cloud.points.size());
+  s.order.resize(n_cloud);
+  std::iota(s.order.begin(), s.order.end(), 0);
+  const int n_sub =
+      options.max_points > 0 ? std::min(n_cloud, options.max_points) : n_cloud;
+  for (int k = 0; k < n_sub && n_sub < n_cloud; ++k) {
+    std::swap(s.order[k], s.order[k + static_cast<int>(rng() % (n_cloud - k))]);
+  }
+  s.order.resize(n_sub);
+  std::sort(s.order.begin(), s.order.end());
+  s.sub.points.reserve(n_sub);
+  for (int i : s.order) s.sub.points.push_back(cloud.points[i]);
+  ReprojectCloud(prior_model, &s.sub);
+  s.nominal = s.sub.Positions();
+  std::vector<int> permutation(n_sub);
+  std::iota(permutation.begin(), permutation.end(), 0);
+  std::shuffle(permutation.begin(), permutation.end(), rng);
+  const int n_round = options.round_max_points > 0
+                          ? std::min(n_sub, options.round_max_points)
+                          : n_sub;
+  std::vector<int> round_index(permutation.begin(),
+                               permutation.begin() + n_round);
+  std::sort(round_index.begin(), round_index.end());
+  s.rsub.points.reserve(n_round);
+  for (int i : round_index) s.rsub.points.push_back(s.sub.points[i]);
+  s.seg_index.resize(n_round);
+  std::iota(s.seg_index.begin(), s.seg_index.end(), 0);
+  std::shuffle(s.seg_index.begin(), s.seg_index.end(), rng);
+  s.seg_index.resize(std::min(n_round, options.segmentation_max_points));
+  std::sort(s.seg_index.begin(), s.seg_index.end());
+  return s;
+}
+
+// What the rounds and the final stage refine: the 4 parameters (the gauge
+// held), the planes with their patches and assigned points, and the last
+// solve's Ceres summary. Problems point into axis and planes.
+struct AxisState {
+  std::array<double, kNumAxisParams> axis{};
+  AxisGauge gauge;
+  std::vector<PlaneBlock> planes;
+  std::vector<std::unique_ptr<PatchGrid>> patches;
+  Assignment assignment;
+  ceres::Solver::Summary ceres_summary;
+  Rigid3d Model() const { return ServoFromLidarFromAxisParams(axis, gauge); }
+};
+
+// The losses and the weak prior every solve shares.
+struct AxisSolveSetup {
+  PointRobustifier robust;  // the rounds' loss
+  AxisPrior prior;
+  bool use_prior = false;
+  const AxisPrior* Prior() const { return use_prior ? &prior : nullptr; }
+};
+
+AxisSolveSetup MakeSetup(const std::array<double, kNumAxisParams>& axis,
+                         const AxisCalibrationOptions& options) {
+  AxisSolveSetup setup;
+  setup.robust = MakeRobustifier(options.loss, options.loss_scale);
+  setup.prior.centre = axis;
+  setup.prior.sigma = {
+      options.prior_tilt_sigma_rad, options.prior_tilt_sigma_rad,
+      options.prior_offset_sigma_m, options.prior_offset_sigma_m};
+  setup.use_prior =
+      options.prior_tilt_sigma_rad > 0 && options.prior_offset_sigma_m > 0;
+  return setup;
+}
+
+// Builds the problem over `cloud`'s assigned points (residual blocks, plane
+// manifolds, the prior) and solves it; its iterations are added to the
+// summary. The problem is returned for the covariance.
+std::unique_ptr<AxisProblem> SolveAxis(const LidarCloud& cloud,
+                                       const PointRobustifier& robust,
+                                       const AxisPrior* prior,
+                                       const AxisCalibrationOptions& options,
+                                       AxisState* state,
+                                       AxisCalibrationSummary* summary) {
+  auto problem = std::make_unique<AxisProblem>(
+      cloud, state->assignment, state->gauge, robust, options.batch_size, prior,
+      &state->axis, &state->planes);
+  state->ceres_summary = problem->Solve(options);
+  summary->iterations +=
+      static_cast<int>(state->ceres_summary.iterations.size());
+  return problem;
+}
+
+// Planes a round segmented, with their patches.
+struct PlaneCandidates {
+  std::vector<PlaneBlock> planes;
+  std::vector<std::unique_ptr<PatchGrid>> patches;
+  int num_segmented = 0;
+};
+
+// SegmentPlanes on the segmentation subsample of the current cloud.
+PlaneCandidates SegmentRound(const LidarCloud& rsub,
+                             const std::vector<int>& seg_index, int round,
+                             const AxisCalibrationOptions& options) {
+  std::vector<Eigen::Vector3d> seg_points;
+  seg_points.reserve(seg_index.size());
+  for (int i : seg_index) seg_points.push_back(rsub.points[i].p_in_cloud);
+  PlaneSegmentationOptions seg = options.segmentation;
+  seg.seed = options.seed + round;
+  const std::vector<SegmentedPlane> segmented = SegmentPlanes(seg_points, seg);
+  PlaneCandidates c;
+  c.num_segmented = static_cast<int>(segmented.size());
+  for (const SegmentedPlane& s : segmented) {
+    c.planes.push_back(PlaneBlock::From(s.plane));
+    c.patches.push_back(std::make_unique<PatchGrid>(seg_points, s.inliers,
+                                                    options.assign_max_gap_m));
+  }
+  return c;
+}
+
+// The round's planes and assignment replace the state's; each plane starts
+// from the least-squares fit of its points.
+void AdoptPlanes(const LidarCloud& rsub, PlaneCandidates* candidates,
+                 Assignment* assignment, AxisState* state) {
+  state->planes = std::move(candidates->planes);
+  state->patches = std::move(candidates->patches);
+  state->assignment = std::move(*assignment);
+  const std::vector<Eigen::Vector3d> positions = rsub.Positions();
+  for (size_t j = 0; j < state->planes.size(); ++j)
+    state->planes[j] =
+        PlaneBlock::From(FitPlane(positions, state->assignment.members[j]));
+}
+
+// How a robust round ended.
+enum class RoundEnd {
+  kNext,    // go on with the next round
+  kStop,    // the rounds end here; the final stage follows
+  kFailed,  // the calibration cannot go on (*why says why)
+};
+
+// Step 2, one round: segment the current cloud, assign, solve robustly;
+// planes far less planar than the others (mixtures of surfaces: a table top
+// with what stands on it, a slab through several objects) are dropped and
+// the problem re-solved. The rounds stop when the scene cannot determine
+// some direction (no use in more rounds: the prior holds it; the final
+// stage reports it).
+RoundEnd RobustRound(int round, const std::vector<int>& seg_index,
+                     const AxisSolveSetup& setup,
+                     const AxisCalibrationOptions& options, LidarCloud* rsub,
+                     AxisState* state, AxisCalibrationSummary* summary,
+                     std::string* why) {
+  SteadyTime t = Now();
+  PlaneCandidates candidates = SegmentRound(*rsub, seg_index, round, options);
+  summary->segmentation_time_s += SecondsSince(t);
+  t = Now();
+  Assignment assignment = Assign(*rsub, candidates.planes, candidates.patches,
+                                 state->Model(), options);
+  DropPlanes(options.min_plane_points, nullptr, 0.0, &candidates.planes,
+             &candidates.patches, &assignment);
+  summary->assignment_time_s += SecondsSince(t);
+  if (candidates.planes.empty()) {
+    if (round > 0) {
+      // Keep the previous round's planes (the final stage re-assigns).
+      summary->warnings.push_back(
+          "round " + std::to_string(round) +
+          " found no plane; the previous round's planes are kept");
+      return RoundEnd::kStop;
+    }
+    *why = "no plane with at least " +
+           std::to_string(options.min_plane_points) + " points was found (" +
+           std::to_string(candidates.num_segmented) + " segmented)";
+    return RoundEnd::kFailed;
+  }
+  AdoptPlanes(*rsub, &candidates, &assignment, state);
+  t = Now();
+  SolveAxis(*rsub, setup.robust, setup.Prior(), options, state, summary);
+  summary->solve_time_s += SecondsSince(t);
+  ReprojectCloud(state->Model(), rsub);
+  const std::vector<double> whitened =
+      WhitenedRms(*rsub, state->planes, state->assignment);
+  if (DropPlanes(options.min_plane_points, &whitened,
+                 WhitenedLimit(whitened, options.max_plane_rms_ratio),
+                 &state->planes, &state->patches, &state->assignment)) {
+    if (state->planes.empty()) {
+      *why = "no plane is planar enough";
+      return RoundEnd::kFailed;
+    }
+    t = Now();
+    SolveAxis(*rsub, setup.robust, setup.Prior(), options, state, summary);
+    summary->solve_time_s += SecondsSince(t);
+    ReprojectCloud(state->Model(), rsub);
+  }
+  summary->rounds = round + 1;
+  {
+    AxisProblem check(*rsub, state->assignment, state->gauge, setup.robust,
+                      options.batch_size, nullptr, &state->axis,
+                      &state->planes);
+    if (!WeakDirections(check.MarginalInformation(), options).empty()) {
+      VLOG(1) << "round " << round << ": weak directions, rounds stop";
+      return RoundEnd::kStop;
+    }
+  }
+  const std::array<double, kNumAxisParams>& axis = state->axis;
+  VLOG(1) << "round " << round << ": " << state->planes.size() << " planes, "
+          << state->ceres_summary.num_residuals << " points, axis " << axis[0]
+          << " " << axis[1] << " " << axis[2] << " " << axis[3];
+  return RoundEnd::kNext;
+}
+
+// Drops the assigned points whose whitened residual at the current estimate
+// exceeds k; returns how many.
+int RejectOutliers(const LidarCloud& sub, double k,
+                   const std::vector<PlaneBlock>& planes,
+                   Assignment* assignment) {
+  int rejected = 0;
+  for (size_t j = 0; j < planes.size(); ++j) {
+    const Plane3d plane = planes[j].AsPlane();
+    std::vector<int> keep;
+    std::vector<double> keep_sigma, keep_cos;
+    for (size_t m = 0; m < assignment->members[j].size(); ++m) {
+      const int i = assignment->members[j][m];
+      const double s = assignment->range_sigma_m[j][m];
+      const double c = assignment->cos_incidence[j][m];
+      const double w = plane.SignedDistance(sub.points[i].p_in_cloud) / (s * c);
+      if (std::abs(w) <= k) {
+        keep.push_back(i);
+        keep_sigma.push_back(s);
+        keep_cos.push_back(c);
+      } else {
+        ++rejected;
+      }
+    }
+    assignment->members[j].swap(keep);
+    assignment->range_sigma_m[j].swap(keep_sigma);
+    assignment->cos_incidence[j].swap(keep_cos);
+  }
+  return rejected;
+}
+
+// Step 3: the whole solve subsample re-assigned with the refined model and
+// the last planes (their patches from the rounds' points), points beyond
+// outlier_k_sigma rejected, least squares (trivial loss), repeated until no
+// point is rejected. Returns the final problem, or null with *why.
+std::unique_ptr<AxisProblem> FinalSolve(const LidarCloud& rsub,
+                                        const AxisSolveSetup& setup,
+                                        const AxisCalibrationOptions& options,
+                                        LidarCloud* sub, AxisState* state,
+                                        AxisCalibrationSummary* summary,
+                                        std::string* why) {
+  const SteadyTime t = Now();
+  {
+    const std::vector<Eigen::Vector3d> positions = rsub.Positions();
+    for (size_t j = 0; j < state->planes.size(); ++j)
+      state->patches[j] = std::make_unique<PatchGrid>(
+          positions, state->assignment.members[j], options.assign_max_gap_m);
+  }
+  ReprojectCloud(state->Model(), sub);
+  state->assignment =
+      Assign(*sub, state->planes, state->patches, state->Model(), options);
+  summary->num_points_grazing = state->assignment.grazing;
+  const PointRobustifier trivial;
+  std::unique_ptr<AxisProblem> problem;
+  for (int pass = 0; pass < 3; ++pass) {
+    const int rejected = RejectOutliers(*sub, options.outlier_k_sigma,
+                                        state->planes, &state->assignment);
+    summary->num_points_rejected += rejected;
+    const bool dropped =
+        DropPlanes(options.min_plane_points, nullptr, 0.0, &state->planes,
+                   &state->patches, &state->assignment);
+    if (state->planes.empty()) {
+      *why = "every plane lost its points to the rejection";
+      return nullptr;
+    }
+    if (pass > 0 && rejected == 0 && !dropped) break;
+    problem = SolveAxis(*sub, trivial, setup.Prior(), options, state, summary);
+    ReprojectCloud(state->Model(), sub);
+  }
+  summary->solve_time_s += SecondsSince(t);
+  return problem;
+}
+
+// Termination, points used, degrees of freedom and the variance factor of
+// the final solve (of the data, without the prior).
+void SummariseFinalSolve(const ceres::Solver::Summary& ceres_summary,
+                         AxisProblem* problem,
+                         AxisCalibrationSummary* summary) {
+  summary->termination =
+      ceres::TerminationTypeToString(ceres_summary.termination_type);
+  summary->num_points_used = problem->num_residuals();
+  summary->degrees_of_freedom =
+      problem->num_residuals() - problem->num_free_params();
+  summary->variance_factor =
+      summary->degrees_of_freedom > 0
+          ? 2.0 * problem->DataCost(ceres_summary.final_cost) /
+                summary->degrees_of_freedom
+          : 0.0;
+}
+
+// Each final plane's points as indices into the input cloud, ascending.
+std::vector<std::vector<int>> PlanePointIndices(const std::vector<int>& order,
+                                                const Assignment& assignment) {
+  std::vector<std::vector<int>> out;
+  for (const std::vector<int>& m : assignment.members) {
+    std::vector<int> in_cloud;
+    in_cloud.reserve(m.size());
+    for (int i : m) in_cloud.push_back(order[i]);
+    out.push_back(std::move(in_cloud));
+  }
+  return out;
+}
+
+// Planarity per plane and pooled: the points under the prior against their
+// own least-squares plane (before), under the estimate against the
+// estimated plane (after), the modelled distance sigmas and the whitened
+// RMS.
+void PlanarityStatistics(const LidarCloud& sub,
+                         const std::vector<Eigen::Vector3d>& nominal,
+                         const std::vector<PlaneBlock>& planes,
+                         const Assignment& assignment,
+                         AxisCalibrationSummary* summary) {
+  double sum_before = 0, sum_after = 0, sum_expected = 0;
+  int64_t count = 0;
+  for (size_t j = 0; j < planes.size(); ++j) {
+    const std::vector<int>& m = assignment.members[j];
+    AxisPlaneStatistics st;
+    st.plane = planes[j].AsPlane();
+    st.num_points = static_cast<int>(m.size());
+    const Plane3d before = FitPlane(nominal, m);
+    double b2 = 0, a2 = 0, e2 = 0, w2 = 0;
+    for (size_t k = 0; k < m.size(); ++k) {
+      const Eigen::Vector3d& p = sub.points[m[k]].p_in_cloud;
+      st.centroid_in_cloud += p;
+      const double db = before.SignedDistance(nominal[m[k]]);
+      const double da = st.plane.SignedDistance(p);
+      // The distance sigma of the point: its range sigma x incidence.
+      const double s =
+          assignment.range_sigma_m[j][k] * assignment.cos_incidence[j][k];
+      b2 += db * db;
+      a2 += da * da;
+      e2 += s * s;
+      w2 += (da / s) * (da / s);
+    }
+    const double n = std::max<size_t>(1, m.size());
+    st.centroid_in_cloud /= n;
+    st.rms_before_m = std::sqrt(b2 / n);
+    st.rms_after_m = std::sqrt(a2 / n);
+    st.expected_rms_m = std::sqrt(e2 / n);
+    st.whitened_rms = std::sqrt(w2 / n);
+    sum_before += b2;
+    sum_after += a2;
+    sum_expected += e2;
+    count += m.size();
+    summary->planes.push_back(st);
+  }
+  summary->rms_before_m = std::sqrt(sum_before / std::max<int64_t>(1, count));
+  summary->rms_after_m = std::sqrt(sum_after / std::max<int64_t>(1, count));
+  summary->expected_rms_m =
+      std::sqrt(sum_expected / std::max<int64_t>(1, count));
+}
+
+// Step 4: the covariance of the 4 parameters (planes marginalised, scaled by
+// the variance factor) and their information with the planes marginalised.
+void AxisCovariance(AxisProblem* problem,
+                    std::array<double, kNumAxisParams>* axis,
+                    const AxisCalibrationOptions& options,
+                    AxisCalibrationSummary* summary) {
+  CovarianceBlock block;
+  block.block = axis->data();
+  block.is_pose = false;
+  for (int k = 0; k < kNumAxisParams; ++k) {
+    block.names.push_back(kAxisParamNames[k]);
+    block.units.push_back(kAxisParamUnits[k]);
+    block.free_indices.push_back(k);
+  }
+  summary->covariance =
+      ComputeCovarianceReport(problem->problem(), {block},
+                              summary->variance_factor, options.num_threads);
+  summary->information = problem->MarginalInformation();
+}
+
+// A warning for each direction of the spectrum the scene does not
+// determine; the parameters that carry it (|component| >= 0.3) are flagged
+// in *weak.
+void WarnWeakDirections(const ScaledSpectrum& spectrum,
+                        const AxisCalibrationOptions& options,
+                        std::vector<bool>* weak,
+                        AxisCalibrationSummary* summary) {
+  const double max_ev = std::max(spectrum.eigenvalues.maxCoeff(), 0.0);
+  for (int i : spectrum.weak) {
+    const double ev = spectrum.eigenvalues(i);
+    const Eigen::Vector4d v = spectrum.eigenvectors.col(i);
+    std::ostringstream s;
+    s << "the scene does not determine the direction";
+    for (int k = 0; k < 4; ++k) {
+      if (std::abs(v(k)) < 0.1) continue;
+      s << " " << (v(k) < 0 ? "-" : "+") << Sprintf("%.2f", std::abs(v(k)))
+        << " " << kAxisParamNames[k];
+      if (std::abs(v(k)) >= 0.3) (*weak)[k] = true;
+    }
+    s << " (relative information "
+      << Sprintf("%.2g", max_ev > 0 ? ev / max_ev : 0.0) << " < "
+      << options.min_relative_information << ")";
+    summary->warnings.push_back(s.str());
+  }
+}
+
+// A warning for each parameter whose 1-sigma exceeds its limit (or is
+// undetermined), flagged in *weak.
+void WarnLargeSigmas(const Eigen::VectorXd& sigmas,
+                     const AxisCalibrationOptions& options,
+                     std::vector<bool>* weak, AxisCalibrationSummary* summary) {
+  for (int k = 0; k < kNumAxisParams; ++k) {
+    const bool is_tilt = k < 2;
+    const double limit =
+        is_tilt ? options.max_tilt_sigma_rad : options.max_offset_sigma_m;
+    const double sk = sigmas(k);
+    if (!(sk <= limit)) {
+      (*weak)[k] = true;
+      std::ostringstream s;
+      s << kAxisParamNames[k] << ": 1-sigma ";
+      if (std::isfinite(sk)) {
+        s << (is_tilt ? Sprintf("%.3f deg", sk * 180 / M_PI)
+                      : Sprintf("%.1f mm", sk * 1e3));
+      } else {
+        s << "undetermined";
+      }
+      s << " exceeds the limit "
+        << (is_tilt ? Sprintf("%.3f deg", limit * 180 / M_PI)
+                    : Sprintf("%.1f mm", limit * 1e3));
+      summary->warnings.push_back(s.str());
+    }
+  }
+}
+
+// Step 4's observability: the information spectrum, the warnings, the
+// parameters the scene cannot determine, and the 6 components of
+// servo_from_lidar with their sigmas.
+void Observability(const std::array<double, kNumAxisParams>& axis,
+                   const AxisGauge& gauge,
+                   const AxisCalibrationOptions& options,
+                   AxisCalibrationSummary* summary) {
+  const ScaledSpectrum spectrum = Spectrum(summary->information, options);
+  summary->information_eigenvalues = spectrum.eigenvalues;
+  summary->information_eigenvectors = spectrum.eigenvectors;
+  std::vector<bool> weak(kNumAxisParams, false);
+  WarnWeakDirections(spectrum, options, &weak, summary);
+  const Eigen::VectorXd sigmas = summary->covariance.ok
+                                     ? summary->covariance.Sigmas()
+                                     : Eigen::VectorXd::Constant(4, NAN);
+  WarnLargeSigmas(sigmas, options, &weak, summary);
+  for (int k = 0; k < kNumAxisParams; ++k) {
+    if (weak[k]) summary->unobservable.push_back(kAxisParamNames[k]);
+  }
+  for (int k = 0; k < kNumAxisParams; ++k) {
+    AxisParameterEstimate e;
+    e.name = kAxisParamNames[k];
+    e.unit = kAxisParamUnits[k];
+    e.value = axis[k];
+    e.sigma = sigmas(k);
+    e.observable = !weak[k];
+    summary->parameters.push_back(e);
+  }
+  summary->parameters.push_back(
+      {"rotation_y", "rad", gauge.rotation_y_rad, 0.0, true, false});
+  summary->parameters.push_back(
+      {"translation_y", "m", gauge.translation_y_m, 0.0, true, false});
+}
+
+// Why the final result is not usable (no convergence, no redundancy,
+// unobservable parameters, no covariance); empty when it is.
+std::string UnusableReason(const ceres::Solver::Summary& ceres_summary,
+                           const AxisCalibrationSummary& summary,
+                           size_t num_planes) {
+  if (ceres_summary.termination_type != ceres::CONVERGENCE) {
+    return "the solver did not converge: " + ceres_summary.message;
+  }
+  if (summary.degrees_of_freedom <= 0) {
+    return "no redundancy: fewer points than parameters";
+  }
+  if (!summary.unobservable.empty()) {
+    std::ostringstream s;
+    s << "the scene cannot determine";
+    for (size_t k = 0; k < summary.unobservable.size(); ++k)
+      s << (k ? ", " : " ") << summary.unobservable[k];
+    s << " (" << num_planes << " planes; see the warnings)";
+    return s.str();
+  }
+  if (!summary.covariance.ok) {
+    return "covariance: " + summary.covariance.message;
+  }
+  return "";
+}
+
 }  // namespace
 
 bool AxisCalibrationConfig::Check(std::string* why) const {
@@ -508,376 +1006,63 @@ AxisCalibrationResult CalibrateAxis(const LidarCloud& cloud,
   std::string why;
   CHECK(config.Check(&why)) << why;
   CHECK(options.Check(&why)) << why;
-  const auto start = Clock::now();
+  const SteadyTime start = Now();
   AxisCalibrationResult result;
   AxisCalibrationSummary& summary = result.summary;
   summary.num_cloud_points = static_cast<int64_t>(cloud.points.size());
   summary.dropped = cloud.dropped;
   summary.reference_range_m = options.reference_range_m;
-  std::array<double, kNumAxisParams> axis = AxisParamsFromServoFromLidar(
-      config.prior_servo_from_lidar, &result.gauge);
-  const AxisGauge gauge = result.gauge;
-  auto model = [&]() { return ServoFromLidarFromAxisParams(axis, gauge); };
+  AxisState state;
+  state.axis = AxisParamsFromServoFromLidar(config.prior_servo_from_lidar,
+                                            &result.gauge);
+  state.gauge = result.gauge;
   auto finish = [&](bool usable, const std::string& message) {
     summary.usable = usable;
     summary.message = message;
-    result.params = axis;
-    result.servo_from_lidar = model();
-    summary.total_time_s = Since(start);
+    result.params = state.axis;
+    result.servo_from_lidar = state.Model();
+    summary.total_time_s = SecondsSince(start);
     return result;
   };
 
   // 1. The solve subsample, re-projected with the prior.
-  auto t = Clock::now();
-  std::mt19937_64 rng(options.seed);
-  const int n_cloud = static_cast<int>(cloud.points.size());
-  std::vector<int> order(n_cloud);
-  std::iota(order.begin(), order.end(), 0);
-  const int n_sub =
-      options.max_points > 0 ? std::min(n_cloud, options.max_points) : n_cloud;
-  for (int k = 0; k < n_sub && n_sub < n_cloud; ++k) {
-    std::swap(order[k], order[k + static_cast<int>(rng() % (n_cloud - k))]);
-  }
-  order.resize(n_sub);
-  std::sort(order.begin(), order.end());
-  LidarCloud sub;
-  sub.points.reserve(n_sub);
-  for (int i : order) sub.points.push_back(cloud.points[i]);
-  ReprojectCloud(model(), &sub);
-  const std::vector<Eigen::Vector3d> nominal = sub.Positions();
+  const SteadyTime t = Now();
+  AxisSubsamples s = Subsample(cloud, state.Model(), options);
+  const int n_sub = static_cast<int>(s.sub.points.size());
   summary.num_points_subsampled = n_sub;
-  // The rounds' subsample and, within it, the segmentation's: prefixes of a
-  // random permutation.
-  std::vector<int> permutation(n_sub);
-  std::iota(permutation.begin(), permutation.end(), 0);
-  std::shuffle(permutation.begin(), permutation.end(), rng);
-  const int n_round = options.round_max_points > 0
-                          ? std::min(n_sub, options.round_max_points)
-                          : n_sub;
-  std::vector<int> round_index(permutation.begin(),
-                               permutation.begin() + n_round);
-  std::sort(round_index.begin(), round_index.end());
-  LidarCloud rsub;
-  rsub.points.reserve(n_round);
-  for (int i : round_index) rsub.points.push_back(sub.points[i]);
-  std::vector<int> seg_index(n_round);
-  std::iota(seg_index.begin(), seg_index.end(), 0);
-  std::shuffle(seg_index.begin(), seg_index.end(), rng);
-  seg_index.resize(std::min(n_round, options.segmentation_max_points));
-  std::sort(seg_index.begin(), seg_index.end());
-  summary.subsample_time_s = Since(t);
+  summary.subsample_time_s = SecondsSince(t);
   if (n_sub < options.min_plane_points) {
     return finish(
         false, "too few points in the cloud (" + std::to_string(n_sub) + ")");
   }
 
-  const PointRobustifier robust =
-      MakeRobustifier(options.loss, options.loss_scale);
-  AxisPrior prior;
-  prior.centre = axis;
-  prior.sigma = {options.prior_tilt_sigma_rad, options.prior_tilt_sigma_rad,
-                 options.prior_offset_sigma_m, options.prior_offset_sigma_m};
-  const AxisPrior* prior_ptr =
-      options.prior_tilt_sigma_rad > 0 && options.prior_offset_sigma_m > 0
-          ? &prior
-          : nullptr;
-  std::vector<PlaneBlock> planes;
-  std::vector<std::unique_ptr<PatchGrid>> patches;
-  Assignment assignment;
-  ceres::Solver::Summary ceres_summary;
+  // 2. Rounds: segment, assign, robust solve.
+  const AxisSolveSetup setup = MakeSetup(state.axis, options);
   for (int round = 0; round < options.rounds; ++round) {
-    // 2. Segment the current cloud, assign, solve robustly.
-    t = Clock::now();
-    std::vector<Eigen::Vector3d> seg_points;
-    seg_points.reserve(seg_index.size());
-    for (int i : seg_index) seg_points.push_back(rsub.points[i].p_in_cloud);
-    PlaneSegmentationOptions seg = options.segmentation;
-    seg.seed = options.seed + round;
-    const std::vector<SegmentedPlane> segmented =
-        SegmentPlanes(seg_points, seg);
-    std::vector<PlaneBlock> new_planes;
-    std::vector<std::unique_ptr<PatchGrid>> new_patches;
-    for (const SegmentedPlane& s : segmented) {
-      new_planes.push_back(PlaneBlock::From(s.plane));
-      new_patches.push_back(std::make_unique<PatchGrid>(
-          seg_points, s.inliers, options.assign_max_gap_m));
-    }
-    summary.segmentation_time_s += Since(t);
-    t = Clock::now();
-    Assignment new_assignment =
-        Assign(rsub, new_planes, new_patches, model(), options);
-    DropPlanes(options.min_plane_points, nullptr, 0.0, &new_planes,
-               &new_patches, &new_assignment);
-    summary.assignment_time_s += Since(t);
-    if (new_planes.empty()) {
-      if (round > 0) {
-        // Keep the previous round's planes (the final stage re-assigns).
-        summary.warnings.push_back(
-            "round " + std::to_string(round) +
-            " found no plane; the previous round's planes are kept");
-        break;
-      }
-      return finish(false, "no plane with at least " +
-                               std::to_string(options.min_plane_points) +
-                               " points was found (" +
-                               std::to_string(segmented.size()) +
-                               " segmented)");
-    }
-    planes = std::move(new_planes);
-    patches = std::move(new_patches);
-    assignment = std::move(new_assignment);
-    {
-      // Start each plane from the least-squares fit of its points.
-      const std::vector<Eigen::Vector3d> positions = rsub.Positions();
-      for (size_t j = 0; j < planes.size(); ++j)
-        planes[j] =
-            PlaneBlock::From(FitPlane(positions, assignment.members[j]));
-    }
-    t = Clock::now();
-    AxisProblem problem(rsub, assignment, gauge, robust, options.batch_size,
-                        prior_ptr, &axis, &planes);
-    ceres_summary = problem.Solve(options);
-    summary.iterations += static_cast<int>(ceres_summary.iterations.size());
-    summary.solve_time_s += Since(t);
-    ReprojectCloud(model(), &rsub);
-    // Planes far less planar than the others are mixtures (a table top with
-    // what stands on it, a slab through several objects): out, re-solve.
-    const std::vector<double> whitened = WhitenedRms(rsub, planes, assignment);
-    if (DropPlanes(options.min_plane_points, &whitened,
-                   WhitenedLimit(whitened, options.max_plane_rms_ratio),
-                   &planes, &patches, &assignment)) {
-      if (planes.empty()) return finish(false, "no plane is planar enough");
-      t = Clock::now();
-      AxisProblem again(rsub, assignment, gauge, robust, options.batch_size,
-                        prior_ptr, &axis, &planes);
-      ceres_summary = again.Solve(options);
-      summary.iterations += static_cast<int>(ceres_summary.iterations.size());
-      summary.solve_time_s += Since(t);
-      ReprojectCloud(model(), &rsub);
-    }
-    summary.rounds = round + 1;
-    // A scene that cannot determine some direction: no use in further
-    // rounds (the prior holds it); the final stage reports it.
-    {
-      AxisProblem check(rsub, assignment, gauge, robust, options.batch_size,
-                        nullptr, &axis, &planes);
-      if (!WeakDirections(check.MarginalInformation(), options).empty()) {
-        VLOG(1) << "round " << round << ": weak directions, rounds stop";
-        break;
-      }
-    }
-    VLOG(1) << "round " << round << ": " << planes.size() << " planes, "
-            << ceres_summary.num_residuals << " points, axis " << axis[0] << " "
-            << axis[1] << " " << axis[2] << " " << axis[3];
+    const RoundEnd end = RobustRound(round, s.seg_index, setup, options,
+                                     &s.rsub, &state, &summary, &why);
+    if (end == RoundEnd::kFailed) return finish(false, why);
+    if (end == RoundEnd::kStop) break;
   }
 
-  // 3. Final assignment with the refined model and the last planes, k-sigma
-  // rejection, least squares.
-  t = Clock::now();
-  {
-    const std::vector<Eigen::Vector3d> positions = rsub.Positions();
-    for (size_t j = 0; j < planes.size(); ++j)
-      patches[j] = std::make_unique<PatchGrid>(positions, assignment.members[j],
-                                               options.assign_max_gap_m);
-  }
-  ReprojectCloud(model(), &sub);
-  assignment = Assign(sub, planes, patches, model(), options);
-  summary.num_points_grazing = assignment.grazing;
-  // Reject by the whitened residual at the current estimate, until stable.
-  const PointRobustifier trivial;
-  std::unique_ptr<AxisProblem> problem;
-  for (int pass = 0; pass < 3; ++pass) {
-    int rejected = 0;
-    for (size_t j = 0; j < planes.size(); ++j) {
-      const Plane3d plane = planes[j].AsPlane();
-      std::vector<int> keep;
-      std::vector<double> keep_sigma, keep_cos;
-      for (size_t k = 0; k < assignment.members[j].size(); ++k) {
-        const int i = assignment.members[j][k];
-        const double s = assignment.range_sigma_m[j][k];
-        const double c = assignment.cos_incidence[j][k];
-        const double w =
-            plane.SignedDistance(sub.points[i].p_in_cloud) / (s * c);
-        if (std::abs(w) <= options.outlier_k_sigma) {
-          keep.push_back(i);
-          keep_sigma.push_back(s);
-          keep_cos.push_back(c);
-        } else {
-          ++rejected;
-        }
-      }
-      assignment.members[j].swap(keep);
-      assignment.range_sigma_m[j].swap(keep_sigma);
-      assignment.cos_incidence[j].swap(keep_cos);
-    }
-    summary.num_points_rejected += rejected;
-    const bool dropped = DropPlanes(options.min_plane_points, nullptr, 0.0,
-                                    &planes, &patches, &assignment);
-    if (planes.empty())
-      return finish(false, "every plane lost its points to the rejection");
-    if (pass > 0 && rejected == 0 && !dropped) break;
-    problem = std::make_unique<AxisProblem>(sub, assignment, gauge, trivial,
-                                            options.batch_size, prior_ptr,
-                                            &axis, &planes);
-    ceres_summary = problem->Solve(options);
-    summary.iterations += static_cast<int>(ceres_summary.iterations.size());
-    ReprojectCloud(model(), &sub);
-  }
-  summary.solve_time_s += Since(t);
-  summary.termination =
-      ceres::TerminationTypeToString(ceres_summary.termination_type);
-  summary.num_points_used = problem->num_residuals();
-  summary.degrees_of_freedom =
-      problem->num_residuals() - problem->num_free_params();
-  summary.variance_factor =
-      summary.degrees_of_freedom > 0
-          ? 2.0 * problem->DataCost(ceres_summary.final_cost) /
-                summary.degrees_of_freedom
-          : 0.0;
-
-  for (const std::vector<int>& m : assignment.members) {
-    std::vector<int> in_cloud;
-    in_cloud.reserve(m.size());
-    for (int i : m) in_cloud.push_back(order[i]);
-    result.plane_point_indices.push_back(std::move(in_cloud));
-  }
-
-  // Planarity statistics.
-  double sum_before = 0, sum_after = 0, sum_expected = 0;
-  int64_t count = 0;
-  for (size_t j = 0; j < planes.size(); ++j) {
-    const std::vector<int>& m = assignment.members[j];
-    AxisPlaneStatistics st;
-    st.plane = planes[j].AsPlane();
-    st.num_points = static_cast<int>(m.size());
-    const Plane3d before = FitPlane(nominal, m);
-    double b2 = 0, a2 = 0, e2 = 0, w2 = 0;
-    for (size_t k = 0; k < m.size(); ++k) {
-      const Eigen::Vector3d& p = sub.points[m[k]].p_in_cloud;
-      st.centroid_in_cloud += p;
-      const double db = before.SignedDistance(nominal[m[k]]);
-      const double da = st.plane.SignedDistance(p);
-      // The distance sigma of the point: its range sigma x incidence.
-      const double s =
-          assignment.range_sigma_m[j][k] * assignment.cos_incidence[j][k];
-      b2 += db * db;
-      a2 += da * da;
-      e2 += s * s;
-      w2 += (da / s) * (da / s);
-    }
-    const double n = std::max<size_t>(1, m.size());
-    st.centroid_in_cloud /= n;
-    st.rms_before_m = std::sqrt(b2 / n);
-    st.rms_after_m = std::sqrt(a2 / n);
-    st.expected_rms_m = std::sqrt(e2 / n);
-    st.whitened_rms = std::sqrt(w2 / n);
-    sum_before += b2;
-    sum_after += a2;
-    sum_expected += e2;
-    count += m.size();
-    summary.planes.push_back(st);
-  }
-  summary.rms_before_m = std::sqrt(sum_before / std::max<int64_t>(1, count));
-  summary.rms_after_m = std::sqrt(sum_after / std::max<int64_t>(1, count));
-  summary.expected_rms_m =
-      std::sqrt(sum_expected / std::max<int64_t>(1, count));
+  // 3. Final assignment, k-sigma rejection, least squares.
+  const std::unique_ptr<AxisProblem> problem =
+      FinalSolve(s.rsub, setup, options, &s.sub, &state, &summary, &why);
+  if (problem == nullptr) return finish(false, why);
+  SummariseFinalSolve(state.ceres_summary, problem.get(), &summary);
+  result.plane_point_indices = PlanePointIndices(s.order, state.assignment);
+  PlanarityStatistics(s.sub, s.nominal, state.planes, state.assignment,
+                      &summary);
 
   // 4. Covariance and observability.
-  t = Clock::now();
-  CovarianceBlock block;
-  block.block = axis.data();
-  block.is_pose = false;
-  for (int k = 0; k < kNumAxisParams; ++k) {
-    block.names.push_back(kAxisParamNames[k]);
-    block.units.push_back(kAxisParamUnits[k]);
-    block.free_indices.push_back(k);
-  }
-  summary.covariance =
-      ComputeCovarianceReport(problem->problem(), {block},
-                              summary.variance_factor, options.num_threads);
-  summary.information = problem->MarginalInformation();
-  summary.covariance_time_s = Since(t);
-  const ScaledSpectrum spectrum = Spectrum(summary.information, options);
-  summary.information_eigenvalues = spectrum.eigenvalues;
-  summary.information_eigenvectors = spectrum.eigenvectors;
-  const double max_ev = std::max(spectrum.eigenvalues.maxCoeff(), 0.0);
-  std::vector<bool> weak(kNumAxisParams, false);
-  for (int i : spectrum.weak) {
-    const double ev = spectrum.eigenvalues(i);
-    const Eigen::Vector4d v = spectrum.eigenvectors.col(i);
-    std::ostringstream s;
-    s << "the scene does not determine the direction";
-    for (int k = 0; k < 4; ++k) {
-      if (std::abs(v(k)) < 0.1) continue;
-      s << " " << (v(k) < 0 ? "-" : "+") << Sprintf("%.2f", std::abs(v(k)))
-        << " " << kAxisParamNames[k];
-      if (std::abs(v(k)) >= 0.3) weak[k] = true;
-    }
-    s << " (relative information "
-      << Sprintf("%.2g", max_ev > 0 ? ev / max_ev : 0.0) << " < "
-      << options.min_relative_information << ")";
-    summary.warnings.push_back(s.str());
-  }
-  const Eigen::VectorXd sigmas = summary.covariance.ok
-                                     ? summary.covariance.Sigmas()
-                                     : Eigen::VectorXd::Constant(4, NAN);
-  for (int k = 0; k < kNumAxisParams; ++k) {
-    const bool is_tilt = k < 2;
-    const double limit =
-        is_tilt ? options.max_tilt_sigma_rad : options.max_offset_sigma_m;
-    const double sk = sigmas(k);
-    if (!(sk <= limit)) {
-      weak[k] = true;
-      std::ostringstream s;
-      s << kAxisParamNames[k] << ": 1-sigma ";
-      if (std::isfinite(sk)) {
-        s << (is_tilt ? Sprintf("%.3f deg", sk * 180 / M_PI)
-                      : Sprintf("%.1f mm", sk * 1e3));
-      } else {
-        s << "undetermined";
-      }
-      s << " exceeds the limit "
-        << (is_tilt ? Sprintf("%.3f deg", limit * 180 / M_PI)
-                    : Sprintf("%.1f mm", limit * 1e3));
-      summary.warnings.push_back(s.str());
-    }
-  }
-  for (int k = 0; k < kNumAxisParams; ++k) {
-    if (weak[k]) summary.unobservable.push_back(kAxisParamNames[k]);
-  }
-  for (int k = 0; k < kNumAxisParams; ++k) {
-    AxisParameterEstimate e;
-    e.name = kAxisParamNames[k];
-    e.unit = kAxisParamUnits[k];
-    e.value = axis[k];
-    e.sigma = sigmas(k);
-    e.observable = !weak[k];
-    summary.parameters.push_back(e);
-  }
-  summary.parameters.push_back(
-      {"rotation_y", "rad", gauge.rotation_y_rad, 0.0, true, false});
-  summary.parameters.push_back(
-      {"translation_y", "m", gauge.translation_y_m, 0.0, true, false});
+  const SteadyTime t_covariance = Now();
+  AxisCovariance(problem.get(), &state.axis, options, &summary);
+  summary.covariance_time_s = SecondsSince(t_covariance);
+  Observability(state.axis, state.gauge, options, &summary);
 
-  if (ceres_summary.termination_type != ceres::CONVERGENCE) {
-    return finish(false,
-                  "the solver did not converge: " + ceres_summary.message);
-  }
-  if (summary.degrees_of_freedom <= 0) {
-    return finish(false, "no redundancy: fewer points than parameters");
-  }
-  if (!summary.unobservable.empty()) {
-    std::ostringstream s;
-    s << "the scene cannot determine";
-    for (size_t k = 0; k < summary.unobservable.size(); ++k)
-      s << (k ? ", " : " ") << summary.unobservable[k];
-    s << " (" << planes.size() << " planes; see the warnings)";
-    return finish(false, s.str());
-  }
-  if (!summary.covariance.ok) {
-    return finish(false, "covariance: " + summary.covariance.message);
-  }
-  return finish(true, "ok");
+  const std::string reason =
+      UnusableReason(state.ceres_summary, summary, state.planes.size());
+  return reason.empty() ? finish(true, "ok") : finish(false, reason);
 }
 
 AxisCalibrationResult CalibrateAxisFromSweep(

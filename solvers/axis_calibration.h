@@ -1,6 +1,6 @@
-// The rotating lidar's axis offset as one Ceres problem (design brief,
-// problem 2): the scanner's mount servo_from_lidar from the planarity of the
-// room's surfaces.
+// The rotating lidar's axis offset as one Ceres problem
+// (docs/axis-calibration.md): the scanner's mount servo_from_lidar from the
+// planarity of the room's surfaces.
 //
 // Unknowns: the 4 observable parameters of servo_from_lidar (tilt about the
 // scanner's x and z, offset along x and z; residuals/point_to_plane.h) and
@@ -14,10 +14,11 @@
 //
 // Procedure (docs/axis-calibration.md):
 //  1. A random subsample of the cloud (at most max_points) is re-projected
-//     with the prior (the paper's eq. 2 when it is identity).
+//     with the prior (the paper's eq. 2, docs/method.md, when it is
+//     identity).
 //  2. Rounds, on a smaller subsample (round_max_points): SegmentPlanes on a
-//     smaller one still (calib/plane_segmentation.h) finds the planes; each
-//     point goes to the first plane its beam meets near that plane's
+//     smaller one still (calib/lidar/plane_segmentation.h) finds the planes;
+//     each point goes to the first plane its beam meets near that plane's
 //     segmented patch (within about assign_max_gap_m), if its range is within
 //     assign_k_sigma there (ray casting with the current model: the
 //     selection does not depend on the point's own noise); planes with too
@@ -49,11 +50,12 @@
 
 #include <Eigen/Core>
 
-#include "calib/lidar_cloud.h"
-#include "calib/plane_segmentation.h"
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
+#include "calib/lidar/lidar_cloud.h"
+#include "calib/lidar/plane_segmentation.h"
 #include "residuals/point_to_plane.h"
 #include "solvers/covariance.h"
+#include "solvers/solve_summary.h"
 
 namespace mmcal {
 
@@ -61,6 +63,7 @@ namespace mmcal {
 // gauge components (its rotation vector's y and translation's y) are held.
 struct AxisCalibrationConfig {
   Rigid3d prior_servo_from_lidar;  // identity: start from the paper's eq. 2
+                                   // (docs/method.md)
   bool Check(std::string* why) const;
 };
 
@@ -146,19 +149,19 @@ struct AxisParameterEstimate {
   bool observable = true;
 };
 
-// What happened.
-struct AxisCalibrationSummary {
-  bool usable = false;                // false: see message
-  std::string message;                // why not usable, or "ok"
+// What happened. From SolveSummary (solvers/solve_summary.h): usable,
+// message, termination (of the final solve), iterations (summed over all
+// solves), solve_time_s (the rounds' solves and the whole final stage),
+// variance_factor (sigma0^2 = 2 * final cost of the data / (residuals - free
+// parameters); ~1 when the noise model is right: the residuals are
+// whitened) and degrees_of_freedom.
+struct AxisCalibrationSummary : SolveSummary {
   std::vector<std::string> warnings;  // unobservable parameters, etc.
-  std::string termination;            // Ceres's, final solve
-  int iterations = 0;                 // summed over all solves
   int rounds = 0;                     // robust rounds done
   // Wall times (s).
   double subsample_time_s = 0.0;
   double segmentation_time_s = 0.0;
   double assignment_time_s = 0.0;
-  double solve_time_s = 0.0;
   double covariance_time_s = 0.0;
   double total_time_s = 0.0;
   // Points.
@@ -168,10 +171,6 @@ struct AxisCalibrationSummary {
   int num_points_rejected = 0;    // final k-sigma rejection
   int num_points_grazing = 0;     // beyond max_incidence_deg (final)
   DroppedReturns dropped;         // returns the cloud did not make points of
-  // sigma0^2 = 2 * final cost / (residuals - free parameters); ~1 when the
-  // noise model is right (residuals are whitened).
-  double variance_factor = 0.0;
-  int degrees_of_freedom = 0;
   // Planarity over all planes (pooled RMS, m).
   double rms_before_m = 0.0;
   double rms_after_m = 0.0;

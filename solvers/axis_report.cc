@@ -10,10 +10,11 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "calib/atomic_file.h"
-#include "calib/input_error.h"
-#include "calib/yaml_util.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
 #include "solvers/covariance_yaml.h"
+#include "solvers/solve_summary.h"
 
 namespace mmcal {
 namespace {
@@ -59,35 +60,25 @@ void EmitMatrix4(YAML::Emitter& out, const Eigen::Matrix4d& m) {
 double Display(int k, double v) { return k < 2 ? v * kRadToDeg : v * 1e3; }
 const char* DisplayUnit(int k) { return k < 2 ? "deg" : "mm"; }
 
-}  // namespace
+// The 1-sigma of the 4 estimated parameters (NaN without a covariance).
+Eigen::VectorXd ParameterSigmas(const AxisCalibrationSummary& s) {
+  return s.covariance.covariance.size() == 16
+             ? s.covariance.Sigmas()
+             : Eigen::VectorXd::Constant(4, NAN);
+}
 
-std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
-                                const AxisInputs& inputs) {
+bool IsObservable(const AxisCalibrationSummary& s, int k) {
+  return std::find(s.unobservable.begin(), s.unobservable.end(),
+                   kAxisParamNames[k]) == s.unobservable.end();
+}
+
+// `estimated`: the 4 parameters with sigma, display values and
+// observability.
+void EmitEstimated(YAML::Emitter& out, const AxisCalibrationResult& result) {
   const AxisCalibrationSummary& s = result.summary;
-  YAML::Emitter out;
-  out.SetDoublePrecision(17);
-  out << YAML::Comment(
-      "mmcal axis-offset calibration of the rotating lidar; keys are "
-      "documented in docs/axis-calibration.md");
-  out << YAML::BeginMap;
-  out << YAML::Key << "format" << YAML::Value << kAxisFormatName;
-  out << YAML::Key << "format_version" << YAML::Value << kAxisFormatVersion;
-  out << YAML::Key << "model" << YAML::Value << kModel;
-  out << YAML::Key << "servo_from_lidar" << YAML::Value;
-  EmitPose(out, result.servo_from_lidar);
-  out << YAML::Key << "usable" << YAML::Value << s.usable;
-  out << YAML::Key << "message" << YAML::Value << s.message;
-  out << YAML::Key << "warnings" << YAML::Value << s.warnings;
-
-  // The 4 estimated parameters.
-  const Eigen::VectorXd sig = s.covariance.covariance.size() == 16
-                                  ? s.covariance.Sigmas()
-                                  : Eigen::VectorXd::Constant(4, NAN);
+  const Eigen::VectorXd sig = ParameterSigmas(s);
   out << YAML::Key << "estimated" << YAML::Value << YAML::BeginSeq;
   for (int k = 0; k < kNumAxisParams; ++k) {
-    const bool observable =
-        std::find(s.unobservable.begin(), s.unobservable.end(),
-                  kAxisParamNames[k]) == s.unobservable.end();
     out << YAML::Flow << YAML::BeginMap;
     out << YAML::Key << "name" << YAML::Value << kAxisParamNames[k];
     out << YAML::Key << "unit" << YAML::Value << kAxisParamUnits[k];
@@ -97,30 +88,35 @@ std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
     out << YAML::Key << "display_value" << YAML::Value
         << Display(k, result.params[k]);
     out << YAML::Key << "display_sigma" << YAML::Value << Display(k, sig(k));
-    out << YAML::Key << "observable" << YAML::Value << observable;
+    out << YAML::Key << "observable" << YAML::Value << IsObservable(s, k);
     out << YAML::EndMap;
   }
   out << YAML::EndSeq;
+}
+
+// `fixed`: the 2 gauge parameters held at the prior.
+void EmitFixedGauge(YAML::Emitter& out, const AxisGauge& gauge) {
   out << YAML::Key << "fixed" << YAML::Value << YAML::BeginSeq;
   out << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value
       << "rotation_y" << YAML::Key << "unit" << YAML::Value << "rad"
-      << YAML::Key << "value" << YAML::Value << result.gauge.rotation_y_rad
+      << YAML::Key << "value" << YAML::Value << gauge.rotation_y_rad
       << YAML::Key << "why" << YAML::Value
       << "gauge: rotation about the servo axis (the encoder zero) turns the "
          "whole cloud rigidly; held at the prior"
       << YAML::EndMap;
   out << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value
       << "translation_y" << YAML::Key << "unit" << YAML::Value << "m"
-      << YAML::Key << "value" << YAML::Value << result.gauge.translation_y_m
+      << YAML::Key << "value" << YAML::Value << gauge.translation_y_m
       << YAML::Key << "why" << YAML::Value
       << "gauge: translation along the servo axis shifts the whole cloud; "
          "held at the prior"
       << YAML::EndMap;
   out << YAML::EndSeq;
+}
 
-  out << YAML::Key << "uncertainty" << YAML::Value;
-  EmitCovarianceReport(out, s.covariance, kTangent, kVarianceKey,
-                       s.variance_factor);
+// `observability`: the information matrix, its scaled spectrum and the
+// parameters the scene cannot determine.
+void EmitObservability(YAML::Emitter& out, const AxisCalibrationSummary& s) {
   out << YAML::Key << "observability" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "information_row_major" << YAML::Value;
   EmitMatrix4(out, s.information);
@@ -132,7 +128,10 @@ std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
   out << YAML::Key << "unobservable" << YAML::Value << YAML::Flow
       << s.unobservable;
   out << YAML::EndMap;
+}
 
+// `planarity`: pooled and per plane.
+void EmitPlanarity(YAML::Emitter& out, const AxisCalibrationSummary& s) {
   out << YAML::Key << "planarity" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "rms_before_m" << YAML::Value << s.rms_before_m;
   out << YAML::Key << "rms_after_m" << YAML::Value << s.rms_after_m;
@@ -154,7 +153,10 @@ std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
   }
   out << YAML::EndSeq;
   out << YAML::EndMap;
+}
 
+// `points`: the counts and the returns the cloud dropped.
+void EmitPointCounts(YAML::Emitter& out, const AxisCalibrationSummary& s) {
   const DroppedReturns& d = s.dropped;
   out << YAML::Key << "points" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "cloud" << YAML::Value << s.num_cloud_points;
@@ -174,10 +176,13 @@ std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
       << d.averaging_rejected;
   out << YAML::EndMap;
   out << YAML::EndMap;
+}
 
+// `solve`: termination and iterations (solvers/solve_summary.h), rounds,
+// degrees of freedom, wall times.
+void EmitSolveBlock(YAML::Emitter& out, const AxisCalibrationSummary& s) {
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "termination" << YAML::Value << s.termination;
-  out << YAML::Key << "iterations" << YAML::Value << s.iterations;
+  EmitSolveIterations(out, s);
   out << YAML::Key << "rounds" << YAML::Value << s.rounds;
   out << YAML::Key << "degrees_of_freedom" << YAML::Value
       << s.degrees_of_freedom;
@@ -188,7 +193,35 @@ std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
   out << YAML::Key << "covariance_time_s" << YAML::Value << s.covariance_time_s;
   out << YAML::Key << "total_time_s" << YAML::Value << s.total_time_s;
   out << YAML::EndMap;
+}
 
+}  // namespace
+
+std::string AxisCalibrationYaml(const AxisCalibrationResult& result,
+                                const AxisInputs& inputs) {
+  const AxisCalibrationSummary& s = result.summary;
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::Comment(
+      "mmcal axis-offset calibration of the rotating lidar; keys are "
+      "documented in docs/axis-calibration.md");
+  out << YAML::BeginMap;
+  out << YAML::Key << "format" << YAML::Value << kAxisFormatName;
+  out << YAML::Key << "format_version" << YAML::Value << kAxisFormatVersion;
+  out << YAML::Key << "model" << YAML::Value << kModel;
+  out << YAML::Key << "servo_from_lidar" << YAML::Value;
+  EmitPose(out, result.servo_from_lidar);
+  EmitSolveStatus(out, s);
+  out << YAML::Key << "warnings" << YAML::Value << s.warnings;
+  EmitEstimated(out, result);
+  EmitFixedGauge(out, result.gauge);
+  out << YAML::Key << "uncertainty" << YAML::Value;
+  EmitCovarianceReport(out, s.covariance, kTangent, kVarianceKey,
+                       s.variance_factor);
+  EmitObservability(out, s);
+  EmitPlanarity(out, s);
+  EmitPointCounts(out, s);
+  EmitSolveBlock(out, s);
   out << YAML::Key << "inputs" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "sweep" << YAML::Value << inputs.sweep;
   out << YAML::Key << "prior" << YAML::Value << inputs.prior;
@@ -311,12 +344,10 @@ AxisCalibrationFile ReadAxisCalibrationYaml(const std::string& path,
 std::string FormatAxisReport(const AxisCalibrationResult& result) {
   const AxisCalibrationSummary& s = result.summary;
   const CovarianceReport& cov = s.covariance;
-  const Eigen::VectorXd sig = cov.covariance.size() == 16
-                                  ? cov.Sigmas()
-                                  : Eigen::VectorXd::Constant(4, NAN);
+  const Eigen::VectorXd sig = ParameterSigmas(s);
   std::ostringstream o;
-  o << "Axis-offset calibration (servo_from_lidar): "
-    << (s.usable ? "usable" : "NOT USABLE") << " (" << s.message << ")\n";
+  o << "Axis-offset calibration (servo_from_lidar): " << SolveStatusText(s)
+    << "\n";
   o << Sprintf(
       "  points: cloud %lld, solve subsample %d, used %d in %zu planes, "
       "rejected %d (k-sigma), grazing %d\n",
@@ -348,12 +379,9 @@ std::string FormatAxisReport(const AxisCalibrationResult& result) {
   const char* what[4] = {"tilt about the scanner's x", "tilt about its z",
                          "offset along x", "offset along z"};
   for (int k = 0; k < kNumAxisParams; ++k) {
-    const bool observable =
-        std::find(s.unobservable.begin(), s.unobservable.end(),
-                  kAxisParamNames[k]) == s.unobservable.end();
     o << Sprintf("  %-9s %-27s %10.4f +- %-8.4f %s%s\n", kAxisParamNames[k],
                  what[k], Display(k, result.params[k]), Display(k, sig(k)),
-                 DisplayUnit(k), observable ? "" : "  UNOBSERVABLE");
+                 DisplayUnit(k), IsObservable(s, k) ? "" : "  UNOBSERVABLE");
   }
   o << Sprintf("  %-9s %-27s %10.4f (fixed: gauge) deg\n", "rotation_y",
                "about the servo axis", result.gauge.rotation_y_rad * kRadToDeg);

@@ -18,7 +18,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
 #include "residuals/point_to_plane.h"
 #include "solvers/axis_calibration.h"
 

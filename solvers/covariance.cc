@@ -11,8 +11,8 @@
 #include <ceres/problem.h>
 #include <glog/logging.h>
 
-#include "calib/eigen_solvers.h"
-#include "calib/rigid.h"
+#include "calib/core/eigen_solvers.h"
+#include "calib/core/rigid.h"
 
 namespace mmcal {
 namespace {
@@ -140,6 +140,30 @@ int CovarianceReport::IndexOf(const std::string& name) const {
     if (names[i] == name) return static_cast<int>(i);
   }
   return -1;
+}
+
+bool CovarianceReport::SubCovariance(const std::vector<std::string>& wanted,
+                                     Eigen::MatrixXd* out,
+                                     std::string* why) const {
+  if (!ok) {
+    *why = "uncertainty not ok: " + message;
+    return false;
+  }
+  std::vector<int> index(wanted.size());
+  for (size_t i = 0; i < wanted.size(); ++i) {
+    index[i] = IndexOf(wanted[i]);
+    if (index[i] < 0) {
+      *why = "no " + wanted[i] + " in the uncertainty block";
+      return false;
+    }
+  }
+  out->resize(wanted.size(), wanted.size());
+  for (size_t i = 0; i < wanted.size(); ++i) {
+    for (size_t j = 0; j < wanted.size(); ++j) {
+      (*out)(i, j) = covariance(index[i], index[j]);
+    }
+  }
+  return true;
 }
 
 CovarianceReport ComputeCovarianceReport(

@@ -37,6 +37,11 @@ struct CovarianceReport {
   Eigen::MatrixXd Correlation() const;
   // Index of a named coordinate, -1 when absent.
   int IndexOf(const std::string& name) const;
+  // The covariance of the named coordinates, in the order given. False,
+  // with the reason in *why ("uncertainty not ok: ...", "no left_fx in the
+  // uncertainty block"), when the report is not ok or a name is absent.
+  bool SubCovariance(const std::vector<std::string>& names,
+                     Eigen::MatrixXd* out, std::string* why) const;
 };
 
 // One parameter block of the report.

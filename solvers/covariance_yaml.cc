@@ -2,8 +2,8 @@
 
 #include <vector>
 
-#include "calib/input_error.h"
-#include "calib/yaml_util.h"
+#include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
 
 namespace mmcal {
 

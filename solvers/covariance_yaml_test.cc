@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 
 namespace mmcal {
 namespace {

@@ -1,4 +1,5 @@
-// The lidar-camera extrinsic as one Ceres problem (design brief, problem 3).
+// The lidar-camera extrinsic as one Ceres problem
+// (docs/extrinsic-calibration.md, "The problem").
 //
 // Unknowns: left_from_cloud (the paper's R_PL, T_PL) and the centre of every
 // ball, parameterised in the cloud frame (ball_in_cloud_j; see
@@ -20,7 +21,7 @@
 // conservative choice: never claim more precision than the residuals show).
 //
 // The initial left_from_cloud comes from the caller (Horn's closed form on
-// the two sets of ball centres, calib/horn.h). Kept apart: what is used
+// the two sets of ball centres, calib/core/horn.h). Kept apart: what is used
 // (Config), how to solve (Options), what happened (Summary).
 #pragma once
 
@@ -30,17 +31,19 @@
 
 #include <Eigen/Core>
 
-#include "calib/rigid.h"
-#include "calib/sphere_matching.h"
-#include "calib/stereo_rig.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/core/rigid.h"
+#include "calib/spheres/sphere_matching.h"
 #include "solvers/covariance.h"
+#include "solvers/solve_summary.h"
 
 namespace mmcal {
 
 // One ball as the sensors saw it.
 struct ExtrinsicBall {
   std::string name;  // for reports ("ball 3")
-  // Image point of the ball's centre (calib/sphere_image.h) and its 1-sigma.
+  // Image point of the ball's centre (calib/spheres/sphere_image.h) and its
+  // 1-sigma.
   std::optional<Eigen::Vector2d> centre_left_px;
   std::optional<Eigen::Vector2d> centre_right_px;
   double centre_left_sigma_px = 0.2;
@@ -64,8 +67,8 @@ struct ExtrinsicWall {
 };
 
 // A wall plane measured in the left camera frame by stereo
-// (calib/stereo_planes.h): its unit normal, the centroid of the points it
-// was fitted to, and the covariance of (two tangent angles of the normal,
+// (calib/camera/stereo_planes.h): its unit normal, the centroid of the points
+// it was fitted to, and the covariance of (two tangent angles of the normal,
 // rad; offset at the centroid, m).
 struct ExtrinsicCameraPlane {
   int wall = 0;  // index into ExtrinsicProblem::walls
@@ -124,13 +127,12 @@ struct TapeResidual {
   double residual_m = 0.0;   // estimated - taped
 };
 
-// What happened.
-struct ExtrinsicCalibrationSummary {
-  bool usable = false;      // false: see message
-  std::string message;      // why not usable, or "ok"
-  std::string termination;  // Ceres's, of the final solve
-  int iterations = 0;
-  double solve_time_s = 0.0;
+// What happened. From SolveSummary (solvers/solve_summary.h): usable,
+// message, termination (of the final solve), iterations (summed over the
+// robust and the least-squares solve), solve_time_s (the balls' wall
+// assignment and the solves, wall time), variance_factor (2 cost / dof;
+// whitened residuals: ~1 if honest) and degrees_of_freedom.
+struct ExtrinsicCalibrationSummary : SolveSummary {
   int num_balls = 0;
   int num_image_points_left = 0, num_image_points_right = 0;
   int num_lidar_residuals = 0;  // 3 a ball (kCentre) or one a point
@@ -144,8 +146,6 @@ struct ExtrinsicCalibrationSummary {
   double rms_wall_m = 0.0;
   double rms_tape_m = 0.0;
   std::vector<TapeResidual> tape_residuals;
-  double variance_factor = 0.0;  // 2 cost / dof (whitened: ~1 if honest)
-  int degrees_of_freedom = 0;
   // left_from_cloud (left_from_cloud_rx .. tz), then each ball's centre in
   // the cloud frame (ball<j>_x ..), in the tangent of solvers/covariance.h.
   CovarianceReport covariance;

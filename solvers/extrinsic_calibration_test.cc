@@ -13,7 +13,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/stereo_planes.h"
+#include "calib/camera/stereo_planes.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "tests/chi_square.h"
@@ -27,7 +27,7 @@ constexpr double kImageSigmaPx = 0.2;
 constexpr double kLidarSigmaM = 0.004;  // per axis, a ball-with-wall fit
 constexpr double kTapeSigmaM = 0.001;
 constexpr double kMountSigmaM = 0.0015;  // ball centre off one radius
-// A stereo wall plane (calib/stereo_planes.h): normal angle and offset
+// A stereo wall plane (calib/camera/stereo_planes.h): normal angle and offset
 // sigmas of a fit to thousands of textured-wall points.
 constexpr double kPlaneAngleSigmaRad = 0.03 * M_PI / 180.0;
 constexpr double kPlaneOffsetSigmaM = 0.001;
@@ -175,7 +175,8 @@ TEST(ExtrinsicCalibration, RecoversTheLabExtrinsicWithinItsSigmas) {
       s.covariance.covariance.block<6, 6>(i0, i0);
   constexpr double kChi2_6dof_9973 = 20.06;  // 99.73 % quantile
   EXPECT_LT(error.dot(cov.ldlt().solve(error)), kChi2_6dof_9973);
-  // The targets (3 mm, 0.1 deg) hold for these measurement sigmas.
+  // The extrinsic's targets (3 mm, 0.1 deg; docs/method.md, "Targets") hold
+  // for these measurement sigmas.
   constexpr double kRotationToleranceDeg = 0.1;
   constexpr double kTranslationToleranceM = 0.003;
   EXPECT_LT(error.head<3>().norm() / kDeg, kRotationToleranceDeg);

@@ -11,15 +11,11 @@
 #include <Eigen/Eigenvalues>
 #include <glog/logging.h>
 
-#include "calib/eigen_solvers.h"
+#include "calib/core/eigen_solvers.h"
+#include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-double Since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t)
-      .count();
-}
 
 // An isotropic sigma for a 3D covariance: the RMS of its axes.
 double IsotropicSigma(const Eigen::Matrix3d& covariance) {
@@ -221,55 +217,61 @@ bool ExtrinsicPipelineOptions::Check(std::string* why) const {
   return s.str().empty();
 }
 
-ExtrinsicPipelineResult RunExtrinsicPipeline(
-    const std::vector<Eigen::Vector3d>& points_in_cloud,
-    const std::vector<double>& range_sigmas_m, const cv::Mat& left_image,
-    const cv::Mat& right_image, const StereoRig& rig, const BallTape* tape,
-    const ExtrinsicPipelineOptions& options) {
-  std::string why;
-  CHECK(options.Check(&why)) << why;
-  ExtrinsicPipelineResult out;
-  auto fail = [&](const std::string& stage, const std::string& message) {
-    out.ok = false;
-    out.stage = stage;
-    out.message = message;
-    return out;
-  };
+namespace {
 
-  // 1. Balls in the lidar cloud.
-  auto t = std::chrono::steady_clock::now();
-  LidarSphereFinderOptions lidar_options = options.lidar;
-  out.lidar = FindLidarSpheres(points_in_cloud, range_sigmas_m, lidar_options);
-  out.lidar_time_s = Since(t);
-  if (out.lidar.spheres.size() < 3) {
-    return fail("lidar", "found " + std::to_string(out.lidar.spheres.size()) +
-                             " balls in the lidar cloud; at least 3 are "
-                             "needed");
-  }
+// Marks `out` as stopped at `stage` for `message`.
+void Fail(const std::string& stage, const std::string& message,
+          ExtrinsicPipelineResult* out) {
+  out->ok = false;
+  out->stage = stage;
+  out->message = message;
+}
 
-  // 2. Balls in the images, matched left to right.
-  t = std::chrono::steady_clock::now();
-  SphereImageOptions image_options = options.image;
-  image_options.radius_m = options.ball_radius_m;
-  out.left = DetectSpheres(left_image, rig.left, image_options);
-  out.right = DetectSpheres(right_image, rig.right, image_options);
-  out.stereo = MatchStereoSpheres(out.left.detections, out.right.detections,
-                                  rig, options.stereo_match);
-  out.image_time_s = Since(t);
-  const std::vector<CameraBall> camera = CameraBalls(out.left, out.stereo);
-  if (camera.size() < 3) {
-    return fail("images",
-                "found " + std::to_string(camera.size()) +
-                    " balls in the images (" +
-                    std::to_string(out.left.detections.size()) + " left, " +
-                    std::to_string(out.right.detections.size()) + " right, " +
-                    std::to_string(out.stereo.matches.size()) +
-                    " stereo matches); at least 3 are needed");
-  }
+// Step 1: the balls in the lidar cloud. False (and `out` failed) with
+// fewer than 3.
+bool FindCloudBalls(const std::vector<Eigen::Vector3d>& points_in_cloud,
+                    const std::vector<double>& range_sigmas_m,
+                    const ExtrinsicPipelineOptions& options,
+                    ExtrinsicPipelineResult* out) {
+  const SteadyTime t = Now();
+  out->lidar = FindLidarSpheres(points_in_cloud, range_sigmas_m, options.lidar);
+  out->lidar_time_s = SecondsSince(t);
+  if (out->lidar.spheres.size() >= 3) return true;
+  Fail("lidar",
+       "found " + std::to_string(out->lidar.spheres.size()) +
+           " balls in the lidar cloud; at least 3 are needed",
+       out);
+  return false;
+}
 
-  // 3. Lidar balls against camera balls, by pairwise distances.
+// Step 2 (the image side, detected before): the camera balls. False (and
+// `out` failed) with fewer than 3.
+bool TakeImageBalls(const ImageBalls& image, ExtrinsicPipelineResult* out,
+                    std::vector<CameraBall>* camera) {
+  out->left = image.left;
+  out->right = image.right;
+  out->stereo = image.stereo;
+  out->image_time_s = image.time_s;
+  *camera = CameraBalls(out->left, out->stereo);
+  if (camera->size() >= 3) return true;
+  Fail("images",
+       "found " + std::to_string(camera->size()) + " balls in the images (" +
+           std::to_string(out->left.detections.size()) + " left, " +
+           std::to_string(out->right.detections.size()) + " right, " +
+           std::to_string(out->stereo.matches.size()) +
+           " stereo matches); at least 3 are needed",
+       out);
+  return false;
+}
+
+// Step 3: lidar balls against camera balls by their pairwise distances,
+// and Horn's closed form on the pairs. False (and `out` failed) when they
+// cannot be matched or aligned.
+bool MatchBallSets(const std::vector<CameraBall>& camera, const BallTape* tape,
+                   const ExtrinsicPipelineOptions& options,
+                   ExtrinsicPipelineResult* out) {
   SphereCentreSet lidar_set, camera_set;
-  for (const LidarSphere& s : out.lidar.spheres) {
+  for (const LidarSphere& s : out->lidar.spheres) {
     lidar_set.centres.push_back(s.sphere.centre);
     lidar_set.sigmas_m.push_back(IsotropicSigma(s.centre_covariance_m2));
   }
@@ -277,28 +279,40 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     camera_set.centres.push_back(b.centre_in_left);
     camera_set.sigmas_m.push_back(IsotropicSigma(b.covariance_m2));
   }
-  out.matching = MatchSpheres(lidar_set, camera_set, options.matching, tape);
-  if (!out.matching.ok) {
-    return fail("matching", "the " + std::to_string(lidar_set.centres.size()) +
-                                " lidar balls and the " +
-                                std::to_string(camera_set.centres.size()) +
-                                " camera balls could not be matched: " +
-                                out.matching.message);
+  out->matching = MatchSpheres(lidar_set, camera_set, options.matching, tape);
+  if (!out->matching.ok) {
+    Fail("matching",
+         "the " + std::to_string(lidar_set.centres.size()) +
+             " lidar balls and the " +
+             std::to_string(camera_set.centres.size()) +
+             " camera balls could not be matched: " + out->matching.message,
+         out);
+    return false;
   }
-  if (!out.matching.horn.ok) {
-    return fail("horn", out.matching.horn.message);
+  if (!out->matching.horn.ok) {
+    Fail("horn", out->matching.horn.message, out);
+    return false;
   }
-  out.stages.horn = out.matching.horn.b_from_a;
-  out.stages.horn_rms_m = out.matching.horn.rms;
+  out->stages.horn = out->matching.horn.b_from_a;
+  out->stages.horn_rms_m = out->matching.horn.rms;
+  return true;
+}
 
-  // 4. The problem's balls, in matching order.
-  ExtrinsicProblem& problem = out.problem;
+// Step 4: the problem's balls, in matching order, each with its lidar points
+// and image centres, and the tapes between balls both sensors saw.
+void BuildProblemBalls(const std::vector<Eigen::Vector3d>& points_in_cloud,
+                       const std::vector<double>& range_sigmas_m,
+                       const std::vector<CameraBall>& camera,
+                       const StereoRig& rig, const BallTape* tape,
+                       const ExtrinsicPipelineOptions& options,
+                       ExtrinsicPipelineResult* out) {
+  ExtrinsicProblem& problem = out->problem;
   problem.stereo = rig;
   problem.ball_radius_m = options.ball_radius_m;
-  problem.left_from_cloud_initial = out.stages.horn;
+  problem.left_from_cloud_initial = out->stages.horn;
   std::map<int, int> problem_ball_of_id;
-  for (const SphereMatch& pair : out.matching.pairs) {
-    const LidarSphere& lidar = out.lidar.spheres[pair.index_a];
+  for (const SphereMatch& pair : out->matching.pairs) {
+    const LidarSphere& lidar = out->lidar.spheres[pair.index_a];
     const CameraBall& cam = camera[pair.index_b];
     ExtrinsicBall ball;
     ExtrinsicBallSource source;
@@ -310,11 +324,11 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     ball.name = pair.ball_id >= 0
                     ? "ball " + std::to_string(pair.ball_id)
                     : "lidar ball " + std::to_string(pair.index_a);
-    const SphereImageFit& left_fit = out.left.detections[cam.left].fit;
+    const SphereImageFit& left_fit = out->left.detections[cam.left].fit;
     ball.centre_left_px = left_fit.centre_px;
     ball.centre_left_sigma_px = LargerSigma(left_fit.centre_covariance_px2);
     if (cam.right >= 0) {
-      const SphereImageFit& right_fit = out.right.detections[cam.right].fit;
+      const SphereImageFit& right_fit = out->right.detections[cam.right].fit;
       ball.centre_right_px = right_fit.centre_px;
       ball.centre_right_sigma_px = LargerSigma(right_fit.centre_covariance_px2);
     }
@@ -323,51 +337,54 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     for (const int i : lidar.points) {
       ball.points_in_cloud.push_back(points_in_cloud[i]);
       ball.point_sigmas_m.push_back(range_sigmas_m.empty()
-                                        ? out.lidar.range_sigmas_m[i]
+                                        ? out->lidar.range_sigmas_m[i]
                                         : range_sigmas_m[i]);
     }
     if (pair.ball_id >= 0) {
       problem_ball_of_id[pair.ball_id] = static_cast<int>(problem.balls.size());
     }
     problem.balls.push_back(std::move(ball));
-    out.sources.push_back(source);
+    out->sources.push_back(source);
   }
-  if (tape != nullptr) {
-    for (const TapeDistance& d : tape->distances) {
-      const auto a = problem_ball_of_id.find(d.ball_i);
-      const auto b = problem_ball_of_id.find(d.ball_j);
-      if (a == problem_ball_of_id.end() || b == problem_ball_of_id.end()) {
-        continue;  // a ball the sensors did not both see
-      }
-      TapeDistance mapped = d;
-      mapped.ball_i = a->second;
-      mapped.ball_j = b->second;
-      problem.tapes.push_back(mapped);
+  if (tape == nullptr) return;
+  for (const TapeDistance& d : tape->distances) {
+    const auto a = problem_ball_of_id.find(d.ball_i);
+    const auto b = problem_ball_of_id.find(d.ball_j);
+    if (a == problem_ball_of_id.end() || b == problem_ball_of_id.end()) {
+      continue;  // a ball the sensors did not both see
     }
+    TapeDistance mapped = d;
+    mapped.ball_i = a->second;
+    mapped.ball_j = b->second;
+    problem.tapes.push_back(mapped);
   }
+}
 
-  // 5. The walls carrying the balls, in the lidar and (through Horn) in the
-  // stereo images.
-  t = std::chrono::steady_clock::now();
+// Step 5a: the lidar walls that carry at least min_balls_per_wall matched
+// balls, refitted away from the balls, with the model floors added.
+// Returns each problem wall's segmented plane index.
+std::vector<int> RefitCarryingWalls(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m,
+    const ExtrinsicPipelineOptions& options, ExtrinsicPipelineResult* out) {
   std::map<int, int> balls_on_wall;
-  for (const ExtrinsicBallSource& s : out.sources) {
-    const int wall = out.lidar.spheres[s.lidar].wall;
+  for (const ExtrinsicBallSource& s : out->sources) {
+    const int wall = out->lidar.spheres[s.lidar].wall;
     if (wall >= 0) ++balls_on_wall[wall];
   }
   std::vector<int> wall_plane_index;  // per problem wall: lidar plane
-  std::vector<PlaneMeasurement> lidar_walls;
   const std::vector<double>& sigmas =
-      range_sigmas_m.empty() ? out.lidar.range_sigmas_m : range_sigmas_m;
+      range_sigmas_m.empty() ? out->lidar.range_sigmas_m : range_sigmas_m;
   for (const auto& [plane, count] : balls_on_wall) {
     if (count < options.min_balls_per_wall) continue;
-    const SegmentedPlane& segmented = out.lidar.planes[plane];
+    const SegmentedPlane& segmented = out->lidar.planes[plane];
     const ExtrinsicWall facing = WallFacingSensor(segmented.plane);
     Plane3d initial;
     initial.normal = facing.normal_in_cloud;
     initial.offset_m = facing.offset_m;
     PlaneMeasurement refit = RefitLidarWall(
         points_in_cloud, sigmas, options.lidar.detection.noise,
-        segmented.inliers, initial, out.lidar.spheres,
+        segmented.inliers, initial, out->lidar.spheres,
         options.wall_ball_exclusion_radii * options.ball_radius_m,
         options.wall_reject_k_sigma);
     // The refit is oriented like the initial plane: towards the sensor.
@@ -380,65 +397,77 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
       wall.normal_in_cloud = refit.normal_in_left;
       wall.offset_m = refit.offset_m;
     }
-    problem.walls.push_back(wall);
-    lidar_walls.push_back(refit);
+    out->problem.walls.push_back(wall);
+    out->lidar_walls.push_back(refit);
     wall_plane_index.push_back(plane);
   }
-  out.lidar_walls = lidar_walls;
-  if (options.measure_camera_planes && !problem.walls.empty()) {
-    const Rigid3d& left_from_cloud = out.stages.horn;
-    std::vector<PlanePrior> priors;
-    for (size_t w = 0; w < problem.walls.size(); ++w) {
-      const ExtrinsicWall& wall = problem.walls[w];
-      PlanePrior prior;
-      prior.name = "wall " + std::to_string(w);
-      prior.normal_in_left = left_from_cloud.rotation * wall.normal_in_cloud;
-      prior.offset_m =
-          wall.offset_m - prior.normal_in_left.dot(left_from_cloud.translation);
-      prior.band_m = options.plane_band_m;
-      Eigen::AlignedBox3d box;
-      const std::vector<int>& inliers =
-          out.lidar.planes[wall_plane_index[w]].inliers;
-      const size_t step = std::max<size_t>(1, inliers.size() / 20000);
-      for (size_t k = 0; k < inliers.size(); k += step) {
-        box.extend(left_from_cloud * points_in_cloud[inliers[k]]);
-      }
-      const Eigen::Vector3d margin = Eigen::Vector3d::Constant(0.05);
-      prior.box_in_left =
-          Eigen::AlignedBox3d(box.min() - margin, box.max() + margin);
-      priors.push_back(prior);
-    }
-    std::vector<ImageDisc> excluded;
-    for (const SphereDetection& d : out.left.detections) {
-      ImageDisc disc;
-      disc.centre_px = d.fit.ellipse_centre_px;
-      disc.radius_px = options.ball_exclusion_radii *
-                       d.fit.ellipse_undistorted.semi_major_px;
-      excluded.push_back(disc);
-    }
-    const StereoPlanesResult planes = MeasureStereoPlanes(
-        rig, left_image, right_image, priors, excluded, options.planes);
-    out.camera_planes = planes.planes;
-    for (size_t w = 0; w < planes.planes.size(); ++w) {
-      const PlaneMeasurement& m = planes.planes[w];
-      if (!m.ok) continue;
-      ExtrinsicCameraPlane cp;
-      cp.wall = static_cast<int>(w);
-      cp.normal_in_left = m.normal_in_left;
-      cp.centroid_in_left = m.centroid_in_left;
-      PlaneMeasurement stereo = m;
-      stereo.covariance *= options.camera_plane_variance_factor;
-      cp.covariance = lidar_walls[w].ok
-                          ? CorrespondenceCovariance(stereo, lidar_walls[w],
-                                                     left_from_cloud)
-                          : stereo.covariance;
-      problem.camera_planes.push_back(cp);
-    }
-  }
-  out.planes_time_s = Since(t);
+  return wall_plane_index;
+}
 
-  // 6. The solves: balls only (for comparison), then everything.
-  t = std::chrono::steady_clock::now();
+// Step 5b: each problem wall measured by dense stereo, found through Horn's
+// estimate (a band around the lidar wall, boxed by its points), without the
+// image discs of the balls; each becomes a plane correspondence.
+void MeasureCameraWalls(const std::vector<Eigen::Vector3d>& points_in_cloud,
+                        const std::vector<int>& wall_plane_index,
+                        const cv::Mat& left_image, const cv::Mat& right_image,
+                        const StereoRig& rig,
+                        const ExtrinsicPipelineOptions& options,
+                        ExtrinsicPipelineResult* out) {
+  ExtrinsicProblem& problem = out->problem;
+  const Rigid3d& left_from_cloud = out->stages.horn;
+  std::vector<PlanePrior> priors;
+  for (size_t w = 0; w < problem.walls.size(); ++w) {
+    const ExtrinsicWall& wall = problem.walls[w];
+    PlanePrior prior;
+    prior.name = "wall " + std::to_string(w);
+    prior.normal_in_left = left_from_cloud.rotation * wall.normal_in_cloud;
+    prior.offset_m =
+        wall.offset_m - prior.normal_in_left.dot(left_from_cloud.translation);
+    prior.band_m = options.plane_band_m;
+    Eigen::AlignedBox3d box;
+    const std::vector<int>& inliers =
+        out->lidar.planes[wall_plane_index[w]].inliers;
+    const size_t step = std::max<size_t>(1, inliers.size() / 20000);
+    for (size_t k = 0; k < inliers.size(); k += step) {
+      box.extend(left_from_cloud * points_in_cloud[inliers[k]]);
+    }
+    const Eigen::Vector3d margin = Eigen::Vector3d::Constant(0.05);
+    prior.box_in_left =
+        Eigen::AlignedBox3d(box.min() - margin, box.max() + margin);
+    priors.push_back(prior);
+  }
+  std::vector<ImageDisc> excluded;
+  for (const SphereDetection& d : out->left.detections) {
+    ImageDisc disc;
+    disc.centre_px = d.fit.ellipse_centre_px;
+    disc.radius_px =
+        options.ball_exclusion_radii * d.fit.ellipse_undistorted.semi_major_px;
+    excluded.push_back(disc);
+  }
+  const StereoPlanesResult planes = MeasureStereoPlanes(
+      rig, left_image, right_image, priors, excluded, options.planes);
+  out->camera_planes = planes.planes;
+  for (size_t w = 0; w < planes.planes.size(); ++w) {
+    const PlaneMeasurement& m = planes.planes[w];
+    if (!m.ok) continue;
+    ExtrinsicCameraPlane cp;
+    cp.wall = static_cast<int>(w);
+    cp.normal_in_left = m.normal_in_left;
+    cp.centroid_in_left = m.centroid_in_left;
+    PlaneMeasurement stereo = m;
+    stereo.covariance *= options.camera_plane_variance_factor;
+    const PlaneMeasurement& lidar = out->lidar_walls[w];
+    cp.covariance =
+        lidar.ok ? CorrespondenceCovariance(stereo, lidar, left_from_cloud)
+                 : stereo.covariance;
+    problem.camera_planes.push_back(cp);
+  }
+}
+
+// Step 6: the solves: balls only (for comparison), then everything.
+void SolveProblem(const ExtrinsicPipelineOptions& options,
+                  ExtrinsicPipelineResult* out) {
+  const SteadyTime t = Now();
   if (options.balls_only_stage) {
     ExtrinsicCalibrationConfig balls_only = options.config;
     balls_only.use_walls = false;
@@ -447,18 +476,102 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     ExtrinsicCalibrationOptions quick = options.solver;
     quick.compute_covariance = false;
     const ExtrinsicCalibrationResult r =
-        CalibrateExtrinsic(problem, balls_only, quick);
-    out.stages.balls_only = r.left_from_cloud;
-    out.stages.balls_only_valid = r.summary.usable;
+        CalibrateExtrinsic(out->problem, balls_only, quick);
+    out->stages.balls_only = r.left_from_cloud;
+    out->stages.balls_only_valid = r.summary.usable;
   }
-  out.result = CalibrateExtrinsic(problem, options.config, options.solver);
-  out.solve_time_s = Since(t);
+  out->result =
+      CalibrateExtrinsic(out->problem, options.config, options.solver);
+  out->solve_time_s = SecondsSince(t);
+}
+
+// Steps 1-3, shared by MatchAndAlign and the full pipeline.
+bool RunToHorn(const std::vector<Eigen::Vector3d>& points_in_cloud,
+               const std::vector<double>& range_sigmas_m,
+               const ImageBalls& image, const BallTape* tape,
+               const ExtrinsicPipelineOptions& options,
+               ExtrinsicPipelineResult* out, std::vector<CameraBall>* camera) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  return FindCloudBalls(points_in_cloud, range_sigmas_m, options, out) &&
+         TakeImageBalls(image, out, camera) &&
+         MatchBallSets(*camera, tape, options, out);
+}
+
+}  // namespace
+
+ImageBalls DetectImageBalls(const cv::Mat& left_image,
+                            const cv::Mat& right_image, const StereoRig& rig,
+                            const ExtrinsicPipelineOptions& options) {
+  const SteadyTime t = Now();
+  SphereImageOptions image_options = options.image;
+  image_options.radius_m = options.ball_radius_m;
+  ImageBalls balls;
+  balls.left = DetectSpheres(left_image, rig.left, image_options);
+  balls.right = DetectSpheres(right_image, rig.right, image_options);
+  balls.stereo = MatchStereoSpheres(
+      balls.left.detections, balls.right.detections, rig, options.stereo_match);
+  balls.time_s = SecondsSince(t);
+  return balls;
+}
+
+ExtrinsicPipelineResult MatchAndAlign(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const ImageBalls& image,
+    const BallTape* tape, const ExtrinsicPipelineOptions& options) {
+  ExtrinsicPipelineResult out;
+  std::vector<CameraBall> camera;
+  if (!RunToHorn(points_in_cloud, range_sigmas_m, image, tape, options, &out,
+                 &camera)) {
+    return out;
+  }
+  out.ok = true;
+  out.message = "ok (Horn's closed form only)";
+  return out;
+}
+
+ExtrinsicPipelineResult RunExtrinsicPipeline(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const ImageBalls& image,
+    const cv::Mat& left_image, const cv::Mat& right_image, const StereoRig& rig,
+    const BallTape* tape, const ExtrinsicPipelineOptions& options) {
+  ExtrinsicPipelineResult out;
+  std::vector<CameraBall> camera;
+  if (!RunToHorn(points_in_cloud, range_sigmas_m, image, tape, options, &out,
+                 &camera)) {
+    return out;
+  }
+  BuildProblemBalls(points_in_cloud, range_sigmas_m, camera, rig, tape, options,
+                    &out);
+  const SteadyTime t = Now();
+  const std::vector<int> wall_plane_index =
+      RefitCarryingWalls(points_in_cloud, range_sigmas_m, options, &out);
+  if (options.measure_camera_planes && !out.problem.walls.empty()) {
+    MeasureCameraWalls(points_in_cloud, wall_plane_index, left_image,
+                       right_image, rig, options, &out);
+  }
+  out.planes_time_s = SecondsSince(t);
+  SolveProblem(options, &out);
   if (!out.result.summary.usable) {
-    return fail("solve", out.result.summary.message);
+    Fail("solve", out.result.summary.message, &out);
+    return out;
   }
   out.ok = true;
   out.message = "ok";
   return out;
+}
+
+ExtrinsicPipelineResult RunExtrinsicPipeline(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const cv::Mat& left_image,
+    const cv::Mat& right_image, const StereoRig& rig, const BallTape* tape,
+    const ExtrinsicPipelineOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  const ImageBalls image =
+      DetectImageBalls(left_image, right_image, rig, options);
+  return RunExtrinsicPipeline(points_in_cloud, range_sigmas_m, image,
+                              left_image, right_image, rig, tape, options);
 }
 
 }  // namespace mmcal

@@ -1,4 +1,5 @@
-// The lidar-camera extrinsic from the measurements to the estimate (issue 5):
+// The lidar-camera extrinsic from the measurements to the estimate
+// (docs/extrinsic-calibration.md):
 // the balls found in the lidar cloud and in both images, matched without
 // hand labels, Horn's closed form, the room corner's walls measured by both
 // sensors, and the Ceres problem of solvers/extrinsic_calibration.h, with the
@@ -30,10 +31,10 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "calib/sphere_image.h"
-#include "calib/sphere_matching.h"
-#include "calib/stereo_planes.h"
-#include "calib/stereo_rig.h"
+#include "calib/camera/stereo_planes.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/spheres/sphere_image.h"
+#include "calib/spheres/sphere_matching.h"
 #include "solvers/extrinsic_calibration.h"
 #include "solvers/extrinsic_report.h"
 #include "solvers/sphere_fit.h"
@@ -117,10 +118,41 @@ struct ExtrinsicPipelineResult {
          solve_time_s = 0.0;
 };
 
-// Runs the pipeline. `range_sigmas_m` is empty (the lidar options' noise
-// model) or one per point. `tape` may be null (no tape measurements; the
-// balls are then not labelled). The images must be of the rig's sizes
-// (callers check user input first; CHECK otherwise).
+// The image side of the pipeline: the balls detected in both images and
+// matched left to right. It depends only on the images, the rig and the
+// image options, so the chain detects once and gives the same detections
+// to the full pipeline and to the paper-mode alignment.
+struct ImageBalls {
+  SphereDetectionResult left, right;
+  StereoSphereResult stereo;
+  double time_s = 0.0;  // wall time of the detection and the stereo match
+};
+
+ImageBalls DetectImageBalls(const cv::Mat& left_image,
+                            const cv::Mat& right_image, const StereoRig& rig,
+                            const ExtrinsicPipelineOptions& options);
+
+// The steps up to Horn's closed form only: the balls in the cloud, the
+// given image balls, the unlabelled matching and Horn (the paper-mode
+// comparison). ok means Horn succeeded: stages.horn holds left_from_cloud;
+// problem, walls and result are left empty.
+ExtrinsicPipelineResult MatchAndAlign(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const ImageBalls& image,
+    const BallTape* tape, const ExtrinsicPipelineOptions& options);
+
+// Runs the pipeline on image balls detected before (DetectImageBalls on the
+// same images, rig and options). `range_sigmas_m` is empty (the lidar
+// options' noise model) or one per point. `tape` may be null (no tape
+// measurements; the balls are then not labelled). The images must be of the
+// rig's sizes (callers check user input first; CHECK otherwise).
+ExtrinsicPipelineResult RunExtrinsicPipeline(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const ImageBalls& image,
+    const cv::Mat& left_image, const cv::Mat& right_image, const StereoRig& rig,
+    const BallTape* tape, const ExtrinsicPipelineOptions& options);
+
+// The same, detecting the image balls first.
 ExtrinsicPipelineResult RunExtrinsicPipeline(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
     const std::vector<double>& range_sigmas_m, const cv::Mat& left_image,

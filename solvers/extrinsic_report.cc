@@ -6,9 +6,10 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "calib/input_error.h"
-#include "calib/yaml_util.h"
+#include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
 #include "solvers/covariance_yaml.h"
+#include "solvers/solve_summary.h"
 
 namespace mmcal {
 namespace {
@@ -53,11 +54,7 @@ std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
                        s.variance_factor);
 
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "usable" << YAML::Value << s.usable;
-  out << YAML::Key << "message" << YAML::Value << s.message;
-  out << YAML::Key << "termination" << YAML::Value << s.termination;
-  out << YAML::Key << "iterations" << YAML::Value << s.iterations;
-  out << YAML::Key << "solve_time_s" << YAML::Value << s.solve_time_s;
+  EmitSolveSummary(out, s);
   out << YAML::Key << "num_balls" << YAML::Value << s.num_balls;
   out << YAML::Key << "num_image_points_left" << YAML::Value
       << s.num_image_points_left;

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/rigid.h"
+#include "calib/core/rigid.h"
 #include "solvers/covariance.h"
 #include "solvers/extrinsic_calibration.h"
 

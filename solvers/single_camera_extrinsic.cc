@@ -9,17 +9,11 @@
 #include <Eigen/Geometry>
 #include <glog/logging.h>
 
-#include "calib/horn.h"
+#include "calib/core/horn.h"
+#include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-double Median(std::vector<double> v) {
-  CHECK(!v.empty());
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 // exp of a rotation vector as a quaternion.
 Eigen::Quaterniond ExpRotation(const Eigen::Vector3d& r) {
@@ -53,6 +47,170 @@ Eigen::Matrix3d LidarCentreCovariance(const LidarSphereMeasurement& lidar,
                                       double floor_m) {
   return lidar.centre_covariance_m2 +
          floor_m * floor_m * Eigen::Matrix3d::Identity();
+}
+
+// The sphere's radius a lidar measurement saw: its free radius when the
+// fit held the radius (and the free one is known), else the fitted one.
+double LidarSceneRadius(const LidarSphereMeasurement& lidar) {
+  return lidar.radius_held && lidar.free_radius_m > 0 ? lidar.free_radius_m
+                                                      : lidar.radius_m;
+}
+
+// Fills each scene's name, lidar radius and measured centre; returns the
+// scenes that enter the solve (the caller's `use`, the sphere found in both
+// the cloud and the image) and sets the others' messages.
+std::vector<int> SelectScenes(
+    const std::vector<SingleCameraMeasurement>& measurements,
+    const std::vector<bool>& use, SingleCameraExtrinsicResult* result) {
+  std::vector<int> used;
+  for (int k = 0; k < static_cast<int>(measurements.size()); ++k) {
+    const SingleCameraMeasurement& m = measurements[k];
+    SingleCameraSceneResult& s = result->scenes[k];
+    s.name = m.name;
+    s.lidar_radius_m = LidarSceneRadius(m.lidar);
+    if (m.image.found) s.measured_px = m.image.detection.fit.centre_px;
+    if (!use.empty() && !use[k]) {
+      s.message = "left out by the caller";
+    } else if (!m.lidar.found) {
+      s.message = "lidar: " + m.lidar.message;
+    } else if (!m.image.found) {
+      s.message = "image: " + m.image.message;
+    } else {
+      used.push_back(k);
+    }
+  }
+  return used;
+}
+
+// The radius of the initial value: given, or the median of the lidar's.
+double InitialRadius(const std::vector<SingleCameraMeasurement>& measurements,
+                     const std::vector<int>& used,
+                     const SingleCameraOptions& options) {
+  if (options.radius_m > 0) return options.radius_m;
+  std::vector<double> radii;
+  for (int k : used) radii.push_back(LidarSceneRadius(measurements[k].lidar));
+  return Median(radii);
+}
+
+// Horn's closed form on the used scenes' centres (the camera-frame ones for
+// result->radius_m), dropping the worst scene from *used while its residual
+// exceeds the gate (a sphere that is not the same in both sensors); the
+// initial value and the residuals into *result. False (with
+// result->message) when Horn fails.
+bool HornInitialValue(const std::vector<SingleCameraMeasurement>& measurements,
+                      const SingleCameraOptions& options,
+                      std::vector<int>* used,
+                      SingleCameraExtrinsicResult* result) {
+  HornResult horn;
+  for (;;) {
+    std::vector<Eigen::Vector3d> in_lidar, in_camera;
+    for (int k : *used) {
+      in_lidar.push_back(measurements[k].lidar.centre_in_lidar);
+      in_camera.push_back(
+          CentreInCamera(measurements[k].image, result->radius_m));
+    }
+    horn = AbsoluteOrientation(in_lidar, in_camera);
+    if (!horn.ok) {
+      result->message = "Horn's closed form: " + horn.message;
+      return false;
+    }
+    const auto worst =
+        std::max_element(horn.residuals.begin(), horn.residuals.end());
+    if (options.max_horn_residual_m <= 0 ||
+        *worst <= options.max_horn_residual_m || used->size() <= 3) {
+      break;
+    }
+    const int k = (*used)[worst - horn.residuals.begin()];
+    std::ostringstream s;
+    s << "left out: Horn residual " << *worst << " m > "
+      << options.max_horn_residual_m << " m";
+    result->scenes[k].message = s.str();
+    result->scenes[k].horn_residual_m = *worst;
+    used->erase(used->begin() + (worst - horn.residuals.begin()));
+  }
+  result->horn_camera_from_lidar = horn.b_from_a;
+  result->horn_rms_m = horn.rms;
+  for (size_t i = 0; i < used->size(); ++i) {
+    result->scenes[(*used)[i]].horn_residual_m = horn.residuals[i];
+  }
+  return true;
+}
+
+// The Ceres problem of the used scenes (solvers/extrinsic_calibration.h):
+// one ball a scene, the camera as the left camera, the lidar's centres as
+// the lidar measurements, from `camera_from_lidar_initial`.
+ExtrinsicProblem ScenesAsBalls(
+    const CameraIntrinsics& camera,
+    const std::vector<SingleCameraMeasurement>& measurements,
+    const std::vector<int>& used, double radius_m,
+    const Rigid3d& camera_from_lidar_initial,
+    const SingleCameraOptions& options) {
+  ExtrinsicProblem problem;
+  problem.stereo.left = camera;
+  problem.stereo.right = camera;  // unused (use_right_image = false)
+  problem.ball_radius_m = radius_m;
+  problem.left_from_cloud_initial = camera_from_lidar_initial;
+  for (int k : used) {
+    const SingleCameraMeasurement& m = measurements[k];
+    ExtrinsicBall ball;
+    ball.name = m.name;
+    ball.centre_left_px = m.image.detection.fit.centre_px;
+    ball.centre_left_sigma_px =
+        ImageCentreSigmaPx(m.image, options.image_centre_floor_sigma_px);
+    ball.centre_in_cloud = m.lidar.centre_in_lidar;
+    ball.centre_covariance_m2 =
+        LidarCentreCovariance(m.lidar, options.lidar_centre_floor_sigma_m);
+    problem.balls.push_back(ball);
+  }
+  return problem;
+}
+
+// One image, the lidar's centres, no walls, tapes or camera planes.
+ExtrinsicCalibrationConfig SingleCameraConfig() {
+  ExtrinsicCalibrationConfig config;
+  config.use_right_image = false;
+  config.lidar = LidarResiduals::kCentre;
+  config.use_walls = false;
+  config.use_tapes = false;
+  config.use_camera_planes = false;
+  return config;
+}
+
+// Per scene: the prediction from the lidar centre (a used scene's solved
+// centre, another's measured one), the residual and the image radius; the
+// RMS and the median image radius over the scenes used.
+void SummariseScenes(const CameraIntrinsics& camera,
+                     const std::vector<SingleCameraMeasurement>& measurements,
+                     const std::vector<int>& used,
+                     const ExtrinsicCalibrationResult& solved,
+                     SingleCameraExtrinsicResult* result) {
+  double sum_sq = 0;
+  std::vector<double> image_radii;
+  for (int k = 0; k < static_cast<int>(measurements.size()); ++k) {
+    const SingleCameraMeasurement& m = measurements[k];
+    SingleCameraSceneResult& s = result->scenes[k];
+    const auto it = std::find(used.begin(), used.end(), k);
+    s.used = it != used.end();
+    if (s.used) s.message = "ok";
+    if (!m.lidar.found) continue;
+    const Eigen::Vector3d centre_in_lidar =
+        s.used ? solved.balls_in_cloud[it - used.begin()]
+               : m.lidar.centre_in_lidar;
+    const Eigen::Vector3d c = result->camera_from_lidar * centre_in_lidar;
+    s.distance_m = c.norm();
+    const auto uv = camera.Project(c);
+    if (uv) s.predicted_px = *uv;
+    if (!m.image.found) continue;
+    s.residual_px = s.predicted_px - s.measured_px;
+    s.image_radius_m =
+        c.norm() * std::sin(m.image.detection.fit.half_angle_rad);
+    if (s.used) {
+      sum_sq += s.residual_px.squaredNorm();
+      image_radii.push_back(s.image_radius_m);
+    }
+  }
+  result->rms_px = std::sqrt(sum_sq / used.size());
+  result->image_radius_m = Median(image_radii);
 }
 
 }  // namespace
@@ -242,29 +400,8 @@ SingleCameraExtrinsicResult SolveSingleCamera(
   CHECK(options.Check(&why)) << why;
   CHECK(use.empty() || use.size() == measurements.size());
   SingleCameraExtrinsicResult result;
-  const int n = static_cast<int>(measurements.size());
-  result.scenes.resize(n);
-
-  // Which scenes enter the solve.
-  std::vector<int> used;
-  for (int k = 0; k < n; ++k) {
-    const SingleCameraMeasurement& m = measurements[k];
-    SingleCameraSceneResult& s = result.scenes[k];
-    s.name = m.name;
-    s.lidar_radius_m = m.lidar.radius_held && m.lidar.free_radius_m > 0
-                           ? m.lidar.free_radius_m
-                           : m.lidar.radius_m;
-    if (m.image.found) s.measured_px = m.image.detection.fit.centre_px;
-    if (!use.empty() && !use[k]) {
-      s.message = "left out by the caller";
-    } else if (!m.lidar.found) {
-      s.message = "lidar: " + m.lidar.message;
-    } else if (!m.image.found) {
-      s.message = "image: " + m.image.message;
-    } else {
-      used.push_back(k);
-    }
-  }
+  result.scenes.resize(measurements.size());
+  std::vector<int> used = SelectScenes(measurements, use, &result);
   if (used.size() < 3) {
     std::ostringstream s;
     s << "degenerate: " << used.size()
@@ -274,80 +411,13 @@ SingleCameraExtrinsicResult SolveSingleCamera(
     return result;
   }
 
-  // The radius: given, or the median of the lidar's.
-  if (options.radius_m > 0) {
-    result.radius_m = options.radius_m;
-  } else {
-    std::vector<double> radii;
-    for (int k : used) {
-      const LidarSphereMeasurement& l = measurements[k].lidar;
-      radii.push_back(l.radius_held && l.free_radius_m > 0 ? l.free_radius_m
-                                                           : l.radius_m);
-    }
-    result.radius_m = Median(radii);
-  }
-
-  // Horn's closed form, dropping the worst scene while its residual exceeds
-  // the gate (a sphere that is not the same in both sensors).
-  HornResult horn;
-  for (;;) {
-    std::vector<Eigen::Vector3d> in_lidar, in_camera;
-    for (int k : used) {
-      in_lidar.push_back(measurements[k].lidar.centre_in_lidar);
-      in_camera.push_back(
-          CentreInCamera(measurements[k].image, result.radius_m));
-    }
-    horn = AbsoluteOrientation(in_lidar, in_camera);
-    if (!horn.ok) {
-      result.message = "Horn's closed form: " + horn.message;
-      return result;
-    }
-    const auto worst =
-        std::max_element(horn.residuals.begin(), horn.residuals.end());
-    if (options.max_horn_residual_m <= 0 ||
-        *worst <= options.max_horn_residual_m || used.size() <= 3) {
-      break;
-    }
-    const int k = used[worst - horn.residuals.begin()];
-    std::ostringstream s;
-    s << "left out: Horn residual " << *worst << " m > "
-      << options.max_horn_residual_m << " m";
-    result.scenes[k].message = s.str();
-    result.scenes[k].horn_residual_m = *worst;
-    used.erase(used.begin() + (worst - horn.residuals.begin()));
-  }
-  result.horn_camera_from_lidar = horn.b_from_a;
-  result.horn_rms_m = horn.rms;
-  for (size_t i = 0; i < used.size(); ++i) {
-    result.scenes[used[i]].horn_residual_m = horn.residuals[i];
-  }
-
-  // The Ceres problem: one ball a scene, the camera as the left camera.
-  ExtrinsicProblem problem;
-  problem.stereo.left = camera;
-  problem.stereo.right = camera;  // unused (use_right_image = false)
-  problem.ball_radius_m = result.radius_m;
-  problem.left_from_cloud_initial = horn.b_from_a;
-  for (int k : used) {
-    const SingleCameraMeasurement& m = measurements[k];
-    ExtrinsicBall ball;
-    ball.name = m.name;
-    ball.centre_left_px = m.image.detection.fit.centre_px;
-    ball.centre_left_sigma_px =
-        ImageCentreSigmaPx(m.image, options.image_centre_floor_sigma_px);
-    ball.centre_in_cloud = m.lidar.centre_in_lidar;
-    ball.centre_covariance_m2 =
-        LidarCentreCovariance(m.lidar, options.lidar_centre_floor_sigma_m);
-    problem.balls.push_back(ball);
-  }
-  ExtrinsicCalibrationConfig config;
-  config.use_right_image = false;
-  config.lidar = LidarResiduals::kCentre;
-  config.use_walls = false;
-  config.use_tapes = false;
-  config.use_camera_planes = false;
-  const ExtrinsicCalibrationResult solved =
-      CalibrateExtrinsic(problem, config, options.solver);
+  // The initial value, then the Ceres solve.
+  result.radius_m = InitialRadius(measurements, used, options);
+  if (!HornInitialValue(measurements, options, &used, &result)) return result;
+  const ExtrinsicCalibrationResult solved = CalibrateExtrinsic(
+      ScenesAsBalls(camera, measurements, used, result.radius_m,
+                    result.horn_camera_from_lidar, options),
+      SingleCameraConfig(), options.solver);
   result.summary = solved.summary;
   result.camera_from_lidar = solved.left_from_cloud;
   result.num_scenes_used = static_cast<int>(used.size());
@@ -355,6 +425,8 @@ SingleCameraExtrinsicResult SolveSingleCamera(
     result.message = "solve: " + solved.summary.message;
     return result;
   }
+
+  // Summarise: the covariance, the camera in the lidar frame, the scenes.
   if (options.solver.compute_covariance) {
     const int i0 = solved.summary.covariance.IndexOf("left_from_cloud_rx");
     CHECK_GE(i0, 0);
@@ -364,36 +436,7 @@ SingleCameraExtrinsicResult SolveSingleCamera(
   result.camera_in_lidar = CameraInLidar(result.camera_from_lidar);
   result.camera_in_lidar_covariance_m2 =
       CameraInLidarCovariance(result.camera_from_lidar, result.covariance);
-
-  // Per scene: prediction from the lidar centre, residual, image radius.
-  double sum_sq = 0;
-  std::vector<double> image_radii;
-  for (int k = 0; k < n; ++k) {
-    const SingleCameraMeasurement& m = measurements[k];
-    SingleCameraSceneResult& s = result.scenes[k];
-    const auto it = std::find(used.begin(), used.end(), k);
-    s.used = it != used.end();
-    if (s.used) s.message = "ok";
-    if (!m.lidar.found) continue;
-    // A used scene's ball is the solved centre; another's its lidar centre.
-    const Eigen::Vector3d centre_in_lidar =
-        s.used ? solved.balls_in_cloud[it - used.begin()]
-               : m.lidar.centre_in_lidar;
-    const Eigen::Vector3d c = result.camera_from_lidar * centre_in_lidar;
-    s.distance_m = c.norm();
-    const auto uv = camera.Project(c);
-    if (uv) s.predicted_px = *uv;
-    if (!m.image.found) continue;
-    s.residual_px = s.predicted_px - s.measured_px;
-    s.image_radius_m =
-        c.norm() * std::sin(m.image.detection.fit.half_angle_rad);
-    if (s.used) {
-      sum_sq += s.residual_px.squaredNorm();
-      image_radii.push_back(s.image_radius_m);
-    }
-  }
-  result.rms_px = std::sqrt(sum_sq / used.size());
-  result.image_radius_m = Median(image_radii);
+  SummariseScenes(camera, measurements, used, solved, &result);
   result.usable = true;
   result.message = "ok";
   return result;

@@ -1,20 +1,20 @@
-// Single-camera lidar extrinsic from many scenes of one sphere (issue 5, the
-// single-camera mode; SphereCalib-style captures: one large ball moved to N
-// places, each place seen by the lidar and by one camera).
+// Single-camera lidar extrinsic from many scenes of one sphere
+// (docs/single-camera-extrinsic.md; SphereCalib-style captures: one large ball
+// moved to N places, each place seen by the lidar and by one camera).
 //
 // Problem: find camera_from_lidar (p_in_camera = R p_in_lidar + t) from N
 // scenes, each giving the sphere's centre in the lidar frame (a free-radius
 // sphere fit of the cloud, solvers/sphere_fit.h, then by default refitted
 // with the radius held at the scenes' median: a free radius trades off
 // against the centre's depth) and the EXACT image of the
-// centre (the sphere cone of calib/sphere_image.h, not the ellipse's
+// centre (the sphere cone of calib/spheres/sphere_image.h, not the ellipse's
 // centre). The N scenes are N balls of one Ceres problem
 // (solvers/extrinsic_calibration.h, LidarResiduals::kCentre, no walls, tapes
 // or second image): unknowns camera_from_lidar and the N centres (lidar
 // frame); energy sum |(project(camera_from_lidar c_k) - u_k) / s_k|^2 + sum
 // (c_k - l_k)^T S_k^-1 (c_k - l_k), robust then trivial loss. This is a PnP
 // on the lidar centres, so the radius does not enter the solve; it enters
-// the initial value only: Horn's closed form (calib/horn.h) on the lidar
+// the initial value only: Horn's closed form (calib/core/horn.h) on the lidar
 // centres against the camera-frame centres r w_k / sqrt(w_k.w_k - 1) with r
 // the median of the lidar's per-scene radii. With the solved extrinsic the
 // image also gives the radius (|C| sin(half-angle), C the lidar centre in
@@ -46,9 +46,9 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
-#include "calib/sphere_image.h"
+#include "calib/camera/camera_model.h"
+#include "calib/core/rigid.h"
+#include "calib/spheres/sphere_image.h"
 #include "solvers/extrinsic_calibration.h"
 #include "solvers/sphere_fit.h"
 

@@ -2,7 +2,6 @@
 #include "solvers/sphere_fit.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -12,17 +11,13 @@
 #include <ceres/sphere_manifold.h>
 #include <glog/logging.h>
 
-#include "calib/eigen_solvers.h"
+#include "calib/core/eigen_solvers.h"
+#include "calib/core/stats.h"
 #include "residuals/sphere_point.h"
 #include "solvers/solver_common.h"
 
 namespace mmcal {
 namespace {
-
-double Seconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since)
-      .count();
-}
 
 // |cos| between a point's ray and a surface normal, floored.
 double IncidenceCosine(const Eigen::Vector3d& p, const Eigen::Vector3d& normal,
@@ -31,6 +26,21 @@ double IncidenceCosine(const Eigen::Vector3d& p, const Eigen::Vector3d& normal,
   const double n = ray.norm() * normal.norm();
   if (!(n > 0)) return 1.0;
   return std::max(floor, std::abs(ray.dot(normal)) / n);
+}
+
+// The sigma of point i's distance to a surface whose normal at the point is
+// `normal`: its range sigma, times IncidenceCosine when
+// options.whiten_by_incidence. Shared by the sphere fit and the
+// ball-with-wall fit.
+template <typename Options>
+double SurfaceSigma(const std::vector<Eigen::Vector3d>& points,
+                    const std::vector<double>& range_sigmas_m, int i,
+                    const Eigen::Vector3d& normal, const Options& options) {
+  double sigma = range_sigmas_m[i];
+  if (options.whiten_by_incidence)
+    sigma *= IncidenceCosine(points[i], normal, options.sensor_in_cloud,
+                             options.min_incidence_cosine);
+  return sigma;
 }
 
 ceres::Solver::Options SolverOptions(int max_iterations) {
@@ -165,12 +175,8 @@ SphereFitResult FitSphereToPoints(const std::vector<Eigen::Vector3d>& points,
                     radius[0]};
   };
   auto sigma_of = [&](int i, const Sphere3d& s) {
-    double sigma = range_sigmas_m[i];
-    if (options.whiten_by_incidence)
-      sigma *= IncidenceCosine(points[i], points[i] - s.centre,
-                               options.sensor_in_cloud,
-                               options.min_incidence_cosine);
-    return sigma;
+    return SurfaceSigma(points, range_sigmas_m, i, points[i] - s.centre,
+                        options);
   };
   // One solve over `set` with the loss; the problem is returned for the
   // covariance.
@@ -269,302 +275,178 @@ bool BallWallFitOptions::Check(std::string* why) const {
 
 namespace {
 
-// One fit of FitBallWithWall from `initial_ball`; the acceptance's centre
-// shift is measured from `candidate_centre`.
-BallWallFitResult FitBallWithWallFrom(
-    const std::vector<Eigen::Vector3d>& points,
-    const std::vector<double>& range_sigmas_m,
-    const std::vector<int>& neighbourhood, const Sphere3d& initial_ball,
-    const Eigen::Vector3d& candidate_centre, const Plane3d& initial_wall,
-    const BallWallFitOptions& options) {
-  BallWallFitResult result;
-  result.ball = initial_ball;
-  result.wall = initial_wall;
-  const Eigen::Vector3d& sensor = options.sensor_in_cloud;
-  const double floor = options.min_incidence_cosine;
-  const int num_unknowns = (options.estimate_radius ? 4 : 3) + 3;
-  const int n = static_cast<int>(neighbourhood.size());
-  if (n <= num_unknowns) {
-    result.message = "too few points in the neighbourhood";
-    return result;
+// `wall` with its normal towards the sensor.
+Plane3d FacingSensor(const Plane3d& wall, const Eigen::Vector3d& sensor) {
+  Plane3d facing = wall;
+  if (facing.SignedDistance(sensor) < 0) {
+    facing.normal = -facing.normal;
+    facing.offset_m = -facing.offset_m;
   }
-  Plane3d wall0 = initial_wall;
-  if (wall0.SignedDistance(sensor) < 0) {
-    wall0.normal = -wall0.normal;
-    wall0.offset_m = -wall0.offset_m;
+  return facing;
+}
+
+// Whitened distances of a point to the ball and to the wall.
+struct BallWallDistances {
+  double ball, wall;
+};
+
+// How the ball's points cover its disc, seen along the wall normal.
+struct DiscCoverage {
+  double centroid_offset_m = 0.0;  // of their centroid from the centre
+  double isotropy = 0.0;  // smaller over larger eigenvalue of their spread
+};
+
+// One fit of a ball and its wall to a neighbourhood, in the steps
+// FitBallWithWallFrom runs: the estimate lives in the Ceres parameter blocks
+// (ball centre and radius, wall normal and offset); per point, its weight on
+// the ball (0/1, or the posterior when soft), whether it is masked as a
+// mixed pixel and whether it is an outlier.
+class BallWallFit {
+ public:
+  // `wall0`: the initial wall, its normal towards the sensor.
+  BallWallFit(const std::vector<Eigen::Vector3d>& points,
+              const std::vector<double>& range_sigmas_m,
+              const std::vector<int>& neighbourhood,
+              const Sphere3d& initial_ball, const Plane3d& wall0,
+              const BallWallFitOptions& options)
+      : points_(points),
+        range_sigmas_m_(range_sigmas_m),
+        neighbourhood_(neighbourhood),
+        options_(options),
+        sensor_(options.sensor_in_cloud),
+        wall0_(wall0),
+        n_(static_cast<int>(neighbourhood.size())),
+        on_ball_(n_, 0.0),
+        mixed_(n_, 0),
+        outlier_(n_, 0) {
+    centre_[0] = initial_ball.centre.x();
+    centre_[1] = initial_ball.centre.y();
+    centre_[2] = initial_ball.centre.z();
+    radius_[0] = initial_ball.radius_m;
+    normal_[0] = wall0.normal.x();
+    normal_[1] = wall0.normal.y();
+    normal_[2] = wall0.normal.z();
+    offset_[0] = wall0.offset_m;
   }
-  double centre[3] = {initial_ball.centre.x(), initial_ball.centre.y(),
-                      initial_ball.centre.z()};
-  double radius[1] = {initial_ball.radius_m};
-  double normal[3] = {wall0.normal.x(), wall0.normal.y(), wall0.normal.z()};
-  double offset[1] = {wall0.offset_m};
-  auto ball = [&]() {
-    return Sphere3d{Eigen::Vector3d(centre[0], centre[1], centre[2]),
-                    radius[0]};
-  };
-  auto wall = [&]() {
-    Plane3d p;
-    p.normal = Eigen::Vector3d(normal[0], normal[1], normal[2]).normalized();
-    p.offset_m = offset[0];
-    return p;
-  };
-  auto ball_sigma = [&](int i, const Sphere3d& b) {
-    double s = range_sigmas_m[i];
-    if (options.whiten_by_incidence)
-      s *= IncidenceCosine(points[i], points[i] - b.centre, sensor, floor);
-    return s;
-  };
-  auto wall_sigma = [&](int i, const Plane3d& w) {
-    double s = range_sigmas_m[i];
-    if (options.whiten_by_incidence)
-      s *= IncidenceCosine(points[i], w.normal, sensor, floor);
-    return s;
-  };
-  // Whitened distances of point i to both surfaces at the current estimate.
-  struct Distances {
-    double ball, wall;
-  };
-  auto distances = [&](int i) {
-    const Sphere3d b = ball();
-    const Plane3d w = wall();
-    return Distances{b.SignedDistance(points[i]) / ball_sigma(i, b),
-                     w.SignedDistance(points[i]) / wall_sigma(i, w)};
-  };
-  // Whether the ray from the sensor through p meets the ball (it lies in
-  // front of the wall, so first).
-  auto ray_hits_ball = [&](const Eigen::Vector3d& p) {
-    const Sphere3d b = ball();
-    const Eigen::Vector3d u = (p - sensor).normalized();
-    const Eigen::Vector3d to_centre = b.centre - sensor;
-    const double along = u.dot(to_centre);
-    return along > 0 &&
-           to_centre.squaredNorm() - along * along <= b.radius_m * b.radius_m;
-  };
-  // Whether the beam through p may have blended ball and wall (see
-  // BallWallFitOptions::beam_divergence_rad).
-  auto may_be_mixed = [&](const Eigen::Vector3d& p) {
-    if (!(options.beam_divergence_rad > 0)) return false;
-    const Sphere3d b = ball();
-    const Plane3d w = wall();
-    const Eigen::Vector3d ray = p - sensor;
-    const Eigen::Vector3d u = ray.normalized();
-    const Eigen::Vector3d to_centre = b.centre - sensor;
-    const double along = u.dot(to_centre);
-    const double miss =
-        std::sqrt(std::max(0.0, to_centre.squaredNorm() - along * along));
-    const double footprint = 0.5 * options.beam_divergence_rad * ray.norm();
-    if (std::abs(miss - b.radius_m) > footprint) return false;
-    const double denom = w.normal.dot(u);
-    if (std::abs(denom) < 1e-9) return false;
-    // The wall's range along the ray, plus its spread over the footprint
-    // at the wall's incidence (footprint * tan(theta)).
-    const double cos_wall = std::abs(denom);
-    const double wall_range =
-        -w.SignedDistance(sensor) / denom +
-        footprint * std::sqrt(std::max(0.0, 1.0 - cos_wall * cos_wall)) /
-            cos_wall;
-    // The nearest ball surface the footprint meets.
-    const double closest = std::max(0.0, miss - footprint);
-    const double ball_range =
-        along -
-        std::sqrt(std::max(0.0, b.radius_m * b.radius_m - closest * closest));
-    return wall_range - ball_range > options.mixed_pixel_threshold_m;
-  };
-  // Per point: its weight on the ball (0/1, or the posterior when soft),
-  // whether it is masked as a mixed pixel and whether it is an outlier.
-  std::vector<double> on_ball(n, 0.0);
-  std::vector<char> mixed(n, 0), outlier(n, 0);
-  bool update_mask = false;  // stage 2: the mask follows the estimate
-  // kFirstHitObjective: stage 1 assigns by the smaller distance, stage 2
-  // minimises the first-hit objective directly.
-  bool first_hit_objective = false;
-  auto assign = [&]() {
-    double change = 0.0;
-    for (int k = 0; k < n; ++k) {
-      const int i = neighbourhood[k];
-      if (update_mask) {
-        const char m = may_be_mixed(points[i]) ? 1 : 0;
-        if (m != mixed[k]) change = 1.0;
-        mixed[k] = m;
-      }
-      double w = 0.0;
-      if (options.assignment == BallWallAssignment::kFirstHit ||
-          (options.assignment == BallWallAssignment::kFirstHitObjective &&
-           first_hit_objective)) {
-        w = ray_hits_ball(points[i]) ? 1.0 : 0.0;
-      } else {
-        const Distances d = distances(i);
-        if (options.assignment == BallWallAssignment::kSmallerDistance ||
-            options.assignment == BallWallAssignment::kFirstHitObjective) {
-          w = std::abs(d.ball) < std::abs(d.wall) ? 1.0 : 0.0;
-        } else {
-          // Equal priors: P(ball) = 1 / (1 + exp((e_b^2 - e_w^2) / 2)).
-          const double x = 0.5 * (d.ball * d.ball - d.wall * d.wall);
-          w = x > 50 ? 0.0 : 1.0 / (1.0 + std::exp(x));
-        }
-      }
-      change = std::max(change, std::abs(w - on_ball[k]));
-      on_ball[k] = w;
+
+  double* centre() { return centre_; }
+  double* radius() { return radius_; }
+  // Of the last solve of SolveRounds.
+  const ceres::Solver::Summary& summary() const { return summary_; }
+
+  // The robust stages. Stage 1 without the mixed-pixel mask; stage 2 with
+  // the mask predicted from stage 1's estimate and then held (a mask that
+  // followed the estimate could hide the very points that contradict it)
+  // and, for kFirstHitObjective, the first-hit objective itself.
+  void SolveRobust(BallWallFitResult* result) {
+    Assign();
+    SolveRounds(false, options_.loss, result);
+    if (options_.beam_divergence_rad > 0) {
+      for (int k = 0; k < n_; ++k)
+        mixed_[k] = MayBeMixed(points_[neighbourhood_[k]]) ? 1 : 0;
+      update_mask_ = options_.mixed_pixel_mask_follows;
     }
-    return change;
-  };
-  // The joint problem over the points not masked (nor, when `drop`, the
-  // outliers); a point weighted w enters as sigma / sqrt(w).
-  auto build = [&](bool drop, const std::string& loss) {
-    auto problem = std::make_unique<ceres::Problem>();
-    const Sphere3d b = ball();
-    const Plane3d w = wall();
-    problem->AddParameterBlock(centre, 3);
-    problem->AddParameterBlock(radius, 1);
-    problem->AddParameterBlock(normal, 3, new ceres::SphereManifold<3>());
-    problem->AddParameterBlock(offset, 1);
-    constexpr double kMinWeight = 1e-4;
-    for (int k = 0; k < n; ++k) {
-      if (drop && outlier[k]) continue;
-      const int i = neighbourhood[k];
-      const double inflate = mixed[k] ? options.mixed_pixel_sigma_factor : 1.0;
-      if (options.assignment == BallWallAssignment::kFirstHitObjective &&
-          first_hit_objective) {
-        problem->AddResidualBlock(
-            BallOrWallPointResidual::Create(points[i], sensor,
-                                            inflate * ball_sigma(i, b),
-                                            inflate * wall_sigma(i, w)),
-            MakeLoss(loss, options.loss_scale), centre, radius, normal, offset);
-        continue;
-      }
-      if (on_ball[k] > kMinWeight) {
-        problem->AddResidualBlock(
-            SpherePointResidual::Create(
-                points[i], inflate * ball_sigma(i, b) / std::sqrt(on_ball[k])),
-            MakeLoss(loss, options.loss_scale), centre, radius);
-      }
-      if (1.0 - on_ball[k] > kMinWeight) {
-        problem->AddResidualBlock(
-            PlanePointResidual::Create(
-                points[i],
-                inflate * wall_sigma(i, w) / std::sqrt(1.0 - on_ball[k])),
-            MakeLoss(loss, options.loss_scale), normal, offset);
-      }
+    if (options_.beam_divergence_rad > 0 ||
+        options_.assignment == BallWallAssignment::kFirstHitObjective) {
+      first_hit_objective_ = true;
+      Assign();
+      SolveRounds(false, options_.loss, result);
     }
-    if (options.use_contact_prior) {
-      problem->AddResidualBlock(
-          SphereOnPlanePrior::Create(options.contact_sigma_m), nullptr, centre,
-          radius, normal, offset);
-    }
-    if (!options.estimate_radius) problem->SetParameterBlockConstant(radius);
-    return problem;
-  };
-  // Assignment rounds until the weights settle.
-  constexpr double kSettled = 1e-3;
-  ceres::Solver::Summary summary;
-  auto rounds = [&](bool drop, const std::string& loss) {
+  }
+
+  // Assignment rounds until the weights settle: build, solve, re-assign.
+  // The problem of the last round is returned (for the covariance).
+  std::unique_ptr<ceres::Problem> SolveRounds(bool drop,
+                                              const std::string& loss,
+                                              BallWallFitResult* result) {
+    constexpr double kSettled = 1e-3;
     std::unique_ptr<ceres::Problem> problem;
-    for (int round = 0; round < options.max_assignment_rounds; ++round) {
-      ++result.assignment_rounds;
-      problem = build(drop, loss);
-      ceres::Solve(SolverOptions(options.max_iterations), problem.get(),
-                   &summary);
-      result.iterations += static_cast<int>(summary.iterations.size());
-      if (assign() < kSettled) break;
+    for (int round = 0; round < options_.max_assignment_rounds; ++round) {
+      ++result->assignment_rounds;
+      problem = BuildProblem(drop, loss);
+      ceres::Solve(SolverOptions(options_.max_iterations), problem.get(),
+                   &summary_);
+      result->iterations += static_cast<int>(summary_.iterations.size());
+      if (Assign() < kSettled) break;
     }
     return problem;
-  };
-  assign();
-  // Stage 1 without the mixed-pixel mask; stage 2 with the mask predicted
-  // from stage 1's estimate and then held: a mask that followed the
-  // estimate could hide the very points that contradict it.
-  rounds(false, options.loss);
-  if (options.beam_divergence_rad > 0) {
-    for (int k = 0; k < n; ++k)
-      mixed[k] = may_be_mixed(points[neighbourhood[k]]) ? 1 : 0;
-    update_mask = options.mixed_pixel_mask_follows;
   }
-  if (options.beam_divergence_rad > 0 ||
-      options.assignment == BallWallAssignment::kFirstHitObjective) {
-    first_hit_objective = true;
-    assign();
-    rounds(false, options.loss);
-  }
+
   // The evidence: the robust cost of "ball and wall" (each point by the
   // surface nearer in sigmas) against "wall only", same points and loss.
-  double joint_rho = 0.0;
-  for (int k = 0; k < n; ++k) {
-    if (mixed[k]) continue;
-    const Distances d = distances(neighbourhood[k]);
-    joint_rho += Rho(options.loss, options.loss_scale,
-                     std::min(d.ball * d.ball, d.wall * d.wall));
-  }
-  double wall_only_rho = 0.0;
-  {
-    double n2[3] = {wall0.normal.x(), wall0.normal.y(), wall0.normal.z()};
-    double d2[1] = {wall0.offset_m};
-    ceres::Problem problem;
-    problem.AddParameterBlock(n2, 3, new ceres::SphereManifold<3>());
-    problem.AddParameterBlock(d2, 1);
-    for (int k = 0; k < n; ++k) {
-      if (mixed[k]) continue;
-      const int i = neighbourhood[k];
-      problem.AddResidualBlock(
-          PlanePointResidual::Create(points[i], wall_sigma(i, wall0)),
-          MakeLoss(options.loss, options.loss_scale), n2, d2);
+  double DeltaChi2() const {
+    double joint_rho = 0.0;
+    for (int k = 0; k < n_; ++k) {
+      if (mixed_[k]) continue;
+      const BallWallDistances d = Distances(neighbourhood_[k]);
+      joint_rho += Rho(options_.loss, options_.loss_scale,
+                       std::min(d.ball * d.ball, d.wall * d.wall));
     }
-    ceres::Solver::Summary s;
-    ceres::Solve(SolverOptions(options.max_iterations), &problem, &s);
-    wall_only_rho = 2.0 * s.final_cost;
+    return WallOnlyRho() - joint_rho;
   }
-  result.delta_chi2 = wall_only_rho - joint_rho;
 
-  // Outliers at the robust estimate, then least squares on the inliers.
-  for (int k = 0; k < n; ++k) {
-    const Distances d = distances(neighbourhood[k]);
-    outlier[k] =
-        std::min(std::abs(d.ball), std::abs(d.wall)) > options.outlier_k_sigma
-            ? 1
-            : 0;
-  }
-  std::unique_ptr<ceres::Problem> problem = rounds(true, "trivial");
-  result.termination = ceres::TerminationTypeToString(summary.termination_type);
-  result.ball = ball();
-  result.wall = wall();
-  double sum_b = 0.0, sum_w = 0.0, sum_bm = 0.0;
-  int num_used = 0;
-  for (int k = 0; k < n; ++k) {
-    const int i = neighbourhood[k];
-    if (outlier[k]) {
-      result.outliers.push_back(i);
-      continue;
-    }
-    ++num_used;
-    if (mixed[k]) {
-      result.mixed_pixels.push_back(i);
-      continue;
-    }
-    const Distances d = distances(i);
-    if (on_ball[k] >= 0.5) {
-      result.ball_points.push_back(i);
-      sum_b += d.ball * d.ball;
-      sum_bm += std::pow(result.ball.SignedDistance(points[i]), 2);
-    } else {
-      result.wall_points.push_back(i);
-      sum_w += d.wall * d.wall;
+  // Outliers at the current (robust) estimate: points far from both
+  // surfaces.
+  void MarkOutliers() {
+    for (int k = 0; k < n_; ++k) {
+      const BallWallDistances d = Distances(neighbourhood_[k]);
+      outlier_[k] = std::min(std::abs(d.ball), std::abs(d.wall)) >
+                            options_.outlier_k_sigma
+                        ? 1
+                        : 0;
     }
   }
-  const int nb = static_cast<int>(result.ball_points.size());
-  const int nw = static_cast<int>(result.wall_points.size());
-  result.rms_ball_whitened = nb > 0 ? std::sqrt(sum_b / nb) : 0.0;
-  result.rms_wall_whitened = nw > 0 ? std::sqrt(sum_w / nw) : 0.0;
-  result.rms_ball_m = nb > 0 ? std::sqrt(sum_bm / nb) : 0.0;
-  const int m = num_used + (options.use_contact_prior ? 1 : 0);
-  result.degrees_of_freedom = m - num_unknowns;
-  result.variance_factor =
-      result.degrees_of_freedom > 0
-          ? 2.0 * summary.final_cost / result.degrees_of_freedom
-          : 0.0;
-  result.contact_distance_m = result.wall.SignedDistance(result.ball.centre);
 
-  // How the ball's points cover its disc, seen along the wall normal.
-  double centroid_offset = 0.0, isotropy = 0.0;
-  if (nb >= 2) {
+  // The estimate, the points of each kind and the statistics of the final
+  // solve into `result`.
+  void Summarise(int num_unknowns, BallWallFitResult* result) const {
+    result->termination =
+        ceres::TerminationTypeToString(summary_.termination_type);
+    result->ball = Ball();
+    result->wall = Wall();
+    double sum_b = 0.0, sum_w = 0.0, sum_bm = 0.0;
+    int num_used = 0;
+    for (int k = 0; k < n_; ++k) {
+      const int i = neighbourhood_[k];
+      if (outlier_[k]) {
+        result->outliers.push_back(i);
+        continue;
+      }
+      ++num_used;
+      if (mixed_[k]) {
+        result->mixed_pixels.push_back(i);
+        continue;
+      }
+      const BallWallDistances d = Distances(i);
+      if (on_ball_[k] >= 0.5) {
+        result->ball_points.push_back(i);
+        sum_b += d.ball * d.ball;
+        sum_bm += std::pow(result->ball.SignedDistance(points_[i]), 2);
+      } else {
+        result->wall_points.push_back(i);
+        sum_w += d.wall * d.wall;
+      }
+    }
+    const int nb = static_cast<int>(result->ball_points.size());
+    const int nw = static_cast<int>(result->wall_points.size());
+    result->rms_ball_whitened = nb > 0 ? std::sqrt(sum_b / nb) : 0.0;
+    result->rms_wall_whitened = nw > 0 ? std::sqrt(sum_w / nw) : 0.0;
+    result->rms_ball_m = nb > 0 ? std::sqrt(sum_bm / nb) : 0.0;
+    const int m = num_used + (options_.use_contact_prior ? 1 : 0);
+    result->degrees_of_freedom = m - num_unknowns;
+    result->variance_factor =
+        result->degrees_of_freedom > 0
+            ? 2.0 * summary_.final_cost / result->degrees_of_freedom
+            : 0.0;
+    result->contact_distance_m =
+        result->wall.SignedDistance(result->ball.centre);
+  }
+
+  // How the ball's points of `result` (Summarise) cover its disc; zero
+  // with fewer than 2 points on the ball.
+  DiscCoverage Coverage(const BallWallFitResult& result) const {
+    DiscCoverage coverage;
+    if (result.ball_points.size() < 2) return coverage;
     const Eigen::Vector3d& nw_dir = result.wall.normal;
     const Eigen::Vector3d e1 = nw_dir.unitOrthogonal();
     const Eigen::Vector3d e2 = nw_dir.cross(e1);
@@ -572,9 +454,9 @@ BallWallFitResult FitBallWithWallFrom(
     std::vector<Eigen::Vector2d> flat;
     // Every point on the ball, the masked mixed pixels included (the mask
     // takes one side of the silhouette).
-    for (int k = 0; k < n; ++k) {
-      if (outlier[k] || on_ball[k] < 0.5) continue;
-      const Eigen::Vector3d d = points[neighbourhood[k]] - result.ball.centre;
+    for (int k = 0; k < n_; ++k) {
+      if (outlier_[k] || on_ball_[k] < 0.5) continue;
+      const Eigen::Vector3d d = points_[neighbourhood_[k]] - result.ball.centre;
       flat.emplace_back(d.dot(e1), d.dot(e2));
       mean += flat.back();
     }
@@ -584,12 +466,232 @@ BallWallFitResult FitBallWithWallFrom(
       spread += (f - mean) * (f - mean).transpose();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig =
         SymmetricEigen<Eigen::Matrix2d>(spread);
-    centroid_offset = mean.norm();
-    isotropy = eig.eigenvalues()(1) > 0
-                   ? eig.eigenvalues()(0) / eig.eigenvalues()(1)
-                   : 0.0;
+    coverage.centroid_offset_m = mean.norm();
+    coverage.isotropy = eig.eigenvalues()(1) > 0
+                            ? eig.eigenvalues()(0) / eig.eigenvalues()(1)
+                            : 0.0;
+    return coverage;
   }
+
+ private:
+  Sphere3d Ball() const {
+    return Sphere3d{Eigen::Vector3d(centre_[0], centre_[1], centre_[2]),
+                    radius_[0]};
+  }
+
+  Plane3d Wall() const {
+    Plane3d p;
+    p.normal = Eigen::Vector3d(normal_[0], normal_[1], normal_[2]).normalized();
+    p.offset_m = offset_[0];
+    return p;
+  }
+
+  double BallSigma(int i, const Sphere3d& b) const {
+    return SurfaceSigma(points_, range_sigmas_m_, i, points_[i] - b.centre,
+                        options_);
+  }
+
+  double WallSigma(int i, const Plane3d& w) const {
+    return SurfaceSigma(points_, range_sigmas_m_, i, w.normal, options_);
+  }
+
+  // Whitened distances of point i to both surfaces at the current estimate.
+  BallWallDistances Distances(int i) const {
+    const Sphere3d b = Ball();
+    const Plane3d w = Wall();
+    return BallWallDistances{b.SignedDistance(points_[i]) / BallSigma(i, b),
+                             w.SignedDistance(points_[i]) / WallSigma(i, w)};
+  }
+
+  // Whether the ray from the sensor through p meets the ball (it lies in
+  // front of the wall, so first).
+  bool RayHitsBall(const Eigen::Vector3d& p) const {
+    const Sphere3d b = Ball();
+    const Eigen::Vector3d u = (p - sensor_).normalized();
+    const Eigen::Vector3d to_centre = b.centre - sensor_;
+    const double along = u.dot(to_centre);
+    return along > 0 &&
+           to_centre.squaredNorm() - along * along <= b.radius_m * b.radius_m;
+  }
+
+  // Whether the beam through p may have blended ball and wall (see
+  // BallWallFitOptions::beam_divergence_rad).
+  bool MayBeMixed(const Eigen::Vector3d& p) const {
+    if (!(options_.beam_divergence_rad > 0)) return false;
+    const Sphere3d b = Ball();
+    const Plane3d w = Wall();
+    const Eigen::Vector3d ray = p - sensor_;
+    const Eigen::Vector3d u = ray.normalized();
+    const Eigen::Vector3d to_centre = b.centre - sensor_;
+    const double along = u.dot(to_centre);
+    const double miss =
+        std::sqrt(std::max(0.0, to_centre.squaredNorm() - along * along));
+    const double footprint = 0.5 * options_.beam_divergence_rad * ray.norm();
+    if (std::abs(miss - b.radius_m) > footprint) return false;
+    const double denom = w.normal.dot(u);
+    if (std::abs(denom) < 1e-9) return false;
+    // The wall's range along the ray, plus its spread over the footprint
+    // at the wall's incidence (footprint * tan(theta)).
+    const double cos_wall = std::abs(denom);
+    const double wall_range =
+        -w.SignedDistance(sensor_) / denom +
+        footprint * std::sqrt(std::max(0.0, 1.0 - cos_wall * cos_wall)) /
+            cos_wall;
+    // The nearest ball surface the footprint meets.
+    const double closest = std::max(0.0, miss - footprint);
+    const double ball_range =
+        along -
+        std::sqrt(std::max(0.0, b.radius_m * b.radius_m - closest * closest));
+    return wall_range - ball_range > options_.mixed_pixel_threshold_m;
+  }
+
+  // Whether the point's weight follows the first-hit model (stage 2 of
+  // kFirstHitObjective, or kFirstHit).
+  bool AssignsByFirstHit() const {
+    return options_.assignment == BallWallAssignment::kFirstHit ||
+           (options_.assignment == BallWallAssignment::kFirstHitObjective &&
+            first_hit_objective_);
+  }
+
+  // Re-assigns every point (and, when the mask follows the estimate,
+  // re-predicts the mask); returns the largest change of a weight or mask.
+  double Assign() {
+    double change = 0.0;
+    for (int k = 0; k < n_; ++k) {
+      const int i = neighbourhood_[k];
+      if (update_mask_) {
+        const char m = MayBeMixed(points_[i]) ? 1 : 0;
+        if (m != mixed_[k]) change = 1.0;
+        mixed_[k] = m;
+      }
+      double w = 0.0;
+      if (AssignsByFirstHit()) {
+        w = RayHitsBall(points_[i]) ? 1.0 : 0.0;
+      } else {
+        const BallWallDistances d = Distances(i);
+        if (options_.assignment == BallWallAssignment::kSmallerDistance ||
+            options_.assignment == BallWallAssignment::kFirstHitObjective) {
+          w = std::abs(d.ball) < std::abs(d.wall) ? 1.0 : 0.0;
+        } else {
+          // Equal priors: P(ball) = 1 / (1 + exp((e_b^2 - e_w^2) / 2)).
+          const double x = 0.5 * (d.ball * d.ball - d.wall * d.wall);
+          w = x > 50 ? 0.0 : 1.0 / (1.0 + std::exp(x));
+        }
+      }
+      change = std::max(change, std::abs(w - on_ball_[k]));
+      on_ball_[k] = w;
+    }
+    return change;
+  }
+
+  // The joint problem over the points not masked (nor, when `drop`, the
+  // outliers): the parameter blocks (the wall normal on SphereManifold<3>,
+  // the radius constant unless estimated), then one residual block a point
+  // (a point weighted w enters as sigma / sqrt(w)) and the contact prior.
+  std::unique_ptr<ceres::Problem> BuildProblem(bool drop,
+                                               const std::string& loss) {
+    auto problem = std::make_unique<ceres::Problem>();
+    const Sphere3d b = Ball();
+    const Plane3d w = Wall();
+    problem->AddParameterBlock(centre_, 3);
+    problem->AddParameterBlock(radius_, 1);
+    problem->AddParameterBlock(normal_, 3, new ceres::SphereManifold<3>());
+    problem->AddParameterBlock(offset_, 1);
+    constexpr double kMinWeight = 1e-4;
+    for (int k = 0; k < n_; ++k) {
+      if (drop && outlier_[k]) continue;
+      const int i = neighbourhood_[k];
+      const double inflate =
+          mixed_[k] ? options_.mixed_pixel_sigma_factor : 1.0;
+      if (options_.assignment == BallWallAssignment::kFirstHitObjective &&
+          first_hit_objective_) {
+        problem->AddResidualBlock(
+            BallOrWallPointResidual::Create(points_[i], sensor_,
+                                            inflate * BallSigma(i, b),
+                                            inflate * WallSigma(i, w)),
+            MakeLoss(loss, options_.loss_scale), centre_, radius_, normal_,
+            offset_);
+        continue;
+      }
+      if (on_ball_[k] > kMinWeight) {
+        problem->AddResidualBlock(
+            SpherePointResidual::Create(
+                points_[i], inflate * BallSigma(i, b) / std::sqrt(on_ball_[k])),
+            MakeLoss(loss, options_.loss_scale), centre_, radius_);
+      }
+      if (1.0 - on_ball_[k] > kMinWeight) {
+        problem->AddResidualBlock(
+            PlanePointResidual::Create(
+                points_[i],
+                inflate * WallSigma(i, w) / std::sqrt(1.0 - on_ball_[k])),
+            MakeLoss(loss, options_.loss_scale), normal_, offset_);
+      }
+    }
+    if (options_.use_contact_prior) {
+      problem->AddResidualBlock(
+          SphereOnPlanePrior::Create(options_.contact_sigma_m), nullptr,
+          centre_, radius_, normal_, offset_);
+    }
+    if (!options_.estimate_radius) problem->SetParameterBlockConstant(radius_);
+    return problem;
+  }
+
+  // 2 x the robust cost of the wall alone (from wall0) on the points not
+  // masked.
+  double WallOnlyRho() const {
+    double n2[3] = {wall0_.normal.x(), wall0_.normal.y(), wall0_.normal.z()};
+    double d2[1] = {wall0_.offset_m};
+    ceres::Problem problem;
+    problem.AddParameterBlock(n2, 3, new ceres::SphereManifold<3>());
+    problem.AddParameterBlock(d2, 1);
+    for (int k = 0; k < n_; ++k) {
+      if (mixed_[k]) continue;
+      const int i = neighbourhood_[k];
+      problem.AddResidualBlock(
+          PlanePointResidual::Create(points_[i], WallSigma(i, wall0_)),
+          MakeLoss(options_.loss, options_.loss_scale), n2, d2);
+    }
+    ceres::Solver::Summary s;
+    ceres::Solve(SolverOptions(options_.max_iterations), &problem, &s);
+    return 2.0 * s.final_cost;
+  }
+
+  const std::vector<Eigen::Vector3d>& points_;
+  const std::vector<double>& range_sigmas_m_;
+  const std::vector<int>& neighbourhood_;
+  const BallWallFitOptions& options_;
+  const Eigen::Vector3d& sensor_;
+  const Plane3d wall0_;
+  const int n_;
+  // The parameter blocks. ceres::Problem::GetParameterBlocks lists blocks by
+  // address, and so sets the order in which the covariance
+  // (solvers/covariance.cc) takes the blocks outside the report; declared
+  // in this order, the wall offset comes before its normal there, as it
+  // did when these were locals of FitBallWithWallFrom, which keeps the
+  // covariance bit-identical.
+  double radius_[1];
+  double offset_[1];
+  double centre_[3];
+  double normal_[3];
+  std::vector<double> on_ball_;
+  std::vector<char> mixed_, outlier_;
+  bool update_mask_ = false;  // stage 2: the mask follows the estimate
+  // kFirstHitObjective: stage 1 assigns by the smaller distance, stage 2
+  // minimises the first-hit objective directly.
+  bool first_hit_objective_ = false;
+  ceres::Solver::Summary summary_;
+};
+
+// Why a fit (summarised in `result`) is no ball resting on its wall, or
+// empty when it is accepted.
+std::string RejectionReason(const ceres::Solver::Summary& summary,
+                            const BallWallFitResult& result,
+                            const DiscCoverage& coverage,
+                            double initial_radius_m,
+                            const Eigen::Vector3d& candidate_centre,
+                            const BallWallFitOptions& options) {
   std::ostringstream reason;
+  const int nb = static_cast<int>(result.ball_points.size());
   const double r = result.ball.radius_m;
   const double shift = (result.ball.centre - candidate_centre).norm();
   if (!summary.IsSolutionUsable()) {
@@ -601,7 +703,7 @@ BallWallFitResult FitBallWithWallFrom(
   } else if (result.delta_chi2 < options.min_delta_chi2) {
     reason << "delta chi2 " << result.delta_chi2 << " < "
            << options.min_delta_chi2 << " (no better than a bare wall)";
-  } else if (shift > options.max_centre_shift_radii * initial_ball.radius_m) {
+  } else if (shift > options.max_centre_shift_radii * initial_radius_m) {
     reason << "centre moved " << shift * 1e3 << " mm from the candidate";
   } else if (std::abs(result.contact_distance_m - r) >
              options.max_contact_error_m) {
@@ -611,18 +713,51 @@ BallWallFitResult FitBallWithWallFrom(
   } else if (result.rms_ball_whitened > options.max_ball_rms_whitened) {
     reason << "ball points' whitened RMS " << result.rms_ball_whitened << " > "
            << options.max_ball_rms_whitened;
-  } else if (centroid_offset > options.max_ball_centroid_offset_radii * r) {
+  } else if (coverage.centroid_offset_m >
+             options.max_ball_centroid_offset_radii * r) {
     reason << "the ball's points are off its centre by "
-           << centroid_offset * 1e3 << " mm";
-  } else if (isotropy < options.min_ball_isotropy) {
-    reason << "the ball's points form a streak (isotropy " << isotropy << " < "
-           << options.min_ball_isotropy << ")";
+           << coverage.centroid_offset_m * 1e3 << " mm";
+  } else if (coverage.isotropy < options.min_ball_isotropy) {
+    reason << "the ball's points form a streak (isotropy " << coverage.isotropy
+           << " < " << options.min_ball_isotropy << ")";
   }
-  if (!reason.str().empty()) {
-    result.message = reason.str();
+  return reason.str();
+}
+
+// One fit of FitBallWithWall from `initial_ball`; the acceptance's centre
+// shift is measured from `candidate_centre`.
+BallWallFitResult FitBallWithWallFrom(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<double>& range_sigmas_m,
+    const std::vector<int>& neighbourhood, const Sphere3d& initial_ball,
+    const Eigen::Vector3d& candidate_centre, const Plane3d& initial_wall,
+    const BallWallFitOptions& options) {
+  BallWallFitResult result;
+  result.ball = initial_ball;
+  result.wall = initial_wall;
+  const int num_unknowns = (options.estimate_radius ? 4 : 3) + 3;
+  if (static_cast<int>(neighbourhood.size()) <= num_unknowns) {
+    result.message = "too few points in the neighbourhood";
     return result;
   }
-  FinishWithCovariance(problem.get(), centre, radius, options, &result);
+  BallWallFit fit(points, range_sigmas_m, neighbourhood, initial_ball,
+                  FacingSensor(initial_wall, options.sensor_in_cloud), options);
+  fit.SolveRobust(&result);
+  result.delta_chi2 = fit.DeltaChi2();
+  // Outliers at the robust estimate, then least squares on the inliers.
+  fit.MarkOutliers();
+  std::unique_ptr<ceres::Problem> problem =
+      fit.SolveRounds(true, "trivial", &result);
+  fit.Summarise(num_unknowns, &result);
+  const std::string reason =
+      RejectionReason(fit.summary(), result, fit.Coverage(result),
+                      initial_ball.radius_m, candidate_centre, options);
+  if (!reason.empty()) {
+    result.message = reason;
+    return result;
+  }
+  FinishWithCovariance(problem.get(), fit.centre(), fit.radius(), options,
+                       &result);
   return result;
 }
 
@@ -717,89 +852,88 @@ bool LidarSphereFinderOptions::Check(std::string* why) const {
   return s.str().empty();
 }
 
-LidarSphereResult FindLidarSpheres(const std::vector<Eigen::Vector3d>& points,
-                                   const std::vector<double>& range_sigmas_m,
-                                   const LidarSphereFinderOptions& options) {
-  std::string why;
-  CHECK(options.Check(&why)) << why;
-  const auto start = std::chrono::steady_clock::now();
-  LidarSphereResult out;
-  LidarSphereDetection detection =
-      DetectLidarSphereCandidates(points, range_sigmas_m, options.detection);
-  out.time_detection_s = Seconds(start);
-  out.planes = std::move(detection.planes);
-  out.range_sigmas_m = std::move(detection.range_sigmas_m);
-  out.rejections = std::move(detection.rejections);
-  out.num_candidates = static_cast<int>(detection.candidates.size());
-  const std::vector<double>& sigmas = out.range_sigmas_m;
-  std::vector<LidarSphere> found;
-  for (size_t k = 0; k < detection.candidates.size(); ++k) {
-    const LidarSphereCandidate& c = detection.candidates[k];
-    std::ostringstream name;
-    name << "candidate " << k << " at (" << c.sphere.centre.transpose() << ")";
-    LidarSphere s;
-    s.source = c.source;
-    if (c.source == LidarSphereSource::kWallBump) {
-      BallWallFitOptions o = options.ball_wall;
-      o.sensor_in_cloud = options.detection.sensor_in_cloud;
-      const BallWallFitResult fit = FitBallWithWall(
-          points, sigmas, c.neighbourhood, c.sphere, c.wall_plane, o);
-      if (!fit.usable) {
-        out.rejections.push_back(name.str() + ": " + fit.message);
-        continue;
-      }
-      s.sphere = fit.ball;
-      s.centre_covariance_m2 = fit.centre_covariance_m2;
-      s.radius_sigma_m = fit.radius_sigma_m;
-      s.points = fit.ball_points;
-      s.wall = c.wall;
-      s.wall_plane = fit.wall;
-      s.contact_distance_m = fit.contact_distance_m;
-      s.score = fit.delta_chi2;
-      s.rms_whitened = fit.rms_ball_whitened;
-      s.variance_factor = fit.variance_factor;
-    } else {
-      SphereFitOptions o = options.sphere_fit;
-      o.sensor_in_cloud = options.detection.sensor_in_cloud;
-      const SphereFitResult fit =
-          FitSphereToPoints(points, sigmas, c.support, c.sphere, o);
-      std::ostringstream reason;
-      if (!fit.usable) {
-        reason << fit.message;
-      } else if (static_cast<int>(fit.inliers.size()) <
-                 options.min_sphere_points) {
-        reason << fit.inliers.size() << " inliers (< "
-               << options.min_sphere_points << ")";
-      } else if (fit.rms_whitened > options.max_rms_whitened) {
-        reason << "whitened RMS " << fit.rms_whitened << " > "
-               << options.max_rms_whitened;
-      } else if (options.detection.radius_m == 0 &&
-                 (fit.sphere.radius_m < options.detection.min_radius_m ||
-                  fit.sphere.radius_m > options.detection.max_radius_m)) {
-        reason << "radius " << fit.sphere.radius_m << " m out of range";
-      }
-      if (!reason.str().empty()) {
-        out.rejections.push_back(name.str() + ": " + reason.str());
-        continue;
-      }
-      s.sphere = fit.sphere;
-      s.centre_covariance_m2 = fit.centre_covariance_m2;
-      s.radius_sigma_m = fit.radius_sigma_m;
-      s.points = fit.inliers;
-      s.score = static_cast<double>(fit.inliers.size());
-      s.rms_whitened = fit.rms_whitened;
-      s.variance_factor = fit.variance_factor;
-    }
-    found.push_back(std::move(s));
+namespace {
+
+// A wall bump refined as a ball with its wall into *s; false with the
+// reason when the fit rejects it.
+bool RefineWallBump(const std::vector<Eigen::Vector3d>& points,
+                    const std::vector<double>& sigmas,
+                    const LidarSphereCandidate& c,
+                    const LidarSphereFinderOptions& options, LidarSphere* s,
+                    std::string* rejection) {
+  BallWallFitOptions o = options.ball_wall;
+  o.sensor_in_cloud = options.detection.sensor_in_cloud;
+  const BallWallFitResult fit = FitBallWithWall(points, sigmas, c.neighbourhood,
+                                                c.sphere, c.wall_plane, o);
+  if (!fit.usable) {
+    *rejection = fit.message;
+    return false;
   }
-  // Best first; a sphere interpenetrating a better one is the same object.
+  s->sphere = fit.ball;
+  s->centre_covariance_m2 = fit.centre_covariance_m2;
+  s->radius_sigma_m = fit.radius_sigma_m;
+  s->points = fit.ball_points;
+  s->wall = c.wall;
+  s->wall_plane = fit.wall;
+  s->contact_distance_m = fit.contact_distance_m;
+  s->score = fit.delta_chi2;
+  s->rms_whitened = fit.rms_ball_whitened;
+  s->variance_factor = fit.variance_factor;
+  return true;
+}
+
+// An off-plane cluster refined as a sphere into *s; false with the reason
+// when the fit fails or the sphere is not accepted (too few inliers, too
+// large a whitened RMS, a radius out of range).
+bool RefineCluster(const std::vector<Eigen::Vector3d>& points,
+                   const std::vector<double>& sigmas,
+                   const LidarSphereCandidate& c,
+                   const LidarSphereFinderOptions& options, LidarSphere* s,
+                   std::string* rejection) {
+  SphereFitOptions o = options.sphere_fit;
+  o.sensor_in_cloud = options.detection.sensor_in_cloud;
+  const SphereFitResult fit =
+      FitSphereToPoints(points, sigmas, c.support, c.sphere, o);
+  std::ostringstream reason;
+  if (!fit.usable) {
+    reason << fit.message;
+  } else if (static_cast<int>(fit.inliers.size()) < options.min_sphere_points) {
+    reason << fit.inliers.size() << " inliers (< " << options.min_sphere_points
+           << ")";
+  } else if (fit.rms_whitened > options.max_rms_whitened) {
+    reason << "whitened RMS " << fit.rms_whitened << " > "
+           << options.max_rms_whitened;
+  } else if (options.detection.radius_m == 0 &&
+             (fit.sphere.radius_m < options.detection.min_radius_m ||
+              fit.sphere.radius_m > options.detection.max_radius_m)) {
+    reason << "radius " << fit.sphere.radius_m << " m out of range";
+  }
+  if (!reason.str().empty()) {
+    *rejection = reason.str();
+    return false;
+  }
+  s->sphere = fit.sphere;
+  s->centre_covariance_m2 = fit.centre_covariance_m2;
+  s->radius_sigma_m = fit.radius_sigma_m;
+  s->points = fit.inliers;
+  s->score = static_cast<double>(fit.inliers.size());
+  s->rms_whitened = fit.rms_whitened;
+  s->variance_factor = fit.variance_factor;
+  return true;
+}
+
+// The accepted spheres into out->spheres, best first; a sphere
+// interpenetrating a better one is the same object (a rejection).
+void KeepDistinctSpheres(std::vector<LidarSphere> found,
+                         const LidarSphereFinderOptions& options,
+                         LidarSphereResult* out) {
   std::stable_sort(found.begin(), found.end(),
                    [](const LidarSphere& a, const LidarSphere& b) {
                      return a.score > b.score;
                    });
   for (LidarSphere& s : found) {
     bool duplicate = false;
-    for (const LidarSphere& t : out.spheres) {
+    for (const LidarSphere& t : out->spheres) {
       const double gap = (s.sphere.centre - t.sphere.centre).norm();
       duplicate =
           duplicate || gap < 0.9 * (s.sphere.radius_m + t.sphere.radius_m);
@@ -808,15 +942,54 @@ LidarSphereResult FindLidarSpheres(const std::vector<Eigen::Vector3d>& points,
       std::ostringstream m;
       m << "sphere at (" << s.sphere.centre.transpose()
         << ") overlaps a better one";
-      out.rejections.push_back(m.str());
+      out->rejections.push_back(m.str());
       continue;
     }
-    out.spheres.push_back(std::move(s));
+    out->spheres.push_back(std::move(s));
     if (options.max_spheres > 0 &&
-        static_cast<int>(out.spheres.size()) >= options.max_spheres)
+        static_cast<int>(out->spheres.size()) >= options.max_spheres)
       break;
   }
-  out.time_total_s = Seconds(start);
+}
+
+}  // namespace
+
+LidarSphereResult FindLidarSpheres(const std::vector<Eigen::Vector3d>& points,
+                                   const std::vector<double>& range_sigmas_m,
+                                   const LidarSphereFinderOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  const SteadyTime start = Now();
+  LidarSphereResult out;
+  LidarSphereDetection detection =
+      DetectLidarSphereCandidates(points, range_sigmas_m, options.detection);
+  out.time_detection_s = SecondsSince(start);
+  out.planes = std::move(detection.planes);
+  out.range_sigmas_m = std::move(detection.range_sigmas_m);
+  out.rejections = std::move(detection.rejections);
+  out.num_candidates = static_cast<int>(detection.candidates.size());
+  const std::vector<double>& sigmas = out.range_sigmas_m;
+  std::vector<LidarSphere> found;
+  for (size_t k = 0; k < detection.candidates.size(); ++k) {
+    const LidarSphereCandidate& c = detection.candidates[k];
+    LidarSphere s;
+    s.source = c.source;
+    std::string rejection;
+    const bool accepted =
+        c.source == LidarSphereSource::kWallBump
+            ? RefineWallBump(points, sigmas, c, options, &s, &rejection)
+            : RefineCluster(points, sigmas, c, options, &s, &rejection);
+    if (!accepted) {
+      std::ostringstream name;
+      name << "candidate " << k << " at (" << c.sphere.centre.transpose()
+           << ")";
+      out.rejections.push_back(name.str() + ": " + rejection);
+      continue;
+    }
+    found.push_back(std::move(s));
+  }
+  KeepDistinctSpheres(std::move(found), options, &out);
+  out.time_total_s = SecondsSince(start);
   return out;
 }
 

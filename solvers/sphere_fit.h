@@ -1,7 +1,7 @@
-// Ceres refinement of spheres found in a lidar cloud (calib/sphere_cloud.h),
-// with covariance: a sphere alone (large free-standing spheres) and a ball
-// together with the wall it rests on (small balls, whose rim blends into the
-// wall).
+// Ceres refinement of spheres found in a lidar cloud
+// (calib/spheres/sphere_cloud.h), with covariance: a sphere alone (large
+// free-standing spheres) and a ball together with the wall it rests on (small
+// balls, whose rim blends into the wall).
 //
 // Frame and units: all points in one frame (the `cloud` frame), metres; the
 // sensor at sensor_in_cloud. Every residual is whitened by the standard
@@ -17,10 +17,10 @@
 // points beyond outlier_k_sigma are dropped and the problem re-solved with
 // the trivial loss; its covariance (solvers/covariance.h) is the report.
 //
-// Ball with wall: the neighbourhood of a candidate (calib/sphere_cloud.h,
-// wall bumps) holds the ball's points and the wall around it. Unknowns: the
-// ball's centre (3), its radius (held at the known value unless
-// estimate_radius) and the local wall plane (unit normal on
+// Ball with wall: the neighbourhood of a candidate
+// (calib/spheres/sphere_cloud.h, wall bumps) holds the ball's points and the
+// wall around it. Unknowns: the ball's centre (3), its radius (held at the
+// known value unless estimate_radius) and the local wall plane (unit normal on
 // SphereManifold<3>, offset). Each point belongs to the ball or to the
 // wall. The default (kFirstHitObjective) runs in two stages:
 //   1. each point goes to the surface nearer in sigmas, re-assigned after
@@ -65,8 +65,8 @@
 
 #include <Eigen/Core>
 
-#include "calib/plane_segmentation.h"
-#include "calib/sphere_cloud.h"
+#include "calib/lidar/plane_segmentation.h"
+#include "calib/spheres/sphere_cloud.h"
 #include "solvers/covariance.h"
 
 namespace mmcal {
@@ -110,8 +110,8 @@ struct SphereFitResult {
 };
 
 // Refines `initial` on points[indices]. `range_sigmas_m` has one sigma per
-// point (calib/sphere_cloud.h RangeSigmas). CHECK-fails on invalid options
-// or sizes.
+// point (calib/spheres/sphere_cloud.h RangeSigmas). CHECK-fails on invalid
+// options or sizes.
 SphereFitResult FitSphereToPoints(const std::vector<Eigen::Vector3d>& points,
                                   const std::vector<double>& range_sigmas_m,
                                   const std::vector<int>& indices,

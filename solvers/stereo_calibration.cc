@@ -1,7 +1,6 @@
 #include "solvers/stereo_calibration.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -12,8 +11,9 @@
 #include <ceres/product_manifold.h>
 #include <glog/logging.h>
 
-#include "calib/camera_model.h"
-#include "calib/zhang.h"
+#include "calib/camera/camera_model.h"
+#include "calib/camera/zhang.h"
+#include "calib/core/stats.h"
 #include "residuals/board_reprojection.h"
 #include "solvers/solver_common.h"
 
@@ -160,6 +160,453 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
   return true;
 }
 
+// The upper median (for an even count the larger of the two middle values),
+// as the initialisation and the first rejection round have always taken it;
+// calib/core/stats.h's Median averages the two middle values, which would
+// move every result in its last digits.
+double UpperMedian(std::vector<double> x) {
+  std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+  return x[x.size() / 2];
+}
+
+// The views each camera can use: at least min_corners_per_view corners.
+struct UsableViews {
+  std::vector<int> left;
+  std::vector<int> right;
+};
+
+// Selects the usable views and counts them into the summary.
+UsableViews SelectViews(const std::vector<StereoView>& views,
+                        const StereoCalibrationOptions& options,
+                        StereoCalibrationSummary* summary) {
+  UsableViews usable;
+  for (size_t v = 0; v < views.size(); ++v) {
+    if (static_cast<int>(views[v].left.size()) >= options.min_corners_per_view)
+      usable.left.push_back(v);
+    if (static_cast<int>(views[v].right.size()) >= options.min_corners_per_view)
+      usable.right.push_back(v);
+  }
+  summary->num_views_left = static_cast<int>(usable.left.size());
+  summary->num_views_right = static_cast<int>(usable.right.size());
+  for (int v : usable.left) {
+    if (std::find(usable.right.begin(), usable.right.end(), v) !=
+        usable.right.end())
+      ++summary->num_views_both;
+  }
+  return usable;
+}
+
+// Why the counted views cannot calibrate the rig; empty when they can.
+std::string ViewsRefusal(const StereoCalibrationSummary& summary,
+                         const StereoCalibrationOptions& options) {
+  if (summary.num_views_left < options.min_views_per_camera ||
+      summary.num_views_right < options.min_views_per_camera) {
+    std::ostringstream s;
+    s << "too few usable views: left " << summary.num_views_left << ", right "
+      << summary.num_views_right << " (need " << options.min_views_per_camera
+      << " each with at least " << options.min_corners_per_view << " corners)";
+    return s.str();
+  }
+  if (summary.num_views_both < 1) {
+    return "no view shows the board to both cameras: right_from_left "
+           "cannot be determined";
+  }
+  return "";
+}
+
+// right_from_left from the views both cameras saw (the rotation average and
+// the per-axis median translation), and every usable view's left_from_board:
+// the left camera's own pose, or for a right-only view the right camera's
+// reached through the rig.
+void InitialiseRigPoses(const UsableViews& usable, size_t num_views,
+                        const std::vector<std::array<double, 7>>& left_poses,
+                        const std::vector<std::array<double, 7>>& right_poses,
+                        StereoState* state) {
+  std::vector<Eigen::Quaterniond, Eigen::aligned_allocator<Eigen::Quaterniond>>
+      qs;
+  std::vector<double> tx, ty, tz;
+  state->left_from_board.assign(num_views, {});
+  state->pose_valid.assign(num_views, false);
+  for (size_t a = 0; a < usable.left.size(); ++a) {
+    state->left_from_board[usable.left[a]] = left_poses[a];
+    state->pose_valid[usable.left[a]] = true;
+    for (size_t b = 0; b < usable.right.size(); ++b) {
+      if (usable.right[b] != usable.left[a]) continue;
+      const Rigid3d r_from_l =
+          Rigid3d::FromParams(right_poses[b].data()) *
+          Inverse(Rigid3d::FromParams(left_poses[a].data()));
+      qs.push_back(r_from_l.rotation);
+      tx.push_back(r_from_l.translation.x());
+      ty.push_back(r_from_l.translation.y());
+      tz.push_back(r_from_l.translation.z());
+    }
+  }
+  const Rigid3d right_from_left_init(
+      AverageQuaternions(qs),
+      Eigen::Vector3d(UpperMedian(tx), UpperMedian(ty), UpperMedian(tz)));
+  state->right_from_left = right_from_left_init.ToParams();
+  for (size_t b = 0; b < usable.right.size(); ++b) {
+    const int v = usable.right[b];
+    if (state->pose_valid[v]) continue;
+    state->left_from_board[v] = (Inverse(right_from_left_init) *
+                                 Rigid3d::FromParams(right_poses[b].data()))
+                                    .ToParams();
+    state->pose_valid[v] = true;
+  }
+}
+
+// Steps 1-3 of docs/stereo-calibration.md: each camera by Zhang, PnP and a
+// mono bundle adjustment, then the rig. Returns false with a reason.
+bool InitialiseRig(const std::vector<Eigen::Vector3d>& corners_in_board,
+                   const std::vector<StereoView>& views,
+                   const UsableViews& usable, int left_width, int left_height,
+                   int right_width, int right_height,
+                   const StereoCalibrationConfig& config,
+                   const StereoCalibrationOptions& options, StereoState* state,
+                   std::string* why) {
+  std::vector<const CornerObservations*> left_obs, right_obs;
+  for (int v : usable.left) left_obs.push_back(&views[v].left);
+  for (int v : usable.right) right_obs.push_back(&views[v].right);
+  std::vector<std::array<double, 7>> left_poses, right_poses;
+  std::string camera_why;
+  if (!InitialiseCamera(corners_in_board, left_obs, left_width, left_height,
+                        config, options, state->left.data(), &left_poses,
+                        &camera_why)) {
+    *why = "left camera: " + camera_why;
+    return false;
+  }
+  if (!InitialiseCamera(corners_in_board, right_obs, right_width, right_height,
+                        config, options, state->right.data(), &right_poses,
+                        &camera_why)) {
+    *why = "right camera: " + camera_why;
+    return false;
+  }
+  InitialiseRigPoses(usable, views.size(), left_poses, right_poses, state);
+  return true;
+}
+
+// Every corner observation of the usable views, all inliers.
+std::vector<CornerRef> CollectCorners(const std::vector<StereoView>& views,
+                                      const UsableViews& usable) {
+  std::vector<CornerRef> corners;
+  for (int v : usable.left) {
+    for (size_t k = 0; k < views[v].left.size(); ++k)
+      corners.push_back({v, false, (int)k, true});
+  }
+  for (int v : usable.right) {
+    for (size_t k = 0; k < views[v].right.size(); ++k)
+      corners.push_back({v, true, (int)k, true});
+  }
+  return corners;
+}
+
+// The joint problem over the state's parameter memory, in the named steps
+// of a bundle adjuster: residual blocks of the inlier corners, manifolds,
+// solve. The ceres::Problem is rebuilt per solve (the inlier set changes);
+// the last one is kept for the covariance.
+class StereoAdjuster {
+ public:
+  StereoAdjuster(const std::vector<Eigen::Vector3d>& corners_in_board,
+                 const std::vector<StereoView>& views,
+                 const StereoCalibrationConfig& config,
+                 const StereoCalibrationOptions& options, StereoState* state)
+      : corners_in_board_(corners_in_board),
+        views_(views),
+        config_(config),
+        options_(options),
+        state_(state),
+        solver_options_(SolverOptions(options)) {}
+
+  // Builds the problem over the inliers of `corners` with `loss` and solves
+  // it; its iterations are added to summary->iterations.
+  void Solve(const std::vector<CornerRef>& corners, const std::string& loss,
+             StereoCalibrationSummary* summary) {
+    problem_ = std::make_unique<ceres::Problem>();
+    AddResidualBlocks(corners, loss);
+    SetManifolds();
+    ceres::Solve(solver_options_, problem_.get(), &ceres_summary_);
+    summary->iterations += static_cast<int>(ceres_summary_.iterations.size());
+    VLOG(1) << "joint solve (" << loss << "): " << ceres_summary_.BriefReport()
+            << ", " << ceres_summary_.total_time_in_seconds
+            << " s (preprocessor "
+            << ceres_summary_.preprocessor_time_in_seconds << " s, jacobians "
+            << ceres_summary_.jacobian_evaluation_time_in_seconds
+            << " s, linear solver "
+            << ceres_summary_.linear_solver_time_in_seconds << " s)";
+  }
+
+  // The corner's pixel and its board point.
+  std::pair<Eigen::Vector2d, Eigen::Vector3d> Observation(
+      const CornerRef& c) const {
+    const CornerObservations& o =
+        c.right ? views_[c.view].right : views_[c.view].left;
+    return {o.pixels[c.index], corners_in_board_[o.corner_ids[c.index]]};
+  }
+
+  // Residual of one corner at the current parameters (pixels).
+  Eigen::Vector2d Residual(const CornerRef& c) const {
+    const auto [uv, x] = Observation(c);
+    Eigen::Vector2d r;
+    if (c.right) {
+      ChainedBoardReprojectionError<Model> f(uv, x);
+      if (!f(state_->right.data(), state_->right_from_left.data(),
+             state_->left_from_board[c.view].data(), r.data())) {
+        r.setConstant(1e6);
+      }
+    } else {
+      BoardReprojectionError<Model> f(uv, x);
+      if (!f(state_->left.data(), state_->left_from_board[c.view].data(),
+             r.data())) {
+        r.setConstant(1e6);
+      }
+    }
+    return r;
+  }
+
+  ceres::Problem* problem() { return problem_.get(); }
+  // Of the last solve.
+  const ceres::Solver::Summary& ceres_summary() const { return ceres_summary_; }
+
+ private:
+  static ceres::Solver::Options SolverOptions(
+      const StereoCalibrationOptions& options) {
+    ceres::Solver::Options solver_options;
+    solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+    solver_options.max_num_iterations = options.max_iterations;
+    solver_options.num_threads = options.num_threads;
+    solver_options.minimizer_progress_to_stdout = options.verbose;
+    // Tighter than Ceres's defaults so the estimate sits at the minimum to
+    // well below its sigma (the NEES test checks this), looser than machine
+    // precision, where the last iterations only polish digits.
+    solver_options.function_tolerance = 1e-9;
+    solver_options.parameter_tolerance = 1e-9;
+    return solver_options;
+  }
+
+  void AddResidualBlocks(const std::vector<CornerRef>& corners,
+                         const std::string& loss) {
+    for (const CornerRef& c : corners) {
+      if (!c.inlier) continue;
+      const auto [uv, x] = Observation(c);
+      double* pose = state_->left_from_board[c.view].data();
+      if (c.right) {
+        problem_->AddResidualBlock(
+            ChainedBoardReprojectionError<Model>::Create(uv, x),
+            MakeLoss(loss, options_.loss_scale_px), state_->right.data(),
+            state_->right_from_left.data(), pose);
+      } else {
+        problem_->AddResidualBlock(BoardReprojectionError<Model>::Create(uv, x),
+                                   MakeLoss(loss, options_.loss_scale_px),
+                                   state_->left.data(), pose);
+      }
+    }
+  }
+
+  void SetManifolds() {
+    for (size_t v = 0; v < views_.size(); ++v) {
+      double* pose = state_->left_from_board[v].data();
+      if (state_->pose_valid[v] && problem_->HasParameterBlock(pose)) {
+        problem_->SetManifold(pose, new PoseManifold);
+      }
+    }
+    problem_->SetManifold(state_->right_from_left.data(), new PoseManifold);
+    SetIntrinsicsManifold(problem_.get(), state_->left.data(), config_);
+    SetIntrinsicsManifold(problem_.get(), state_->right.data(), config_);
+  }
+
+  const std::vector<Eigen::Vector3d>& corners_in_board_;
+  const std::vector<StereoView>& views_;
+  const StereoCalibrationConfig& config_;
+  const StereoCalibrationOptions& options_;
+  StereoState* state_;
+  const ceres::Solver::Options solver_options_;
+  std::unique_ptr<ceres::Problem> problem_;
+  ceres::Solver::Summary ceres_summary_;
+};
+
+// The per-coordinate residual variance of rejection round `round`: the
+// least-squares estimate over the inliers (their count in *n_inliers); in
+// the first round at most (1.4826 MAD)^2 of every corner's residual
+// coordinates, which gross outliers cannot inflate.
+double RejectionSigma2(const StereoAdjuster& adjuster,
+                       const std::vector<CornerRef>& corners, int round,
+                       int num_free_params, int* n_inliers) {
+  double sum_sq = 0.0;
+  *n_inliers = 0;
+  for (const CornerRef& c : corners) {
+    if (!c.inlier) continue;
+    sum_sq += adjuster.Residual(c).squaredNorm();
+    ++*n_inliers;
+  }
+  const int dof = 2 * *n_inliers - num_free_params;
+  double sigma2 = dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * *n_inliers);
+  if (round == 0) {
+    std::vector<double> abs_coords;
+    abs_coords.reserve(2 * corners.size());
+    for (const CornerRef& c : corners) {
+      const Eigen::Vector2d r = adjuster.Residual(c);
+      abs_coords.push_back(std::abs(r.x()));
+      abs_coords.push_back(std::abs(r.y()));
+    }
+    const double mad_sigma = 1.4826 * UpperMedian(std::move(abs_coords));
+    sigma2 = std::min(sigma2, mad_sigma * mad_sigma);
+  }
+  return sigma2;
+}
+
+// Step 5: k-sigma rejection (mrcal's scheme) and least-squares re-solves
+// until the inlier set is stable or max_outlier_rounds. Returns the rounds.
+int RejectOutliers(int num_free_params, const StereoCalibrationOptions& options,
+                   StereoAdjuster* adjuster, std::vector<CornerRef>* corners,
+                   StereoCalibrationSummary* summary) {
+  int round = 0;
+  for (; round <= options.max_outlier_rounds; ++round) {
+    int n_inliers = 0;
+    const double sigma2 = RejectionSigma2(*adjuster, *corners, round,
+                                          num_free_params, &n_inliers);
+    const double threshold2 =
+        options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
+    bool changed = false;
+    for (CornerRef& c : *corners) {
+      const bool keep = adjuster->Residual(c).squaredNorm() <= threshold2;
+      if (keep != c.inlier) changed = true;
+      c.inlier = keep;
+    }
+    VLOG(1) << "outlier round " << round << ": sigma " << std::sqrt(sigma2)
+            << " px, inliers " << n_inliers << ", cost "
+            << adjuster->ceres_summary().final_cost << ", "
+            << ceres::TerminationTypeToString(
+                   adjuster->ceres_summary().termination_type);
+    if (!changed && round > 0) break;
+    adjuster->Solve(*corners, "trivial", summary);
+    if (!changed) break;
+  }
+  return round;
+}
+
+// Reprojection statistics of the final estimate (per view and camera, per
+// camera, overall), the rejected corners, the degrees of freedom and the
+// variance factor.
+void SummariseResiduals(const StereoAdjuster& adjuster,
+                        const std::vector<CornerRef>& corners,
+                        const std::vector<StereoView>& views,
+                        int num_free_params,
+                        StereoCalibrationSummary* summary) {
+  double sum_sq = 0, sum_sq_left = 0, sum_sq_right = 0;
+  int n_left = 0, n_right = 0;
+  std::map<std::pair<int, bool>, ViewStatistics> per_view;
+  for (const CornerRef& c : corners) {
+    ViewStatistics& vs = per_view[{c.view, c.right}];
+    vs.name = views[c.view].name;
+    vs.camera = c.right ? "right" : "left";
+    ++vs.num_corners;
+    if (!c.inlier) {
+      ++vs.num_rejected;
+      ++summary->num_corners_rejected;
+      const CornerObservations& o =
+          c.right ? views[c.view].right : views[c.view].left;
+      summary->rejected.push_back({c.view, c.right, c.index,
+                                   o.corner_ids[c.index],
+                                   adjuster.Residual(c).norm()});
+      continue;
+    }
+    const double r2 = adjuster.Residual(c).squaredNorm();
+    vs.rms_reproj_px += r2;  // sum for now
+    sum_sq += r2;
+    (c.right ? sum_sq_right : sum_sq_left) += r2;
+    ++(c.right ? n_right : n_left);
+  }
+  for (auto& [key, vs] : per_view) {
+    const int n = vs.num_corners - vs.num_rejected;
+    vs.rms_reproj_px = n > 0 ? std::sqrt(vs.rms_reproj_px / n) : 0.0;
+    summary->views.push_back(vs);
+  }
+  const int n_used = n_left + n_right;
+  summary->num_corners_used = n_used;
+  summary->rms_reproj_px_per_point = std::sqrt(sum_sq / std::max(1, n_used));
+  summary->rms_reproj_px_per_coordinate =
+      summary->rms_reproj_px_per_point / std::sqrt(2.0);
+  summary->rms_reproj_px_per_point_left =
+      std::sqrt(sum_sq_left / std::max(1, n_left));
+  summary->rms_reproj_px_per_point_right =
+      std::sqrt(sum_sq_right / std::max(1, n_right));
+  summary->degrees_of_freedom = 2 * n_used - num_free_params;
+  summary->variance_factor = summary->degrees_of_freedom > 0
+                                 ? sum_sq / summary->degrees_of_freedom
+                                 : 0.0;
+}
+
+// The state's parameters into the result's rig and board poses.
+void CopyEstimate(const StereoState& state, StereoCalibrationResult* result) {
+  std::copy(state.left.begin(), state.left.end(),
+            result->rig.left.params.begin());
+  std::copy(state.right.begin(), state.right.end(),
+            result->rig.right.params.begin());
+  result->rig.right_from_left =
+      Rigid3d::FromParams(state.right_from_left.data());
+  for (size_t v = 0; v < state.pose_valid.size(); ++v) {
+    result->left_from_board_valid[v] = state.pose_valid[v];
+    if (state.pose_valid[v]) {
+      result->left_from_board[v] =
+          Rigid3d::FromParams(state.left_from_board[v].data());
+    }
+  }
+}
+
+// Usable unless the final solve did not converge, there is no redundancy,
+// or a lens estimate folds back inside its image.
+void SetSolveStatus(const ceres::Solver::Summary& ceres_summary,
+                    StereoCalibrationResult* result) {
+  StereoCalibrationSummary& summary = result->summary;
+  const bool converged = ceres_summary.termination_type == ceres::CONVERGENCE;
+  if (!converged) {
+    summary.usable = false;
+    summary.message = "the solver did not converge: " + ceres_summary.message;
+  } else if (summary.degrees_of_freedom <= 0) {
+    summary.usable = false;
+    summary.message = "no redundancy: fewer residuals than parameters";
+  } else {
+    summary.usable = true;
+    summary.message = "ok";
+  }
+  for (const CameraIntrinsics* cam : {&result->rig.left, &result->rig.right}) {
+    const LensMonotonicity m = CheckMonotonicity(*cam);
+    if (!m.monotonic_over_image) {
+      summary.usable = false;
+      summary.message =
+          std::string(cam == &result->rig.left ? "left" : "right") +
+          " lens estimate is not invertible over the image: " + m.message;
+    }
+  }
+}
+
+// The covariance of both cameras' free intrinsics and right_from_left (the
+// board poses marginalised), scaled by the variance factor.
+CovarianceReport RigCovariance(ceres::Problem* problem,
+                               const StereoState& state,
+                               const std::vector<int>& free_intrinsics,
+                               double variance_factor, int num_threads) {
+  std::vector<CovarianceBlock> blocks;
+  for (auto [prefix, block] :
+       {std::pair<const char*, const double*>{"left_", state.left.data()},
+        {"right_", state.right.data()}}) {
+    CovarianceBlock b;
+    b.block = block;
+    for (int i : free_intrinsics) {
+      b.names.push_back(std::string(prefix) + kIntrinsicNames[i]);
+      b.units.push_back(kIntrinsicUnits[i]);
+      b.free_indices.push_back(i);
+    }
+    blocks.push_back(b);
+  }
+  CovarianceBlock rig;
+  rig.block = state.right_from_left.data();
+  rig.is_pose = true;
+  rig.pose_prefix = "right_from_left_";
+  blocks.push_back(rig);
+  return ComputeCovarianceReport(problem, blocks, variance_factor, num_threads);
+}
+
 }  // namespace
 
 bool StereoCalibrationConfig::Check(std::string* why) const { return true; }
@@ -201,7 +648,7 @@ StereoCalibrationResult CalibrateStereo(
     const StereoCalibrationOptions& options) {
   std::string why;
   CHECK(options.Check(&why)) << why;
-  const auto start = std::chrono::steady_clock::now();
+  const SteadyTime start = Now();
   StereoCalibrationResult result;
   StereoCalibrationSummary& summary = result.summary;
   summary.num_views_total = static_cast<int>(views.size());
@@ -211,354 +658,57 @@ StereoCalibrationResult CalibrateStereo(
   result.rig.right.height = right_height;
   result.left_from_board.assign(views.size(), Rigid3d());
   result.left_from_board_valid.assign(views.size(), false);
-
-  // Which views each camera can use.
-  std::vector<int> left_views, right_views;
-  for (size_t v = 0; v < views.size(); ++v) {
-    if (static_cast<int>(views[v].left.size()) >= options.min_corners_per_view)
-      left_views.push_back(v);
-    if (static_cast<int>(views[v].right.size()) >= options.min_corners_per_view)
-      right_views.push_back(v);
-  }
   auto refuse = [&](const std::string& message) {
     summary.usable = false;
     summary.message = message;
     return result;
   };
-  summary.num_views_left = static_cast<int>(left_views.size());
-  summary.num_views_right = static_cast<int>(right_views.size());
-  for (int v : left_views) {
-    if (std::find(right_views.begin(), right_views.end(), v) !=
-        right_views.end())
-      ++summary.num_views_both;
-  }
-  if (summary.num_views_left < options.min_views_per_camera ||
-      summary.num_views_right < options.min_views_per_camera) {
-    std::ostringstream s;
-    s << "too few usable views: left " << summary.num_views_left << ", right "
-      << summary.num_views_right << " (need " << options.min_views_per_camera
-      << " each with at least " << options.min_corners_per_view << " corners)";
-    return refuse(s.str());
-  }
-  if (summary.num_views_both < 1) {
-    return refuse(
-        "no view shows the board to both cameras: right_from_left "
-        "cannot be determined");
-  }
 
-  // Per-camera initialisation.
+  // Which views each camera can use.
+  const UsableViews usable = SelectViews(views, options, &summary);
+  const std::string refusal = ViewsRefusal(summary, options);
+  if (!refusal.empty()) return refuse(refusal);
+
+  // Per-camera initialisation, then the rig.
   StereoState state;
-  std::vector<const CornerObservations*> left_obs, right_obs;
-  for (int v : left_views) left_obs.push_back(&views[v].left);
-  for (int v : right_views) right_obs.push_back(&views[v].right);
-  std::vector<std::array<double, 7>> left_poses, right_poses;
-  if (!InitialiseCamera(corners_in_board, left_obs, left_width, left_height,
-                        config, options, state.left.data(), &left_poses,
-                        &why)) {
-    return refuse("left camera: " + why);
+  if (!InitialiseRig(corners_in_board, views, usable, left_width, left_height,
+                     right_width, right_height, config, options, &state,
+                     &why)) {
+    return refuse(why);
   }
-  if (!InitialiseCamera(corners_in_board, right_obs, right_width, right_height,
-                        config, options, state.right.data(), &right_poses,
-                        &why)) {
-    return refuse("right camera: " + why);
-  }
-  VLOG(1) << "initialisation of both cameras: "
-          << std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                           start)
-                 .count()
-          << " s";
-  // right_from_left from the views both saw.
-  std::vector<Eigen::Quaterniond, Eigen::aligned_allocator<Eigen::Quaterniond>>
-      qs;
-  std::vector<double> tx, ty, tz;
-  state.left_from_board.assign(views.size(), {});
-  state.pose_valid.assign(views.size(), false);
-  for (size_t a = 0; a < left_views.size(); ++a) {
-    state.left_from_board[left_views[a]] = left_poses[a];
-    state.pose_valid[left_views[a]] = true;
-    for (size_t b = 0; b < right_views.size(); ++b) {
-      if (right_views[b] != left_views[a]) continue;
-      const Rigid3d r_from_l =
-          Rigid3d::FromParams(right_poses[b].data()) *
-          Inverse(Rigid3d::FromParams(left_poses[a].data()));
-      qs.push_back(r_from_l.rotation);
-      tx.push_back(r_from_l.translation.x());
-      ty.push_back(r_from_l.translation.y());
-      tz.push_back(r_from_l.translation.z());
-    }
-  }
-  auto median = [](std::vector<double> x) {
-    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
-    return x[x.size() / 2];
-  };
-  const Rigid3d right_from_left_init(
-      AverageQuaternions(qs),
-      Eigen::Vector3d(median(tx), median(ty), median(tz)));
-  state.right_from_left = right_from_left_init.ToParams();
-  // Views seen by the right camera only get their left pose through the rig.
-  for (size_t b = 0; b < right_views.size(); ++b) {
-    const int v = right_views[b];
-    if (state.pose_valid[v]) continue;
-    state.left_from_board[v] = (Inverse(right_from_left_init) *
-                                Rigid3d::FromParams(right_poses[b].data()))
-                                   .ToParams();
-    state.pose_valid[v] = true;
-  }
+  VLOG(1) << "initialisation of both cameras and the rig: "
+          << SecondsSince(start) << " s";
 
-  // Every corner observation of the usable views.
-  std::vector<CornerRef> corners;
-  for (int v : left_views) {
-    for (size_t k = 0; k < views[v].left.size(); ++k)
-      corners.push_back({v, false, (int)k, true});
-  }
-  for (int v : right_views) {
-    for (size_t k = 0; k < views[v].right.size(); ++k)
-      corners.push_back({v, true, (int)k, true});
-  }
+  std::vector<CornerRef> corners = CollectCorners(views, usable);
   const std::vector<int> free_intrinsics = FreeIntrinsics(config);
   int num_views_with_pose = 0;
   for (bool b : state.pose_valid) num_views_with_pose += b;
   const int num_free_params = 2 * static_cast<int>(free_intrinsics.size()) + 6 +
                               6 * num_views_with_pose;
 
-  auto observation =
-      [&](const CornerRef& c) -> std::pair<Eigen::Vector2d, Eigen::Vector3d> {
-    const CornerObservations& o =
-        c.right ? views[c.view].right : views[c.view].left;
-    return {o.pixels[c.index], corners_in_board[o.corner_ids[c.index]]};
-  };
-  // Residual of one corner at the current parameters (pixels).
-  auto residual = [&](const CornerRef& c) -> Eigen::Vector2d {
-    const auto [uv, x] = observation(c);
-    Eigen::Vector2d r;
-    if (c.right) {
-      ChainedBoardReprojectionError<Model> f(uv, x);
-      if (!f(state.right.data(), state.right_from_left.data(),
-             state.left_from_board[c.view].data(), r.data())) {
-        r.setConstant(1e6);
-      }
-    } else {
-      BoardReprojectionError<Model> f(uv, x);
-      if (!f(state.left.data(), state.left_from_board[c.view].data(),
-             r.data())) {
-        r.setConstant(1e6);
-      }
-    }
-    return r;
-  };
-
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.num_threads = options.num_threads;
-  solver_options.minimizer_progress_to_stdout = options.verbose;
-  // Tighter than Ceres's defaults so the estimate sits at the minimum to well
-  // below its sigma (the NEES test checks this), looser than machine
-  // precision, where the last iterations only polish digits.
-  solver_options.function_tolerance = 1e-9;
-  solver_options.parameter_tolerance = 1e-9;
-
-  std::unique_ptr<ceres::Problem> problem;
-  ceres::Solver::Summary ceres_summary;
-  auto build_and_solve = [&](const std::string& loss) {
-    problem = std::make_unique<ceres::Problem>();
-    for (const CornerRef& c : corners) {
-      if (!c.inlier) continue;
-      const auto [uv, x] = observation(c);
-      double* pose = state.left_from_board[c.view].data();
-      if (c.right) {
-        problem->AddResidualBlock(
-            ChainedBoardReprojectionError<Model>::Create(uv, x),
-            MakeLoss(loss, options.loss_scale_px), state.right.data(),
-            state.right_from_left.data(), pose);
-      } else {
-        problem->AddResidualBlock(BoardReprojectionError<Model>::Create(uv, x),
-                                  MakeLoss(loss, options.loss_scale_px),
-                                  state.left.data(), pose);
-      }
-    }
-    for (size_t v = 0; v < views.size(); ++v) {
-      double* pose = state.left_from_board[v].data();
-      if (state.pose_valid[v] && problem->HasParameterBlock(pose)) {
-        problem->SetManifold(pose, new PoseManifold);
-      }
-    }
-    problem->SetManifold(state.right_from_left.data(), new PoseManifold);
-    SetIntrinsicsManifold(problem.get(), state.left.data(), config);
-    SetIntrinsicsManifold(problem.get(), state.right.data(), config);
-    ceres::Solve(solver_options, problem.get(), &ceres_summary);
-    summary.iterations += static_cast<int>(ceres_summary.iterations.size());
-    VLOG(1) << "joint solve (" << loss << "): " << ceres_summary.BriefReport()
-            << ", " << ceres_summary.total_time_in_seconds
-            << " s (preprocessor " << ceres_summary.preprocessor_time_in_seconds
-            << " s, jacobians "
-            << ceres_summary.jacobian_evaluation_time_in_seconds
-            << " s, linear solver "
-            << ceres_summary.linear_solver_time_in_seconds << " s)";
-  };
-
   // Robust first solve, then k-sigma rejection and least-squares re-solves.
-  build_and_solve(options.loss);
-  int round = 0;
-  for (; round <= options.max_outlier_rounds; ++round) {
-    double sum_sq = 0.0;
-    int n_inliers = 0;
-    for (const CornerRef& c : corners) {
-      if (!c.inlier) continue;
-      sum_sq += residual(c).squaredNorm();
-      ++n_inliers;
-    }
-    const int dof = 2 * n_inliers - num_free_params;
-    double sigma2 =
-        dof > 0 ? sum_sq / dof : sum_sq / std::max(1, 2 * n_inliers);
-    if (round == 0) {
-      // The first round's sigma comes from the median absolute residual
-      // coordinate (1.4826 MAD), which gross outliers cannot inflate; later
-      // rounds use the least-squares estimate over the inliers.
-      std::vector<double> abs_coords;
-      abs_coords.reserve(2 * corners.size());
-      for (const CornerRef& c : corners) {
-        const Eigen::Vector2d r = residual(c);
-        abs_coords.push_back(std::abs(r.x()));
-        abs_coords.push_back(std::abs(r.y()));
-      }
-      std::nth_element(abs_coords.begin(),
-                       abs_coords.begin() + abs_coords.size() / 2,
-                       abs_coords.end());
-      const double mad_sigma = 1.4826 * abs_coords[abs_coords.size() / 2];
-      sigma2 = std::min(sigma2, mad_sigma * mad_sigma);
-    }
-    const double threshold2 =
-        options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
-    bool changed = false;
-    for (CornerRef& c : corners) {
-      const bool keep = residual(c).squaredNorm() <= threshold2;
-      if (keep != c.inlier) changed = true;
-      c.inlier = keep;
-    }
-    VLOG(1) << "outlier round " << round << ": sigma " << std::sqrt(sigma2)
-            << " px, inliers " << n_inliers << ", cost "
-            << ceres_summary.final_cost << ", "
-            << ceres::TerminationTypeToString(ceres_summary.termination_type);
-    if (!changed && round > 0) break;
-    build_and_solve("trivial");
-    if (!changed) break;
-  }
-  summary.outlier_rounds = round;
-
+  StereoAdjuster adjuster(corners_in_board, views, config, options, &state);
+  adjuster.Solve(corners, options.loss, &summary);
+  summary.outlier_rounds =
+      RejectOutliers(num_free_params, options, &adjuster, &corners, &summary);
   summary.termination =
-      ceres::TerminationTypeToString(ceres_summary.termination_type);
-  const auto solved = std::chrono::steady_clock::now();
-  summary.solve_time_s = std::chrono::duration<double>(solved - start).count();
+      ceres::TerminationTypeToString(adjuster.ceres_summary().termination_type);
+  summary.solve_time_s = SecondsSince(start);
+  const SteadyTime solved = Now();
 
-  // Statistics.
-  double sum_sq = 0, sum_sq_left = 0, sum_sq_right = 0;
-  int n_left = 0, n_right = 0;
-  std::map<std::pair<int, bool>, ViewStatistics> per_view;
-  for (const CornerRef& c : corners) {
-    ViewStatistics& vs = per_view[{c.view, c.right}];
-    vs.name = views[c.view].name;
-    vs.camera = c.right ? "right" : "left";
-    ++vs.num_corners;
-    if (!c.inlier) {
-      ++vs.num_rejected;
-      ++summary.num_corners_rejected;
-      const CornerObservations& o =
-          c.right ? views[c.view].right : views[c.view].left;
-      summary.rejected.push_back({c.view, c.right, c.index,
-                                  o.corner_ids[c.index], residual(c).norm()});
-      continue;
-    }
-    const double r2 = residual(c).squaredNorm();
-    vs.rms_reproj_px += r2;  // sum for now
-    sum_sq += r2;
-    (c.right ? sum_sq_right : sum_sq_left) += r2;
-    ++(c.right ? n_right : n_left);
-  }
-  for (auto& [key, vs] : per_view) {
-    const int n = vs.num_corners - vs.num_rejected;
-    vs.rms_reproj_px = n > 0 ? std::sqrt(vs.rms_reproj_px / n) : 0.0;
-    summary.views.push_back(vs);
-  }
-  const int n_used = n_left + n_right;
-  summary.num_corners_used = n_used;
-  summary.rms_reproj_px_per_point = std::sqrt(sum_sq / std::max(1, n_used));
-  summary.rms_reproj_px_per_coordinate =
-      summary.rms_reproj_px_per_point / std::sqrt(2.0);
-  summary.rms_reproj_px_per_point_left =
-      std::sqrt(sum_sq_left / std::max(1, n_left));
-  summary.rms_reproj_px_per_point_right =
-      std::sqrt(sum_sq_right / std::max(1, n_right));
-  summary.degrees_of_freedom = 2 * n_used - num_free_params;
-  summary.variance_factor = summary.degrees_of_freedom > 0
-                                ? sum_sq / summary.degrees_of_freedom
-                                : 0.0;
-
-  // The estimate.
-  std::copy(state.left.begin(), state.left.end(),
-            result.rig.left.params.begin());
-  std::copy(state.right.begin(), state.right.end(),
-            result.rig.right.params.begin());
-  result.rig.right_from_left =
-      Rigid3d::FromParams(state.right_from_left.data());
-  for (size_t v = 0; v < views.size(); ++v) {
-    result.left_from_board_valid[v] = state.pose_valid[v];
-    if (state.pose_valid[v]) {
-      result.left_from_board[v] =
-          Rigid3d::FromParams(state.left_from_board[v].data());
-    }
-  }
-
-  const bool converged = ceres_summary.termination_type == ceres::CONVERGENCE;
-  if (!converged) {
-    summary.usable = false;
-    summary.message = "the solver did not converge: " + ceres_summary.message;
-  } else if (summary.degrees_of_freedom <= 0) {
-    summary.usable = false;
-    summary.message = "no redundancy: fewer residuals than parameters";
-  } else {
-    summary.usable = true;
-    summary.message = "ok";
-  }
-  for (const CameraIntrinsics* cam : {&result.rig.left, &result.rig.right}) {
-    const LensMonotonicity m = CheckMonotonicity(*cam);
-    if (!m.monotonic_over_image) {
-      summary.usable = false;
-      summary.message =
-          std::string(cam == &result.rig.left ? "left" : "right") +
-          " lens estimate is not invertible over the image: " + m.message;
-    }
-  }
-
+  SummariseResiduals(adjuster, corners, views, num_free_params, &summary);
+  CopyEstimate(state, &result);
+  SetSolveStatus(adjuster.ceres_summary(), &result);
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
-    std::vector<CovarianceBlock> blocks;
-    for (auto [prefix, block] :
-         {std::pair<const char*, const double*>{"left_", state.left.data()},
-          {"right_", state.right.data()}}) {
-      CovarianceBlock b;
-      b.block = block;
-      for (int i : free_intrinsics) {
-        b.names.push_back(std::string(prefix) + kIntrinsicNames[i]);
-        b.units.push_back(kIntrinsicUnits[i]);
-        b.free_indices.push_back(i);
-      }
-      blocks.push_back(b);
-    }
-    CovarianceBlock rig;
-    rig.block = state.right_from_left.data();
-    rig.is_pose = true;
-    rig.pose_prefix = "right_from_left_";
-    blocks.push_back(rig);
-    summary.covariance = ComputeCovarianceReport(
-        problem.get(), blocks, summary.variance_factor, options.num_threads);
+    summary.covariance =
+        RigCovariance(adjuster.problem(), state, free_intrinsics,
+                      summary.variance_factor, options.num_threads);
     if (!summary.covariance.ok) {
       summary.usable = false;
       summary.message = summary.covariance.message;
     }
   }
-  summary.covariance_time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - solved)
-          .count();
+  summary.covariance_time_s = SecondsSince(solved);
   return result;
 }
 

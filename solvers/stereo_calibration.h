@@ -1,17 +1,17 @@
-// Stereo calibration as one Ceres problem (design brief, problem 1).
+// Stereo calibration as one Ceres problem (docs/stereo-calibration.md).
 //
-// Unknowns: both cameras' intrinsics (calib/camera_model.h, 9 doubles each,
-// k3 fixed unless configured free), right_from_left, and every view's
+// Unknowns: both cameras' intrinsics (calib/camera/camera_model.h, 9 doubles
+// each, k3 fixed unless configured free), right_from_left, and every view's
 // left_from_board. Energy: the board-corner reprojection errors of
 // residuals/board_reprojection.h in both images, in pixels. The left camera
 // is the rig frame, so there is no gauge freedom.
 //
-// Procedure: Zhang's closed form per camera (calib/zhang.h), PnP per view, a
-// mono bundle adjustment per camera, the stereo pose from the views both
-// cameras saw, then the joint solve with a robust loss, then k-sigma outlier
-// rejection (as mrcal does: a corner whose reprojection error exceeds k times
-// the per-coordinate sigma is dropped) and re-solves with the trivial loss
-// until the inlier set is stable. The covariance (solvers/covariance.h) is
+// Procedure: Zhang's closed form per camera (calib/camera/zhang.h), PnP per
+// view, a mono bundle adjustment per camera, the stereo pose from the views
+// both cameras saw, then the joint solve with a robust loss, then k-sigma
+// outlier rejection (as mrcal does: a corner whose reprojection error exceeds k
+// times the per-coordinate sigma is dropped) and re-solves with the trivial
+// loss until the inlier set is stable. The covariance (solvers/covariance.h) is
 // that of the final least-squares solve, scaled by the a-posteriori
 // variance factor.
 //
@@ -24,10 +24,11 @@
 
 #include <Eigen/Core>
 
-#include "calib/observations.h"
-#include "calib/rigid.h"
-#include "calib/stereo_rig.h"
+#include "calib/camera/observations.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/core/rigid.h"
 #include "solvers/covariance.h"
+#include "solvers/solve_summary.h"
 
 namespace mmcal {
 
@@ -73,13 +74,12 @@ struct RejectedCorner {
   double residual_px = 0.0;  // |r| at the final estimate
 };
 
-// What happened.
-struct StereoCalibrationSummary {
-  bool usable = false;        // false: see message; rig holds the best estimate
-  std::string message;        // why it is not usable, or "ok"
-  std::string termination;    // Ceres's termination type of the final solve
-  int iterations = 0;         // summed over all solves
-  double solve_time_s = 0.0;  // all solves, wall time
+// What happened. From SolveSummary (solvers/solve_summary.h): usable (false:
+// see message; rig holds the best estimate), message, termination (of the
+// final solve), iterations (summed over all solves), solve_time_s (the
+// initialisation and all solves, wall time), variance_factor (sigma0^2 = 2 *
+// final cost / (residuals - free parameters), px^2) and degrees_of_freedom.
+struct StereoCalibrationSummary : SolveSummary {
   double covariance_time_s = 0.0;
   int num_views_total = 0;
   int num_views_left = 0;  // views used by the left camera
@@ -96,9 +96,6 @@ struct StereoCalibrationSummary {
   double rms_reproj_px_per_coordinate = 0.0;
   double rms_reproj_px_per_point_left = 0.0;
   double rms_reproj_px_per_point_right = 0.0;
-  // sigma0^2 = 2 * final cost / (residuals - free parameters), px^2.
-  double variance_factor = 0.0;
-  int degrees_of_freedom = 0;
   std::vector<ViewStatistics> views;
   std::vector<RejectedCorner> rejected;
   CovarianceReport covariance;  // rig parameters only (not the board poses)

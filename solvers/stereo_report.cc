@@ -9,11 +9,13 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "calib/camera_io.h"
-#include "calib/input_error.h"
-#include "calib/point_cloud_io.h"
-#include "calib/yaml_util.h"
+#include "calib/camera/camera_io.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/core/input_error.h"
+#include "calib/core/io_counters.h"
+#include "calib/io/yaml_util.h"
 #include "solvers/covariance_yaml.h"
+#include "solvers/solve_summary.h"
 
 namespace mmcal {
 namespace {
@@ -133,11 +135,7 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
       "variance_factor_px2", s.variance_factor);
 
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "usable" << YAML::Value << s.usable;
-  out << YAML::Key << "message" << YAML::Value << s.message;
-  out << YAML::Key << "termination" << YAML::Value << s.termination;
-  out << YAML::Key << "iterations" << YAML::Value << s.iterations;
-  out << YAML::Key << "solve_time_s" << YAML::Value << s.solve_time_s;
+  EmitSolveSummary(out, s);
   out << YAML::Key << "covariance_time_s" << YAML::Value << s.covariance_time_s;
   out << YAML::Key << "num_views" << YAML::Value << s.num_views_total;
   out << YAML::Key << "num_views_left" << YAML::Value << s.num_views_left;
@@ -251,8 +249,7 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   const CovarianceReport& cov = s.covariance;
   const Eigen::VectorXd sig = cov.ok ? cov.Sigmas() : Eigen::VectorXd();
   std::ostringstream o;
-  o << "Stereo calibration: " << (s.usable ? "usable" : "NOT USABLE") << " ("
-    << s.message << ")\n";
+  o << "Stereo calibration: " << SolveStatusText(s) << "\n";
   o << "  views " << s.num_views_total << " (left " << s.num_views_left
     << ", right " << s.num_views_right << ", both " << s.num_views_both
     << "), corners used " << s.num_corners_used << ", rejected "
@@ -353,6 +350,7 @@ bool IsOpenCvStereoYaml(const std::string& path) {
 }
 
 StereoRig ReadStereoRigFile(const std::string& path) {
+  Count(&GlobalIoCounters().stereo_file_reads);
   return IsOpenCvStereoYaml(path) ? ReadOpenCvStereoYaml(path)
                                   : ReadStereoCalibrationYaml(path);
 }

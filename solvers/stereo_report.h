@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/stereo_rig.h"
+#include "calib/camera/stereo_rig.h"
 #include "solvers/stereo_calibration.h"
 
 namespace mmcal {
@@ -37,7 +37,8 @@ StereoRig ReadStereoCalibrationYaml(const std::string& path);
 
 // Either calibration file a later stage accepts: stereo.yaml of `mmcal
 // calibrate-stereo` (format mmcal-stereo), or an OpenCV stereo YAML (K1 D1
-// K2 D2 R T, calib/camera_io.h) recognised by its "%YAML:" directive or its
+// K2 D2 R T, calib/camera/camera_io.h) recognised by its "%YAML:" directive or
+// its
 // !!opencv-matrix tags. Throws InputError like the two readers.
 StereoRig ReadStereoRigFile(const std::string& path);
 bool IsOpenCvStereoYaml(const std::string& path);  // the test it uses

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 #include "datasets/synthetic_boards.h"
 
 namespace mmcal {

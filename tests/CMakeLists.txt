@@ -13,64 +13,74 @@ mmcal_add_test(lab_stereo_test SOURCES lab_stereo_test.cc
 # stereowall: the lab's corner walls measured by dense stereo in the left
 # camera frame against truth (docs/stereo-planes.md).
 mmcal_add_test(stereo_planes_lab_test SOURCES stereo_planes_lab_test.cc
-  LIBS mmcal_calib mmcal_datasets LABEL system)
+  LIBS mmcal_datasets LABEL system)
 
 # PLY / PCD files of mmcal against Open3D (/usr/bin/python3 with
-# python3-open3d, tests/open3d_read_cloud.py): issue 6, acceptance 5.
+# python3-open3d, tests/open3d_read_cloud.py): each reads the other's files
+# as written.
 mmcal_add_test(open3d_reader_test SOURCES open3d_reader_test.cc
-  LIBS mmcal_calib LABEL system)
+  LIBS mmcal_cloud mmcal_lidar LABEL system)
 
-# axis: the axis-offset calibration on the synthetic lab, issue 4's
-# acceptance 1-4 (docs/axis-calibration.md).
+# axis: the axis-offset calibration on the synthetic lab: accuracy against
+# the reported sigmas, NEES, observability, averaging
+# (docs/axis-calibration.md).
 mmcal_add_test(axis_calibration_test SOURCES axis_calibration_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 
-# spherelidar: spheres in the SphereCalib clouds (acceptance 3 of issue 5)
-# and the 8 lab balls in a simulated Hokuyo sweep.
+# spherelidar: spheres in the SphereCalib clouds (each centre within 1 cm
+# of the given truth) and the 8 lab balls in a simulated Hokuyo sweep.
 mmcal_add_test(spherecalib_example1_test SOURCES spherecalib_example1_test.cc
   LIBS mmcal_solvers LABEL system)
 mmcal_add_test(lidar_balls_lab_test SOURCES lidar_balls_lab_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 
 # `mmcal calibrate-axis` and `mmcal cloud` run as a user runs them: bad
-# sweeps (issue 4, acceptance 6) and a simulated lab sweep.
+# sweeps refused with the file and the field named, and a simulated lab
+# sweep.
 mmcal_add_test(cli_lidar_test SOURCES cli_lidar_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 target_compile_definitions(cli_lidar_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_lidar_test mmcal)
 
-# The lidar-camera extrinsic on the simulated lab, end to end (issue 5,
-# acceptance 1).
+# The lidar-camera extrinsic on the simulated lab, end to end: within 3 mm
+# and 0.1 deg of the truth (docs/extrinsic-calibration.md).
 mmcal_add_test(extrinsic_lab_test SOURCES extrinsic_lab_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 
 # sphereimg: the lab's 8 balls found in the rendered scene pair, centre
 # image points against the true projections, stereo triangulation.
 mmcal_add_test(sphere_image_lab_test SOURCES sphere_image_lab_test.cc
-  LIBS mmcal_calib mmcal_datasets LABEL system)
+  LIBS mmcal_spheres mmcal_datasets LABEL system)
 
 # singlecam: single-camera extrinsics on the real SphereCalib example3
-# captures, leave-one-scene-out (issue 5, acceptance 4).
+# captures, leave-one-scene-out (docs/single-camera-extrinsic.md).
 mmcal_add_test(spherecalib_example3_extrinsic_test
   SOURCES spherecalib_example3_extrinsic_test.cc LIBS mmcal_solvers LABEL system)
 
-# `mmcal calibrate-extrinsic` on bad and degenerate input (issue 5,
-# acceptance 5).
+# `mmcal calibrate-extrinsic` on bad and degenerate input: a message naming
+# the file and the field, nothing written.
 mmcal_add_test(cli_extrinsic_test SOURCES cli_extrinsic_test.cc
   LIBS mmcal_datasets LABEL system)
 target_compile_definitions(cli_extrinsic_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_extrinsic_test mmcal)
 
-# `mmcal colorize` and `mmcal evaluate` on bad input and one good run each
-# (issue 6, acceptance 6).
+# `mmcal colorize` and `mmcal evaluate` on bad input and one good run each:
+# a message naming the file and the field, nothing written.
 mmcal_add_test(cli_colour_test SOURCES cli_colour_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 target_compile_definitions(cli_colour_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_colour_test mmcal)
 
 # `mmcal calibrate-extrinsic-single` on bad input and on the SphereCalib
-# example3 captures, camera 1 (issue 5, the single-camera mode).
+# example3 captures, camera 1 (docs/single-camera-extrinsic.md).
 mmcal_add_test(cli_single_camera_test SOURCES cli_single_camera_test.cc
   LIBS mmcal_solvers LABEL system)
 target_compile_definitions(cli_single_camera_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_single_camera_test mmcal)
+
+# The calibration chain as a library (pipeline/chain.h): the whole chain
+# in-process against the truth, what one run reads, and `mmcal calibrate`
+# on the default simulation.
+mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system)
+target_compile_definitions(chain_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(chain_test mmcal)

@@ -1,7 +1,7 @@
 // End-to-end axis-offset calibration on the synthetic lab
 // (configs/scenes/lab_static.yaml, configs/rig_paper.yaml: the scanner 9.5 mm
 // along x and -7.3 mm along z off the servo axis, tilted 0.8 deg about x and
-// -1.2 deg about z), issue 4's acceptance 1-4:
+// -1.2 deg about z). Checks (docs/method.md, "Targets"):
 //  1. every parameter within 3 reported sigma of the truth; with 4 scans a
 //     stop, 1-sigma <= 3 mm (offsets) and <= 0.05 deg (tilts), k = 1
 //     reported too; planarity RMS after calibration within 10 % of the
@@ -17,7 +17,7 @@
 // biases stay), then each seed adds the simulator's own range noise
 // (RangeNoiseModel, Gaussian, then 1 mm quantisation and the range limits:
 // datasets/lidar_simulator.cc) per scan, so 30 seeds or 16 repeated scans a
-// stop cost one ray cast. Acceptance 1 and 4 use the full sweep (180 deg in
+// stop cost one ray cast. Checks 1 and 4 use the full sweep (180 deg in
 // 2-count steps, 1025 stops); the NEES loop uses 8-count steps (257 stops,
 // a quarter of the points) to keep the run near a minute. Planarity is
 // compared with the modelled sigma of the very points used (range sigma x
@@ -35,8 +35,8 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/lidar_cloud.h"
-#include "calib/parallel.h"
+#include "calib/core/parallel.h"
+#include "calib/lidar/lidar_cloud.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
@@ -47,14 +47,14 @@ namespace mmcal {
 namespace {
 
 constexpr double kDeg = M_PI / 180.0;
-// Acceptance 1.
+// Check 1.
 constexpr double kMaxSigmas = 3.0;
 constexpr double kMaxOffsetSigmaM = 0.003;
 constexpr double kMaxTiltSigmaRad = 0.05 * kDeg;
 constexpr double kPlanarityTolerance = 0.10;  // |after / modelled - 1|
-// Acceptance 2.
+// Check 2.
 constexpr int kNeesDraws = 30;
-// Acceptance 4: |(RMS(1) / RMS(k)) / sqrt(k) - 1|.
+// Check 4: |(RMS(1) / RMS(k)) / sqrt(k) - 1|.
 constexpr double kAveragingTolerance = 0.10;
 
 struct Lab {
@@ -199,7 +199,7 @@ void ExpectPlanarityMatchesNoise(const AxisCalibrationResult& r) {
   EXPECT_GT(s.rms_before_m, (1 + kPlanarityTolerance) * s.rms_after_m);
 }
 
-// Acceptance 1 (and the sqrt(k) of acceptance 4 for k = 1, 4, 16).
+// Check 1 (and the sqrt(k) of check 4 for k = 1, 4, 16).
 TEST(AxisCalibrationLab, RecoversTheMountAndAveragingLowersPlanarity) {
   double rms[3] = {0, 0, 0};
   const int ks[3] = {1, 4, 16};
@@ -233,7 +233,7 @@ TEST(AxisCalibrationLab, RecoversTheMountAndAveragingLowersPlanarity) {
   }
 }
 
-// Acceptance 2: the covariance is honest.
+// Check 2: the covariance is honest.
 TEST(AxisCalibrationLab, MeanNeesInsideTheChiSquareBand) {
   double sum = 0.0;
   int within3 = 0;
@@ -296,7 +296,7 @@ void ExpectFlagged(const AxisCalibrationResult& r,
   }
 }
 
-// Acceptance 3a: a single wall the scanner's side faces (normal along the
+// Check 3a: a single wall the scanner's side faces (normal along the
 // servo axis y). Its points come from the beams near the axis, whose y
 // does not depend on the offsets (they slide the points within the wall)
 // and, to first order, not on tilt_x: offset_x, offset_z and tilt_x are
@@ -327,7 +327,7 @@ TEST(AxisCalibrationObservability, SingleFrontWallIsNotConfidentlyWrong) {
   }
 }
 
-// Acceptance 3b: the lab seen through a sweep of 4 deg.
+// Check 3b: the lab seen through a sweep of 4 deg.
 TEST(AxisCalibrationObservability, NarrowSweepIsFlagged) {
   const Lab& lab = TheLab();
   LidarSimOptions sim = NoiseFreeOptions(lab, 2);

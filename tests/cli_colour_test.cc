@@ -1,5 +1,5 @@
-// `mmcal colorize` and `mmcal evaluate` run as a user runs them (issue 6,
-// acceptance 6): bad input gets a clear message naming the file and the
+// `mmcal colorize` and `mmcal evaluate` run as a user runs them: bad
+// input gets a clear message naming the file and the
 // field, a non-zero exit code and no output file; one good run of each
 // shows the inputs themselves are sound.
 //
@@ -27,9 +27,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/camera_io.h"
-#include "calib/point_cloud_io.h"
-#include "calib/rigid.h"
+#include "calib/camera/camera_io.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/core/rigid.h"
 #include "solvers/extrinsic_report.h"
 #include "tests/cli_support.h"
 

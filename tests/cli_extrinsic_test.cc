@@ -1,5 +1,5 @@
-// `mmcal calibrate-extrinsic` run as a user runs it on bad input (issue 5,
-// acceptance 5): a dataset directory is written to a fresh temporary
+// `mmcal calibrate-extrinsic` run as a user runs it on bad input: a
+// dataset directory is written to a fresh temporary
 // directory with blank scene images, a small sweep and an OpenCV stereo
 // YAML; each case must exit non-zero with a message naming the file and the
 // field, and write nothing. A scene without balls is the degenerate case
@@ -15,8 +15,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "calib/camera_io.h"
-#include "calib/sweep.h"
+#include "calib/camera/camera_io.h"
+#include "calib/lidar/sweep.h"
 #include "datasets/dataset_io.h"
 #include "tests/cli_support.h"
 
@@ -63,7 +63,7 @@ class ExtrinsicCli : public testing_cli::ScratchDirTest {
     std::ofstream(dataset_ / kDatasetFile) << SerializeDatasetInfo(info);
     WriteSceneImages(kWidth, kHeight);
     WriteSweep((dataset_ / kDatasetSweepFile).string(), WallSweep());
-    BallDistances d;
+    BallTape d;
     d.num_balls = 3;
     d.distances = {{0, 1, 0.3, 0.001}, {1, 2, 0.4, 0.001}};
     WriteBallDistancesText(SerializeBallDistances(d));
@@ -111,7 +111,7 @@ TEST_F(ExtrinsicCli, SceneImagesOfAnotherSizeThanTheCalibration) {
 }
 
 TEST_F(ExtrinsicCli, BallDistanceNamingABallThatDoesNotExist) {
-  BallDistances d;
+  BallTape d;
   d.num_balls = 3;
   d.distances = {{0, 1, 0.3, 0.001}};
   std::string text = SerializeBallDistances(d);
@@ -124,7 +124,7 @@ TEST_F(ExtrinsicCli, BallDistanceNamingABallThatDoesNotExist) {
 
 TEST_F(ExtrinsicCli, NegativeAndNanDistances) {
   for (const char* bad : {"-0.3", ".nan"}) {
-    BallDistances d;
+    BallTape d;
     d.num_balls = 3;
     d.distances = {{0, 1, 0.5, 0.001}};  // 0.5: exact in binary and text
     std::string text = SerializeBallDistances(d);

@@ -1,4 +1,5 @@
-// End-to-end tests of `mmcal calibrate-axis` and `mmcal cloud` (issue 4):
+// End-to-end tests of `mmcal calibrate-axis` and `mmcal cloud`
+// (docs/axis-calibration.md, docs/cli.md):
 // the program is run as a user runs it, on sweep files written to a fresh
 // temporary directory, and judged by its exit code, its messages and the
 // files it leaves. Bad sweeps (truncated, NaN or non-monotonic servo angles
@@ -15,8 +16,8 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/point_cloud_io.h"
-#include "calib/sweep.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/lidar/sweep.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
@@ -173,7 +174,8 @@ TEST_F(LidarCli, LabSweepCalibratesAndBuildsClouds) {
   const std::string sweep_path = (root_ / "lab.sweep").string();
   WriteSweep(sweep_path, sweep);
 
-  const std::string axis = (root_ / "axis.yaml").string();
+  // Both commands create the folder of the file they write.
+  const std::string axis = (root_ / "calibrated" / "axis.yaml").string();
   RunResult r =
       RunMmcal("calibrate-axis", {"--dataset", sweep_path, "--out", axis});
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -189,7 +191,8 @@ TEST_F(LidarCli, LabSweepCalibratesAndBuildsClouds) {
 
   for (const bool with_axis : {false, true}) {
     const std::string cloud =
-        (root_ / (with_axis ? "axis_cloud.ply" : "paper_cloud.pcd")).string();
+        (root_ / "clouds" / (with_axis ? "axis_cloud.ply" : "paper_cloud.pcd"))
+            .string();
     std::vector<std::string> args = {"--dataset", sweep_path, "--out", cloud};
     if (with_axis) {
       args.push_back("--axis");

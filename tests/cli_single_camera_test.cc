@@ -1,10 +1,10 @@
-// `mmcal calibrate-extrinsic-single` run as a user runs it (issue 5, the
-// single-camera mode). Bad input, on small files written to a fresh
-// temporary directory: a bad --camera string (exit 2 naming the flag), an
-// image of another size than --camera's (exit 1 naming the image), an
-// unreadable cloud (exit 1 naming the cloud), cloud and image counts that
-// differ (exit 1 naming both globs), fewer than 3 scenes and scenes without
-// a sphere (exit 3 with the reason); nothing is written in any of them.
+// `mmcal calibrate-extrinsic-single` run as a user runs it
+// (docs/single-camera-extrinsic.md, "Command line"). Bad input, on small files
+// written to a fresh temporary directory: a bad --camera string (exit 2 naming
+// the flag), an image of another size than --camera's (exit 1 naming the
+// image), an unreadable cloud (exit 1 naming the cloud), cloud and image counts
+// that differ (exit 1 naming both globs), fewer than 3 scenes and scenes
+// without a sphere (exit 3 with the reason); nothing is written in any of them.
 // One real run: the SphereCalib example3 captures (../shared/data), camera 1
 // with the files regrouped by viewpoint as in
 // tests/spherecalib_example3_extrinsic_test.cc (the C1/C2 labels are
@@ -180,6 +180,7 @@ constexpr const char* kExample3Camera1 =
     "4531.30997046,4528.79588913,657.85523905,618.00512588,1280,1024";
 
 TEST_F(SingleCameraCli, SphereCalibExample3Camera1) {
+  MMCAL_SKIP_WITHOUT_SHARED_DATA("spherecalib_example3");
   const std::string data = Example3Dir();
   ASSERT_TRUE(fs::exists(data + "/scans/L1_S1.xyz")) << data;
   constexpr int kScenes = 8;

@@ -16,7 +16,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/sweep.h"
+#include "calib/lidar/sweep.h"
 
 #include <sys/wait.h>
 

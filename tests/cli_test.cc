@@ -22,9 +22,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "calib/camera_model.h"
-#include "calib/rigid.h"
-#include "calib/target.h"
+#include "calib/camera/camera_model.h"
+#include "calib/camera/target.h"
+#include "calib/core/rigid.h"
 #include "datasets/board_renderer.h"
 #include "tests/cli_support.h"
 

@@ -1,5 +1,6 @@
-// The lidar-camera extrinsic on the synthetic lab, end to end (issue 5,
-// acceptance 1): the default lab (configs/scenes/lab_static.yaml: 8 balls of
+// The lidar-camera extrinsic on the synthetic lab, end to end
+// (docs/extrinsic-calibration.md, "Figures on the synthetic lab"): the
+// default lab (configs/scenes/lab_static.yaml: 8 balls of
 // radius 20 mm on the corner walls at 1-2.5 m; configs/rig_paper.yaml) is
 // simulated with Hokuyo noise and 4 scans a stop; the axis offset is
 // calibrated by mmcal (solvers/axis_calibration.h) and the cloud built under
@@ -24,7 +25,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "calib/lidar_cloud.h"
+#include "calib/lidar/lidar_cloud.h"
 #include "datasets/dataset_io.h"
 #include "datasets/simulate.h"
 #include "datasets/truth.h"
@@ -38,7 +39,8 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr double kDeg = M_PI / 180.0;
-constexpr double kMaxTranslationErrorM = 0.003;  // issue 5, acceptance 1
+// The extrinsic's targets (docs/method.md, "Targets").
+constexpr double kMaxTranslationErrorM = 0.003;
 constexpr double kMaxRotationErrorRad = 0.1 * kDeg;
 constexpr double kMaxSigmas = 3.0;
 constexpr uint64_t kSeed = 11;
@@ -81,11 +83,11 @@ Lab* MakeLab(uint64_t seed) {
     l->cloud = BuildLidarCloud(sweep, cloud_options);
     l->left = cv::imread(dataset.scene_left_image, cv::IMREAD_COLOR);
     l->right = cv::imread(dataset.scene_right_image, cv::IMREAD_COLOR);
-    const BallDistances d = ReadBallDistances(dataset.ball_distances_file);
+    const BallTape d = ReadBallDistances(dataset.ball_distances_file);
     l->tape.num_balls = d.num_balls;
-    for (const BallDistance& b : d.distances) {
+    for (const TapeDistance& b : d.distances) {
       l->tape.distances.push_back(
-          {b.ball_a, b.ball_b, b.distance_m, b.sigma_m});
+          {b.ball_i, b.ball_j, b.distance_m, b.sigma_m});
     }
     fs::remove_all(l->dir);
     return l;
@@ -222,7 +224,8 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
       1e3 * sig(5));
 }
 
-// Issue 5, acceptance 2: the mean NEES (6 dof) over seeds, each seed a
+// Covariance honesty: the mean NEES (6 dof) over seeds, inside the
+// chi-square 95 % band (docs/extrinsic-calibration.md), each seed a
 // whole new simulation (images, sweep, tape), axis calibration and
 // pipeline: about 30 s a seed, so not part of the suite. Run with
 //   MMCAL_STUDY_SEEDS=30 ./tests/extrinsic_lab_test \

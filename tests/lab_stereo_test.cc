@@ -1,13 +1,13 @@
-// The renderer agrees with the camera model (synthetic-lab issue, point 3):
+// The renderer agrees with the camera model (docs/method.md, "Targets"):
 // the board captures of the default lab (configs/scenes/lab_static.yaml,
 // configs/rig_paper.yaml), rendered through the TRUE lenses, give detected
 // corners at the true projections (RMS under 0.1 px), and the stereo
-// calibration of those images recovers the truth within the Foundation
-// issue's tolerances. The detector runs with its oblique search on: in 8 of
-// the 60 images (boards 9, 19, 25, 26, 28) the board is seen at 66 to 77
-// degrees from the line of sight, where findChessboardCornersSB alone finds
-// nothing, and in one more (board 11, right) the board's top row of squares
-// is cut by the image edge (docs/targets.md).
+// calibration of those images recovers the truth within the stereo
+// tolerances (docs/stereo-calibration.md). The detector runs with its oblique
+// search on: in 8 of the 60 images (boards 9, 19, 25, 26, 28) the board is seen
+// at 66 to 77 degrees from the line of sight, where findChessboardCornersSB
+// alone finds nothing, and in one more (board 11, right) the board's top row of
+// squares is cut by the image edge (docs/targets.md).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -18,7 +18,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/target_detector.h"
+#include "calib/camera/target_detector.h"
 #include "datasets/board_renderer.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"

@@ -6,7 +6,7 @@
 // The sweep: 180 deg at 2 encoder counts, the TRUE servo_from_lidar of
 // configs/rig_paper.yaml (so the cloud is as good as the axis calibration
 // can make it), scans_per_stop = 4 (static mode, averaged beam by beam by
-// calib/lidar_cloud.h: range sigma / 2) and 1. Truth: each scene sphere's
+// calib/lidar/lidar_cloud.h: range sigma / 2) and 1. Truth: each scene sphere's
 // centre mapped by Inverse(world_from_cloud) (what truth.yaml's BallTruth
 // centre_in_cloud holds). Frame: cloud; units: metres, printed in mm.
 //
@@ -32,7 +32,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/lidar_cloud.h"
+#include "calib/lidar/lidar_cloud.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"

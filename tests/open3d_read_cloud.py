@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Open3D as the independent reader and writer of point-cloud files for
-tests/open3d_reader_test.cc (issue 6, acceptance 5).
+tests/open3d_reader_test.cc.
 
 Run with Debian's /usr/bin/python3 (python3-open3d 0.16); other
 interpreters on PATH may lack open3d.

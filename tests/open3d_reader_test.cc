@@ -4,9 +4,9 @@
 // scalars written by mmcal reads back in Open3D with the same count and
 // the same float32 positions and 8-bit colours, bit for bit; and the files
 // Open3D writes (binary and ASCII PLY, binary, compressed and ASCII PCD)
-// read in mmcal exactly as Open3D itself reads them (issue 6, acceptance
-// 5). Open3D ignores the scalar properties (range, flag, sigma); their
-// round trip is calib/point_cloud_io_test.cc's.
+// read in mmcal exactly as Open3D itself reads them. Open3D ignores the scalar
+// properties (range, flag, sigma); their round trip is
+// calib/cloud/point_cloud_io_test.cc's.
 #include <unistd.h>
 
 #include <cstdio>
@@ -20,7 +20,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "calib/point_cloud_io.h"
+#include "calib/cloud/point_cloud_io.h"
 
 namespace mmcal {
 namespace {

@@ -1,5 +1,5 @@
 // The 8 ping-pong balls of the synthetic lab found in the camera images
-// (issue 5, "spheres in images"): the scene pair of
+// (docs/sphere-detection-image.md): the scene pair of
 // configs/scenes/lab_static.yaml rendered through the TRUE lenses of
 // configs/rig_paper.yaml at the true rig (as datasets/simulate.cc renders
 // it: 4 samples a pixel, noise 1.5 grey levels, shadows), the balls
@@ -29,7 +29,7 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/sphere_image.h"
+#include "calib/spheres/sphere_image.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
@@ -47,7 +47,8 @@ constexpr uint32_t kLeftSeed = 11, kRightSeed = 12;  // sensor noise
 constexpr double kMatchRadiusPx = 3.0;
 // The centre image point's error, each ball and image. The reported
 // 1-sigma is 0.03-0.05 px a ball (50-60 edge points of 0.15-0.25 px RMS)
-// plus the 0.03 px floor; 0.3 px is the issue's aim, ~6 sigma, and twice
+// plus the 0.03 px floor; 0.3 px is the target (docs/method.md,
+// "Targets"), ~6 sigma, and twice
 // the largest error measured (0.144 px; 0.19 px without the shading
 // correction), so it catches a lost correction or a biased cue mask
 // without being tuned to this seed. Figures: docs/sphere-detection-image.md.

@@ -1,8 +1,8 @@
 // Spheres in the SphereCalib clouds (../shared/data, README.md there):
 // - example1 (synthetic): 4 clouds of a radius-2 sphere, noisy variant, true
-//   centres given. Acceptance point 3 of issue 5: each centre recovered
-//   within 1 cm from the noisy cloud as it is (no cropping), the radius
-//   known (2).
+//   centres given. The target (docs/sphere-detection-lidar.md, "SphereCalib
+//   example1"): each centre recovered within 1 cm from the noisy cloud as
+//   it is (no cropping), the radius known (2).
 // - example3 (real, multi-beam lidar): a gym ball of radius "about 0.3 m" on
 //   a chair in 8 scenes; the radius is estimated. No truth: the test prints
 //   each scene's best sphere (the single-camera mode uses them) and checks
@@ -48,6 +48,7 @@ using testing_data::ReadXyzDoubles;
 using testing_data::SharedDataDir;
 
 TEST(SphereCalibExample1, NoisyCentresWithinOneCentimetre) {
+  MMCAL_SKIP_WITHOUT_SHARED_DATA("spherecalib_example1");
   const Eigen::Vector3d truth[4] = {{-1.18619101, -1.74628193, -15.23562981},
                                     {0.89984265, -3.26266199, -11.1514706},
                                     {1.58127208, -1.41927764, -13.2150812},
@@ -90,6 +91,7 @@ TEST(SphereCalibExample1, NoisyCentresWithinOneCentimetre) {
 }
 
 TEST(SphereCalibExample3, GymBallInEveryScene) {
+  MMCAL_SKIP_WITHOUT_SHARED_DATA("spherecalib_example3");
   RangeNoiseModel noise;  // a multi-beam lidar: ~1 cm at these ranges
   noise.near_sigma_m = 0.01;
   noise.near_limit_m = 1000.0;

@@ -1,7 +1,7 @@
-// Issue 5, acceptance 4: single-camera extrinsics on the real SphereCalib
-// example3 captures (../shared/data/README.md): a gym ball of radius "about
-// 0.3 m" in 8 scenes, one multi-beam lidar, two cameras C1 and C2 (pinhole,
-// MATLAB principal points, 1 px subtracted for mmcal's pixel-centre
+// Single-camera extrinsics (docs/single-camera-extrinsic.md) on the real
+// SphereCalib example3 captures (../shared/data/README.md): a gym ball of
+// radius "about 0.3 m" in 8 scenes, one multi-beam lidar, two cameras C1 and C2
+// (pinhole, MATLAB principal points, 1 px subtracted for mmcal's pixel-centre
 // convention, docs/conventions.md). No ground truth: each camera is judged
 // by leave-one-scene-out prediction (calibrate on 7, predict the held-out
 // sphere's image centre from its lidar centre) and the two cameras by the
@@ -104,6 +104,7 @@ CameraIntrinsics Camera(int c) {
 }
 
 TEST(SphereCalibExample3Extrinsic, LeaveOneSceneOutBothCameras) {
+  MMCAL_SKIP_WITHOUT_SHARED_DATA("spherecalib_example3");
   const auto start = std::chrono::steady_clock::now();
   const SingleCameraOptions options;
   constexpr int kScenes = 8;
@@ -274,6 +275,7 @@ TEST(SphereCalibExample3Extrinsic, LeaveOneSceneOutBothCameras) {
 // margin: if the data set is ever corrected, this fails and kFileLabel
 // must become the identity.
 TEST(SphereCalibExample3Extrinsic, AsLabelledFilesMixTwoViewpoints) {
+  MMCAL_SKIP_WITHOUT_SHARED_DATA("spherecalib_example3");
   constexpr double kMinMixedMeanErrorPx = 2 * kMaxLooMeanErrorPx;
   SingleCameraOptions options;
   constexpr int kScenes = 8;

@@ -1,6 +1,7 @@
 // End-to-end stereo calibration on synthetic board observations: the
 // paper's rig as truth (datasets/synthetic_boards.h), recovered within the
-// tolerances of the Foundation issue, with and without gross outliers; and
+// tolerances of docs/stereo-calibration.md, with and without gross
+// outliers; and
 // the honesty of the reported covariance (mean NEES over seeded draws).
 #include "solvers/stereo_calibration.h"
 

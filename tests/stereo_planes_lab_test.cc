@@ -1,5 +1,5 @@
 // The room corner's walls measured by the stereo camera on the synthetic
-// lab (issue 5, "the room corner itself"): the scene pair of
+// lab (docs/stereo-planes.md): the scene pair of
 // configs/scenes/lab_static.yaml rendered through the TRUE lenses of
 // configs/rig_paper.yaml at the true rig (as datasets/simulate.cc renders
 // it), dense stereo with the true (= perfectly calibrated) rig, and the
@@ -19,7 +19,7 @@
 // It also measures, on the wall pixels, the disparity error against the
 // exact disparity of the true plane (bias, spread, correlation between
 // neighbouring pixels): the figures behind the sigma model of
-// calib/stereo_planes.h (docs/stereo-planes.md).
+// calib/camera/stereo_planes.h (docs/stereo-planes.md).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -30,8 +30,8 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
-#include "calib/eigen_solvers.h"
-#include "calib/stereo_planes.h"
+#include "calib/camera/stereo_planes.h"
+#include "calib/core/eigen_solvers.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
@@ -40,9 +40,9 @@ namespace mmcal {
 namespace {
 
 // A wall whose normal is off by more than the extrinsic's rotation target
-// (issue 5: 0.1 deg) cannot deliver it; finer checks are the whitened ones
-// (kMaxSigmas): the east wall's own 1-sigma is 0.025 deg, so a tighter
-// absolute bound would fail on a fair share of noise draws.
+// (0.1 deg, docs/method.md, "Targets") cannot deliver it; finer checks are the
+// whitened ones (kMaxSigmas): the east wall's own 1-sigma is 0.025 deg, so a
+// tighter absolute bound would fail on a fair share of noise draws.
 constexpr double kNormalToleranceDeg = 0.1;
 constexpr double kOffsetToleranceM = 0.002;  // at the centroid
 constexpr double kMaxSigmas = 3.0;           // truth within 3 reported sigma

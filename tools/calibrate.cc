@@ -1,5 +1,5 @@
 // mmcal calibrate: every stage in order on one dataset (calibrate_job.h).
-#include "tools/calibrate_job.h"
+#include "pipeline/chain.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
 
@@ -34,7 +34,7 @@ int RunCalibrate(int argc, char** argv) {
                  flags.Help().c_str());
     return 2;
   }
-  return RunCalibrateJob(o, nullptr, nullptr);
+  return RunCalibrateJob(o, nullptr);
 }
 
 }  // namespace mmcal

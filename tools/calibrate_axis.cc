@@ -1,7 +1,7 @@
 // mmcal calibrate-axis: flags -> AxisJobOptions -> RunAxisJob.
+#include "pipeline/lidar_stage.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
-#include "tools/lidar_job.h"
 
 namespace mmcal {
 
@@ -30,27 +30,28 @@ int RunCalibrateAxis(int argc, char** argv) {
   flags.Add("out", &o.out, "axis.yaml to write");
   flags.Add("cloud_out", &o.cloud_out,
             "also write the calibrated cloud (.ply binary or .pcd)");
-  flags.Add("average", &o.average_repeated_scans,
+  flags.Add("average", &o.stage.average_repeated_scans,
             "average the repeated scans of a stop beam by beam (static mode)");
-  flags.Add("max_points", &o.solver.max_points,
+  flags.Add("max_points", &o.stage.solver.max_points,
             "random subsample of the cloud in the solve (0: every point)");
-  flags.Add("loss", &o.solver.loss,
+  flags.Add("loss", &o.stage.solver.loss,
             "robust loss of the rounds: trivial, huber or cauchy");
-  flags.Add("loss_scale", &o.solver.loss_scale,
+  flags.Add("loss_scale", &o.stage.solver.loss_scale,
             "scale of the robust loss, in range sigmas");
-  flags.Add("rounds", &o.solver.rounds,
+  flags.Add("rounds", &o.stage.solver.rounds,
             "segmentation + robust solve rounds before the final solve");
-  flags.Add("outlier_k_sigma", &o.solver.outlier_k_sigma,
+  flags.Add("outlier_k_sigma", &o.stage.solver.outlier_k_sigma,
             "final solve: reject points beyond k range sigmas");
-  flags.Add("near_sigma_m", &o.solver.noise.near_sigma_m,
+  flags.Add("near_sigma_m", &o.stage.solver.noise.near_sigma_m,
             "range 1-sigma below near_limit_m (Hokuyo: 30 mm / 3)");
-  flags.Add("far_relative_sigma", &o.solver.noise.far_relative_sigma,
+  flags.Add("far_relative_sigma", &o.stage.solver.noise.far_relative_sigma,
             "range 1-sigma / range beyond near_limit_m (Hokuyo: 3 % / 3)");
-  flags.Add("near_limit_m", &o.solver.noise.near_limit_m,
+  flags.Add("near_limit_m", &o.stage.solver.noise.near_limit_m,
             "where the relative noise branch starts, m");
-  flags.Add("threads", &o.solver.num_threads, "Ceres and assignment threads");
-  flags.Add("seed", &o.solver.seed, "subsampling and segmentation seed");
-  flags.Add("progress", &o.progress, "print a line per stage on stderr");
+  flags.Add("threads", &o.stage.solver.num_threads,
+            "Ceres and assignment threads");
+  flags.Add("seed", &o.stage.solver.seed, "subsampling and segmentation seed");
+  flags.Add("progress", &o.stage.progress, "print a line per stage on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   if (o.dataset.empty() || o.out.empty()) {
@@ -60,7 +61,7 @@ int RunCalibrateAxis(int argc, char** argv) {
     return 2;
   }
   std::string why;
-  if (!o.solver.Check(&why)) {
+  if (!o.stage.solver.Check(&why)) {
     std::fprintf(stderr, "mmcal calibrate-axis: %s\n", why.c_str());
     return 2;
   }

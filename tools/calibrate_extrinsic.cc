@@ -1,6 +1,6 @@
 // mmcal calibrate-extrinsic: flags -> ExtrinsicJobOptions -> RunExtrinsicJob.
+#include "pipeline/extrinsic_stage.h"
 #include "tools/commands.h"
-#include "tools/extrinsic_job.h"
 #include "tools/flags.h"
 
 namespace mmcal {
@@ -36,21 +36,22 @@ int RunCalibrateExtrinsic(int argc, char** argv) {
   flags.Add("overlay_dir", &o.overlay_dir,
             "where the overlay PNGs go (default: extrinsic_overlays/ beside "
             "--out)");
-  flags.Add("ball_radius_m", &o.ball_radius_m, "the balls' radius, metres");
-  flags.Add("use_right_image", &o.pipeline.config.use_right_image,
+  flags.Add("ball_radius_m", &o.stage.ball_radius_m,
+            "the balls' radius, metres");
+  flags.Add("use_right_image", &o.stage.pipeline.config.use_right_image,
             "use the right image's ball centres too");
-  flags.Add("use_walls", &o.pipeline.config.use_walls,
+  flags.Add("use_walls", &o.stage.pipeline.config.use_walls,
             "balls rest on the lidar's wall planes");
-  flags.Add("use_tapes", &o.pipeline.config.use_tapes,
+  flags.Add("use_tapes", &o.stage.pipeline.config.use_tapes,
             "tape-measured distances as residuals");
-  flags.Add("use_camera_planes", &o.pipeline.config.use_camera_planes,
+  flags.Add("use_camera_planes", &o.stage.pipeline.config.use_camera_planes,
             "the corner walls measured by stereo against the lidar's");
-  flags.Add("loss", &o.pipeline.solver.loss,
+  flags.Add("loss", &o.stage.pipeline.solver.loss,
             "robust loss of the first solve: trivial, huber or cauchy");
-  flags.Add("loss_scale", &o.pipeline.solver.loss_scale,
+  flags.Add("loss_scale", &o.stage.pipeline.solver.loss_scale,
             "scale of the robust loss, in sigmas");
-  flags.Add("threads", &o.pipeline.solver.num_threads, "Ceres threads");
-  flags.Add("progress", &o.progress, "print a line per stage on stderr");
+  flags.Add("threads", &o.stage.pipeline.solver.num_threads, "Ceres threads");
+  flags.Add("progress", &o.stage.progress, "print a line per stage on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   if (o.dataset.empty() || o.stereo.empty() || o.out.empty()) {

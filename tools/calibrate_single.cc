@@ -1,5 +1,6 @@
 // mmcal calibrate-extrinsic-single: the single-camera lidar extrinsic
-// (issue 5's single-camera mode, solvers/single_camera_extrinsic.h) from N
+// (the single-camera mode of docs/single-camera-extrinsic.md,
+// solvers/single_camera_extrinsic.h) from N
 // scenes of one large sphere moved around, each scene one lidar cloud and
 // one image of ONE camera with known intrinsics (the SphereCalib captures).
 //
@@ -42,18 +43,18 @@
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/atomic_file.h"
-#include "calib/camera_model.h"
-#include "calib/input_error.h"
-#include "calib/point_cloud_io.h"
-#include "calib/sphere_image.h"
-#include "calib/yaml_util.h"
-#include "datasets/image_list.h"
+#include "calib/camera/camera_model.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/file_list.h"
+#include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
+#include "calib/spheres/sphere_image.h"
+#include "pipeline/image_file.h"
 #include "solvers/covariance_yaml.h"
 #include "solvers/single_camera_extrinsic.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
-#include "tools/image_file.h"
 
 namespace mmcal {
 namespace {
@@ -142,39 +143,6 @@ bool ParseCameraString(const std::string& text, CameraIntrinsics* camera,
 
 // ---- Listing the inputs -----------------------------------------------------
 
-// Name order with digit runs compared as numbers ("S2" < "S10").
-bool NaturalLess(const std::string& a, const std::string& b) {
-  size_t i = 0, j = 0;
-  while (i < a.size() && j < b.size()) {
-    const bool da = std::isdigit(static_cast<unsigned char>(a[i]));
-    const bool db = std::isdigit(static_cast<unsigned char>(b[j]));
-    if (da && db) {
-      size_t ie = i, je = j;
-      while (ie < a.size() && std::isdigit(static_cast<unsigned char>(a[ie])))
-        ++ie;
-      while (je < b.size() && std::isdigit(static_cast<unsigned char>(b[je])))
-        ++je;
-      std::string na = a.substr(i, ie - i), nb = b.substr(j, je - j);
-      na.erase(0, std::min(na.find_first_not_of('0'), na.size()));
-      nb.erase(0, std::min(nb.find_first_not_of('0'), nb.size()));
-      if (na.size() != nb.size()) return na.size() < nb.size();
-      if (na != nb) return na < nb;
-      i = ie;
-      j = je;
-    } else {
-      if (a[i] != b[j]) return a[i] < b[j];
-      ++i;
-      ++j;
-    }
-  }
-  if ((a.size() - i) != (b.size() - j)) return a.size() - i < b.size() - j;
-  return a < b;  // equal up to leading zeros: any fixed order
-}
-
-void NaturalSort(std::vector<std::string>* paths) {
-  std::sort(paths->begin(), paths->end(), NaturalLess);
-}
-
 bool IsCloudFile(const fs::path& p) {
   try {
     FormatFromPath(p.string());
@@ -186,36 +154,11 @@ bool IsCloudFile(const fs::path& p) {
 
 // The clouds of a glob or a directory (.xyz .txt .asc .ply .pcd).
 std::vector<std::string> ListClouds(const std::string& dir_or_glob) {
-  std::vector<std::string> out;
-  std::error_code ec;
-  if (dir_or_glob.find_first_of("*?[") == std::string::npos) {
-    if (!fs::is_directory(dir_or_glob, ec)) {
-      throw InputError("--clouds " + dir_or_glob +
-                       ": no such directory (expected a directory of clouds "
-                       "or a glob such as 'scans/L1_S*.xyz')");
-    }
-    for (const auto& entry : fs::directory_iterator(dir_or_glob, ec)) {
-      if (entry.is_regular_file() && IsCloudFile(entry.path())) {
-        out.push_back(entry.path().string());
-      }
-    }
-  } else {
-    glob_t g{};
-    if (::glob(dir_or_glob.c_str(), 0, nullptr, &g) == 0) {
-      for (size_t i = 0; i < g.gl_pathc; ++i) {
-        if (fs::is_regular_file(g.gl_pathv[i], ec)) {
-          out.push_back(g.gl_pathv[i]);
-        }
-      }
-    }
-    globfree(&g);
-  }
-  if (out.empty()) {
-    throw InputError("--clouds " + dir_or_glob +
-                     ": no clouds found (expected .xyz, .ply or .pcd files)");
-  }
-  NaturalSort(&out);
-  return out;
+  return ListFiles(dir_or_glob, "clouds",
+                   {"clouds",
+                    "a directory of clouds or a glob such as "
+                    "'scans/L1_S*.xyz'",
+                    ".xyz, .ply or .pcd files", IsCloudFile});
 }
 
 // ---- Reading ----------------------------------------------------------------
@@ -569,8 +512,7 @@ int RunJob(const SingleJobOptions& o, const CameraIntrinsics& camera) {
   try {
     const auto start = std::chrono::steady_clock::now();
     const std::vector<std::string> cloud_paths = ListClouds(o.clouds);
-    std::vector<std::string> image_paths = ListImages(o.images, "images");
-    NaturalSort(&image_paths);
+    const std::vector<std::string> image_paths = ListImages(o.images, "images");
     if (cloud_paths.size() != image_paths.size()) {
       throw InputError("--clouds " + o.clouds + " matches " +
                        std::to_string(cloud_paths.size()) +

@@ -1,7 +1,7 @@
 // mmcal calibrate-stereo: flags -> StereoJobOptions -> RunStereoJob.
+#include "pipeline/stereo_stage.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
-#include "tools/stereo_job.h"
 
 namespace mmcal {
 

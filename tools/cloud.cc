@@ -2,11 +2,12 @@
 // scanner on the servo axis, eq. 2) or under a calibrated axis.yaml.
 #include <iostream>
 
-#include "calib/input_error.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "pipeline/lidar_stage.h"
 #include "solvers/axis_report.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
-#include "tools/lidar_job.h"
 
 namespace mmcal {
 
@@ -63,6 +64,7 @@ int RunCloud(int argc, char** argv) {
                        "at least one valid return to make a point of",
                        "none (see the dropped counts above)");
     }
+    EnsureParentDirectory(out);
     WritePointCloud(out, ToPointCloud(cloud));
     std::cout << "wrote " << out << " (" << cloud.points.size() << " points, "
               << (axis.empty() ? "paper mode" : "axis " + axis) << ")\n";

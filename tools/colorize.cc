@@ -1,6 +1,6 @@
 // mmcal colorize: a lidar cloud coloured from the left image with the
 // calibrated stereo.yaml (left intrinsics) and extrinsic.yaml
-// (left_from_cloud), by calib/colorizer.h (docs/evaluation.md,
+// (left_from_cloud), by calib/cloud/colorizer.h (docs/evaluation.md,
 // "Colouring").
 //
 // Frames and units: the cloud is read and written in the `cloud` frame,
@@ -29,105 +29,38 @@
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/camera_io.h"
-#include "calib/colorizer.h"
-#include "calib/input_error.h"
-#include "calib/point_cloud_io.h"
-#include "calib/stereo_rig.h"
+#include "calib/camera/camera_io.h"
+#include "calib/camera/stereo_rig.h"
+#include "calib/cloud/colorizer.h"
+#include "calib/cloud/point_cloud_io.h"
+#include "calib/core/input_error.h"
+#include "pipeline/colour_stage.h"
+#include "pipeline/image_file.h"
 #include "solvers/covariance.h"
 #include "solvers/covariance_yaml.h"
 #include "solvers/extrinsic_report.h"
 #include "solvers/stereo_report.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
-#include "tools/image_file.h"
 
 namespace mmcal {
 namespace {
 
-static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float),
-              "PointCloud::xyz must be packed x y z floats");
-
-// The left intrinsics' fx fy cx cy covariance of an mmcal stereo.yaml
-// (its `uncertainty` block); false when there is none or it is not ok.
-bool LeftIntrinsicsCovariance(const std::string& path, Eigen::Matrix4d* cov,
-                              std::string* why) {
+// The uncertainty block of an mmcal stereo.yaml (nullopt, with the reason,
+// for an OpenCV stereo YAML or a file without one).
+std::optional<CovarianceReport> StereoCovariance(const std::string& path,
+                                                 std::string* why) {
   if (IsOpenCvStereoYaml(path)) {
     *why = "an OpenCV stereo YAML has no covariance";
-    return false;
+    return std::nullopt;
   }
-  const YAML::Node root = YAML::LoadFile(path);  // parsed once already
+  const YAML::Node root = YAML::LoadFile(path);
   if (!root["uncertainty"]) {
     *why = "no uncertainty block";
-    return false;
+    return std::nullopt;
   }
-  const CovarianceReport report = ReadCovarianceReport(
-      root["uncertainty"], path, "uncertainty", "variance_factor_px2");
-  if (!report.ok) {
-    *why = "uncertainty not ok: " + report.message;
-    return false;
-  }
-  const char* names[4] = {"left_fx", "left_fy", "left_cx", "left_cy"};
-  int index[4];
-  for (int i = 0; i < 4; ++i) {
-    index[i] = report.IndexOf(names[i]);
-    if (index[i] < 0) {
-      *why = std::string("no ") + names[i] + " in the uncertainty block";
-      return false;
-    }
-  }
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j)
-      (*cov)(i, j) = report.covariance(index[i], index[j]);
-  return true;
-}
-
-// left_from_cloud's covariance in the extrinsic's report order rx ry rz tx
-// ty tz (left full-angle tangent, docs/conventions.md); false when absent.
-bool PoseCovariance(const ExtrinsicFile& extrinsic,
-                    Eigen::Matrix<double, 6, 6>* cov, std::string* why) {
-  const CovarianceReport& report = extrinsic.covariance;
-  if (!report.ok) {
-    *why = "uncertainty not ok: " + report.message;
-    return false;
-  }
-  const char* names[6] = {"rx", "ry", "rz", "tx", "ty", "tz"};
-  int index[6];
-  for (int i = 0; i < 6; ++i) {
-    index[i] = report.IndexOf(std::string("left_from_cloud_") + names[i]);
-    if (index[i] < 0) {
-      *why = std::string("no left_from_cloud_") + names[i] +
-             " in the uncertainty block";
-      return false;
-    }
-  }
-  for (int i = 0; i < 6; ++i)
-    for (int j = 0; j < 6; ++j)
-      (*cov)(i, j) = report.covariance(index[i], index[j]);
-  return true;
-}
-
-PointCloud ToOutputCloud(const ColouredCloud& coloured) {
-  PointCloud out;
-  const size_t n = coloured.size();
-  out.xyz.resize(n);
-  out.rgb.resize(n);
-  out.rgb_declared = true;
-  for (size_t i = 0; i < n; ++i) {
-    out.xyz[i] = Eigen::Vector3f(coloured.xyz[3 * i], coloured.xyz[3 * i + 1],
-                                 coloured.xyz[3 * i + 2]);
-    out.rgb[i] = {coloured.rgb[3 * i], coloured.rgb[3 * i + 1],
-                  coloured.rgb[3 * i + 2]};
-  }
-  ScalarField& flag = out.AddScalar("flag", ScalarType::kUInt8);
-  flag.u8.assign(coloured.flag.begin(), coloured.flag.end());
-  ScalarField& sigma = out.AddScalar("sigma", ScalarType::kFloat32);
-  if (coloured.sigma_px.empty()) {
-    sigma.f32.assign(n, std::numeric_limits<float>::quiet_NaN());
-  } else {
-    sigma.f32.assign(coloured.sigma_px.begin(), coloured.sigma_px.end());
-  }
-  return out;
+  return ReadCovarianceReport(root["uncertainty"], path, "uncertainty",
+                              "variance_factor_px2");
 }
 
 }  // namespace
@@ -236,69 +169,40 @@ int RunColorize(int argc, char** argv) {
                        "an empty cloud");
     }
 
-    ProjectionCovariance covariance;
-    bool has_covariance = false;
+    std::optional<ProjectionCovariance> covariance;
     if (sigma) {
-      Eigen::Matrix<double, 6, 6> pose_cov;
-      Eigen::Matrix4d intrinsics_cov;
-      std::string pose_why, intr_why;
-      if (PoseCovariance(extrinsic, &pose_cov, &pose_why)) {
-        has_covariance = true;
-        if (LeftIntrinsicsCovariance(stereo_path, &intrinsics_cov, &intr_why)) {
-          covariance = ProjectionCovariance::FromPoseAndIntrinsics(
-              pose_cov, intrinsics_cov);
-        } else {
-          covariance = ProjectionCovariance::FromPose(pose_cov);
-          if (progress)
-            std::cerr << "colorize: " << stereo_path << ": " << intr_why
-                      << "; sigma from left_from_cloud only\n";
-        }
-        if (!covariance.Check(&why)) {
-          throw InputError(extrinsic_path, "uncertainty",
-                           "a symmetric positive semi-definite covariance",
-                           why);
-        }
-      } else if (progress) {
-        std::cerr << "colorize: " << extrinsic_path << ": " << pose_why
-                  << "; sigma written as NaN\n";
+      std::string stereo_why, note;
+      const std::optional<CovarianceReport> stereo =
+          StereoCovariance(stereo_path, &stereo_why);
+      covariance =
+          ColourCovariance(extrinsic.covariance, extrinsic_path,
+                           stereo ? &*stereo : nullptr, stereo_path, &note);
+      if (!stereo && covariance) {
+        note = stereo_path + ": " + stereo_why +
+               "; sigma from left_from_cloud only";
       }
+      if (progress && !note.empty()) std::cerr << "colorize: " << note << "\n";
     }
-
-    Colorizer colorizer(left, extrinsic.left_from_cloud, options,
-                        has_covariance ? &covariance : nullptr);
-    ColouredCloud coloured;
-    const ColorizeSummary summary =
-        colorizer.Run(cloud.xyz[0].data(), cloud.size(), image, &coloured);
-    std::ostringstream counts;
-    for (int f = 0; f < kNumColourFlags; ++f) {
-      counts << (f ? ", " : "") << ColourFlagName(static_cast<ColourFlag>(f))
-             << " " << summary.counts[f];
-    }
+    ColourStage stage =
+        ColourCloud(cloud.xyz, image, left, extrinsic.left_from_cloud,
+                    covariance ? &*covariance : nullptr, options);
+    stage.paper_mode = paper;
+    const ColorizeSummary& summary = stage.summary;
+    const std::string counts = ColourCountsText(summary);
     if (progress) {
-      std::cerr << "colorize: " << summary.input_points << " points ("
-                << counts.str() << ") in " << summary.total_s * 1e3 << " ms, "
+      std::cerr << "colorize: " << summary.input_points << " points (" << counts
+                << ") in " << summary.total_s * 1e3 << " ms, "
                 << (paper ? "paper mode" : "full mode") << "\n";
     }
     if (summary.Count(ColourFlag::kColoured) == 0) {
       std::cerr << "mmcal colorize: no point of " << cloud_path
-                << " could be coloured (" << counts.str()
-                << "): does the extrinsic " << extrinsic_path
+                << " could be coloured (" << counts << "): does the extrinsic "
+                << extrinsic_path
                 << " belong to this cloud and camera? Nothing written.\n";
       return 3;
     }
-    const PointCloud out = ToOutputCloud(coloured);
-    if (format == PointCloudFormat::kPly) {
-      PlyWriteOptions ply;
-      ply.comments = {
-          "mmcal colorize: cloud frame, metres",
-          "flag: 0 coloured, 1 out_of_view, 2 behind, 3 occluded, 4 invalid",
-          std::string("sigma: projection 1-sigma in px") +
-              (has_covariance ? "" : " (NaN: no covariance)"),
-          std::string("mode: ") + (paper ? "paper" : "full")};
-      WritePly(out_path, out, ply);
-    } else {
-      WritePcd(out_path, out);
-    }
+    WriteColouredCloud(out_path, stage);
+    const PointCloud& out = stage.cloud;
     std::cout << "wrote " << out_path << " (" << out.size() << " points, "
               << summary.Count(ColourFlag::kColoured) << " coloured"
               << (drop_uncoloured

@@ -1,25 +1,25 @@
 // mmcal demo: the embedded default job. It simulates the synthetic lab
 // (configs/scenes/lab_static.yaml seen by the paper's rig,
-// configs/rig_paper.yaml) into OUT/dataset, runs the stereo calibration on
-// the rendered board images exactly as `mmcal calibrate-stereo` does (into
-// OUT/calib), and prints every estimated parameter against the truth with its
-// reported 1-sigma. Later stages (lidar cloud, extrinsic, colouring,
-// evaluation) will join the same run.
+// configs/rig_paper.yaml, 4 lidar scans a servo stop) into OUT/dataset, runs
+// the whole chain on it in-process (pipeline/chain.h: stereo, axis offset,
+// extrinsic, colour, evaluation, and the paper's method for comparison) into
+// OUT/calib exactly as `mmcal calibrate` does, and prints the stereo
+// parameters against the truth with their reported 1-sigma and the results
+// table beside the paper's Table 5 (docs/method.md).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <tuple>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
 #include "datasets/simulate.h"
 #include "datasets/truth.h"
-#include "tools/calibrate_job.h"
+#include "pipeline/chain.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
-#include "tools/stereo_job.h"
 
 namespace mmcal {
 namespace {
@@ -137,8 +137,11 @@ int RunDemo(int argc, char** argv) {
       "demo", "[--out DIR] [--seed N]",
       "The embedded default: simulates the synthetic lab (scene, rig, board\n"
       "captures, scene pair, lidar sweep, reference cloud, truth) into\n"
-      "OUT/dataset, calibrates the stereo pair from the rendered board images\n"
-      "into OUT/calib, and prints the estimate against the truth.");
+      "OUT/dataset, runs the whole chain on it into OUT/calib as `mmcal\n"
+      "calibrate` does (stereo pair, axis offset, lidar-camera extrinsic,\n"
+      "colouring, evaluation against the reference, and the paper's method\n"
+      "into OUT/calib/paper for comparison), and prints the stereo estimate\n"
+      "against the truth and the results table beside the paper's Table 5.");
   flags.Add("out", &out, "output directory");
   flags.Add("seed", &sim.seed, "random seed (same seed, same dataset)");
   flags.Add("scene", &sim.scene_path, "scene file");
@@ -178,19 +181,21 @@ int RunDemo(int argc, char** argv) {
   job.dataset = sim.out_dir;
   job.out = (fs::path(out) / "calib").string();
   job.threads = sim.num_threads > 0 ? sim.num_threads : 2;
-  StereoCalibrationResult stereo;
-  MethodFigures full, paper;
-  const int status = RunCalibrateJob(job, &full, &paper, &stereo);
-  if (stereo.summary.usable) PrintAgainstTruth(stereo, truth);
+  ChainResult chain;
+  DatasetInputs inputs;
+  const int status = RunCalibrateJob(job, &chain, &inputs);
+  if (chain.stereo.calibration.summary.usable) {
+    PrintAgainstTruth(chain.stereo.calibration, truth);
+  }
   if (status != 0) return status;  // already reported
-  try {
-    const DatasetTruth dataset_truth =
-        ReadTruth((fs::path(sim.out_dir) / kDatasetTruthFile).string());
-    PrintResultsTable(full, paper, dataset_truth.rig.left_from_cloud);
-  } catch (const InputError& e) {
-    std::fprintf(stderr, "mmcal demo: %s\n", e.what());
+  if (!inputs.truth) {
+    std::fprintf(stderr, "mmcal demo: %s has no truth.yaml\n",
+                 sim.out_dir.c_str());
     return 1;
   }
+  PrintResultsTable(chain.full, chain.paper, inputs.truth->rig.left_from_cloud);
+  std::printf("chain (every stage after the simulation) in %.1f s\n",
+              chain.total_s);
   return 0;
 }
 

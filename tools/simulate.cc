@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <iostream>
 
-#include "calib/input_error.h"
+#include "calib/core/input_error.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
 

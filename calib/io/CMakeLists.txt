@@ -1,0 +1,4 @@
+# io: the YAML helpers every calibration file uses (typed reads that name
+# the file and the key, pose emitters).
+add_library(mmcal_io yaml_util.cc)
+target_link_libraries(mmcal_io PUBLIC mmcal_core yaml-cpp)

@@ -1,0 +1,15 @@
+# pipeline/: the calibration chain as a library (docs/architecture.md): the
+# dataset's inputs read once, each stage in memory and in its file form, and
+# the whole chain that `mmcal calibrate`, `mmcal demo` and the tests run
+# in-process. The commands in tools/ are thin wrappers over it.
+add_library(mmcal_pipeline
+  chain.cc
+  colour_stage.cc
+  dataset_inputs.cc
+  evaluate_stage.cc
+  extrinsic_stage.cc
+  image_file.cc
+  lidar_stage.cc
+  stereo_stage.cc
+)
+target_link_libraries(mmcal_pipeline PUBLIC mmcal_solvers mmcal_datasets)

@@ -1,0 +1,370 @@
+// The chain (pipeline/chain.h): each stage in memory on the inputs read
+// once, then the files the stage commands would write.
+#include "pipeline/chain.h"
+
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+#include <utility>
+#include <vector>
+
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/core/stats.h"
+#include "datasets/colour_truth.h"
+#include "pipeline/evaluate_stage.h"
+#include "pipeline/image_file.h"
+#include "solvers/axis_report.h"
+#include "solvers/extrinsic_report.h"
+#include "solvers/stereo_report.h"
+
+namespace mmcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+void Progress(const ChainOptions& o, const std::string& line) {
+  if (o.progress) std::cerr << "== " << line << "\n";
+}
+
+void Fail(const std::string& stage, const std::string& message,
+          ChainResult* r) {
+  r->status = 3;
+  r->failed_stage = stage;
+  r->message = message;
+}
+
+// The share of coloured points that took another surface's colour
+// (datasets/colour_truth.h): synthetic datasets with their scene only.
+double WrongColourShare(const DatasetInputs& inputs, const StereoRig& rig,
+                        const Rigid3d& left_from_cloud, const PointCloud& cloud,
+                        bool paper_mode, int threads) {
+  if (!inputs.truth || !inputs.scene) return std::nan("");
+  const ScalarField* flag = cloud.FindScalar("flag");
+  CHECK(flag != nullptr);
+  std::vector<Eigen::Vector3d> points(cloud.size());
+  std::vector<bool> coloured(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    points[i] = cloud.xyz[i].cast<double>();
+    coloured[i] = flag->Value(i) == 0;
+  }
+  ColourTruthOptions o;
+  o.paper_mode = paper_mode;
+  o.num_threads = threads;
+  return JudgeColours(inputs.scene->scene, *inputs.truth, rig.left,
+                      left_from_cloud, points, coloured, o)
+      .WrongShare();
+}
+
+// Colours `cloud` with left_from_cloud (and the covariance, when given),
+// and evaluates it against the dataset's reference. False, with the stage
+// and the reason in `figures`, when nothing could be coloured or the
+// registration failed.
+bool ColourAndEvaluate(const DatasetInputs& inputs, const LidarCloud& cloud,
+                       const StereoRig& rig, const Rigid3d& left_from_cloud,
+                       const ProjectionCovariance* covariance, bool paper_mode,
+                       const ChainOptions& o, ColourAndEvaluation* out,
+                       MethodFigures* figures) {
+  figures->left_from_cloud = left_from_cloud;
+  ColorizeOptions colour = o.colour;
+  if (paper_mode) {
+    colour = ColorizeOptions::Paper();
+    colour.z_min_m = o.colour.z_min_m;
+    colour.num_threads = o.colour.num_threads;
+  }
+  out->colour = ColourCloud(FloatPositions(cloud), inputs.scene_left, rig.left,
+                            left_from_cloud, covariance, colour);
+  out->colour.paper_mode = paper_mode;
+  const ColorizeSummary& summary = out->colour.summary;
+  if (o.progress) {
+    std::cerr << "colorize: " << summary.input_points << " points ("
+              << ColourCountsText(summary) << ") in " << summary.total_s * 1e3
+              << " ms, " << (paper_mode ? "paper mode" : "full mode") << "\n";
+  }
+  if (summary.Count(ColourFlag::kColoured) == 0) {
+    figures->failed_stage = "colour";
+    figures->message = "no point of the cloud could be coloured (" +
+                       ColourCountsText(summary) + ")";
+    return false;
+  }
+  figures->wrong_colour_share = WrongColourShare(
+      inputs, rig, left_from_cloud, out->colour.cloud, paper_mode, o.threads);
+  if (!inputs.reference) {
+    figures->ok = true;
+    return true;
+  }
+  bool coloured_only = false;
+  const std::vector<uint8_t> include = ColouredMask(
+      out->colour.cloud, "the coloured cloud", false, &coloured_only);
+  out->evaluation = RegisterAndEvaluate(
+      out->colour.cloud, *inputs.reference, Rigid3d(), o.icp, o.evaluation,
+      TruthColourFn(), coloured_only ? &include : nullptr);
+  const CloudEvaluation& ev = *out->evaluation;
+  if (o.reports && ev.usable) {
+    PrintEvaluation(ev, o.evaluation,
+                    {paper_mode ? "the paper-mode cloud" : "the coloured cloud",
+                     inputs.layout.reference_cloud_file, "", coloured_only});
+  }
+  if (!ev.scale.ok)
+    RequireSameScale(ev.scale, inputs.layout.reference_cloud_file);
+  if (!ev.usable) {
+    figures->failed_stage = "evaluate";
+    figures->message = ev.message;
+    return false;
+  }
+  figures->rmse_m = ev.point_to_plane.rmse_m;
+  figures->mae_m = ev.point_to_plane.mae_m;
+  figures->std_m = ev.point_to_plane.std_m;
+  figures->density_all_per_m2 = ev.density_all.median_points_per_m2;
+  figures->density_near_per_m2 = ev.density_near_sensor.median_points_per_m2;
+  figures->ok = true;
+  return true;
+}
+
+// Stages 1-2: the stereo pair, then the axis offset and the cloud.
+bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
+                      ChainResult* r) {
+  const Dataset& d = inputs.layout;
+  if (!inputs.target) {
+    throw InputError(d.dataset_file, "contents.board_pairs",
+                     "board pairs for the stereo calibration", "0");
+  }
+  BoardImages images;
+  images.target_file = d.target_file;
+  images.target = *inputs.target;
+  images.left_source = (fs::path(d.dir) / kDatasetBoardsLeftDir).string();
+  images.right_source = (fs::path(d.dir) / kDatasetBoardsRightDir).string();
+  images.left = inputs.board_left_images;
+  images.right = inputs.board_right_images;
+  Progress(o, "stereo calibration");
+  r->stereo = CalibrateStereoFromImages(images, o.stereo_config,
+                                        o.stereo_solver, o.progress);
+  const StereoCalibrationResult& stereo = r->stereo.calibration;
+  if (o.reports && stereo.summary.iterations > 0) {
+    std::cout << FormatStereoReport(stereo);
+  }
+  if (!r->stereo.calibration.summary.usable) {
+    Fail("stereo", r->stereo.calibration.summary.message, r);
+    return false;
+  }
+  Progress(o, "axis-offset calibration");
+  r->axis = RunAxisStage(inputs.sweep, d.sweep_file, o.axis);
+  if (o.reports) std::cout << FormatAxisReport(r->axis.calibration);
+  if (!r->axis.calibration.summary.usable) {
+    Fail("axis", r->axis.calibration.summary.message, r);
+    return false;
+  }
+  return true;
+}
+
+// Stage 3 and 4-5: the image balls (once), the extrinsic, then the
+// calibrated cloud coloured and evaluated.
+bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
+                           ChainResult* r) {
+  const StereoRig& rig = r->stereo.calibration.rig;
+  const Dataset& d = inputs.layout;
+  RequireSceneImageSizes(inputs.scene_left, d.scene_left_image,
+                         inputs.scene_right, d.scene_right_image, rig,
+                         "the stereo calibration");
+  const ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
+  Progress(o, "lidar-camera extrinsic");
+  r->image_balls =
+      DetectImageBalls(inputs.scene_left, inputs.scene_right, rig, pipeline);
+  r->extrinsic =
+      RunExtrinsicStage(r->axis.cloud, r->image_balls, inputs.scene_left,
+                        inputs.scene_right, rig, inputs.tape, pipeline);
+  if (o.reports) {
+    std::cout << FormatPipeline(r->extrinsic);
+    if (r->extrinsic.ok) {
+      std::cout << FormatExtrinsicReport(r->extrinsic.result,
+                                         r->extrinsic.stages);
+    }
+  }
+  if (!r->extrinsic.ok) {
+    Fail("extrinsic", r->extrinsic.stage + ": " + r->extrinsic.message, r);
+    return false;
+  }
+  Progress(o, "colour and evaluate");
+  std::string note;
+  const std::optional<ProjectionCovariance> covariance =
+      ColourCovariance(r->extrinsic.result.summary.covariance, "the extrinsic",
+                       &r->stereo.calibration.summary.covariance,
+                       "the stereo calibration", &note);
+  if (o.progress && !note.empty()) std::cerr << "colorize: " << note << "\n";
+  if (!ColourAndEvaluate(inputs, r->axis.cloud, rig,
+                         r->extrinsic.result.left_from_cloud,
+                         covariance ? &*covariance : nullptr, false, o,
+                         &r->full_output, &r->full)) {
+    Fail(r->full.failed_stage, r->full.message, r);
+    return false;
+  }
+  return true;
+}
+
+// The paper's method on the same data: the eq. 2 cloud's balls matched to
+// the image balls found above, Horn, paper-mode colouring.
+void RunPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
+                  ChainResult* r) {
+  Progress(o, "paper mode: balls in the eq. 2 cloud, Horn");
+  r->paper_ran = true;
+  ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
+  pipeline.matching = o.paper_matching;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<double> sigmas;
+  CloudPointsAndSigmas(r->axis.prior_cloud, &points, &sigmas);
+  r->paper_horn =
+      MatchAndAlign(points, sigmas, r->image_balls, &inputs.tape, pipeline);
+  if (!r->paper_horn.ok) {
+    r->paper.failed_stage = "extrinsic (" + r->paper_horn.stage + ")";
+    r->paper.message = r->paper_horn.message;
+    return;
+  }
+  ColourAndEvaluate(inputs, r->axis.prior_cloud, r->stereo.calibration.rig,
+                    r->paper_horn.stages.horn, nullptr, true, o,
+                    &r->paper_output, &r->paper);
+}
+
+}  // namespace
+
+SphereMatchingOptions ChainOptions::PaperMatching() {
+  SphereMatchingOptions m = ExtrinsicPipelineOptions::PingPongBalls().matching;
+  m.distance_tolerance_m = 0.08;
+  m.max_pair_residual_m = 0.08;
+  m.tape_tolerance_m = 0.08;
+  m.max_unmatched = 3;
+  return m;
+}
+
+ChainOptions ChainOptions::Resolved() const {
+  ChainOptions o = *this;
+  o.stereo_solver.num_threads = threads;
+  o.axis.solver.num_threads = threads;
+  o.axis.progress = progress;
+  o.extrinsic.pipeline.solver.num_threads = threads;
+  o.extrinsic.progress = progress;
+  o.evaluation.num_threads = threads;
+  o.icp.num_threads = threads;
+  return o;
+}
+
+ChainResult RunChain(const DatasetInputs& inputs, const ChainOptions& options) {
+  const SteadyTime start = Now();
+  const ChainOptions o = options.Resolved();
+  ChainResult r;
+  r.options = o;
+  if (RunStereoAndAxis(inputs, o, &r)) {
+    RunExtrinsicAndColour(inputs, o, &r);
+    // Paper mode needs only the stereo pair, the eq. 2 cloud and the image
+    // balls: it runs whether or not the full extrinsic succeeded.
+    if (o.paper_mode_too) RunPaperMode(inputs, o, &r);
+  }
+  r.total_s = SecondsSince(start);
+  return r;
+}
+
+std::string WriteChainOutputs(const ChainResult& r, const DatasetInputs& inputs,
+                              const std::string& out) {
+  const fs::path dir(out);
+  auto in_out = [&](const fs::path& name) { return (dir / name).string(); };
+  std::ostringstream written;
+  EnsureDirectory(out);
+  const StereoStage& stereo = r.stereo;
+  if (!stereo.calibration.summary.usable) return "nothing written";
+  WriteStereoOutputs(stereo.calibration, stereo.inputs, in_out("stereo"));
+  written << "wrote " << in_out("stereo") << "/";
+  if (!r.axis.calibration.summary.usable) return written.str();
+  WriteAxisCalibrationYaml(in_out("axis.yaml"), r.axis.calibration,
+                           r.axis.inputs);
+  WritePointCloud(in_out("cloud.ply"), ToPointCloud(r.axis.cloud));
+  written << ", axis.yaml, cloud.ply";
+  const StereoRig& rig = stereo.calibration.rig;
+  const ExtrinsicInputs extrinsic_inputs{
+      inputs.layout.dir, in_out("stereo/stereo.yaml"), in_out("axis.yaml")};
+  if (r.extrinsic.ok) {
+    const std::string overlays = in_out("extrinsic_overlays");
+    const auto files = ExtrinsicFiles(r.extrinsic, inputs.scene_left,
+                                      inputs.scene_right, rig, extrinsic_inputs,
+                                      in_out("extrinsic.yaml"), overlays, "");
+    EnsureDirectory(overlays);
+    WriteFilesAtomically(files);
+    written << ", extrinsic.yaml, extrinsic_overlays/";
+  }
+  auto write_colour = [&](const ColourAndEvaluation& c, const fs::path& sub) {
+    const std::string coloured = (dir / sub / "coloured.ply").string();
+    WriteColouredCloud(coloured, c.colour);
+    written << ", " << (sub / "coloured.ply").string();
+    if (c.evaluation && c.evaluation->usable) {
+      bool coloured_only = c.colour.cloud.FindScalar("flag") != nullptr;
+      WriteFileAtomically(
+          (dir / sub / "evaluation.yaml").string(),
+          EvaluationYaml(*c.evaluation, r.options.evaluation,
+                         {coloured, inputs.layout.reference_cloud_file, "",
+                          coloured_only}));
+      written << ", " << (sub / "evaluation.yaml").string();
+    }
+  };
+  if (r.full.ok) write_colour(r.full_output, "");
+  if (r.paper_ran && r.paper_horn.ok) {
+    const fs::path paper = dir / "paper";
+    EnsureDirectory(paper.string());
+    WritePointCloud((paper / "cloud.ply").string(),
+                    ToPointCloud(r.axis.prior_cloud));
+    ExtrinsicInputs horn_inputs = extrinsic_inputs;
+    horn_inputs.axis = "(none: the paper's eq. 2 cloud)";
+    WriteFileAtomically(
+        (paper / "extrinsic.yaml").string(),
+        ExtrinsicCalibrationYaml(HornOnlyResult(r.paper_horn.stages.horn),
+                                 r.paper_horn.stages, horn_inputs));
+    written << ", paper/cloud.ply, paper/extrinsic.yaml";
+    if (r.paper_output.colour.summary.Count(ColourFlag::kColoured) > 0) {
+      write_colour(r.paper_output, "paper");
+    }
+  }
+  written << " in " << out;
+  if (r.status != 0) {
+    written << "\nnot written: the stages after " << r.failed_stage
+            << " (it failed: " << r.message << ")";
+  }
+  if (r.paper_ran && !r.paper.ok) {
+    written << "\npaper mode (the comparison) stopped at its "
+            << r.paper.failed_stage << " stage: " << r.paper.message
+            << (r.paper_horn.ok ? "" : "; OUT/paper/ not written");
+  }
+  return written.str();
+}
+
+int RunCalibrateJob(const CalibrateJobOptions& options, ChainResult* result,
+                    DatasetInputs* inputs_out) {
+  try {
+    if (options.out.empty()) {
+      throw InputError("--out: expected an output directory");
+    }
+    if (options.progress) std::cerr << "== reading " << options.dataset << "\n";
+    DatasetInputs inputs = LoadDatasetInputs(options.dataset);
+    if (options.progress && !inputs.scene_note.empty()) {
+      std::cerr << "mmcal: no wrong-colour share: " << inputs.scene_note
+                << "\n";
+    }
+    ChainOptions chain;
+    chain.threads = options.threads;
+    chain.progress = options.progress;
+    chain.paper_mode_too = options.paper_mode_too;
+    chain.reports = true;
+    ChainResult r = RunChain(inputs, chain);
+    const std::string written = WriteChainOutputs(r, inputs, options.out);
+    std::cout << "\n" << written << "\n";
+    if (r.status != 0) {
+      std::cerr << "mmcal: calibration failed at the " << r.failed_stage
+                << " stage: " << r.message << "\n";
+    }
+    const int status = r.status;
+    if (result != nullptr) *result = std::move(r);
+    if (inputs_out != nullptr) *inputs_out = std::move(inputs);
+    return status;
+  } catch (const InputError& e) {
+    std::cerr << "mmcal: " << e.what() << "\nmmcal: no output written\n";
+    return 1;
+  }
+}
+
+}  // namespace mmcal

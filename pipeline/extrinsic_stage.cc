@@ -1,0 +1,243 @@
+// The extrinsic stage (pipeline/extrinsic_stage.h):
+// every input is read and checked before the detection, and the outputs are
+// rendered in full before the first file is written.
+#include "pipeline/extrinsic_stage.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "calib/core/atomic_file.h"
+#include "calib/core/input_error.h"
+#include "calib/core/stats.h"
+#include "datasets/dataset_io.h"
+#include "pipeline/image_file.h"
+#include "pipeline/lidar_stage.h"
+#include "solvers/axis_report.h"
+#include "solvers/extrinsic_report.h"
+#include "solvers/stereo_report.h"
+
+namespace mmcal {
+namespace {
+
+std::string Mm(double m) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.1f", 1e3 * m);
+  return b;
+}
+
+}  // namespace
+
+std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
+  std::ostringstream s;
+  s << "lidar: " << r.lidar.spheres.size() << " balls ("
+    << r.lidar.num_candidates << " candidates) in " << r.lidar_time_s
+    << " s; images: " << r.left.detections.size() << " left, "
+    << r.right.detections.size() << " right, " << r.stereo.matches.size()
+    << " stereo matches in " << r.image_time_s << " s\n";
+  s << "matching: " << r.matching.pairs.size() << " pairs"
+    << (r.matching.labelled ? ", labelled by the tape" : ", not labelled")
+    << ", Horn alignment RMS " << Mm(r.stages.horn_rms_m) << " mm\n";
+  s << "walls: " << r.problem.walls.size() << " lidar walls carrying balls, "
+    << r.problem.camera_planes.size() << " measured by stereo ("
+    << r.planes_time_s << " s)\n";
+  for (const PlaneMeasurement& m : r.camera_planes) {
+    s << "  " << m.name << ": " << (m.ok ? "ok" : m.message);
+    if (m.ok) {
+      s << ", " << m.num_inliers << " points, normal 1-sigma "
+        << m.angle_sigma_rad * 180 / M_PI << " deg, offset 1-sigma "
+        << Mm(m.offset_sigma_m) << " mm";
+    }
+    s << "\n";
+  }
+  if (!r.result.balls_in_cloud.empty()) {
+    s << "  ball            lidar centre - estimate (mm)   left px   right "
+         "px\n";
+    for (size_t b = 0; b < r.problem.balls.size(); ++b) {
+      const ExtrinsicBall& ball = r.problem.balls[b];
+      const Eigen::Vector3d d =
+          ball.centre_in_cloud - r.result.balls_in_cloud[b];
+      char line[160];
+      std::snprintf(line, sizeof(line),
+                    "  %-14s  %+6.1f %+6.1f %+6.1f (|%.1f|)   %6.2f   %6.2f\n",
+                    ball.name.c_str(), 1e3 * d.x(), 1e3 * d.y(), 1e3 * d.z(),
+                    1e3 * d.norm(), ball.centre_left_sigma_px,
+                    ball.centre_right_px ? ball.centre_right_sigma_px : 0.0);
+      s << line;
+    }
+  }
+  return s.str();
+}
+
+namespace {
+
+// The image with the ball detections and the lidar's ball points projected
+// through left_from_cloud (and right_from_left for the right image).
+std::string OverlayPng(const cv::Mat& image, const CameraIntrinsics& camera,
+                       const SphereDetectionResult& detections,
+                       const Rigid3d& cam_from_cloud,
+                       const std::vector<ExtrinsicBall>& balls) {
+  std::vector<Eigen::Vector2d> lidar_px;
+  for (const ExtrinsicBall& ball : balls) {
+    for (const Eigen::Vector3d& p : ball.points_in_cloud) {
+      const std::optional<Eigen::Vector2d> uv =
+          camera.Project(cam_from_cloud * p);
+      if (uv) lidar_px.push_back(*uv);
+    }
+  }
+  cv::Mat canvas = image.clone();
+  DrawSphereDetections(&canvas, camera, detections.detections, lidar_px);
+  std::vector<uchar> png;
+  cv::imencode(".png", canvas, png);
+  return std::string(png.begin(), png.end());
+}
+
+}  // namespace
+
+ExtrinsicPipelineOptions ResolvePipelineOptions(
+    const ExtrinsicStageOptions& options) {
+  ExtrinsicPipelineOptions pipeline = options.pipeline;
+  pipeline.ball_radius_m = options.ball_radius_m;
+  pipeline.lidar =
+      LidarSphereFinderOptions::BallsOnWalls(options.ball_radius_m);
+  pipeline.image.radius_m = options.ball_radius_m;
+  std::string why;
+  if (!pipeline.Check(&why)) throw InputError("options: " + why);
+  return pipeline;
+}
+
+void CloudPointsAndSigmas(const LidarCloud& cloud,
+                          std::vector<Eigen::Vector3d>* points_in_cloud,
+                          std::vector<double>* range_sigmas_m) {
+  points_in_cloud->clear();
+  range_sigmas_m->clear();
+  points_in_cloud->reserve(cloud.points.size());
+  range_sigmas_m->reserve(cloud.points.size());
+  for (const CloudPoint& p : cloud.points) {
+    points_in_cloud->push_back(p.p_in_cloud);
+    range_sigmas_m->push_back(p.range_sigma_m);
+  }
+}
+
+ExtrinsicPipelineResult RunExtrinsicStage(
+    const LidarCloud& cloud, const ImageBalls& image, const cv::Mat& left,
+    const cv::Mat& right, const StereoRig& rig, const BallTape& tape,
+    const ExtrinsicPipelineOptions& options) {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<double> sigmas;
+  CloudPointsAndSigmas(cloud, &points, &sigmas);
+  return RunExtrinsicPipeline(points, sigmas, image, left, right, rig, &tape,
+                              options);
+}
+
+ExtrinsicCalibrationResult HornOnlyResult(const Rigid3d& horn_left_from_cloud) {
+  ExtrinsicCalibrationResult horn;
+  horn.left_from_cloud = horn_left_from_cloud;
+  horn.summary.usable = true;
+  horn.summary.covariance = CovarianceReport();
+  horn.summary.covariance.message =
+      "Horn's closed form on the ball centres: no covariance";
+  horn.summary.message = "Horn's closed form only (paper-mode comparison)";
+  return horn;
+}
+
+std::vector<std::pair<std::string, std::string>> ExtrinsicFiles(
+    const ExtrinsicPipelineResult& r, const cv::Mat& left, const cv::Mat& right,
+    const StereoRig& rig, const ExtrinsicInputs& inputs, const std::string& out,
+    const std::string& overlay_dir, const std::string& horn_out) {
+  namespace fs = std::filesystem;
+  const Rigid3d right_from_cloud =
+      rig.right_from_left * r.result.left_from_cloud;
+  std::vector<std::pair<std::string, std::string>> files = {
+      {out, ExtrinsicCalibrationYaml(r.result, r.stages, inputs)},
+      {(fs::path(overlay_dir) / "left.png").string(),
+       OverlayPng(left, rig.left, r.left, r.result.left_from_cloud,
+                  r.problem.balls)},
+      {(fs::path(overlay_dir) / "right.png").string(),
+       OverlayPng(right, rig.right, r.right, right_from_cloud,
+                  r.problem.balls)}};
+  if (!horn_out.empty()) {
+    files.push_back(
+        {horn_out, ExtrinsicCalibrationYaml(HornOnlyResult(r.stages.horn),
+                                            r.stages, inputs)});
+  }
+  return files;
+}
+
+int RunExtrinsicJob(const ExtrinsicJobOptions& options,
+                    ExtrinsicPipelineResult* result_out) {
+  namespace fs = std::filesystem;
+  try {
+    if (options.out.empty()) {
+      throw InputError("--out: expected the extrinsic.yaml file to write");
+    }
+    if (options.stereo.empty()) {
+      throw InputError(
+          "--stereo: expected the stereo.yaml of "
+          "`mmcal calibrate-stereo`");
+    }
+    const SteadyTime start = Now();
+    const Dataset dataset = ReadDatasetLayout(options.dataset);
+    const StereoRig rig = ReadStereoRigFile(options.stereo);
+    const cv::Mat left = ReadColourImage(dataset.scene_left_image);
+    const cv::Mat right = ReadColourImage(dataset.scene_right_image);
+    RequireSceneImageSizes(left, dataset.scene_left_image, right,
+                           dataset.scene_right_image, rig, options.stereo);
+    CloudOptions cloud_options;
+    if (options.axis.empty()) {
+      cloud_options.paper_mode = true;
+      std::cerr << "mmcal: no --axis: the cloud is built in paper mode (the "
+                   "scanner on the servo axis)\n";
+    } else {
+      cloud_options.servo_from_lidar =
+          ReadAxisCalibrationYaml(options.axis).servo_from_lidar;
+    }
+    const BallTape tape = ReadBallDistances(dataset.ball_distances_file);
+    const Sweep sweep = ReadSweep(dataset.sweep_file);
+    const LidarCloud cloud =
+        BuildLidarCloud(sweep, cloud_options, dataset.sweep_file);
+    if (options.stage.progress) {
+      std::cerr << "cloud: " << DescribeCloud(cloud) << "\n"
+                << "finding the balls in the cloud and the images, matching, "
+                   "Horn, walls, solve\n";
+    }
+    const ExtrinsicPipelineOptions pipeline =
+        ResolvePipelineOptions(options.stage);
+    const ImageBalls image = DetectImageBalls(left, right, rig, pipeline);
+    ExtrinsicPipelineResult r =
+        RunExtrinsicStage(cloud, image, left, right, rig, tape, pipeline);
+    std::cout << FormatPipeline(r);
+    if (!r.ok) {
+      std::cerr << "mmcal: extrinsic calibration failed at the " << r.stage
+                << " stage: " << r.message << "\nmmcal: no output written\n";
+      if (result_out) *result_out = std::move(r);
+      return 3;
+    }
+    std::cout << FormatExtrinsicReport(r.result, r.stages);
+    const std::string overlay_dir =
+        options.overlay_dir.empty()
+            ? (fs::path(options.out).parent_path() / "extrinsic_overlays")
+                  .string()
+            : options.overlay_dir;
+    const auto files = ExtrinsicFiles(
+        r, left, right, rig, {options.dataset, options.stereo, options.axis},
+        options.out, overlay_dir, options.horn_out);
+    EnsureDirectory(overlay_dir);
+    WriteFilesAtomically(files);
+    char seconds[32];
+    std::snprintf(seconds, sizeof(seconds), "%.1f", SecondsSince(start));
+    std::cout << "\nwrote " << options.out << " and " << overlay_dir
+              << "/{left.png, right.png} in " << seconds << " s\n";
+    if (result_out) *result_out = std::move(r);
+    return 0;
+  } catch (const InputError& e) {
+    std::cerr << "mmcal: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace mmcal

@@ -1,0 +1,176 @@
+// The stereo-calibration stage (pipeline/stereo_stage.h):
+// every input is checked and every image read and searched before the solve,
+// and the outputs are rendered in full before the first file is written.
+#include "pipeline/stereo_stage.h"
+
+#include <filesystem>
+#include <iostream>
+
+#include <glog/logging.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "calib/camera/camera_io.h"
+#include "calib/camera/target.h"
+#include "calib/camera/target_detector.h"
+#include "calib/core/atomic_file.h"
+#include "calib/core/file_list.h"
+#include "calib/core/input_error.h"
+#include "solvers/stereo_report.h"
+
+namespace mmcal {
+
+void WriteStereoOutputs(const StereoCalibrationResult& result,
+                        const StereoInputs& inputs, const std::string& out) {
+  namespace fs = std::filesystem;
+  auto [ros_left, ros_right] = RosCameraInfoPairYaml(result.rig);
+  EnsureDirectory(out);
+  auto in_out = [&](const char* name) {
+    return (fs::path(out) / name).string();
+  };
+  WriteFilesAtomically(
+      {{in_out("stereo.yaml"), StereoCalibrationYaml(result, inputs)},
+       {in_out("opencv_stereo.yaml"), OpenCvStereoYaml(result.rig)},
+       {in_out("camchain.yaml"), KalibrCamchainYaml(result.rig)},
+       {in_out("left.yaml"), std::move(ros_left)},
+       {in_out("right.yaml"), std::move(ros_right)}});
+}
+
+BoardImages ListBoardImages(const std::string& target_file,
+                            const std::string& left, const std::string& right) {
+  BoardImages images;
+  images.target_file = target_file;
+  images.target = LoadTargetSpec(target_file);
+  images.left_source = left;
+  images.right_source = right;
+  images.left = ListImages(left, "left");
+  images.right = ListImages(right, "right");
+  if (images.left.size() != images.right.size()) {
+    throw InputError(
+        "--left " + left + " has " + std::to_string(images.left.size()) +
+        " images but --right " + right + " has " +
+        std::to_string(images.right.size()) +
+        " (expected one right image per left image, paired by sorted name)");
+  }
+  return images;
+}
+
+namespace {
+
+// One board image, grey, of the size of the first left image (which sets
+// `size` when it is still empty).
+cv::Mat ReadBoardImage(const std::string& path, bool right_camera,
+                       const std::string& first_left, cv::Size* size) {
+  const std::string expected_format = "expected a PNG, JPEG, BMP or TIFF file";
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  } catch (const cv::Exception& e) {
+    // OpenCV throws, rather than returning no image, for a header that
+    // claims more pixels than it decodes (CV_IO_MAX_IMAGE_PIXELS).
+    throw InputError(path + ": cannot read the image: " + e.err + " (" +
+                     expected_format + " of at most 2^30 pixels)");
+  }
+  if (image.empty()) {
+    throw InputError(path + ": cannot read the image (" + expected_format +
+                     ")");
+  }
+  if (size->area() == 0) *size = image.size();
+  if (image.size() != *size) {
+    throw InputError(
+        path + ": image is " + std::to_string(image.cols) + "x" +
+        std::to_string(image.rows) + ", expected " +
+        std::to_string(size->width) + "x" + std::to_string(size->height) +
+        " like the first left image " + first_left +
+        (right_camera ? " (both cameras must have one image size: the exports "
+                        "rectify them together)"
+                      : ""));
+  }
+  return image;
+}
+
+}  // namespace
+
+StereoStage CalibrateStereoFromImages(const BoardImages& images,
+                                      const StereoCalibrationConfig& config,
+                                      const StereoCalibrationOptions& solver,
+                                      bool progress) {
+  StereoStage stage;
+  const size_t n = images.left.size();
+  CHECK_EQ(n, images.right.size());
+  stage.views.resize(n);
+  // One size for every image of both cameras: the exports rectify the two
+  // cameras together (calib/camera/camera_io.h), so a right camera of
+  // another size is refused here, before the detection and the solve.
+  cv::Size image_size;
+  int seen_left = 0, seen_right = 0;
+  const std::string first_left = n > 0 ? images.left.front() : "";
+  for (size_t i = 0; i < n; ++i) {
+    StereoView& view = stage.views[i];
+    view.name = std::filesystem::path(images.left[i]).filename().string();
+    for (int side = 0; side < 2; ++side) {
+      const std::string& path = side ? images.right[i] : images.left[i];
+      const cv::Mat image = ReadBoardImage(path, side, first_left, &image_size);
+      CornerObservations corners = DetectTarget(images.target, image);
+      (side ? seen_right : seen_left) += !corners.empty();
+      (side ? view.right : view.left) = std::move(corners);
+    }
+    if (progress) {
+      std::cerr << "detecting [" << i + 1 << "/" << n << "] " << view.name
+                << ": left " << view.left.size() << " corners, right "
+                << view.right.size() << " corners\n";
+    }
+  }
+  if (seen_left == 0 && seen_right == 0) {
+    const TargetSpec& target = images.target;
+    throw InputError(
+        "the target of " + images.target_file + " (" +
+        TargetTypeName(target.type) + " " + std::to_string(target.rows) + "x" +
+        std::to_string(target.cols) + ") was found in none of the " +
+        std::to_string(n) + " image pairs (check rows/cols and the images)");
+  }
+  stage.width = image_size.width;
+  stage.height = image_size.height;
+  stage.calibration = CalibrateStereo(
+      images.target.CornerPointsInBoard(), stage.views, stage.width,
+      stage.height, stage.width, stage.height, config, solver);
+  stage.inputs = {
+      images.left_source, images.right_source, images.target_file, {}};
+  for (const StereoView& v : stage.views) {
+    stage.inputs.view_names.push_back(v.name);
+  }
+  return stage;
+}
+
+int RunStereoJob(const StereoJobOptions& options,
+                 StereoCalibrationResult* result_out) {
+  try {
+    if (options.out.empty())
+      throw InputError("--out: expected an output directory");
+    const BoardImages images =
+        ListBoardImages(options.target, options.left, options.right);
+    StereoStage stage = CalibrateStereoFromImages(
+        images, options.config, options.solver, options.progress);
+    StereoCalibrationResult& result = stage.calibration;
+    // A solve refused before it ran (too few views, a failed initialisation)
+    // has no estimate: its report would be a table of zeros and NaNs, so
+    // only the reason is printed, below.
+    if (result.summary.iterations > 0) std::cout << FormatStereoReport(result);
+    if (!result.summary.usable) {
+      std::cerr << "mmcal: stereo calibration not usable: "
+                << result.summary.message << "\nmmcal: no output written\n";
+      if (result_out) *result_out = std::move(result);
+      return 3;
+    }
+    WriteStereoOutputs(result, stage.inputs, options.out);
+    std::cout << "\nwrote " << options.out
+              << "/{stereo.yaml, opencv_stereo.yaml, camchain.yaml, left.yaml, "
+                 "right.yaml}\n";
+    if (result_out) *result_out = std::move(result);
+    return 0;
+  } catch (const InputError& e) {
+    std::cerr << "mmcal: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace mmcal

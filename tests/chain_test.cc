@@ -1,0 +1,234 @@
+// The calibration chain as a library (pipeline/chain.h) and `mmcal
+// calibrate` on simulated labs:
+//  - `mmcal calibrate` on the default `mmcal simulate` output (the lab, the
+//    paper's rig, 1 scan a servo stop) succeeds and writes every stage's
+//    files; a paper-mode comparison that fails there is reported, not fatal;
+//  - the whole chain in-process (stereo, axis, extrinsic, colour, evaluate,
+//    paper mode) on a small lab dataset (12 board pairs, 4 scans a stop)
+//    lands on the truth within the tolerances below;
+//  - one run reads the sweep once, builds the lidar cloud once (the
+//    calibrated cloud is the eq. 2 cloud re-projected), reads the reference
+//    once, parses dataset.yaml once and never reads a stereo file back
+//    (calib/core/io_counters.h).
+// Fixed seeds; the datasets are simulated once for the suite.
+#include "pipeline/chain.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "calib/core/io_counters.h"
+#include "calib/core/rigid.h"
+#include "datasets/simulate.h"
+#include "tests/cli_support.h"
+
+namespace mmcal {
+namespace {
+
+namespace fs = std::filesystem;
+using testing_cli::Contains;
+using testing_cli::RunMmcal;
+
+const std::string kConfigs = std::string(MMCAL_SOURCE_DIR) + "/configs";
+
+// Tolerances against the truth (the targets of docs/method.md, "Targets").
+constexpr double kStereoSigmas = 4.0;          // |error| / reported 1-sigma
+constexpr double kAxisRotationDeg = 0.05;      // servo_from_lidar rotation
+constexpr double kAxisOffsetM = 0.003;         // its x and z offsets
+constexpr double kExtrinsicRotationDeg = 0.1;  // left_from_cloud
+constexpr double kExtrinsicTranslationM = 0.003;
+constexpr double kMaxWrongColourShare = 0.01;  // full mode
+constexpr double kMaxRmseM = 0.015;            // point-to-plane vs reference
+// Paper mode colours an uncorrected eq. 2 cloud through Horn's estimate
+// (the demo's table: about 1 deg and 15 mm off): it must run and be worse
+// than the full chain, within these bounds.
+constexpr double kPaperRotationDeg = 3.0;
+constexpr double kPaperTranslationM = 0.05;
+
+double RotationDeg(const Eigen::Matrix<double, 6, 1>& e) {
+  return e.head<3>().norm() * 180.0 / M_PI;
+}
+
+class ChainTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new fs::path(fs::temp_directory_path() /
+                         ("mmcal_chain_test_" + std::to_string(::getpid())));
+    fs::remove_all(*root_);
+    fs::create_directories(*root_);
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(*root_, ec);
+    delete root_;
+  }
+  // The dataset of `mmcal simulate --seed SEED` with the given views and
+  // scans a stop, simulated once per suite.
+  static std::string Simulate(const std::string& name, uint64_t seed, int views,
+                              int scans_per_stop) {
+    const fs::path dir = *root_ / name;
+    if (fs::exists(dir / "dataset.yaml")) return dir.string();
+    SimulateOptions o;
+    o.scene_path = kConfigs + "/scenes/lab_static.yaml";
+    o.rig_path = kConfigs + "/rig_paper.yaml";
+    o.out_dir = dir.string();
+    o.seed = seed;
+    o.max_board_views = views;
+    o.lidar.scans_per_stop = scans_per_stop;
+    SimulateDataset(o, nullptr);
+    return dir.string();
+  }
+  static fs::path* root_;
+};
+
+fs::path* ChainTest::root_ = nullptr;
+
+TEST_F(ChainTest, CalibrateSucceedsOnTheDefaultSimulation) {
+  // mmcal simulate's defaults: every board pose, 1 scan a stop.
+  const std::string dataset = Simulate("default", 3, -1, 1);
+  const fs::path out = *root_ / "default_out";
+  const testing_cli::RunResult run =
+      RunMmcal("calibrate", {"--dataset", dataset, "--out", out.string()});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  for (const char* file :
+       {"stereo/stereo.yaml", "axis.yaml", "cloud.ply", "extrinsic.yaml",
+        "extrinsic_overlays/left.png", "coloured.ply", "evaluation.yaml"}) {
+    EXPECT_TRUE(fs::is_regular_file(out / file)) << file;
+  }
+  // Paper mode on a single pass may not find the balls; either it wrote
+  // OUT/paper or the run said why not.
+  EXPECT_TRUE(fs::is_regular_file(out / "paper/coloured.ply") ||
+              Contains(run.output, "paper mode (the comparison) stopped"))
+      << run.output;
+  EXPECT_FALSE(Contains(run.output, "no output written")) << run.output;
+}
+
+TEST_F(ChainTest, WholeChainInProcessAgainstTruthReadingEachInputOnce) {
+  const std::string dataset = Simulate("small", 5, 12, 4);
+  IoCounters& counters = GlobalIoCounters();
+  const int64_t sweeps = counters.sweep_reads.load();
+  const int64_t clouds = counters.lidar_cloud_builds.load();
+  const int64_t point_clouds = counters.point_cloud_reads.load();
+  const int64_t layouts = counters.dataset_layout_reads.load();
+  const int64_t stereo_files = counters.stereo_file_reads.load();
+
+  CalibrateJobOptions job;
+  job.dataset = dataset;
+  job.out = (*root_ / "small_out").string();
+  job.progress = false;
+  ChainResult r;
+  DatasetInputs inputs;
+  ASSERT_EQ(RunCalibrateJob(job, &r, &inputs), 0) << r.message;
+
+  EXPECT_EQ(counters.sweep_reads.load() - sweeps, 1);
+  EXPECT_EQ(counters.lidar_cloud_builds.load() - clouds, 1);
+  EXPECT_EQ(counters.point_cloud_reads.load() - point_clouds, 1);  // reference
+  EXPECT_EQ(counters.dataset_layout_reads.load() - layouts, 1);
+  EXPECT_EQ(counters.stereo_file_reads.load() - stereo_files, 0);
+
+  ASSERT_TRUE(inputs.truth.has_value());
+  const RigConfig& truth = inputs.truth->rig;
+
+  // Stereo: every intrinsic and the relative pose within kStereoSigmas of
+  // the truth.
+  const StereoCalibrationResult& stereo = r.stereo.calibration;
+  ASSERT_TRUE(stereo.summary.usable);
+  const CovarianceReport& cov = stereo.summary.covariance;
+  ASSERT_TRUE(cov.ok);
+  const Eigen::VectorXd sigma = cov.Sigmas();
+  const char* names[4] = {"fx", "fy", "cx", "cy"};
+  for (int k = 0; k < 4; ++k) {
+    for (const auto& [prefix, est, tru] :
+         {std::tuple{"left_", &stereo.rig.left, &truth.stereo.left},
+          std::tuple{"right_", &stereo.rig.right, &truth.stereo.right}}) {
+      const int i = cov.IndexOf(std::string(prefix) + names[k]);
+      ASSERT_GE(i, 0);
+      EXPECT_LE(std::abs(est->params[k] - tru->params[k]),
+                kStereoSigmas * sigma(i))
+          << prefix << names[k];
+    }
+  }
+  const Eigen::Matrix<double, 6, 1> stereo_error = LeftTangentError(
+      stereo.rig.right_from_left, truth.stereo.right_from_left);
+  const int r0 = cov.IndexOf("right_from_left_rx");
+  ASSERT_GE(r0, 0);
+  for (int k = 0; k < 6; ++k) {
+    EXPECT_LE(std::abs(stereo_error(k)), kStereoSigmas * sigma(r0 + k)) << k;
+  }
+
+  // Axis offset: the observable mount (the truth has no y offset).
+  ASSERT_TRUE(r.axis.calibration.summary.usable);
+  const Rigid3d& mount = r.axis.calibration.servo_from_lidar;
+  const Eigen::Matrix<double, 6, 1> axis_error =
+      LeftTangentError(mount, truth.servo_from_lidar);
+  EXPECT_LE(RotationDeg(axis_error), kAxisRotationDeg);
+  EXPECT_LE(std::abs(axis_error(3)), kAxisOffsetM);
+  EXPECT_LE(std::abs(axis_error(5)), kAxisOffsetM);
+  ASSERT_EQ(r.axis.cloud.points.size(), r.axis.prior_cloud.points.size());
+
+  // Extrinsic.
+  ASSERT_TRUE(r.extrinsic.ok) << r.extrinsic.message;
+  const Eigen::Matrix<double, 6, 1> extrinsic_error = LeftTangentError(
+      r.extrinsic.result.left_from_cloud, truth.left_from_cloud);
+  EXPECT_LE(RotationDeg(extrinsic_error), kExtrinsicRotationDeg);
+  EXPECT_LE(extrinsic_error.tail<3>().norm(), kExtrinsicTranslationM);
+
+  // Colour and evaluation of the calibrated cloud.
+  ASSERT_TRUE(r.full.ok) << r.full.message;
+  EXPECT_LE(r.full.wrong_colour_share, kMaxWrongColourShare);
+  EXPECT_LE(r.full.rmse_m, kMaxRmseM);
+  EXPECT_GT(r.full.density_near_per_m2, 0.0);
+
+  // Paper mode: Horn on the eq. 2 cloud, run on the same image balls.
+  ASSERT_TRUE(r.paper_ran);
+  ASSERT_TRUE(r.paper.ok) << r.paper.failed_stage << ": " << r.paper.message;
+  const Eigen::Matrix<double, 6, 1> paper_error =
+      LeftTangentError(r.paper.left_from_cloud, truth.left_from_cloud);
+  EXPECT_LE(RotationDeg(paper_error), kPaperRotationDeg);
+  EXPECT_LE(paper_error.tail<3>().norm(), kPaperTranslationM);
+  EXPECT_GT(r.paper.rmse_m, r.full.rmse_m);
+  EXPECT_GT(r.paper.wrong_colour_share, r.full.wrong_colour_share);
+  EXPECT_EQ(r.paper_horn.left.detections.size(),
+            r.extrinsic.left.detections.size());
+
+  // The files of each stage.
+  for (const char* file :
+       {"stereo/stereo.yaml", "axis.yaml", "cloud.ply", "extrinsic.yaml",
+        "coloured.ply", "evaluation.yaml", "paper/extrinsic.yaml",
+        "paper/coloured.ply", "paper/evaluation.yaml"}) {
+    EXPECT_TRUE(fs::is_regular_file(fs::path(job.out) / file)) << file;
+  }
+  std::printf(
+      "chain on the small lab: %.1f s; extrinsic %.4f deg / %.2f mm, "
+      "RMSE %.2f mm, wrong colour %.2f %%; paper %.3f deg / %.1f mm, "
+      "RMSE %.2f mm\n",
+      r.total_s, RotationDeg(extrinsic_error),
+      1e3 * extrinsic_error.tail<3>().norm(), 1e3 * r.full.rmse_m,
+      100 * r.full.wrong_colour_share, RotationDeg(paper_error),
+      1e3 * paper_error.tail<3>().norm(), 1e3 * r.paper.rmse_m);
+}
+
+TEST_F(ChainTest, InMemoryChainWritesNothing) {
+  const std::string dataset = Simulate("small", 5, 12, 4);
+  const DatasetInputs inputs = LoadDatasetInputs(dataset);
+  const fs::path probe = *root_ / "probe";
+  fs::create_directories(probe);
+  const fs::path cwd = fs::current_path();
+  fs::current_path(probe);
+  ChainOptions o;
+  o.progress = false;
+  o.paper_mode_too = false;
+  const ChainResult r = RunChain(inputs, o);
+  fs::current_path(cwd);
+  EXPECT_EQ(r.status, 0) << r.message;
+  EXPECT_FALSE(r.paper_ran);
+  EXPECT_TRUE(fs::is_empty(probe));
+  EXPECT_FALSE(fs::exists(fs::path(dataset) / "stereo"));
+}
+
+}  // namespace
+}  // namespace mmcal
