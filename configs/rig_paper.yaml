@@ -5,9 +5,8 @@
 version: 1
 
 # MYNT EYE D1000-50/Color, 1280 x 720. The paper's own k1 = -0.4739,
-# k2 = 0.0894 fold back inside the image (docs/method.md, "The paper's
-# figures"), so both cameras carry the monotonic synthetic-truth lens given
-# there; the values are those of
+# k2 = 0.0894 fold back inside the image (docs/method.md), so both cameras
+# carry the monotonic lens given there; the values are those of
 # PaperStereoRig() (datasets/synthetic_boards.h). The right camera has the
 # paper's focal lengths and, as the paper gives none, the left's principal
 # point.

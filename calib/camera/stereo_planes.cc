@@ -954,6 +954,22 @@ bool Bicubic(const cv::Mat& image, double x, double y, double* value,
   return true;
 }
 
+// Normalised undistorted (x, y) -> pixel Jacobian of a camera at (x, y).
+Eigen::Matrix2d PixelPerNormalised(const CameraIntrinsics& camera, double x,
+                                   double y) {
+  constexpr double h = 1e-6;
+  double ax, ay, bx, by, cx, cy, dx, dy;
+  BrownConradyModel::Distort(camera.params.data(), x + h, y, &ax, &ay);
+  BrownConradyModel::Distort(camera.params.data(), x - h, y, &bx, &by);
+  BrownConradyModel::Distort(camera.params.data(), x, y + h, &cx, &cy);
+  BrownConradyModel::Distort(camera.params.data(), x, y - h, &dx, &dy);
+  Eigen::Matrix2d distortion;
+  distortion << (ax - bx) / (2 * h), (cx - dx) / (2 * h), (ay - by) / (2 * h),
+      (cy - dy) / (2 * h);
+  return Eigen::DiagonalMatrix<double, 2>(camera.fx(), camera.fy()) *
+         distortion;
+}
+
 // Pixel of a camera-frame point and its 2x3 Jacobian, Brown distortion
 // included (the distortion's 2x2 Jacobian by central differences).
 bool ProjectWithJacobian(const CameraIntrinsics& camera,
@@ -965,19 +981,9 @@ bool ProjectWithJacobian(const CameraIntrinsics& camera,
   BrownConradyModel::Distort(camera.params.data(), x, y, &xd, &yd);
   *uv = Eigen::Vector2d(camera.fx() * xd + camera.cx(),
                         camera.fy() * yd + camera.cy());
-  constexpr double h = 1e-6;
-  double ax, ay, bx, by, cx, cy, dx, dy;
-  BrownConradyModel::Distort(camera.params.data(), x + h, y, &ax, &ay);
-  BrownConradyModel::Distort(camera.params.data(), x - h, y, &bx, &by);
-  BrownConradyModel::Distort(camera.params.data(), x, y + h, &cx, &cy);
-  BrownConradyModel::Distort(camera.params.data(), x, y - h, &dx, &dy);
-  Eigen::Matrix2d distortion;
-  distortion << (ax - bx) / (2 * h), (cx - dx) / (2 * h), (ay - by) / (2 * h),
-      (cy - dy) / (2 * h);
   Eigen::Matrix<double, 2, 3> normalised;
   normalised << 1 / p.z(), 0, -x / p.z(), 0, 1 / p.z(), -y / p.z();
-  *jacobian = Eigen::DiagonalMatrix<double, 2>(camera.fx(), camera.fy()) *
-              distortion * normalised;
+  *jacobian = PixelPerNormalised(camera, x, y) * normalised;
   return true;
 }
 
@@ -996,22 +1002,6 @@ struct WallPixel {
   float left_ring_mean;           // mean of the 8 neighbours, grey
   Eigen::Matrix<double, 3, 2> ray_per_px;  // d ray / d (u, v)
 };
-
-// Normalised undistorted (x, y) -> pixel Jacobian of a camera at (x, y).
-Eigen::Matrix2d PixelPerNormalised(const CameraIntrinsics& camera, double x,
-                                   double y) {
-  constexpr double h = 1e-6;
-  double ax, ay, bx, by, cx, cy, dx, dy;
-  BrownConradyModel::Distort(camera.params.data(), x + h, y, &ax, &ay);
-  BrownConradyModel::Distort(camera.params.data(), x - h, y, &bx, &by);
-  BrownConradyModel::Distort(camera.params.data(), x, y + h, &cx, &cy);
-  BrownConradyModel::Distort(camera.params.data(), x, y - h, &dx, &dy);
-  Eigen::Matrix2d distortion;
-  distortion << (ax - bx) / (2 * h), (cx - dx) / (2 * h), (ay - by) / (2 * h),
-      (cy - dy) / (2 * h);
-  return Eigen::DiagonalMatrix<double, 2>(camera.fx(), camera.fy()) *
-         distortion;
-}
 
 }  // namespace
 

@@ -195,8 +195,7 @@ TEST_F(TargetFileTest, LoadsAprilGrid) {
 
 TEST_F(TargetFileTest, ShippedConfigsLoad) {
   const std::filesystem::path configs =
-      std::filesystem::path(__FILE__).parent_path().parent_path() / "configs" /
-      "targets";
+      std::filesystem::path(MMCAL_SOURCE_DIR) / "configs" / "targets";
   const TargetSpec chess =
       LoadTargetSpec((configs / "chessboard_9x6_40mm.yaml").string());
   EXPECT_EQ(chess.type, TargetType::kChessboard);

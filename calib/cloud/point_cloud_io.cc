@@ -115,6 +115,14 @@ bool PcdValueType(char type, int size, ValueType* t) {
   return false;
 }
 
+// The host value of type T whose bytes are b, as a double.
+template <typename T>
+double AsDouble(const char* b) {
+  T v;
+  std::memcpy(&v, b, sizeof(T));
+  return static_cast<double>(v);
+}
+
 // Reads one value of type t from p (file byte order `swap` relative to the
 // host) as a double.
 double ReadValue(const char* p, ValueType t, bool swap) {
@@ -123,56 +131,26 @@ double ReadValue(const char* p, ValueType t, bool swap) {
   std::memcpy(b, p, n);
   if (swap) std::reverse(b, b + n);
   switch (t) {
-    case ValueType::kInt8: {
-      int8_t v;
-      std::memcpy(&v, b, 1);
-      return v;
-    }
-    case ValueType::kUInt8: {
-      uint8_t v;
-      std::memcpy(&v, b, 1);
-      return v;
-    }
-    case ValueType::kInt16: {
-      int16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case ValueType::kUInt16: {
-      uint16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case ValueType::kInt32: {
-      int32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case ValueType::kUInt32: {
-      uint32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case ValueType::kInt64: {
-      int64_t v;
-      std::memcpy(&v, b, 8);
-      return static_cast<double>(v);
-    }
-    case ValueType::kUInt64: {
-      uint64_t v;
-      std::memcpy(&v, b, 8);
-      return static_cast<double>(v);
-    }
-    case ValueType::kFloat32: {
-      float v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case ValueType::kFloat64: {
-      double v;
-      std::memcpy(&v, b, 8);
-      return v;
-    }
+    case ValueType::kInt8:
+      return AsDouble<int8_t>(b);
+    case ValueType::kUInt8:
+      return AsDouble<uint8_t>(b);
+    case ValueType::kInt16:
+      return AsDouble<int16_t>(b);
+    case ValueType::kUInt16:
+      return AsDouble<uint16_t>(b);
+    case ValueType::kInt32:
+      return AsDouble<int32_t>(b);
+    case ValueType::kUInt32:
+      return AsDouble<uint32_t>(b);
+    case ValueType::kInt64:
+      return AsDouble<int64_t>(b);
+    case ValueType::kUInt64:
+      return AsDouble<uint64_t>(b);
+    case ValueType::kFloat32:
+      return AsDouble<float>(b);
+    case ValueType::kFloat64:
+      return AsDouble<double>(b);
   }
   return 0;
 }
