@@ -23,7 +23,7 @@ for i in $(seq 1 "$runs"); do
     start=$(date +%s.%N)
     "$bin" demo --out "$out" "$@" > "$out.log" 2> "$out.err" || { echo "$which run $i failed:"; tail -20 "$out.err"; exit 1; }
     end=$(date +%s.%N)
-    s=$(echo "$end - $start" | bc -l)
+    s=$(awk -v a="$start" -v b="$end" 'BEGIN {printf "%.3f", b - a}')
     printf "run %d %-3s %7.2f s\n" "$i" "$which" "$s"
     if [ "$which" = old ]; then old_s+=("$s"); else new_s+=("$s"); fi
     # The stereo table and the results table of the last run of each.
@@ -33,7 +33,7 @@ for i in $(seq 1 "$runs"); do
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 mo=$(median "${old_s[@]}"); mn=$(median "${new_s[@]}")
-printf "median old %.2f s, new %.2f s, ratio new/old %.3f\n" "$mo" "$mn" "$(echo "$mn / $mo" | bc -l)"
+printf "median old %.2f s, new %.2f s, ratio new/old %.3f\n" "$mo" "$mn" "$(awk -v a="$mn" -v b="$mo" 'BEGIN {print a / b}')"
 echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
 if diff -q "$scratch/old.table" "$scratch/new.table" > /dev/null; then
   echo "results tables: identical"

@@ -2,8 +2,10 @@
 // once, then the files the stage commands would write.
 #include "pipeline/chain.h"
 
+#include <chrono>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -23,8 +25,23 @@ namespace {
 
 namespace fs = std::filesystem;
 
-void Progress(const ChainOptions& o, const std::string& line) {
-  if (o.progress) std::cerr << "== " << line << "\n";
+// Starts stage `name`: closes the previous stage's wall time in
+// r->stage_times_s and prints the progress line.
+void Progress(const ChainOptions& o, const std::string& name, ChainResult* r) {
+  const SteadyTime now = Now();
+  if (!r->stage_times_s.empty()) {
+    r->stage_times_s.back().second =
+        std::chrono::duration<double>(now - r->stage_start).count();
+  }
+  r->stage_times_s.push_back({name, 0.0});
+  r->stage_start = now;
+  if (o.progress) std::cerr << "== " << name << "\n";
+}
+
+std::string Fixed1(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.1f", v);
+  return b;
 }
 
 void Fail(const std::string& stage, const std::string& message,
@@ -60,12 +77,21 @@ double WrongColourShare(const DatasetInputs& inputs, const StereoRig& rig,
 // and evaluates it against the dataset's reference. False, with the stage
 // and the reason in `figures`, when nothing could be coloured or the
 // registration failed.
+// The reference is prepared on first use into *reference and kept for the
+// next cloud.
 bool ColourAndEvaluate(const DatasetInputs& inputs, const LidarCloud& cloud,
                        const StereoRig& rig, const Rigid3d& left_from_cloud,
                        const ProjectionCovariance* covariance, bool paper_mode,
-                       const ChainOptions& o, ColourAndEvaluation* out,
-                       MethodFigures* figures) {
+                       const ChainOptions& o,
+                       std::unique_ptr<EvaluationReference>* reference,
+                       ColourAndEvaluation* out, MethodFigures* figures) {
   figures->left_from_cloud = left_from_cloud;
+  std::string why;
+  if (!CheckColorizeInputs(inputs.scene_left, rig.left, &why)) {
+    throw InputError(inputs.layout.scene_left_image, "image",
+                     "an image the calibrated left camera can colour from",
+                     why);
+  }
   ColorizeOptions colour = o.colour;
   if (paper_mode) {
     colour = ColorizeOptions::Paper();
@@ -93,17 +119,21 @@ bool ColourAndEvaluate(const DatasetInputs& inputs, const LidarCloud& cloud,
     figures->ok = true;
     return true;
   }
-  bool coloured_only = false;
   const std::vector<uint8_t> include = ColouredMask(
-      out->colour.cloud, "the coloured cloud", false, &coloured_only);
+      out->colour.cloud, "the coloured cloud", false, &out->coloured_only);
+  if (*reference == nullptr) {
+    *reference = std::make_unique<EvaluationReference>(
+        *inputs.reference, o.evaluation.reference_voxel_m);
+  }
   out->evaluation = RegisterAndEvaluate(
-      out->colour.cloud, *inputs.reference, Rigid3d(), o.icp, o.evaluation,
-      TruthColourFn(), coloured_only ? &include : nullptr);
+      out->colour.cloud, reference->get(), Rigid3d(), o.icp, o.evaluation,
+      TruthColourFn(), out->coloured_only ? &include : nullptr);
   const CloudEvaluation& ev = *out->evaluation;
   if (o.reports && ev.usable) {
-    PrintEvaluation(ev, o.evaluation,
-                    {paper_mode ? "the paper-mode cloud" : "the coloured cloud",
-                     inputs.layout.reference_cloud_file, "", coloured_only});
+    PrintEvaluation(
+        ev, o.evaluation,
+        {paper_mode ? "the paper-mode cloud" : "the coloured cloud",
+         inputs.layout.reference_cloud_file, "", out->coloured_only});
   }
   if (!ev.scale.ok)
     RequireSameScale(ev.scale, inputs.layout.reference_cloud_file);
@@ -136,7 +166,7 @@ bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
   images.right_source = (fs::path(d.dir) / kDatasetBoardsRightDir).string();
   images.left = inputs.board_left_images;
   images.right = inputs.board_right_images;
-  Progress(o, "stereo calibration");
+  Progress(o, "stereo calibration", r);
   r->stereo = CalibrateStereoFromImages(images, o.stereo_config,
                                         o.stereo_solver, o.progress);
   const StereoCalibrationResult& stereo = r->stereo.calibration;
@@ -147,7 +177,7 @@ bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
     Fail("stereo", r->stereo.calibration.summary.message, r);
     return false;
   }
-  Progress(o, "axis-offset calibration");
+  Progress(o, "axis-offset calibration", r);
   r->axis = RunAxisStage(inputs.sweep, d.sweep_file, o.axis);
   if (o.reports) std::cout << FormatAxisReport(r->axis.calibration);
   if (!r->axis.calibration.summary.usable) {
@@ -160,6 +190,7 @@ bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
 // Stage 3 and 4-5: the image balls (once), the extrinsic, then the
 // calibrated cloud coloured and evaluated.
 bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
+                           std::unique_ptr<EvaluationReference>* reference,
                            ChainResult* r) {
   const StereoRig& rig = r->stereo.calibration.rig;
   const Dataset& d = inputs.layout;
@@ -167,7 +198,7 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
                          inputs.scene_right, d.scene_right_image, rig,
                          "the stereo calibration");
   const ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
-  Progress(o, "lidar-camera extrinsic");
+  Progress(o, "lidar-camera extrinsic", r);
   r->image_balls =
       DetectImageBalls(inputs.scene_left, inputs.scene_right, rig, pipeline);
   r->extrinsic =
@@ -184,7 +215,7 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
     Fail("extrinsic", r->extrinsic.stage + ": " + r->extrinsic.message, r);
     return false;
   }
-  Progress(o, "colour and evaluate");
+  Progress(o, "colour and evaluate", r);
   std::string note;
   const std::optional<ProjectionCovariance> covariance =
       ColourCovariance(r->extrinsic.result.summary.covariance, "the extrinsic",
@@ -194,7 +225,7 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
   if (!ColourAndEvaluate(inputs, r->axis.cloud, rig,
                          r->extrinsic.result.left_from_cloud,
                          covariance ? &*covariance : nullptr, false, o,
-                         &r->full_output, &r->full)) {
+                         reference, &r->full_output, &r->full)) {
     Fail(r->full.failed_stage, r->full.message, r);
     return false;
   }
@@ -204,8 +235,9 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
 // The paper's method on the same data: the eq. 2 cloud's balls matched to
 // the image balls found above, Horn, paper-mode colouring.
 void RunPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
+                  std::unique_ptr<EvaluationReference>* reference,
                   ChainResult* r) {
-  Progress(o, "paper mode: balls in the eq. 2 cloud, Horn");
+  Progress(o, "paper mode: balls in the eq. 2 cloud, Horn", r);
   r->paper_ran = true;
   ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
   pipeline.matching = o.paper_matching;
@@ -214,13 +246,19 @@ void RunPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
   CloudPointsAndSigmas(r->axis.prior_cloud, &points, &sigmas);
   r->paper_horn =
       MatchAndAlign(points, sigmas, r->image_balls, &inputs.tape, pipeline);
+  if (o.progress) {
+    std::cerr << "paper mode: " << r->paper_horn.lidar.spheres.size()
+              << " balls (" << r->paper_horn.lidar.num_candidates
+              << " candidates) in the eq. 2 cloud in "
+              << Fixed1(r->paper_horn.lidar_time_s) << " s\n";
+  }
   if (!r->paper_horn.ok) {
     r->paper.failed_stage = "extrinsic (" + r->paper_horn.stage + ")";
     r->paper.message = r->paper_horn.message;
     return;
   }
   ColourAndEvaluate(inputs, r->axis.prior_cloud, r->stereo.calibration.rig,
-                    r->paper_horn.stages.horn, nullptr, true, o,
+                    r->paper_horn.stages.horn, nullptr, true, o, reference,
                     &r->paper_output, &r->paper);
 }
 
@@ -253,10 +291,14 @@ ChainResult RunChain(const DatasetInputs& inputs, const ChainOptions& options) {
   ChainResult r;
   r.options = o;
   if (RunStereoAndAxis(inputs, o, &r)) {
-    RunExtrinsicAndColour(inputs, o, &r);
+    std::unique_ptr<EvaluationReference> reference;  // prepared once
+    RunExtrinsicAndColour(inputs, o, &reference, &r);
     // Paper mode needs only the stereo pair, the eq. 2 cloud and the image
     // balls: it runs whether or not the full extrinsic succeeded.
-    if (o.paper_mode_too) RunPaperMode(inputs, o, &r);
+    if (o.paper_mode_too) RunPaperMode(inputs, o, &reference, &r);
+  }
+  if (!r.stage_times_s.empty()) {
+    r.stage_times_s.back().second = SecondsSince(r.stage_start);
   }
   r.total_s = SecondsSince(start);
   return r;
@@ -294,12 +336,11 @@ std::string WriteChainOutputs(const ChainResult& r, const DatasetInputs& inputs,
     WriteColouredCloud(coloured, c.colour);
     written << ", " << (sub / "coloured.ply").string();
     if (c.evaluation && c.evaluation->usable) {
-      bool coloured_only = c.colour.cloud.FindScalar("flag") != nullptr;
       WriteFileAtomically(
           (dir / sub / "evaluation.yaml").string(),
           EvaluationYaml(*c.evaluation, r.options.evaluation,
                          {coloured, inputs.layout.reference_cloud_file, "",
-                          coloured_only}));
+                          c.coloured_only}));
       written << ", " << (sub / "evaluation.yaml").string();
     }
   };
@@ -353,6 +394,13 @@ int RunCalibrateJob(const CalibrateJobOptions& options, ChainResult* result,
     ChainResult r = RunChain(inputs, chain);
     const std::string written = WriteChainOutputs(r, inputs, options.out);
     std::cout << "\n" << written << "\n";
+    if (options.progress) {
+      std::cerr << "stage times:";
+      for (const auto& [name, seconds] : r.stage_times_s) {
+        std::cerr << " " << name << " " << Fixed1(seconds) << " s;";
+      }
+      std::cerr << " total " << Fixed1(r.total_s) << " s\n";
+    }
     if (r.status != 0) {
       std::cerr << "mmcal: calibration failed at the " << r.failed_stage
                 << " stage: " << r.message << "\n";

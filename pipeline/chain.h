@@ -31,10 +31,13 @@
 #include <cmath>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "calib/cloud/cloud_evaluation.h"
 #include "calib/cloud/registration.h"
 #include "calib/core/rigid.h"
+#include "calib/core/stats.h"
 #include "pipeline/colour_stage.h"
 #include "pipeline/dataset_inputs.h"
 #include "pipeline/extrinsic_stage.h"
@@ -82,6 +85,7 @@ struct MethodFigures {
 struct ColourAndEvaluation {
   ColourStage colour;
   std::optional<CloudEvaluation> evaluation;  // when there is a reference
+  bool coloured_only = false;  // evaluated on the coloured points only
 };
 
 struct ChainResult {
@@ -101,7 +105,10 @@ struct ChainResult {
   ColourAndEvaluation paper_output;
   MethodFigures paper;
   double total_s = 0.0;
-  ChainOptions options;  // as resolved for the run
+  // Wall seconds of each stage, in order (the progress lines' names).
+  std::vector<std::pair<std::string, double>> stage_times_s;
+  SteadyTime stage_start;  // of the last stage (RunChain's bookkeeping)
+  ChainOptions options;    // as resolved for the run
 };
 
 // Runs the chain on loaded inputs. Writes nothing; prints only progress

@@ -153,7 +153,8 @@ std::vector<std::pair<std::string, std::string>> ExtrinsicFiles(
   const Rigid3d right_from_cloud =
       rig.right_from_left * r.result.left_from_cloud;
   std::vector<std::pair<std::string, std::string>> files = {
-      {out, ExtrinsicCalibrationYaml(r.result, r.stages, inputs)},
+      {out, ExtrinsicCalibrationYaml(r.result, r.stages, inputs, r,
+                                     ExtrinsicMeasured::kBallsAndWalls)},
       {(fs::path(overlay_dir) / "left.png").string(),
        OverlayPng(left, rig.left, r.left, r.result.left_from_cloud,
                   r.problem.balls)},
@@ -161,9 +162,9 @@ std::vector<std::pair<std::string, std::string>> ExtrinsicFiles(
        OverlayPng(right, rig.right, r.right, right_from_cloud,
                   r.problem.balls)}};
   if (!horn_out.empty()) {
-    files.push_back(
-        {horn_out, ExtrinsicCalibrationYaml(HornOnlyResult(r.stages.horn),
-                                            r.stages, inputs)});
+    files.push_back({horn_out, ExtrinsicCalibrationYaml(
+                                   HornOnlyResult(r.stages.horn), r.stages,
+                                   inputs, r, ExtrinsicMeasured::kBalls)});
   }
   return files;
 }

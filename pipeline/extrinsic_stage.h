@@ -51,9 +51,10 @@ ExtrinsicCalibrationResult HornOnlyResult(const Rigid3d& horn_left_from_cloud);
 // The per-ball table and the stages' times, as printed.
 std::string FormatPipeline(const ExtrinsicPipelineResult& r);
 
-// extrinsic.yaml (and, when horn_out is set, Horn's extrinsic) and the two
-// overlay PNGs, rendered in full: (path, bytes) pairs for
-// WriteFilesAtomically.
+// extrinsic.yaml (and, when horn_out is set, Horn's extrinsic), each with
+// the `measurements` it was computed from (the walls and balls; the balls
+// for Horn's), and the two overlay PNGs, rendered in full: (path, bytes)
+// pairs for WriteFilesAtomically.
 std::vector<std::pair<std::string, std::string>> ExtrinsicFiles(
     const ExtrinsicPipelineResult& r, const cv::Mat& left, const cv::Mat& right,
     const StereoRig& rig, const ExtrinsicInputs& inputs, const std::string& out,

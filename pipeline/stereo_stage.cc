@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <mutex>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
@@ -15,6 +16,7 @@
 #include "calib/core/atomic_file.h"
 #include "calib/core/file_list.h"
 #include "calib/core/input_error.h"
+#include "calib/core/parallel.h"
 #include "solvers/stereo_report.h"
 
 namespace mmcal {
@@ -102,23 +104,34 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
   // cameras together (calib/camera/camera_io.h), so a right camera of
   // another size is refused here, before the detection and the solve.
   cv::Size image_size;
-  int seen_left = 0, seen_right = 0;
+  std::mutex progress_mutex;
+  int done = 0;
   const std::string first_left = n > 0 ? images.left.front() : "";
-  for (size_t i = 0; i < n; ++i) {
+  // Pair i's two images, read and searched; pair 0 first (its left image
+  // sets the size every other image must have), then the rest on the
+  // solver's threads (the detector keeps one AprilTag detector a thread).
+  auto detect_pair = [&](int i) {
     StereoView& view = stage.views[i];
     view.name = std::filesystem::path(images.left[i]).filename().string();
     for (int side = 0; side < 2; ++side) {
       const std::string& path = side ? images.right[i] : images.left[i];
       const cv::Mat image = ReadBoardImage(path, side, first_left, &image_size);
-      CornerObservations corners = DetectTarget(images.target, image);
-      (side ? seen_right : seen_left) += !corners.empty();
-      (side ? view.right : view.left) = std::move(corners);
+      (side ? view.right : view.left) = DetectTarget(images.target, image);
     }
     if (progress) {
-      std::cerr << "detecting [" << i + 1 << "/" << n << "] " << view.name
+      const std::lock_guard<std::mutex> lock(progress_mutex);
+      std::cerr << "detecting [" << ++done << "/" << n << "] " << view.name
                 << ": left " << view.left.size() << " corners, right "
                 << view.right.size() << " corners\n";
     }
+  };
+  if (n > 0) detect_pair(0);
+  ParallelFor(static_cast<int>(n) - 1, ResolveThreadCount(solver.num_threads),
+              [&](int i) { detect_pair(i + 1); });
+  int seen_left = 0, seen_right = 0;
+  for (const StereoView& view : stage.views) {
+    seen_left += !view.left.empty();
+    seen_right += !view.right.empty();
   }
   if (seen_left == 0 && seen_right == 0) {
     const TargetSpec& target = images.target;

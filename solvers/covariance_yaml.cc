@@ -63,6 +63,12 @@ CovarianceReport ReadCovarianceReport(const YAML::Node& node,
   CovarianceReport report;
   try {
     report.ok = require("ok").as<bool>();
+    // A report that says it is not ok may stop there (a tool that computed
+    // no covariance writes `ok: false` and why): nothing else is read.
+    if (!report.ok && !node["names"]) {
+      if (node["message"]) report.message = node["message"].as<std::string>();
+      return report;
+    }
     report.message = require("message").as<std::string>();
     report.variance_factor = require(variance_factor_key).as<double>();
   } catch (const YAML::Exception&) {

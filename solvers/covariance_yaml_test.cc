@@ -57,5 +57,22 @@ TEST(CovarianceYaml, BadBlocksNameTheField) {
       InputError);
 }
 
+// A block that says it is not ok may give only that and why; `ok: true`
+// still needs every key.
+TEST(CovarianceYaml, NotOkBlockNeedsNoOtherKeys) {
+  const CovarianceReport only_ok = ReadCovarianceReport(
+      YAML::Load("{ok: false}"), "x.yaml", "uncertainty", "variance_factor");
+  EXPECT_FALSE(only_ok.ok);
+  EXPECT_TRUE(only_ok.names.empty());
+  const CovarianceReport with_message =
+      ReadCovarianceReport(YAML::Load("{ok: false, message: not computed}"),
+                           "x.yaml", "uncertainty", "variance_factor");
+  EXPECT_FALSE(with_message.ok);
+  EXPECT_EQ(with_message.message, "not computed");
+  EXPECT_THROW(ReadCovarianceReport(YAML::Load("{ok: true, message: ok}"),
+                                    "x.yaml", "uncertainty", "variance_factor"),
+               InputError);
+}
+
 }  // namespace
 }  // namespace mmcal

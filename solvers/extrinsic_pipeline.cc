@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <sstream>
 
@@ -264,6 +265,39 @@ bool TakeImageBalls(const ImageBalls& image, ExtrinsicPipelineResult* out,
   return false;
 }
 
+// A cloud built with the servo angles' sign flipped is the mirror image of
+// the true one: Rservo(-beta) = M Rservo(beta) M with M = diag(1, 1, -1),
+// and M leaves the scan plane's points (z = 0) alone, so the cloud becomes
+// (x, y, -z) (docs/dataset-format.md, "servo"; exactly so for
+// servo_from_lidar = identity, to the mount's millimetres otherwise). Its
+// balls' pairwise distances still match the camera's but no rotation
+// aligns the sets. When the plain matching fails, the mirrored lidar set is
+// tried; if it matches, that is the diagnosis. A coplanar ball layout is its
+// own mirror image up to a rotation and cannot tell (the mirrored set then
+// fails like the plain one).
+std::string MirrorDiagnosis(const SphereCentreSet& lidar,
+                            const SphereCentreSet& camera,
+                            const ExtrinsicPipelineOptions& options,
+                            const BallTape* tape) {
+  SphereCentreSet mirrored = lidar;
+  for (Eigen::Vector3d& c : mirrored.centres) c.z() = -c.z();
+  const SphereMatchingResult m =
+      MatchSpheres(mirrored, camera, options.matching, tape);
+  if (!m.ok || !m.horn.ok) return "";
+  char rms[32];
+  std::snprintf(rms, sizeof(rms), "%.1f", 1e3 * m.horn.rms);
+  return std::string(
+             ". They do match as a mirror image (the cloud's z negated, Horn "
+             "RMS ") +
+         rms +
+         " mm): the sweep's servo angles have the wrong sign. Record the "
+         "servo angle (servo_counts_*, servo_angle_*_rad of every scan) with "
+         "the opposite sign, so that a positive angle turns the scanner as "
+         "docs/dataset-format.md, \"servo\" defines (Z = r cos(alpha) "
+         "sin(beta)), then calibrate the axis offset again: its tilt_x and "
+         "offset_z are flipped too";
+}
+
 // Step 3: lidar balls against camera balls by their pairwise distances,
 // and Horn's closed form on the pairs. False (and `out` failed) when they
 // cannot be matched or aligned.
@@ -285,7 +319,8 @@ bool MatchBallSets(const std::vector<CameraBall>& camera, const BallTape* tape,
          "the " + std::to_string(lidar_set.centres.size()) +
              " lidar balls and the " +
              std::to_string(camera_set.centres.size()) +
-             " camera balls could not be matched: " + out->matching.message,
+             " camera balls could not be matched: " + out->matching.message +
+             MirrorDiagnosis(lidar_set, camera_set, options, tape),
          out);
     return false;
   }

@@ -4,11 +4,13 @@
 #include <cstdio>
 #include <sstream>
 
+#include <glog/logging.h>
 #include <yaml-cpp/yaml.h>
 
 #include "calib/core/input_error.h"
 #include "calib/io/yaml_util.h"
 #include "solvers/covariance_yaml.h"
+#include "solvers/extrinsic_pipeline.h"
 #include "solvers/solve_summary.h"
 
 namespace mmcal {
@@ -27,11 +29,167 @@ void EmitRigid(YAML::Emitter& out, const Rigid3d& b_from_a) {
            PoseKeys{/*quaternion=*/true, /*rotation_matrix=*/true});
 }
 
-}  // namespace
+constexpr const char* kPlaneTangent =
+    "tangent_covariance: covariance of (a1, a2, s): the normal's angles about "
+    "tangent_1 and tangent_2 (rad) and the plane's offset along the normal "
+    "at the centroid (m)";
 
-std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
-                                     const ExtrinsicStages& stages,
-                                     const ExtrinsicInputs& inputs) {
+void EmitVector2(YAML::Emitter& out, const Eigen::Vector2d& v) {
+  out << YAML::Flow << YAML::BeginSeq << v.x() << v.y() << YAML::EndSeq;
+}
+
+// Three rows, like a pose's rotation_matrix.
+void EmitMatrix3(YAML::Emitter& out, const Eigen::Matrix3d& m) {
+  out << YAML::BeginSeq;
+  for (int i = 0; i < 3; ++i) EmitVector(out, m.row(i).transpose());
+  out << YAML::EndSeq;
+}
+
+// A plane fit's centroid, tangent basis, covariance and inliers; `frame`
+// ("cloud", "left") names the frame its vectors are in (PlaneMeasurement
+// says "left" for either).
+void EmitPlaneFit(YAML::Emitter& out, const PlaneMeasurement& fit,
+                  const std::string& frame) {
+  out << YAML::Key << "centroid_in_" + frame + "_m" << YAML::Value;
+  EmitVector(out, fit.centroid_in_left);
+  out << YAML::Key << "tangent_1_in_" + frame << YAML::Value;
+  EmitVector(out, fit.tangent_1);
+  out << YAML::Key << "tangent_2_in_" + frame << YAML::Value;
+  EmitVector(out, fit.tangent_2);
+  out << YAML::Key << "tangent_covariance" << YAML::Value;
+  EmitMatrix3(out, fit.covariance);
+  out << YAML::Key << "num_inliers" << YAML::Value << fit.num_inliers;
+}
+
+// Each problem wall as the solve used it (the lidar's refit, or the
+// segmentation's plane when the refit failed) and the refit's statistics.
+void EmitLidarWalls(YAML::Emitter& out, const ExtrinsicPipelineResult& r) {
+  CHECK_EQ(r.lidar_walls.size(), r.problem.walls.size());
+  out << YAML::Key << "lidar_walls" << YAML::Value << YAML::BeginSeq;
+  for (size_t w = 0; w < r.problem.walls.size(); ++w) {
+    const ExtrinsicWall& wall = r.problem.walls[w];
+    const PlaneMeasurement& refit = r.lidar_walls[w];
+    out << YAML::BeginMap;
+    out << YAML::Key << "wall" << YAML::Value << static_cast<int>(w);
+    out << YAML::Key << "ok" << YAML::Value << refit.ok;
+    out << YAML::Key << "message" << YAML::Value
+        << (refit.ok ? std::string("ok") : refit.message);
+    out << YAML::Key << "normal_in_cloud" << YAML::Value;
+    EmitVector(out, wall.normal_in_cloud);
+    out << YAML::Key << "offset_m" << YAML::Value << wall.offset_m;
+    if (refit.ok) {
+      EmitPlaneFit(out, refit, "cloud");
+      out << YAML::Key << "rms_m" << YAML::Value << refit.rms_m;
+    }
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+}
+
+// Each problem wall as stereo measured it (without the pipeline's
+// camera_plane_variance_factor) and, when it became a plane
+// correspondence, the covariance the solve weighed that with.
+void EmitCameraWalls(YAML::Emitter& out, const ExtrinsicPipelineResult& r) {
+  out << YAML::Key << "camera_walls" << YAML::Value << YAML::BeginSeq;
+  for (size_t w = 0; w < r.camera_planes.size(); ++w) {
+    const PlaneMeasurement& m = r.camera_planes[w];
+    out << YAML::BeginMap;
+    out << YAML::Key << "wall" << YAML::Value << static_cast<int>(w);
+    out << YAML::Key << "ok" << YAML::Value << m.ok;
+    out << YAML::Key << "message" << YAML::Value << m.message;
+    if (m.ok) {
+      out << YAML::Key << "normal_in_left" << YAML::Value;
+      EmitVector(out, m.normal_in_left);
+      out << YAML::Key << "offset_m" << YAML::Value << m.offset_m;
+      EmitPlaneFit(out, m, "left");
+      // A photometric plane's points lie on it: its residual is the
+      // images'.
+      if (m.method == PlaneMethod::kPhotometric) {
+        out << YAML::Key << "method" << YAML::Value << "photometric";
+        out << YAML::Key << "photometric_rms_grey" << YAML::Value
+            << m.photometric_rms;
+      } else {
+        out << YAML::Key << "method" << YAML::Value << "stereo_points";
+        out << YAML::Key << "rms_m" << YAML::Value << m.rms_m;
+      }
+    }
+    for (const ExtrinsicCameraPlane& cp : r.problem.camera_planes) {
+      if (cp.wall != static_cast<int>(w)) continue;
+      out << YAML::Key << "correspondence_covariance" << YAML::Value;
+      EmitMatrix3(out, cp.covariance);
+    }
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+}
+
+// Each problem ball: the lidar's centre, the image centres, Horn's residual
+// and, when `result` has them, the estimated centre.
+void EmitBalls(YAML::Emitter& out, const ExtrinsicPipelineResult& r,
+               const ExtrinsicCalibrationResult& result) {
+  const std::vector<ExtrinsicBall>& balls = r.problem.balls;
+  CHECK_EQ(r.sources.size(), balls.size());
+  // One pair a ball, in order (BuildProblemBalls).
+  const bool paired = r.matching.pairs.size() == balls.size();
+  const bool estimated = result.balls_in_cloud.size() == balls.size();
+  out << YAML::Key << "balls" << YAML::Value << YAML::BeginSeq;
+  for (size_t j = 0; j < balls.size(); ++j) {
+    const ExtrinsicBall& ball = balls[j];
+    out << YAML::BeginMap;
+    out << YAML::Key << "index" << YAML::Value << static_cast<int>(j);
+    out << YAML::Key << "name" << YAML::Value << ball.name;
+    out << YAML::Key << "ball_id" << YAML::Value << r.sources[j].ball_id;
+    out << YAML::Key << "centre_in_cloud_m" << YAML::Value;
+    EmitVector(out, ball.centre_in_cloud);
+    out << YAML::Key << "covariance_m2" << YAML::Value;
+    EmitMatrix3(out, ball.centre_covariance_m2);
+    out << YAML::Key << "num_lidar_points" << YAML::Value
+        << static_cast<int>(ball.points_in_cloud.size());
+    if (ball.centre_left_px) {
+      out << YAML::Key << "centre_left_px" << YAML::Value;
+      EmitVector2(out, *ball.centre_left_px);
+      out << YAML::Key << "centre_left_sigma_px" << YAML::Value
+          << ball.centre_left_sigma_px;
+    }
+    if (ball.centre_right_px) {
+      out << YAML::Key << "centre_right_px" << YAML::Value;
+      EmitVector2(out, *ball.centre_right_px);
+      out << YAML::Key << "centre_right_sigma_px" << YAML::Value
+          << ball.centre_right_sigma_px;
+    }
+    if (paired) {
+      out << YAML::Key << "horn_residual_m" << YAML::Value
+          << r.matching.pairs[j].residual;
+    }
+    if (estimated) {
+      out << YAML::Key << "estimated_centre_in_cloud_m" << YAML::Value;
+      EmitVector(out, result.balls_in_cloud[j]);
+    }
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+}
+
+// What `result` was computed from (docs/formats.md, "extrinsic.yaml").
+void EmitMeasurements(YAML::Emitter& out, const ExtrinsicPipelineResult& r,
+                      const ExtrinsicCalibrationResult& result,
+                      ExtrinsicMeasured what) {
+  out << YAML::Key << "measurements" << YAML::Value << YAML::BeginMap;
+  if (what == ExtrinsicMeasured::kBallsAndWalls) {
+    out << YAML::Key << "plane_tangent" << YAML::Value << kPlaneTangent;
+    EmitLidarWalls(out, r);
+    EmitCameraWalls(out, r);
+  }
+  EmitBalls(out, r, result);
+  out << YAML::EndMap;
+}
+
+// The file; the measurements block when `measured` is set.
+std::string ExtrinsicYaml(const ExtrinsicCalibrationResult& result,
+                          const ExtrinsicStages& stages,
+                          const ExtrinsicInputs& inputs,
+                          const ExtrinsicPipelineResult* measured,
+                          ExtrinsicMeasured what) {
   const ExtrinsicCalibrationSummary& s = result.summary;
   YAML::Emitter out;
   out.SetDoublePrecision(17);
@@ -100,8 +258,26 @@ std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
   out << YAML::Key << "stereo" << YAML::Value << inputs.stereo;
   out << YAML::Key << "axis" << YAML::Value << inputs.axis;
   out << YAML::EndMap;
+  if (measured != nullptr) EmitMeasurements(out, *measured, result, what);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
+}
+
+}  // namespace
+
+std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
+                                     const ExtrinsicStages& stages,
+                                     const ExtrinsicInputs& inputs) {
+  return ExtrinsicYaml(result, stages, inputs, nullptr,
+                       ExtrinsicMeasured::kBallsAndWalls);
+}
+
+std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
+                                     const ExtrinsicStages& stages,
+                                     const ExtrinsicInputs& inputs,
+                                     const ExtrinsicPipelineResult& measured,
+                                     ExtrinsicMeasured what) {
+  return ExtrinsicYaml(result, stages, inputs, &measured, what);
 }
 
 ExtrinsicFile ReadExtrinsicYaml(const std::string& path) {

@@ -5,8 +5,11 @@
 // R_PL, T_PL) as a rotation vector, a quaternion, a rotation matrix and a
 // translation; the ball centres in the cloud frame; the uncertainty block
 // (solvers/covariance_yaml.h); the solve (residual RMS per kind, every tape
-// residual, which ball rests on which wall); and the inputs' names. The
-// colouriser and the evaluation read it back with ReadExtrinsicYaml.
+// residual, which ball rests on which wall); the inputs' names; and, when
+// written from a pipeline run, what the estimate was computed from (the
+// `measurements` block: the lidar's and the cameras' wall planes and every
+// ball's lidar centre and image centres). The colouriser and the evaluation
+// read it back with ReadExtrinsicYaml.
 #pragma once
 
 #include <string>
@@ -35,9 +38,28 @@ struct ExtrinsicStages {
   bool balls_only_valid = false;
 };
 
+struct ExtrinsicPipelineResult;  // solvers/extrinsic_pipeline.h
+
+// The file without a `measurements` block (a result known only by itself).
 std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
                                      const ExtrinsicStages& stages,
                                      const ExtrinsicInputs& inputs);
+
+// What of a pipeline run an estimate was computed from.
+enum class ExtrinsicMeasured {
+  kBallsAndWalls,  // the full solve: every problem ball and wall
+  kBalls,          // Horn's closed form: the balls it aligned, no walls
+};
+
+// The file with the `measurements` block of `measured`, the pipeline run
+// that `result` comes from: measured.result itself (kBallsAndWalls), or
+// Horn's closed form of the same run (HornOnlyResult, kBalls). Each ball's
+// estimated centre is written when `result` has one per problem ball.
+std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
+                                     const ExtrinsicStages& stages,
+                                     const ExtrinsicInputs& inputs,
+                                     const ExtrinsicPipelineResult& measured,
+                                     ExtrinsicMeasured what);
 
 // What the later stages need back.
 struct ExtrinsicFile {

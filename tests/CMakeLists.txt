@@ -64,6 +64,11 @@ mmcal_add_test(cli_extrinsic_test SOURCES cli_extrinsic_test.cc
 target_compile_definitions(cli_extrinsic_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_extrinsic_test mmcal)
 
+# extrinsic.yaml's `measurements` block against the pipeline run it records
+# (the lab, 1 scan a stop), and the file still read by ReadExtrinsicYaml.
+mmcal_add_test(extrinsic_file_test SOURCES extrinsic_file_test.cc
+  LIBS mmcal_pipeline LABEL system)
+
 # `mmcal colorize` and `mmcal evaluate` on bad input and one good run each:
 # a message naming the file and the field, nothing written.
 mmcal_add_test(cli_colour_test SOURCES cli_colour_test.cc

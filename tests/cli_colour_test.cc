@@ -31,6 +31,7 @@
 #include "calib/cloud/point_cloud_io.h"
 #include "calib/core/rigid.h"
 #include "solvers/extrinsic_report.h"
+#include "solvers/stereo_report.h"
 #include "tests/cli_support.h"
 
 namespace mmcal {
@@ -336,6 +337,51 @@ TEST_F(ColourCli, ColorizeGoodRun) {
       << num_coloured << " of " << num_visible << " visible\n"
       << r.output;
   EXPECT_GT(num_checked, num_coloured / 2);
+}
+
+// An mmcal stereo.yaml whose uncertainty block says only `ok: false` (a tool
+// that computed no covariance): colorize accepts it, as calibrate-extrinsic
+// does, and takes each point's sigma from the extrinsic's covariance alone.
+TEST_F(ColourCli, ColorizeStereoFileWithOnlyANotOkUncertainty) {
+  StereoCalibrationResult stereo;
+  stereo.rig = SmallRig();
+  stereo.summary.usable = true;
+  std::string text = StereoCalibrationYaml(stereo, {});
+  const size_t at = text.find("uncertainty:");
+  const size_t end = text.find("\nsolve:", at);
+  ASSERT_NE(at, std::string::npos);
+  ASSERT_NE(end, std::string::npos);
+  text.replace(at, end - at, "uncertainty:\n  ok: false");
+  stereo_ = (root_ / "stereo.yaml").string();
+  WriteBytes(stereo_, text);
+  ExtrinsicCalibrationResult extrinsic;
+  extrinsic.left_from_cloud = LeftFromCloud();
+  extrinsic.summary.usable = true;
+  CovarianceReport& cov = extrinsic.summary.covariance;
+  cov.ok = true;
+  cov.message = "ok";
+  for (const char* n : {"rx", "ry", "rz", "tx", "ty", "tz"}) {
+    cov.names.push_back(std::string("left_from_cloud_") + n);
+    cov.units.push_back(n[0] == 'r' ? "rad" : "m");
+  }
+  cov.values = Eigen::VectorXd::Zero(6);
+  cov.covariance = 1e-8 * Eigen::MatrixXd::Identity(6, 6);
+  const std::string with_covariance = (root_ / "extrinsic_cov.yaml").string();
+  std::ofstream(with_covariance) << ExtrinsicCalibrationYaml(extrinsic, {}, {});
+  const RunResult r = Colorize(cloud_, image_, with_covariance);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Contains(r.output, "sigma from left_from_cloud only"))
+      << r.output;
+  const PointCloud coloured = ReadPointCloud(out_);
+  const ScalarField* flag = coloured.FindScalar("flag");
+  const ScalarField* sigma = coloured.FindScalar("sigma");
+  ASSERT_NE(flag, nullptr);
+  ASSERT_NE(sigma, nullptr);
+  size_t with_sigma = 0;
+  for (size_t i = 0; i < coloured.size(); ++i) {
+    if (flag->u8[i] == 0) with_sigma += std::isfinite(sigma->f32[i]) ? 1 : 0;
+  }
+  EXPECT_GT(with_sigma, 0u);
 }
 
 // ---- evaluate ----

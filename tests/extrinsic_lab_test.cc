@@ -49,6 +49,7 @@ constexpr int kScansPerStop = 4;
 struct Lab {
   fs::path dir;
   DatasetTruth truth;
+  Sweep sweep;
   LidarCloud cloud;
   cv::Mat left, right;
   BallTape tape;
@@ -73,7 +74,8 @@ Lab* MakeLab(uint64_t seed) {
     SimulateDataset(o);
     const Dataset dataset = ReadDatasetLayout(o.out_dir);
     l->truth = ReadTruth(dataset.truth_file);
-    const Sweep sweep = ReadSweep(dataset.sweep_file);
+    l->sweep = ReadSweep(dataset.sweep_file);
+    const Sweep& sweep = l->sweep;
     const AxisCalibrationResult axis =
         CalibrateAxisFromSweep(sweep, CloudOptions(), AxisCalibrationConfig(),
                                AxisCalibrationOptions());
@@ -99,10 +101,10 @@ const Lab& TheLab() {
   return *lab;
 }
 
-ExtrinsicPipelineResult RunLab(const Lab& lab) {
+ExtrinsicPipelineResult RunOnCloud(const Lab& lab, const LidarCloud& cloud) {
   std::vector<Eigen::Vector3d> points;
   std::vector<double> sigmas;
-  for (const CloudPoint& p : lab.cloud.points) {
+  for (const CloudPoint& p : cloud.points) {
     points.push_back(p.p_in_cloud);
     sigmas.push_back(p.range_sigma_m);
   }
@@ -110,6 +112,10 @@ ExtrinsicPipelineResult RunLab(const Lab& lab) {
       ExtrinsicPipelineOptions::PingPongBalls(lab.truth.ball_radius_m);
   return RunExtrinsicPipeline(points, sigmas, lab.left, lab.right,
                               lab.truth.rig.stereo, &lab.tape, options);
+}
+
+ExtrinsicPipelineResult RunLab(const Lab& lab) {
+  return RunOnCloud(lab, lab.cloud);
 }
 
 // The 6-vector error in the covariance's tangent (solvers/covariance.h):
@@ -230,6 +236,36 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
 // pipeline: about 30 s a seed, so not part of the suite. Run with
 //   MMCAL_STUDY_SEEDS=30 ./tests/extrinsic_lab_test \
 //     --gtest_also_run_disabled_tests --gtest_filter='*SeedStudy*'
+// The same sweep with every servo angle's sign flipped, taken through the
+// user's steps (calibrate the axis on it, build the cloud, the extrinsic):
+// the axis stage cannot tell (a mirrored room is as planar), so the
+// extrinsic stage must refuse it and name the sign.
+TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
+  const Lab& lab = TheLab();
+  Sweep flipped = lab.sweep;
+  for (SweepScan& scan : flipped.scans) {
+    scan.servo_counts_start = -scan.servo_counts_start;
+    scan.servo_counts_end = -scan.servo_counts_end;
+    scan.servo_angle_start_rad = -scan.servo_angle_start_rad;
+    scan.servo_angle_end_rad = -scan.servo_angle_end_rad;
+  }
+  const AxisCalibrationResult axis =
+      CalibrateAxisFromSweep(flipped, CloudOptions(), AxisCalibrationConfig(),
+                             AxisCalibrationOptions());
+  ASSERT_TRUE(axis.summary.usable) << axis.summary.message;
+  CloudOptions cloud_options;
+  cloud_options.servo_from_lidar = axis.servo_from_lidar;
+  const ExtrinsicPipelineResult r =
+      RunOnCloud(lab, BuildLidarCloud(flipped, cloud_options));
+  std::printf("flipped servo sign: stage '%s': %s\n", r.stage.c_str(),
+              r.message.c_str());
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.stage, "matching");
+  EXPECT_NE(r.message.find("servo angles have the wrong sign"),
+            std::string::npos)
+      << r.message;
+}
+
 TEST(ExtrinsicLab, DISABLED_SeedStudy) {
   const char* env = std::getenv("MMCAL_STUDY_SEEDS");
   const int seeds = env ? std::atoi(env) : 30;

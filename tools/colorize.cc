@@ -171,13 +171,16 @@ int RunColorize(int argc, char** argv) {
 
     std::optional<ProjectionCovariance> covariance;
     if (sigma) {
+      // The stereo file's covariance is read only when the extrinsic has
+      // one to join it with.
       std::string stereo_why, note;
       const std::optional<CovarianceReport> stereo =
-          StereoCovariance(stereo_path, &stereo_why);
+          extrinsic.covariance.ok ? StereoCovariance(stereo_path, &stereo_why)
+                                  : std::nullopt;
       covariance =
           ColourCovariance(extrinsic.covariance, extrinsic_path,
                            stereo ? &*stereo : nullptr, stereo_path, &note);
-      if (!stereo && covariance) {
+      if (!stereo && covariance && !stereo_why.empty()) {
         note = stereo_path + ": " + stereo_why +
                "; sigma from left_from_cloud only";
       }

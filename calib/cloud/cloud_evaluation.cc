@@ -552,18 +552,34 @@ CloudEvaluation RegisterAndEvaluate(const PointCloud& cloud,
                                     const CloudEvaluationOptions& options,
                                     const TruthColourFn& truth,
                                     const std::vector<uint8_t>* include) {
+  const Stopwatch t0;
+  EvaluationReference prepared(reference, options.reference_voxel_m);
+  const StageTime reference_time = t0.Elapsed();
+  CloudEvaluation ev =
+      RegisterAndEvaluate(cloud, &prepared, initial_ref_from_cloud, icp_options,
+                          options, truth, include);
+  ev.timings.reference = reference_time;
+  ev.timings.total = t0.Elapsed();
+  return ev;
+}
+
+CloudEvaluation RegisterAndEvaluate(const PointCloud& cloud,
+                                    EvaluationReference* reference,
+                                    const Rigid3d& initial_ref_from_cloud,
+                                    const IcpOptions& icp_options,
+                                    const CloudEvaluationOptions& options,
+                                    const TruthColourFn& truth,
+                                    const std::vector<uint8_t>* include) {
   const Stopwatch t_start;
   std::string why;
   CHECK(options.Check(&why)) << why;
   CHECK(icp_options.Check(&why)) << why;
+  CHECK_EQ(reference->voxel_m(), options.reference_voxel_m);
   if (include != nullptr) CHECK_EQ(include->size(), cloud.size());
   EvaluationTimings timings;
+  EvaluationReference& prepared = *reference;
 
   Stopwatch t0;
-  EvaluationReference prepared(reference, options.reference_voxel_m);
-  timings.reference = t0.Elapsed();
-
-  t0 = Stopwatch();
   std::vector<Eigen::Vector3d> source;
   std::vector<int> included;
   source.reserve(cloud.size());

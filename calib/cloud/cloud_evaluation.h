@@ -250,6 +250,18 @@ CloudEvaluation RegisterAndEvaluate(
     const CloudEvaluationOptions& options, const TruthColourFn& truth = nullptr,
     const std::vector<uint8_t>* include = nullptr);
 
+// The same against a reference prepared once (with voxel_m ==
+// options.reference_voxel_m), for a caller that evaluates several clouds
+// against one reference (the chain: the calibrated and the paper-mode
+// clouds). The reference's planes are computed on first use and kept; each
+// depends on its point's neighbourhood only, so the figures are those of a
+// fresh reference. timings.reference is zero.
+CloudEvaluation RegisterAndEvaluate(
+    const PointCloud& cloud, EvaluationReference* reference,
+    const Rigid3d& initial_ref_from_cloud, const IcpOptions& icp_options,
+    const CloudEvaluationOptions& options, const TruthColourFn& truth = nullptr,
+    const std::vector<uint8_t>* include = nullptr);
+
 struct ErrorImageOptions {
   double max_error_m = 0.05;  // top of the colour scale (beyond: saturated)
   bool signed_error = false;  // diverging scale over [-max, max] (blue-red)

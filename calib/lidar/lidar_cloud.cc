@@ -61,15 +61,13 @@ bool IsDistance(float r, const Sweep& sweep, DroppedReturns* dropped) {
     }
     return false;
   }
-  if (r < sweep.range_min_m) {
+  if (sweep.IsValidRange(r)) return true;  // the limits compared in float
+  if (r < static_cast<float>(sweep.range_min_m)) {
     ++dropped->below_range_min;
-    return false;
-  }
-  if (r > sweep.range_max_m) {
+  } else {
     ++dropped->above_range_max;
-    return false;
   }
-  return true;
+  return false;
 }
 
 // p_in_cloud = Rservo(beta) * (R p_in_lidar + t), with Rservo(beta) =

@@ -113,6 +113,29 @@ TEST(BuildLidarCloud, WithoutAveragingEveryReturnIsAPoint) {
   EXPECT_EQ(cloud.points[4].scan, 1);  // scan 0 has 2 distances
 }
 
+// The ranges are float: a return of exactly range_min_m or range_max_m, as
+// the sensor reports it, is a distance (0.02f is below the double 0.02), and
+// the float just outside either limit is not.
+TEST(BuildLidarCloud, RangesAtTheLimitsStoredAsFloatAreDistances) {
+  Sweep sweep;
+  sweep.range_min_m = 0.02;
+  sweep.range_max_m = 5.6;
+  const float at_min = static_cast<float>(sweep.range_min_m);
+  const float at_max = static_cast<float>(sweep.range_max_m);
+  ASSERT_LT(static_cast<double>(at_min), sweep.range_min_m);
+  sweep.scans.push_back(Scan(0.0, 100,
+                             {at_min, at_max, std::nextafter(at_min, 0.0f),
+                              std::nextafter(at_max, 10.0f), 1.0f}));
+  CloudOptions options;
+  options.paper_mode = true;
+  const LidarCloud cloud = BuildLidarCloud(sweep, options);
+  EXPECT_EQ(cloud.points.size(), 3u);
+  EXPECT_EQ(cloud.dropped.below_range_min, 1);
+  EXPECT_EQ(cloud.dropped.above_range_max, 1);
+  EXPECT_TRUE(sweep.IsValidRange(at_min));
+  EXPECT_TRUE(sweep.IsValidRange(at_max));
+}
+
 TEST(BuildLidarCloud, AxisOffsetModelAndReprojection) {
   const Rigid3d servo_from_lidar =
       Rigid3d::FromAngleAxis(Eigen::Vector3d(0.8 * kDeg, 0, -1.2 * kDeg),

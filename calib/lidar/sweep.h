@@ -49,9 +49,12 @@ struct Sweep {
   double range_max_m = 5.6;   // longest distance the sensor reports
   std::vector<SweepScan> scans;
 
-  // A distance (in [range_min_m, range_max_m]), not an error code.
+  // A distance (in [range_min_m, range_max_m]), not an error code. The
+  // ranges are stored as float: the limits are compared in float too, so a
+  // range of exactly range_min_m (0.02 m is 0.0199999996f) is a distance.
   bool IsValidRange(float range_m) const {
-    return range_m >= range_min_m && range_m <= range_max_m;
+    return range_m >= static_cast<float>(range_min_m) &&
+           range_m <= static_cast<float>(range_max_m);
   }
   // Ranges per scan (that of the first scan; all scans must agree).
   int NumBeams() const;
