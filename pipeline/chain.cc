@@ -4,6 +4,8 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
+#include <future>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -190,17 +192,10 @@ bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
 // Stage 3 and 4-5: the image balls (once), the extrinsic, then the
 // calibrated cloud coloured and evaluated.
 bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
+                           const ExtrinsicPipelineOptions& pipeline,
                            std::unique_ptr<EvaluationReference>* reference,
                            ChainResult* r) {
   const StereoRig& rig = r->stereo.calibration.rig;
-  const Dataset& d = inputs.layout;
-  RequireSceneImageSizes(inputs.scene_left, d.scene_left_image,
-                         inputs.scene_right, d.scene_right_image, rig,
-                         "the stereo calibration");
-  const ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
-  Progress(o, "lidar-camera extrinsic", r);
-  r->image_balls =
-      DetectImageBalls(inputs.scene_left, inputs.scene_right, rig, pipeline);
   r->extrinsic =
       RunExtrinsicStage(r->axis.cloud, r->image_balls, inputs.scene_left,
                         inputs.scene_right, rig, inputs.tape, pipeline);
@@ -232,25 +227,35 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
   return true;
 }
 
-// The paper's method on the same data: the eq. 2 cloud's balls matched to
-// the image balls found above, Horn, paper-mode colouring.
-void RunPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
-                  std::unique_ptr<EvaluationReference>* reference,
-                  ChainResult* r) {
-  Progress(o, "paper mode: balls in the eq. 2 cloud, Horn", r);
-  r->paper_ran = true;
-  ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
-  pipeline.matching = o.paper_matching;
+// The paper's method's extrinsic: the eq. 2 cloud's balls matched to the
+// image balls found for the full chain, Horn. Reads only its arguments, so
+// it runs on its own thread while the full extrinsic is solved.
+ExtrinsicPipelineResult AlignPaperMode(const LidarCloud& prior_cloud,
+                                       const ImageBalls& image_balls,
+                                       const BallTape& tape,
+                                       const ExtrinsicPipelineOptions& full,
+                                       const SphereMatchingOptions& matching) {
+  ExtrinsicPipelineOptions pipeline = full;
+  pipeline.matching = matching;
   std::vector<Eigen::Vector3d> points;
   std::vector<double> sigmas;
-  CloudPointsAndSigmas(r->axis.prior_cloud, &points, &sigmas);
-  r->paper_horn =
-      MatchAndAlign(points, sigmas, r->image_balls, &inputs.tape, pipeline);
+  CloudPointsAndSigmas(prior_cloud, &points, &sigmas);
+  return MatchAndAlign(points, sigmas, image_balls, &tape, pipeline);
+}
+
+// The rest of paper mode on r->paper_horn: paper-mode colouring and the
+// evaluation.
+void ColourPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
+                     std::unique_ptr<EvaluationReference>* reference,
+                     ChainResult* r) {
+  Progress(o, "paper mode: colour and evaluate", r);
+  r->paper_ran = true;
   if (o.progress) {
     std::cerr << "paper mode: " << r->paper_horn.lidar.spheres.size()
               << " balls (" << r->paper_horn.lidar.num_candidates
               << " candidates) in the eq. 2 cloud in "
-              << Fixed1(r->paper_horn.lidar_time_s) << " s\n";
+              << Fixed1(r->paper_horn.lidar_time_s)
+              << " s (beside the full extrinsic)\n";
   }
   if (!r->paper_horn.ok) {
     r->paper.failed_stage = "extrinsic (" + r->paper_horn.stage + ")";
@@ -260,6 +265,42 @@ void RunPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
   ColourAndEvaluate(inputs, r->axis.prior_cloud, r->stereo.calibration.rig,
                     r->paper_horn.stages.horn, nullptr, true, o, reference,
                     &r->paper_output, &r->paper);
+}
+
+// Stage 3 on: the image balls (once, for both methods), then the full
+// extrinsic, colour and evaluation while paper mode's Horn runs beside it,
+// then paper mode's colouring.
+void RunExtrinsicOn(const DatasetInputs& inputs, const ChainOptions& o,
+                    ChainResult* r) {
+  const StereoRig& rig = r->stereo.calibration.rig;
+  const Dataset& d = inputs.layout;
+  RequireSceneImageSizes(inputs.scene_left, d.scene_left_image,
+                         inputs.scene_right, d.scene_right_image, rig,
+                         "the stereo calibration");
+  const ExtrinsicPipelineOptions pipeline = ResolvePipelineOptions(o.extrinsic);
+  Progress(o, "lidar-camera extrinsic", r);
+  r->image_balls =
+      DetectImageBalls(inputs.scene_left, inputs.scene_right, rig, pipeline);
+  std::future<ExtrinsicPipelineResult> paper;
+  if (o.paper_mode_too) {
+    paper = std::async(std::launch::async, AlignPaperMode,
+                       std::cref(r->axis.prior_cloud),
+                       std::cref(r->image_balls), std::cref(inputs.tape),
+                       std::cref(pipeline), std::cref(o.paper_matching));
+  }
+  std::unique_ptr<EvaluationReference> reference;  // prepared once
+  // Paper mode needs only the stereo pair, the eq. 2 cloud and the image
+  // balls: it runs whether or not the full extrinsic succeeded. get()
+  // waits for it, and rethrows what it threw.
+  try {
+    RunExtrinsicAndColour(inputs, o, pipeline, &reference, r);
+  } catch (...) {
+    if (paper.valid()) paper.wait();
+    throw;
+  }
+  if (!o.paper_mode_too) return;
+  r->paper_horn = paper.get();
+  ColourPaperMode(inputs, o, &reference, r);
 }
 
 }  // namespace
@@ -290,13 +331,7 @@ ChainResult RunChain(const DatasetInputs& inputs, const ChainOptions& options) {
   const ChainOptions o = options.Resolved();
   ChainResult r;
   r.options = o;
-  if (RunStereoAndAxis(inputs, o, &r)) {
-    std::unique_ptr<EvaluationReference> reference;  // prepared once
-    RunExtrinsicAndColour(inputs, o, &reference, &r);
-    // Paper mode needs only the stereo pair, the eq. 2 cloud and the image
-    // balls: it runs whether or not the full extrinsic succeeded.
-    if (o.paper_mode_too) RunPaperMode(inputs, o, &reference, &r);
-  }
+  if (RunStereoAndAxis(inputs, o, &r)) RunExtrinsicOn(inputs, o, &r);
   if (!r.stage_times_s.empty()) {
     r.stage_times_s.back().second = SecondsSince(r.stage_start);
   }
