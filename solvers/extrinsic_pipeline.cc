@@ -14,6 +14,7 @@
 
 #include "calib/core/eigen_solvers.h"
 #include "calib/core/stats.h"
+#include "calib/lidar/beam_plane_fit.h"
 
 namespace mmcal {
 namespace {
@@ -80,23 +81,17 @@ ExtrinsicWall WallFacingSensor(const Plane3d& plane) {
 
 // The wall refitted from the lidar: the segmented plane's points away from
 // every ball (a ball stands 2 radii off its wall, inside the segmentation
-// band) and beyond grazing incidence, by weighted total least squares with
-// each point's sigma across the plane (range sigma x |cos incidence|, the
-// sensor at the cloud origin), rejecting beyond reject_k_sigma and refitting.
-// The segmentation's own least-squares refit takes balls, mixed returns and
-// the corner's edges with it: tenths of a degree that a plane
-// correspondence, which pins the rotation, cannot absorb.
-//
-// Each point's range sigma is re-evaluated at the range where its beam meets
-// the current plane, not at its measured range (as the axis calibration
-// does, docs/axis-calibration.md): the Hokuyo's sigma grows with the range
-// (1 % of it beyond 1 m), so a sigma taken at the measured range gives the
-// returns that came back short the larger weights and pulls the plane
-// towards the sensor, by 2 r s^2 for a relative sigma s. With 4 returns
-// averaged (s = 0.5 %) on the lab's walls at 1.5-2.5 m that is 0.08-0.12
-// mm, and, as it grows with the range across the wall, a tilt of ~0.004 deg:
-// a bias 5 to 7 times the fit's own sigmas, which the plane correspondence
-// passed straight into the rotation (mean NEES 17 over 30 seeds).
+// band), fitted along the beams in the range noise model
+// (calib/lidar/beam_plane_fit.h): the returns beyond grazing incidence left
+// out, each range sigma re-evaluated at the range where its beam meets the
+// plane, rejecting beyond reject_k_sigma and refitting; the covariance is
+// the fit's own, unscaled. The segmentation's own least-squares refit
+// takes balls, mixed returns and the corner's edges with it: tenths of a
+// degree that a plane correspondence, which pins the rotation, cannot
+// absorb. A total-least-squares fit across the plane (sigmas range sigma x
+// |cos incidence|), which this refit was before, takes the along-beam noise
+// as normal to the wall and tilts the normal of a wall seen at grazing
+// incidence (docs/extrinsic-calibration.md, "The chain", step 4).
 PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<double>& range_sigmas_m,
                                 const RangeNoiseModel& noise,
@@ -104,44 +99,36 @@ PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
                                 const Plane3d& initial,
                                 const std::vector<LidarSphere>& balls,
                                 double exclusion_m, double reject_k_sigma) {
-  Eigen::Vector3d normal = initial.normal.normalized();
-  double offset = initial.offset_m / initial.normal.norm();
-  PlaneMeasurement fit;
-  for (int round = 0; round < 3; ++round) {
-    std::vector<Eigen::Vector3d> kept;
-    std::vector<double> sigmas;
-    for (const int i : inliers) {
-      const Eigen::Vector3d& p = points[i];
-      bool near_ball = false;
-      for (const LidarSphere& b : balls) {
-        near_ball |= (p - b.sphere.centre).norm() < exclusion_m;
-      }
-      if (near_ball) continue;
-      const double range_m = p.norm();
-      const Eigen::Vector3d ray = p / range_m;
-      const double cosine = std::abs(normal.dot(ray));
-      if (cosine < 0.2) continue;  // beyond ~78 deg incidence
-      // Where the beam meets the plane: n . (r_plane ray) + offset = 0.
-      const double plane_range_m = -offset / normal.dot(ray);
-      const double range_sigma_m = plane_range_m > 0 && noise.Sigma(range_m) > 0
-                                       ? range_sigmas_m[i] *
-                                             noise.Sigma(plane_range_m) /
-                                             noise.Sigma(range_m)
-                                       : range_sigmas_m[i];
-      const double sigma = range_sigma_m * cosine;
-      if (round > 0 &&
-          std::abs(normal.dot(p) + offset) > reject_k_sigma * sigma) {
-        continue;
-      }
-      kept.push_back(p);
-      sigmas.push_back(sigma);
+  std::vector<int> away_from_balls;
+  for (const int i : inliers) {
+    bool near_ball = false;
+    for (const LidarSphere& b : balls) {
+      near_ball |= (points[i] - b.sphere.centre).norm() < exclusion_m;
     }
-    fit = FitPlaneWeighted(kept, sigmas, normal, 1.0, true);
-    if (!fit.ok) return fit;
-    normal = fit.normal_in_left;  // "left" is this frame: the cloud's
-    offset = fit.offset_m;
+    if (!near_ball) away_from_balls.push_back(i);
   }
-  return fit;
+  BeamPlaneFitOptions fit_options;
+  fit_options.reject_k_sigma = reject_k_sigma;
+  const BeamPlaneFit fit = FitPlaneAlongBeams(
+      points, range_sigmas_m, noise, away_from_balls, initial, fit_options);
+  // PlaneMeasurement's fields named "left" hold the cloud frame here.
+  PlaneMeasurement m;
+  m.ok = fit.ok;
+  m.message = fit.message;
+  if (!fit.ok) return m;
+  m.normal_in_left = fit.normal_in_cloud;
+  m.offset_m = fit.offset_m;
+  m.centroid_in_left = fit.centroid_in_cloud;
+  m.covariance = fit.covariance;
+  m.tangent_1 = fit.tangent_1_in_cloud;
+  m.tangent_2 = fit.tangent_2_in_cloud;
+  m.num_candidates = fit.num_candidates;
+  m.num_inliers = fit.num_points;
+  m.rms_m = fit.rms_distance_m;
+  m.variance_factor = fit.variance_factor;
+  m.angle_sigma_rad = fit.angle_sigma_rad;
+  m.offset_sigma_m = fit.offset_sigma_m;
+  return m;
 }
 
 // The covariance of a plane correspondence's residual (t1 . n, t2 . n,

@@ -1,0 +1,240 @@
+// The plane fit along the lidar's beams (beam_plane_fit.h).
+#include "calib/lidar/beam_plane_fit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <utility>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <glog/logging.h>
+
+#include "calib/core/eigen_solvers.h"
+
+namespace mmcal {
+namespace {
+
+// One return: its beam's unit ray, measured range and range sigma (the
+// round's, at the range where the beam meets the round's starting plane).
+struct BeamReturn {
+  Eigen::Vector3d ray_in_cloud = Eigen::Vector3d::UnitX();
+  double range_m = 0.0;
+  double range_sigma_m = 0.0;
+};
+
+// The tangent basis rule of PlaneTangentBasis (calib/camera/stereo_planes.h,
+// which this library may not include): t1 = unit(a x n) with a the
+// coordinate axis least aligned with n (ties to the lower index), t2 = n x
+// t1. The unit test checks that the two agree.
+void TangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d* t1,
+                  Eigen::Vector3d* t2) {
+  const Eigen::Vector3d a = n.cwiseAbs();
+  int axis = 0;
+  if (a.y() < a[axis]) axis = 1;
+  if (a.z() < a[axis]) axis = 2;
+  *t1 = Eigen::Vector3d::Unit(axis).cross(n).normalized();
+  *t2 = n.cross(*t1);
+}
+
+// The normal equations of the range residuals at one plane: the tangent
+// basis, the weighted centroid of the beams' points on the plane, the
+// information J^T W J of (a1, a2, s) there, the gradient J^T W (r - rhat),
+// and the residual sums.
+struct Linearisation {
+  bool ok = false;
+  Eigen::Vector3d tangent_1 = Eigen::Vector3d::UnitX();
+  Eigen::Vector3d tangent_2 = Eigen::Vector3d::UnitY();
+  Eigen::Vector3d centroid_in_cloud = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
+  double chi2 = 0.0;
+  double sum_range_residual2_m2 = 0.0;
+  double sum_distance2_m2 = 0.0;
+  double max_lever_m = 0.0;  // largest |q - c|
+};
+
+Linearisation Linearise(const std::vector<BeamReturn>& returns,
+                        const Eigen::Vector3d& normal, double offset_m) {
+  Linearisation lin;
+  TangentBasis(normal, &lin.tangent_1, &lin.tangent_2);
+  // Pass 1: the centroid, weights 1 / (sigma n . u)^2.
+  double sum_w = 0.0;
+  Eigen::Vector3d sum_wq = Eigen::Vector3d::Zero();
+  for (const BeamReturn& b : returns) {
+    const double cosine = normal.dot(b.ray_in_cloud);
+    if (!(std::abs(cosine) > 1e-9)) return lin;  // a beam along the plane
+    const double plane_range_m = -offset_m / cosine;
+    const double w = 1.0 / std::pow(b.range_sigma_m * cosine, 2);
+    sum_w += w;
+    sum_wq += w * plane_range_m * b.ray_in_cloud;
+  }
+  lin.centroid_in_cloud = sum_wq / sum_w;
+  const Eigen::Vector3d& c = lin.centroid_in_cloud;
+  // Pass 2: the rows (-t1 . (q - c), -t2 . (q - c), 1) / (n . u).
+  for (const BeamReturn& b : returns) {
+    const double cosine = normal.dot(b.ray_in_cloud);
+    const double plane_range_m = -offset_m / cosine;
+    const Eigen::Vector3d lever = plane_range_m * b.ray_in_cloud - c;
+    const Eigen::Vector3d row =
+        Eigen::Vector3d(-lin.tangent_1.dot(lever), -lin.tangent_2.dot(lever),
+                        1.0) /
+        cosine;
+    const double w = 1.0 / (b.range_sigma_m * b.range_sigma_m);
+    const double residual_m = b.range_m - plane_range_m;
+    lin.information.noalias() += w * row * row.transpose();
+    lin.gradient += w * residual_m * row;
+    lin.chi2 += w * residual_m * residual_m;
+    lin.sum_range_residual2_m2 += residual_m * residual_m;
+    lin.sum_distance2_m2 += std::pow(cosine * residual_m, 2);
+    lin.max_lever_m = std::max(lin.max_lever_m, lever.norm());
+  }
+  lin.ok = true;
+  return lin;
+}
+
+// The angle block's smaller eigenvalue against its larger: a spread of
+// returns along a line leaves one tilt undetermined.
+bool Degenerate(const Eigen::Matrix3d& information) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig =
+      SymmetricEigen<Eigen::Matrix2d>(information.topLeftCorner<2, 2>());
+  return !(eig.eigenvalues()(0) > 1e-9 * eig.eigenvalues()(1)) ||
+         !(information(2, 2) > 0);
+}
+
+BeamPlaneFit Failed(std::string message) {
+  BeamPlaneFit f;
+  f.message = std::move(message);
+  return f;
+}
+
+// Gauss-Newton from (normal, offset_m) with the returns' sigmas fixed.
+// Writes the solution into *fit (ok or the reason).
+void GaussNewton(const std::vector<BeamReturn>& returns,
+                 const BeamPlaneFitOptions& options, Eigen::Vector3d normal,
+                 double offset_m, BeamPlaneFit* fit) {
+  for (int it = 0; it < options.max_iterations; ++it) {
+    const Linearisation lin = Linearise(returns, normal, offset_m);
+    if (!lin.ok) {
+      *fit = Failed("a beam runs along the plane");
+      return;
+    }
+    if (Degenerate(lin.information)) {
+      *fit = Failed("the returns are collinear: no plane");
+      return;
+    }
+    const Eigen::Vector3d step = lin.information.ldlt().solve(lin.gradient);
+    const Eigen::Vector3d moved =
+        normal + step(0) * lin.tangent_1 + step(1) * lin.tangent_2;
+    const Eigen::Vector3d through = lin.centroid_in_cloud + step(2) * normal;
+    normal = moved.normalized();
+    offset_m = -normal.dot(through);
+    ++fit->iterations;
+    const double move_m =
+        std::abs(step(2)) + step.head<2>().norm() * lin.max_lever_m;
+    if (move_m < options.convergence_m) break;
+  }
+  const Linearisation lin = Linearise(returns, normal, offset_m);
+  if (!lin.ok || Degenerate(lin.information)) {
+    *fit = Failed("the returns are collinear: no plane");
+    return;
+  }
+  const int n = static_cast<int>(returns.size());
+  fit->ok = true;
+  fit->message = "ok";
+  fit->normal_in_cloud = normal;
+  fit->offset_m = -normal.dot(lin.centroid_in_cloud);
+  fit->centroid_in_cloud = lin.centroid_in_cloud;
+  fit->tangent_1_in_cloud = lin.tangent_1;
+  fit->tangent_2_in_cloud = lin.tangent_2;
+  fit->covariance = lin.information.inverse();
+  fit->num_points = n;
+  fit->rms_range_residual_m = std::sqrt(lin.sum_range_residual2_m2 / n);
+  fit->rms_distance_m = std::sqrt(lin.sum_distance2_m2 / n);
+  fit->variance_factor = lin.chi2 / (n - 3);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> angles =
+      SymmetricEigen<Eigen::Matrix2d>(fit->covariance.topLeftCorner<2, 2>());
+  fit->angle_sigma_rad = std::sqrt(std::max(0.0, angles.eigenvalues()(1)));
+  fit->offset_sigma_m = std::sqrt(fit->covariance(2, 2));
+}
+
+}  // namespace
+
+bool BeamPlaneFitOptions::Check(std::string* why) const {
+  std::ostringstream s;
+  if (rounds < 1) {
+    s << "rounds must be >= 1";
+  } else if (!(reject_k_sigma > 0 && std::isfinite(reject_k_sigma))) {
+    s << "reject_k_sigma must be > 0";
+  } else if (!(min_abs_cosine >= 0 && min_abs_cosine < 1)) {
+    s << "min_abs_cosine must be in [0, 1)";
+  } else if (max_iterations < 1) {
+    s << "max_iterations must be >= 1";
+  } else if (!(convergence_m > 0 && std::isfinite(convergence_m))) {
+    s << "convergence_m must be > 0";
+  } else if (min_points < 4) {
+    s << "min_points must be >= 4";
+  }
+  if (why != nullptr) *why = s.str();
+  return s.str().empty();
+}
+
+BeamPlaneFit FitPlaneAlongBeams(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const RangeNoiseModel& noise,
+    const std::vector<int>& candidates, const Plane3d& initial,
+    const BeamPlaneFitOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  CHECK_EQ(points_in_cloud.size(), range_sigmas_m.size());
+  CHECK(initial.normal.norm() > 0) << "the initial plane has no normal";
+  Eigen::Vector3d normal = initial.normal.normalized();
+  double offset_m = initial.offset_m / initial.normal.norm();
+  BeamPlaneFit fit;
+  int iterations = 0;
+  for (int round = 0; round < options.rounds; ++round) {
+    std::vector<BeamReturn> returns;
+    returns.reserve(candidates.size());
+    for (const int i : candidates) {
+      CHECK(i >= 0 && i < static_cast<int>(points_in_cloud.size()))
+          << "candidate " << i << " is no point";
+      CHECK(range_sigmas_m[i] > 0) << "range sigma must be positive";
+      const Eigen::Vector3d& p = points_in_cloud[i];
+      BeamReturn b;
+      b.range_m = p.norm();
+      if (!(b.range_m > 0)) continue;  // no ray
+      b.ray_in_cloud = p / b.range_m;
+      const double cosine = normal.dot(b.ray_in_cloud);
+      if (std::abs(cosine) < options.min_abs_cosine) continue;
+      const double plane_range_m = -offset_m / cosine;
+      const double measured_sigma_m = noise.Sigma(b.range_m);
+      b.range_sigma_m = plane_range_m > 0 && measured_sigma_m > 0
+                            ? range_sigmas_m[i] * noise.Sigma(plane_range_m) /
+                                  measured_sigma_m
+                            : range_sigmas_m[i];
+      if (round > 0 && std::abs(b.range_m - plane_range_m) >
+                           options.reject_k_sigma * b.range_sigma_m) {
+        continue;
+      }
+      returns.push_back(b);
+    }
+    if (static_cast<int>(returns.size()) < options.min_points) {
+      return Failed("a plane fit along the beams needs at least " +
+                    std::to_string(options.min_points) + " returns, got " +
+                    std::to_string(returns.size()));
+    }
+    fit = BeamPlaneFit();
+    GaussNewton(returns, options, normal, offset_m, &fit);
+    iterations += fit.iterations;
+    if (!fit.ok) return fit;
+    normal = fit.normal_in_cloud;
+    offset_m = fit.offset_m;
+  }
+  fit.num_candidates = static_cast<int>(candidates.size());
+  fit.iterations = iterations;
+  return fit;
+}
+
+}  // namespace mmcal
