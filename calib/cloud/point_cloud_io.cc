@@ -1064,6 +1064,24 @@ PointCloud DecodePly(const std::string& bytes, const std::string& file,
   }
   return builder.Finish(info);
 }
+namespace {
+
+// Point i's scalar fields as the binary PLY and PCD records store them
+// (uint8 as one byte, the rest as little-endian float32) at out; returns
+// the byte after them.
+char* PutScalars(const PointCloud& cloud, size_t i, char* out) {
+  for (const ScalarField& f : cloud.scalars) {
+    if (f.type == ScalarType::kUInt8) {
+      *out++ = static_cast<char>(f.u8[i]);
+    } else {
+      PutF32LE(f.f32[i], out);
+      out += 4;
+    }
+  }
+  return out;
+}
+
+}  // namespace
 
 std::string EncodePly(const PointCloud& cloud, const PlyWriteOptions& options) {
   std::string why;
@@ -1100,14 +1118,7 @@ std::string EncodePly(const PointCloud& cloud, const PlyWriteOptions& options) {
       for (int k = 0; k < 3; ++k) out[k] = static_cast<char>(cloud.rgb[i][k]);
       out += 3;
     }
-    for (const ScalarField& f : cloud.scalars) {
-      if (f.type == ScalarType::kUInt8) {
-        *out++ = static_cast<char>(f.u8[i]);
-      } else {
-        PutF32LE(f.f32[i], out);
-        out += 4;
-      }
-    }
+    out = PutScalars(cloud, i, out);
   }
   return bytes;
 }
@@ -1644,14 +1655,7 @@ std::string EncodePcd(const PointCloud& cloud) {
       PutU32LE((uint32_t{c[0]} << 16) | (uint32_t{c[1]} << 8) | c[2], out);
       out += 4;
     }
-    for (const ScalarField& f : cloud.scalars) {
-      if (f.type == ScalarType::kUInt8) {
-        *out++ = static_cast<char>(f.u8[i]);
-      } else {
-        PutF32LE(f.f32[i], out);
-        out += 4;
-      }
-    }
+    out = PutScalars(cloud, i, out);
   }
   return bytes;
 }
