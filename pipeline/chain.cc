@@ -2,7 +2,6 @@
 // once, then the files the stage commands would write.
 #include "pipeline/chain.h"
 
-#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <future>
@@ -30,13 +29,11 @@ namespace fs = std::filesystem;
 // Starts stage `name`: closes the previous stage's wall time in
 // r->stage_times_s and prints the progress line.
 void Progress(const ChainOptions& o, const std::string& name, ChainResult* r) {
-  const SteadyTime now = Now();
   if (!r->stage_times_s.empty()) {
-    r->stage_times_s.back().second =
-        std::chrono::duration<double>(now - r->stage_start).count();
+    r->stage_times_s.back().second = SecondsSince(r->stage_start);
   }
   r->stage_times_s.push_back({name, 0.0});
-  r->stage_start = now;
+  r->stage_start = Now();
   if (o.progress) std::cerr << "== " << name << "\n";
 }
 

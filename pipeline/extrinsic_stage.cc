@@ -3,7 +3,6 @@
 // rendered in full before the first file is written.
 #include "pipeline/extrinsic_stage.h"
 
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>

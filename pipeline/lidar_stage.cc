@@ -1,6 +1,5 @@
 #include "pipeline/lidar_stage.h"
 
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
