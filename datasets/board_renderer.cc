@@ -118,10 +118,14 @@ cv::Mat RenderBoardImage(const TargetSpec& target,
                          const CameraIntrinsics& camera,
                          const Rigid3d& cam_from_board,
                          const BoardRenderOptions& options) {
-  CHECK_GT(camera.width, 0);
-  CHECK_GT(camera.height, 0);
-  CHECK(camera.fx() > 0.0 && camera.fy() > 0.0)
-      << "focal lengths must be positive";
+  // LensRays CHECKs the image size and the focal lengths.
+  return RenderBoardImage(target, LensRays(camera), cam_from_board, options);
+}
+
+cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
+                         const Rigid3d& cam_from_board,
+                         const BoardRenderOptions& options) {
+  const CameraIntrinsics& camera = lens.camera();
   const BoardAlbedo albedo(target, options);  // checks target and options
   const int width = camera.width, height = camera.height;
   const int n = options.supersampling;
@@ -140,9 +144,6 @@ cv::Mat RenderBoardImage(const TargetSpec& target,
     const double bw = G(2, 0) * ray.x() + G(2, 1) * ray.y() + G(2, 2);
     return bw > 0.0 ? albedo(bx / bw, by / bw) : background;
   };
-
-  // The TRUE lens's rays (lens_rays.h).
-  const LensRays lens(camera);
 
   // Two rows of pixel corners, (w + 1) each, and the printed intensity
   // their rays see.

@@ -35,6 +35,7 @@
 #include "calib/camera/camera_model.h"
 #include "calib/camera/target.h"
 #include "calib/core/rigid.h"
+#include "datasets/lens_rays.h"
 
 namespace mmcal {
 
@@ -84,6 +85,13 @@ class BoardAlbedo {
 // options, an image size or focal length that is not positive.
 cv::Mat RenderBoardImage(const TargetSpec& target,
                          const CameraIntrinsics& camera,
+                         const Rigid3d& cam_from_board,
+                         const BoardRenderOptions& options = {});
+
+// The same through a lens whose rays are already set up (lens_rays.h;
+// LensRays::WithCornerGrid for many images through one camera): the same
+// image, byte for byte, as RenderBoardImage(target, lens.camera(), ...).
+cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
                          const Rigid3d& cam_from_board,
                          const BoardRenderOptions& options = {});
 

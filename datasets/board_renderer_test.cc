@@ -163,6 +163,37 @@ TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
   EXPECT_NE(image.at<uint8_t>(90, 160), options.background);
 }
 
+// The simulator renders every view of a camera through one LensRays with
+// its corner grid computed up front: the images must be the bytes the
+// per-image lens gives, through a folding lens too (corners beyond the fold
+// stored as no ray).
+TEST(RenderBoardImage, CornerGridGivesTheSameBytes) {
+  CameraIntrinsics camera;
+  camera.width = 320;
+  camera.height = 180;
+  camera.params = {755.7332 / 4, 749.3707 / 4, (671.2745 + 0.5) / 4 - 0.5,
+                   (279.3662 + 0.5) / 4 - 0.5, -0.4739, 0.0894, 0.0005,
+                   -0.0007, 0.0};
+  ASSERT_FALSE(camera.Unproject(Eigen::Vector2d(0.0, 179.0)).has_value());
+  const LensRays grid = LensRays::WithCornerGrid(camera, 2);
+  const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.03);
+  BoardRenderOptions options;
+  options.seed = 11;
+  int views_with_board = 0;
+  for (const double tilt : {0.0, 0.5, -0.8}) {
+    const Rigid3d pose =
+        Pose(target, camera, {150.0, 95.0}, 0.5, tilt, {0.3, 1.0, 0.0});
+    const cv::Mat direct = RenderBoardImage(target, camera, pose, options);
+    const cv::Mat through_grid = RenderBoardImage(target, grid, pose, options);
+    ASSERT_EQ(direct.size(), through_grid.size());
+    EXPECT_EQ(cv::norm(direct, through_grid, cv::NORM_INF), 0.0) << tilt;
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(direct, &lo, &hi);
+    views_with_board += (hi - lo > 100.0);  // black and white squares seen
+  }
+  EXPECT_EQ(views_with_board, 3);
+}
+
 TEST(BoardRenderOptions, Check) {
   std::string why;
   EXPECT_TRUE(BoardRenderOptions{}.Check(&why)) << why;

@@ -2,7 +2,11 @@
 // fold radius cached, rows of pixel-corner rays.
 #include "datasets/lens_rays.h"
 
+#include <algorithm>
+
 #include <glog/logging.h>
+
+#include "calib/core/parallel.h"
 
 namespace mmcal {
 
@@ -27,8 +31,28 @@ Eigen::Vector2d LensRays::At(double u, double v) const {
       .value_or(Eigen::Vector2d::Constant(std::nan("")));
 }
 
+LensRays LensRays::WithCornerGrid(const CameraIntrinsics& camera,
+                                  int threads) {
+  LensRays lens(camera);
+  const int row = camera.width + 1;
+  std::vector<Eigen::Vector2d> grid(static_cast<size_t>(row) *
+                                    (camera.height + 1));
+  ParallelFor(camera.height + 1, ResolveThreadCount(threads), [&](int i) {
+    lens.CornerRow(i, grid.data() + static_cast<size_t>(i) * row);
+  });
+  lens.corner_grid_ = std::move(grid);
+  return lens;
+}
+
 void LensRays::CornerRow(int i, Eigen::Vector2d* rays) const {
-  for (int j = 0; j <= camera_.width; ++j) rays[j] = At(j - 0.5, i - 0.5);
+  const int row = camera_.width + 1;
+  if (!corner_grid_.empty()) {
+    const Eigen::Vector2d* stored =
+        corner_grid_.data() + static_cast<size_t>(i) * row;
+    std::copy(stored, stored + row, rays);
+    return;
+  }
+  for (int j = 0; j < row; ++j) rays[j] = At(j - 0.5, i - 0.5);
 }
 
 }  // namespace mmcal

@@ -13,9 +13,16 @@
 // docs/method.md; it saves one Newton solve per sample. A sample whose
 // pixel has a corner without a ray (beyond the lens's fold) is unprojected
 // by itself, and may have no ray either (NaN).
+//
+// A renderer that images many poses through one lens (the simulator's 30
+// board views a camera) builds the LensRays once with every corner's ray
+// computed up front (WithCornerGrid): CornerRow then copies a stored row,
+// the same numbers as computing it, and the Newton solves are done once a
+// camera instead of once an image.
 #pragma once
 
 #include <cmath>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -27,6 +34,12 @@ class LensRays {
  public:
   // CHECK-fails on an image size or focal length that is not positive.
   explicit LensRays(const CameraIntrinsics& camera);
+
+  // The same, with the rays of all (width + 1) x (height + 1) pixel
+  // corners computed now, on `threads` threads (0: every core), and
+  // stored (16 bytes a corner: 14.8 MB for 1280 x 720).
+  static LensRays WithCornerGrid(const CameraIntrinsics& camera,
+                                 int threads);
 
   // The normalised undistorted ray (x, y) through image point (u, v)
   // (pixels); NaN in both where the lens has none.
@@ -62,6 +75,9 @@ class LensRays {
   CameraIntrinsics camera_;
   bool distorted_ = false;    // any of k1 .. k3 non-zero
   double fold_radius_ = 0.0;  // FoldRadius(camera_) when distorted_
+  // Row-major corner rays, (height + 1) rows of (width + 1); empty unless
+  // built by WithCornerGrid.
+  std::vector<Eigen::Vector2d> corner_grid_;
 };
 
 }  // namespace mmcal

@@ -260,17 +260,21 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
       EnsureDirectory(path_in(kDatasetBoardsRightDir));
     }
     std::vector<int64_t> board_bytes(pairs, 0);
+    // Each camera's lens rays once for all its views (lens_rays.h).
+    std::vector<LensRays> lenses;
+    if (pairs > 0) {
+      lenses.push_back(LensRays::WithCornerGrid(rig.stereo.left, threads));
+      lenses.push_back(LensRays::WithCornerGrid(rig.stereo.right, threads));
+    }
     ParallelFor(pairs, threads, [&](int i) {
       for (int side = 0; side < 2; ++side) {
         BoardRenderOptions o = options.board_render;
         o.seed = StreamSeed32(options.seed, kBoardStream, 2 * i + side);
-        const CameraIntrinsics& camera =
-            side == 0 ? rig.stereo.left : rig.stereo.right;
         const Rigid3d cam_from_board =
             side == 0 ? left_from_board[i]
                       : rig.stereo.right_from_left * left_from_board[i];
-        const cv::Mat image =
-            RenderBoardImage(config.boards->target, camera, cam_from_board, o);
+        const cv::Mat image = RenderBoardImage(
+            config.boards->target, lenses[side], cam_from_board, o);
         board_bytes[i] +=
             WritePng(path_in(std::string(side == 0 ? kDatasetBoardsLeftDir
                                                    : kDatasetBoardsRightDir) +
