@@ -171,9 +171,15 @@ TEST(RenderBoardImage, CornerGridGivesTheSameBytes) {
   CameraIntrinsics camera;
   camera.width = 320;
   camera.height = 180;
-  camera.params = {755.7332 / 4, 749.3707 / 4, (671.2745 + 0.5) / 4 - 0.5,
-                   (279.3662 + 0.5) / 4 - 0.5, -0.4739, 0.0894, 0.0005,
-                   -0.0007, 0.0};
+  camera.params = {755.7332 / 4,
+                   749.3707 / 4,
+                   (671.2745 + 0.5) / 4 - 0.5,
+                   (279.3662 + 0.5) / 4 - 0.5,
+                   -0.4739,
+                   0.0894,
+                   0.0005,
+                   -0.0007,
+                   0.0};
   ASSERT_FALSE(camera.Unproject(Eigen::Vector2d(0.0, 179.0)).has_value());
   const LensRays grid = LensRays::WithCornerGrid(camera, 2);
   const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.03);

@@ -31,8 +31,7 @@ Eigen::Vector2d LensRays::At(double u, double v) const {
       .value_or(Eigen::Vector2d::Constant(std::nan("")));
 }
 
-LensRays LensRays::WithCornerGrid(const CameraIntrinsics& camera,
-                                  int threads) {
+LensRays LensRays::WithCornerGrid(const CameraIntrinsics& camera, int threads) {
   LensRays lens(camera);
   const int row = camera.width + 1;
   std::vector<Eigen::Vector2d> grid(static_cast<size_t>(row) *

@@ -38,8 +38,7 @@ class LensRays {
   // The same, with the rays of all (width + 1) x (height + 1) pixel
   // corners computed now, on `threads` threads (0: every core), and
   // stored (16 bytes a corner: 14.8 MB for 1280 x 720).
-  static LensRays WithCornerGrid(const CameraIntrinsics& camera,
-                                 int threads);
+  static LensRays WithCornerGrid(const CameraIntrinsics& camera, int threads);
 
   // The normalised undistorted ray (x, y) through image point (u, v)
   // (pixels); NaN in both where the lens has none.

@@ -273,8 +273,8 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
         const Rigid3d cam_from_board =
             side == 0 ? left_from_board[i]
                       : rig.stereo.right_from_left * left_from_board[i];
-        const cv::Mat image = RenderBoardImage(
-            config.boards->target, lenses[side], cam_from_board, o);
+        const cv::Mat image = RenderBoardImage(config.boards->target,
+                                               lenses[side], cam_from_board, o);
         board_bytes[i] +=
             WritePng(path_in(std::string(side == 0 ? kDatasetBoardsLeftDir
                                                    : kDatasetBoardsRightDir) +
