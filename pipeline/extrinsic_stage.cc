@@ -69,7 +69,25 @@ std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
       s << line;
     }
   }
+  if (r.ok) s << FormatAxisShare(r);
   return s.str();
+}
+
+std::string FormatAxisShare(const ExtrinsicPipelineResult& r) {
+  if (!r.axis_propagated) {
+    return "axis offset's uncertainty: not carried (" + r.axis_message + ")\n";
+  }
+  const Eigen::Matrix<double, 6, 1> sigma =
+      r.axis_covariance.diagonal().cwiseSqrt();
+  char line[200];
+  std::snprintf(
+      line, sizeof(line),
+      "axis offset's share of the extrinsic's 1-sigma (included in it): "
+      "rotation (%.4f %.4f %.4f) deg, translation (%.2f %.2f %.2f) "
+      "mm\n",
+      sigma(0) * 180 / M_PI, sigma(1) * 180 / M_PI, sigma(2) * 180 / M_PI,
+      1e3 * sigma(3), 1e3 * sigma(4), 1e3 * sigma(5));
+  return line;
 }
 
 namespace {
@@ -125,12 +143,27 @@ void CloudPointsAndSigmas(const LidarCloud& cloud,
 ExtrinsicPipelineResult RunExtrinsicStage(
     const LidarCloud& cloud, const ImageBalls& image, const cv::Mat& left,
     const cv::Mat& right, const StereoRig& rig, const BallTape& tape,
-    const ExtrinsicPipelineOptions& options) {
+    const ExtrinsicPipelineOptions& options, const CloudAxis* axis) {
   std::vector<Eigen::Vector3d> points;
   std::vector<double> sigmas;
   CloudPointsAndSigmas(cloud, &points, &sigmas);
   return RunExtrinsicPipeline(points, sigmas, image, left, right, rig, &tape,
-                              options);
+                              options, axis);
+}
+
+CloudAxis CloudAxisOf(const LidarCloud& cloud,
+                      const std::array<double, kNumAxisParams>& params,
+                      const AxisGauge& gauge,
+                      const Eigen::Matrix4d& covariance) {
+  CloudAxis axis;
+  axis.params = params;
+  axis.gauge = gauge;
+  axis.covariance = covariance;
+  axis.returns.reserve(cloud.points.size());
+  for (const CloudPoint& p : cloud.points) {
+    axis.returns.push_back({p.range_m, p.alpha_rad, p.beta_rad});
+  }
+  return axis;
 }
 
 ExtrinsicCalibrationResult HornOnlyResult(const Rigid3d& horn_left_from_cloud) {
@@ -188,13 +221,14 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
     RequireSceneImageSizes(left, dataset.scene_left_image, right,
                            dataset.scene_right_image, rig, options.stereo);
     CloudOptions cloud_options;
+    std::optional<AxisCalibrationFile> axis_file;
     if (options.axis.empty()) {
       cloud_options.paper_mode = true;
       std::cerr << "mmcal: no --axis: the cloud is built in paper mode (the "
                    "scanner on the servo axis)\n";
     } else {
-      cloud_options.servo_from_lidar =
-          ReadAxisCalibrationYaml(options.axis).servo_from_lidar;
+      axis_file = ReadAxisCalibrationYaml(options.axis);
+      cloud_options.servo_from_lidar = axis_file->servo_from_lidar;
     }
     const BallTape tape = ReadBallDistances(dataset.ball_distances_file);
     const Sweep sweep = ReadSweep(dataset.sweep_file);
@@ -208,8 +242,14 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
     const ExtrinsicPipelineOptions pipeline =
         ResolvePipelineOptions(options.stage);
     const ImageBalls image = DetectImageBalls(left, right, rig, pipeline);
+    std::optional<CloudAxis> axis;
+    if (axis_file) {
+      axis = CloudAxisOf(cloud, axis_file->params, axis_file->gauge,
+                         axis_file->covariance);
+    }
     ExtrinsicPipelineResult r =
-        RunExtrinsicStage(cloud, image, left, right, rig, tape, pipeline);
+        RunExtrinsicStage(cloud, image, left, right, rig, tape, pipeline,
+                          axis ? &*axis : nullptr);
     std::cout << FormatPipeline(r);
     if (!r.ok) {
       std::cerr << "mmcal: extrinsic calibration failed at the " << r.stage

@@ -13,6 +13,7 @@
 //   file form:  RunExtrinsicJob(ExtrinsicJobOptions)
 #pragma once
 
+#include <array>
 #include <string>
 #include <utility>
 #include <vector>
@@ -39,17 +40,33 @@ void CloudPointsAndSigmas(const LidarCloud& cloud,
                           std::vector<double>* range_sigmas_m);
 
 // The full pipeline on `cloud` with image balls detected before.
+// `axis` (may be null: the covariance is then conditional on the axis
+// offset) is the calibration the cloud was built under, its returns those
+// of `cloud` (CloudAxisOf).
 ExtrinsicPipelineResult RunExtrinsicStage(
     const LidarCloud& cloud, const ImageBalls& image, const cv::Mat& left,
     const cv::Mat& right, const StereoRig& rig, const BallTape& tape,
-    const ExtrinsicPipelineOptions& options);
+    const ExtrinsicPipelineOptions& options, const CloudAxis* axis = nullptr);
+
+// The axis calibration (its 4 parameters, gauge and covariance) with the
+// cloud's returns, for carrying the axis's uncertainty into the extrinsic
+// (solvers/extrinsic_pipeline.h, CarryAxisUncertainty).
+CloudAxis CloudAxisOf(const LidarCloud& cloud,
+                      const std::array<double, kNumAxisParams>& params,
+                      const AxisGauge& gauge,
+                      const Eigen::Matrix4d& covariance);
 
 // Horn's closed form as an extrinsic result without covariance (the
 // paper-mode comparison's extrinsic.yaml).
 ExtrinsicCalibrationResult HornOnlyResult(const Rigid3d& horn_left_from_cloud);
 
-// The per-ball table and the stages' times, as printed.
+// The per-ball table and the stages' times, as printed (with
+// FormatAxisShare when the run succeeded).
 std::string FormatPipeline(const ExtrinsicPipelineResult& r);
+
+// One line: the axis offset's share of the extrinsic's 1-sigma per
+// component, or why it was not carried.
+std::string FormatAxisShare(const ExtrinsicPipelineResult& r);
 
 // extrinsic.yaml (and, when horn_out is set, Horn's extrinsic), each with
 // the `measurements` it was computed from (the walls and balls; the balls

@@ -98,9 +98,11 @@ PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<int>& inliers,
                                 const Plane3d& initial,
                                 const std::vector<LidarSphere>& balls,
-                                double exclusion_m, double reject_k_sigma) {
+                                double exclusion_m, double reject_k_sigma,
+                                const std::vector<bool>& near_edge) {
   std::vector<int> away_from_balls;
   for (const int i : inliers) {
+    if (!near_edge.empty() && near_edge[i]) continue;
     bool near_ball = false;
     for (const LidarSphere& b : balls) {
       near_ball |= (points[i] - b.sphere.centre).norm() < exclusion_m;
@@ -188,10 +190,12 @@ bool ExtrinsicPipelineOptions::Check(std::string* why) const {
     s << "min_balls_per_wall must be >= 1";
   } else if (!planes.Check(&sub)) {
     s << "planes: " << sub;
-  } else if (!(wall_angle_floor_sigma_rad >= 0) ||
-             !(wall_offset_floor_sigma_m >= 0)) {
-    s << "wall_angle_floor_sigma_rad and wall_offset_floor_sigma_m must be "
-         ">= 0";
+  } else if (min_pairs_with_tape < 0 ||
+             (min_pairs_with_tape > 0 && min_pairs_with_tape < 3)) {
+    s << "min_pairs_with_tape must be 0 or >= 3";
+  } else if (!(wall_edge_exclusion_m >= 0) || wall_edge_min_plane_points < 1) {
+    s << "wall_edge_exclusion_m must be >= 0 and wall_edge_min_plane_points "
+         ">= 1";
   } else if (!(camera_plane_variance_factor >= 1)) {
     s << "camera_plane_variance_factor must be >= 1";
   } else if (!(plane_band_m > 0) || !(ball_exclusion_radii >= 1)) {
@@ -264,12 +268,11 @@ bool TakeImageBalls(const ImageBalls& image, ExtrinsicPipelineResult* out,
 // fails like the plain one).
 std::string MirrorDiagnosis(const SphereCentreSet& lidar,
                             const SphereCentreSet& camera,
-                            const ExtrinsicPipelineOptions& options,
+                            const SphereMatchingOptions& matching,
                             const BallTape* tape) {
   SphereCentreSet mirrored = lidar;
   for (Eigen::Vector3d& c : mirrored.centres) c.z() = -c.z();
-  const SphereMatchingResult m =
-      MatchSpheres(mirrored, camera, options.matching, tape);
+  const SphereMatchingResult m = MatchSpheres(mirrored, camera, matching, tape);
   if (!m.ok || !m.horn.ok) return "";
   char rms[32];
   std::snprintf(rms, sizeof(rms), "%.1f", 1e3 * m.horn.rms);
@@ -300,14 +303,22 @@ bool MatchBallSets(const std::vector<CameraBall>& camera, const BallTape* tape,
     camera_set.centres.push_back(b.centre_in_left);
     camera_set.sigmas_m.push_back(IsotropicSigma(b.covariance_m2));
   }
-  out->matching = MatchSpheres(lidar_set, camera_set, options.matching, tape);
+  SphereMatchingOptions matching = options.matching;
+  if (tape != nullptr && !tape->distances.empty() &&
+      options.min_pairs_with_tape > 0) {
+    const int larger = static_cast<int>(
+        std::max(lidar_set.centres.size(), camera_set.centres.size()));
+    matching.max_unmatched =
+        std::max(matching.max_unmatched, larger - options.min_pairs_with_tape);
+  }
+  out->matching = MatchSpheres(lidar_set, camera_set, matching, tape);
   if (!out->matching.ok) {
     Fail("matching",
          "the " + std::to_string(lidar_set.centres.size()) +
              " lidar balls and the " +
              std::to_string(camera_set.centres.size()) +
              " camera balls could not be matched: " + out->matching.message +
-             MirrorDiagnosis(lidar_set, camera_set, options, tape),
+             MirrorDiagnosis(lidar_set, camera_set, matching, tape),
          out);
     return false;
   }
@@ -383,7 +394,7 @@ void BuildProblemBalls(const std::vector<Eigen::Vector3d>& points_in_cloud,
 }
 
 // Step 5a: the lidar walls that carry at least min_balls_per_wall matched
-// balls, refitted away from the balls, with the model floors added.
+// balls, refitted away from the balls.
 // Returns each problem wall's segmented plane index.
 std::vector<int> RefitCarryingWalls(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
@@ -408,14 +419,13 @@ std::vector<int> RefitCarryingWalls(
         points_in_cloud, sigmas, options.lidar.detection.noise,
         segmented.inliers, initial, out->lidar.spheres,
         options.wall_ball_exclusion_radii * options.ball_radius_m,
-        options.wall_reject_k_sigma);
+        options.wall_reject_k_sigma,
+        NearOtherPlanes(points_in_cloud, out->lidar.planes, plane,
+                        options.wall_edge_exclusion_m,
+                        options.wall_edge_min_plane_points));
     // The refit is oriented like the initial plane: towards the sensor.
     ExtrinsicWall wall = facing;
     if (refit.ok) {
-      const double a2 = std::pow(options.wall_angle_floor_sigma_rad, 2);
-      refit.covariance(0, 0) += a2;
-      refit.covariance(1, 1) += a2;
-      refit.covariance(2, 2) += std::pow(options.wall_offset_floor_sigma_m, 2);
       wall.normal_in_cloud = refit.normal_in_left;
       wall.offset_m = refit.offset_m;
     }
@@ -556,7 +566,10 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
     const std::vector<double>& range_sigmas_m, const ImageBalls& image,
     const cv::Mat& left_image, const cv::Mat& right_image, const StereoRig& rig,
-    const BallTape* tape, const ExtrinsicPipelineOptions& options) {
+    const BallTape* tape, const ExtrinsicPipelineOptions& options,
+    const CloudAxis* axis) {
+  CHECK(axis == nullptr || axis->returns.size() == points_in_cloud.size())
+      << "one return per cloud point";
   ExtrinsicPipelineResult out;
   std::vector<CameraBall> camera;
   if (!RunToHorn(points_in_cloud, range_sigmas_m, image, tape, options, &out,
@@ -568,6 +581,7 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
   const SteadyTime t = Now();
   const std::vector<int> wall_plane_index =
       RefitCarryingWalls(points_in_cloud, range_sigmas_m, options, &out);
+  out.wall_planes = wall_plane_index;
   if (options.measure_camera_planes && !out.problem.walls.empty()) {
     MeasureCameraWalls(points_in_cloud, wall_plane_index, left_image,
                        right_image, rig, options, &out);
@@ -578,6 +592,9 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     Fail("solve", out.result.summary.message, &out);
     return out;
   }
+  if (axis != nullptr) {
+    CarryAxisUncertainty(*axis, range_sigmas_m, options, &out);
+  }
   out.ok = true;
   out.message = "ok";
   return out;
@@ -587,13 +604,178 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
     const std::vector<double>& range_sigmas_m, const cv::Mat& left_image,
     const cv::Mat& right_image, const StereoRig& rig, const BallTape* tape,
-    const ExtrinsicPipelineOptions& options) {
+    const ExtrinsicPipelineOptions& options, const CloudAxis* axis) {
   std::string why;
   CHECK(options.Check(&why)) << why;
   const ImageBalls image =
       DetectImageBalls(left_image, right_image, rig, options);
   return RunExtrinsicPipeline(points_in_cloud, range_sigmas_m, image,
-                              left_image, right_image, rig, tape, options);
+                              left_image, right_image, rig, tape, options,
+                              axis);
+}
+
+namespace {
+
+// A return's point in the cloud under servo_from_lidar.
+Eigen::Vector3d PointUnder(const CloudReturn& r,
+                           const Rigid3d& servo_from_lidar) {
+  return PointInCloud(r.range_m, r.alpha_rad, r.beta_rad, servo_from_lidar);
+}
+
+// The change (a1, a2, s) of a plane fitted along the beams
+// (calib/lidar/beam_plane_fit.h) when its points move by `moves`: the
+// weighted least-squares fit of n . dp_i + a1 t1 . p_i + a2 t2 . p_i + s = 0
+// with the fit's weights 1 / (sigma_i n . u_i)^2, first order in the moves.
+// Returns the moved plane.
+ExtrinsicWall MovedWall(const ExtrinsicWall& wall,
+                        const std::vector<Eigen::Vector3d>& points,
+                        const std::vector<Eigen::Vector3d>& moves,
+                        const std::vector<double>& sigmas_m) {
+  Eigen::Vector3d t1, t2;
+  PlaneTangentBasis(wall.normal_in_cloud, &t1, &t2);
+  Eigen::Matrix3d normal_matrix = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < points.size(); ++i) {
+    const double cosine =
+        wall.normal_in_cloud.dot(points[i]) / points[i].norm();
+    if (!(std::abs(cosine) >= 0.2)) continue;  // the fit's grazing cut
+    const double w = 1.0 / std::pow(sigmas_m[i] * cosine, 2);
+    const Eigen::Vector3d row(t1.dot(points[i]), t2.dot(points[i]), 1.0);
+    normal_matrix += w * row * row.transpose();
+    rhs -= w * row * wall.normal_in_cloud.dot(moves[i]);
+  }
+  const Eigen::Vector3d x = normal_matrix.ldlt().solve(rhs);
+  ExtrinsicWall moved;
+  const Eigen::Vector3d n = wall.normal_in_cloud + x(0) * t1 + x(1) * t2;
+  // (n + dn) . p + d + s = 0 to first order; renormalise.
+  moved.normal_in_cloud = n.normalized();
+  moved.offset_m = (wall.offset_m + x(2)) / n.norm();
+  return moved;
+}
+
+// The problem with its lidar measurements moved to the cloud under
+// `moved_axis`: each ball's points re-projected and its lidar centre moved
+// by their mean move (weights 1 / sigma^2), each wall by MovedWall over
+// wall_points (per problem wall, indices into the cloud).
+ExtrinsicProblem ProblemUnderAxis(
+    const ExtrinsicPipelineResult& out, const CloudAxis& axis,
+    const Rigid3d& moved_axis, const std::vector<double>& sigmas,
+    const std::vector<std::vector<int>>& wall_points) {
+  const Rigid3d base = ServoFromLidarFromAxisParams(axis.params, axis.gauge);
+  ExtrinsicProblem problem = out.problem;
+  for (size_t b = 0; b < problem.balls.size(); ++b) {
+    ExtrinsicBall& ball = problem.balls[b];
+    const std::vector<int>& idx =
+        out.lidar.spheres[out.sources[b].lidar].points;
+    Eigen::Vector3d mean_move = Eigen::Vector3d::Zero();
+    double weight_sum = 0.0;
+    for (size_t i = 0; i < idx.size(); ++i) {
+      const CloudReturn& r = axis.returns[idx[i]];
+      const Eigen::Vector3d move =
+          PointUnder(r, moved_axis) - PointUnder(r, base);
+      ball.points_in_cloud[i] += move;
+      const double w = 1.0 / (sigmas[idx[i]] * sigmas[idx[i]]);
+      mean_move += w * move;
+      weight_sum += w;
+    }
+    if (weight_sum > 0.0) ball.centre_in_cloud += mean_move / weight_sum;
+  }
+  for (size_t w = 0; w < problem.walls.size(); ++w) {
+    std::vector<Eigen::Vector3d> points, moves;
+    std::vector<double> wall_sigmas;
+    for (const int i : wall_points[w]) {
+      const CloudReturn& r = axis.returns[i];
+      const Eigen::Vector3d p = PointUnder(r, base);
+      points.push_back(p);
+      moves.push_back(PointUnder(r, moved_axis) - p);
+      wall_sigmas.push_back(sigmas[i]);
+    }
+    problem.walls[w] = MovedWall(problem.walls[w], points, moves, wall_sigmas);
+  }
+  return problem;
+}
+
+}  // namespace
+
+void CarryAxisUncertainty(const CloudAxis& axis,
+                          const std::vector<double>& range_sigmas_m,
+                          const ExtrinsicPipelineOptions& options,
+                          ExtrinsicPipelineResult* out) {
+  out->axis_propagated = false;
+  out->axis_covariance.setZero();
+  out->axis_steps.setZero();
+  out->axis_response.setZero();
+  CovarianceReport& report = out->result.summary.covariance;
+  const int i0 = report.IndexOf("left_from_cloud_rx");
+  if (!out->result.summary.usable || !report.ok || i0 < 0) {
+    out->axis_message = "the extrinsic has no covariance to add to";
+    return;
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig =
+      SymmetricEigen<Eigen::Matrix4d>(axis.covariance);
+  if (!axis.covariance.allFinite() || eig.eigenvalues().minCoeff() < 0.0 ||
+      eig.eigenvalues().maxCoeff() <= 0.0) {
+    out->axis_message =
+        "the axis covariance is not positive semi-definite and non-zero: "
+        "the covariance stays conditional on the axis offset";
+    return;
+  }
+  const std::vector<double>& sigmas =
+      range_sigmas_m.empty() ? out->lidar.range_sigmas_m : range_sigmas_m;
+  // Each wall's points, evenly thinned to at most 20000.
+  constexpr size_t kMaxWallPoints = 20000;
+  std::vector<std::vector<int>> wall_points;
+  for (const int plane : out->wall_planes) {
+    const std::vector<int>& inliers = out->lidar.planes[plane].inliers;
+    const size_t step = std::max<size_t>(1, inliers.size() / kMaxWallPoints);
+    std::vector<int> kept;
+    for (size_t k = 0; k < inliers.size(); k += step) {
+      kept.push_back(inliers[k]);
+    }
+    wall_points.push_back(std::move(kept));
+  }
+  ExtrinsicCalibrationOptions quick = options.solver;
+  quick.compute_covariance = false;
+  const Rigid3d& estimate = out->result.left_from_cloud;
+  Eigen::Matrix<double, 6, 6> share = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int k = 0; k < kNumAxisParams; ++k) {
+    const double lambda = eig.eigenvalues()(k);
+    if (lambda <= 0.0) continue;
+    const Eigen::Vector4d step = std::sqrt(lambda) * eig.eigenvectors().col(k);
+    Rigid3d moved_estimate[2];
+    for (int side = 0; side < 2; ++side) {
+      std::array<double, kNumAxisParams> params = axis.params;
+      for (int j = 0; j < kNumAxisParams; ++j) {
+        params[j] += (side == 0 ? 1.0 : -1.0) * step(j);
+      }
+      ExtrinsicProblem problem = ProblemUnderAxis(
+          *out, axis, ServoFromLidarFromAxisParams(params, axis.gauge), sigmas,
+          wall_points);
+      problem.left_from_cloud_initial = estimate;
+      const ExtrinsicCalibrationResult r =
+          CalibrateExtrinsic(problem, options.config, quick);
+      if (!r.summary.usable) {
+        out->axis_steps.setZero();
+        out->axis_response.setZero();
+        out->axis_message =
+            "a re-solve under the axis offset moved by one "
+            "sigma failed (" +
+            r.summary.message +
+            "): the covariance stays conditional on the axis";
+        return;
+      }
+      moved_estimate[side] = r.left_from_cloud;
+    }
+    const Eigen::Matrix<double, 6, 1> j =
+        0.5 * LeftTangentError(moved_estimate[0], moved_estimate[1]);
+    share += j * j.transpose();
+    out->axis_steps.col(k) = step;
+    out->axis_response.col(k) = j;
+  }
+  out->axis_covariance = share;
+  report.covariance.block<6, 6>(i0, i0) += share;
+  out->axis_propagated = true;
+  out->axis_message = "ok";
 }
 
 }  // namespace mmcal

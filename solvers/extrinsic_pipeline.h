@@ -24,6 +24,7 @@
 // with the stage and the reason; nothing CHECK-fails on data.
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -33,13 +34,37 @@
 
 #include "calib/camera/stereo_planes.h"
 #include "calib/camera/stereo_rig.h"
+#include "calib/lidar/lidar_model.h"
 #include "calib/spheres/sphere_image.h"
 #include "calib/spheres/sphere_matching.h"
+#include "residuals/point_to_plane.h"
 #include "solvers/extrinsic_calibration.h"
 #include "solvers/extrinsic_report.h"
 #include "solvers/sphere_fit.h"
 
 namespace mmcal {
+
+// One cloud point's return (calib/lidar/lidar_cloud.h, CloudPoint), to
+// re-project the point under another axis offset (PointInCloud,
+// calib/lidar/lidar_model.h).
+struct CloudReturn {
+  double range_m = 0.0;
+  double alpha_rad = 0.0;  // beam angle in the scan plane
+  double beta_rad = 0.0;   // servo angle
+};
+
+// The axis-offset calibration the cloud was built under
+// (solvers/axis_calibration.h) and each point's return: with it the
+// pipeline carries the axis's uncertainty into the extrinsic's covariance
+// (docs/extrinsic-calibration.md, "The axis's uncertainty"). Without it
+// the covariance is conditional on the axis, as if the axis were exact.
+struct CloudAxis {
+  std::array<double, kNumAxisParams> params{};  // tilt_x tilt_z offset_x
+                                                // offset_z (rad, m)
+  AxisGauge gauge;
+  Eigen::Matrix4d covariance = Eigen::Matrix4d::Zero();  // of params
+  std::vector<CloudReturn> returns;  // one per cloud point, same order
+};
 
 struct ExtrinsicPipelineOptions {
   double ball_radius_m = 0.02;  // known radius of every ball
@@ -47,6 +72,12 @@ struct ExtrinsicPipelineOptions {
   SphereImageOptions image;  // radius_m is set from ball_radius_m
   StereoSphereOptions stereo_match;
   SphereMatchingOptions matching;
+  // With a tape, the sets may differ by more than matching.max_unmatched:
+  // an assignment of at least this many pairs is accepted (the tape labels
+  // each ball and breaks ties), so that a sweep whose lidar missed half the
+  // balls (one scan a stop) still calibrates. 0: matching.max_unmatched
+  // alone.
+  int min_pairs_with_tape = 4;
   // Walls: a lidar wall carrying at least this many matched balls is used
   // for the ball-on-wall residuals and measured by stereo.
   int min_balls_per_wall = 2;
@@ -54,16 +85,18 @@ struct ExtrinsicPipelineOptions {
   // radii of a ball, rejecting beyond wall_reject_k_sigma.
   double wall_ball_exclusion_radii = 3.0;
   double wall_reject_k_sigma = 3.0;
-  // Model error of a lidar wall refit, added in quadrature to its
-  // covariance (each normal angle, and the offset at its centroid): what
-  // the cloud's geometry leaves beyond the range noise (the axis
-  // calibration's error warps the cloud; a residual pull of the offset
-  // towards the sensor). Measured over 30 seeds of the lab against the true
-  // walls: errors of 0.0022-0.0028 deg RMS per angle and 0.06 mm in offset
-  // against noise-only sigmas of 0.0009-0.0016 deg and 0.015 mm
-  // (docs/extrinsic-calibration.md).
-  double wall_angle_floor_sigma_rad = 0.0022 * M_PI / 180.0;
-  double wall_offset_floor_sigma_m = 0.00006;
+  // ... and without the points within this of another segmented surface
+  // (the room's other walls, floor, furniture): near a concave edge the
+  // segmentation hands a wall's returns that came back long to the other
+  // surface more often than those that came back short, which pulls the
+  // refit towards the sensor (docs/extrinsic-calibration.md, "The chain",
+  // step 4). 0: no edge cut.
+  double wall_edge_exclusion_m = 0.08;
+  int wall_edge_min_plane_points = 500;  // smaller segments are not cut at
+  // (No floor is added to a wall refit's covariance: the refit's own
+  // covariance is that of the range noise along the beams, and the axis
+  // calibration's error, which warps the cloud, is carried by
+  // CarryAxisUncertainty when the axis is given.)
   bool measure_camera_planes = true;
   StereoPlanesOptions planes;
   // The stereo planes' covariance is multiplied by this (a variance
@@ -107,12 +140,29 @@ struct ExtrinsicPipelineResult {
   // camera_plane_variance_factor; problem.camera_planes carry it).
   std::vector<PlaneMeasurement> camera_planes;
   // The lidar's refit of each problem wall (cloud frame, despite the
-  // field names of PlaneMeasurement), with its covariance (the wall floors
-  // of the options included).
+  // field names of PlaneMeasurement), with the refit's own covariance.
   std::vector<PlaneMeasurement> lidar_walls;
+  // Per problem wall: its plane in lidar.planes.
+  std::vector<int> wall_planes;
   ExtrinsicProblem problem;
   ExtrinsicStages stages;
   ExtrinsicCalibrationResult result;
+  // The axis offset's share of left_from_cloud's covariance (tangent of
+  // solvers/covariance.h: rotation vector, translation; rad, m), already
+  // added into result.summary.covariance; zero when no CloudAxis was given
+  // or it could not be carried (axis_message says why).
+  bool axis_propagated = false;
+  std::string axis_message =
+      "no axis calibration given: the covariance is "
+      "conditional on the axis offset";
+  Eigen::Matrix<double, 6, 6> axis_covariance =
+      Eigen::Matrix<double, 6, 6>::Zero();
+  // Column k: the axis parameters' step s_k v_k (one sigma along the k-th
+  // eigenvector of their covariance) and the extrinsic's response to it;
+  // axis_covariance = axis_response * axis_response^T.
+  Eigen::Matrix4d axis_steps = Eigen::Matrix4d::Zero();
+  Eigen::Matrix<double, 6, 4> axis_response =
+      Eigen::Matrix<double, 6, 4>::Zero();
   // Wall times (s).
   double lidar_time_s = 0.0, image_time_s = 0.0, planes_time_s = 0.0,
          solve_time_s = 0.0;
@@ -144,19 +194,36 @@ ExtrinsicPipelineResult MatchAndAlign(
 // Runs the pipeline on image balls detected before (DetectImageBalls on the
 // same images, rig and options). `range_sigmas_m` is empty (the lidar
 // options' noise model) or one per point. `tape` may be null (no tape
-// measurements; the balls are then not labelled). The images must be of the
-// rig's sizes (callers check user input first; CHECK otherwise).
+// measurements; the balls are then not labelled). `axis` may be null (the
+// covariance is then conditional on the axis offset); when given, its
+// returns must be one per point. The images must be of the rig's sizes
+// (callers check user input first; CHECK otherwise).
 ExtrinsicPipelineResult RunExtrinsicPipeline(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
     const std::vector<double>& range_sigmas_m, const ImageBalls& image,
     const cv::Mat& left_image, const cv::Mat& right_image, const StereoRig& rig,
-    const BallTape* tape, const ExtrinsicPipelineOptions& options);
+    const BallTape* tape, const ExtrinsicPipelineOptions& options,
+    const CloudAxis* axis = nullptr);
 
 // The same, detecting the image balls first.
 ExtrinsicPipelineResult RunExtrinsicPipeline(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
     const std::vector<double>& range_sigmas_m, const cv::Mat& left_image,
     const cv::Mat& right_image, const StereoRig& rig, const BallTape* tape,
-    const ExtrinsicPipelineOptions& options);
+    const ExtrinsicPipelineOptions& options, const CloudAxis* axis = nullptr);
+
+// The axis offset's share of the extrinsic's covariance, by first-order
+// propagation: for each eigen-direction v_k of the axis covariance (sigma
+// s_k), the cloud re-projected under params +- s_k v_k moves every problem
+// ball's points (and its lidar centre by their weighted mean displacement)
+// and every lidar wall (the beam-weighted plane fit of the displacements,
+// calib/lidar/beam_plane_fit.h's weights), the problem is solved again from
+// the estimate, and J_k = (estimate(+) - estimate(-)) / 2 in the
+// covariance's tangent; the share is sum_k J_k J_k^T. Needs a usable
+// `out->result`; sets out->axis_* (not ok: the reason in axis_message).
+void CarryAxisUncertainty(const CloudAxis& axis,
+                          const std::vector<double>& range_sigmas_m,
+                          const ExtrinsicPipelineOptions& options,
+                          ExtrinsicPipelineResult* out);
 
 }  // namespace mmcal

@@ -170,6 +170,24 @@ void EmitBalls(YAML::Emitter& out, const ExtrinsicPipelineResult& r,
   out << YAML::EndSeq;
 }
 
+// The axis offset's share of the uncertainty block (CarryAxisUncertainty,
+// solvers/extrinsic_pipeline.h): whether it was carried, and the 6 x 6
+// share in the uncertainty's tangent, row-major.
+void EmitAxisShare(YAML::Emitter& out, const ExtrinsicPipelineResult& r) {
+  out << YAML::Key << "axis_uncertainty" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "carried" << YAML::Value << r.axis_propagated;
+  out << YAML::Key << "message" << YAML::Value << r.axis_message;
+  if (r.axis_propagated) {
+    out << YAML::Key << "share_covariance" << YAML::Value << YAML::Flow
+        << YAML::BeginSeq;
+    for (int i = 0; i < 6; ++i) {
+      for (int j = 0; j < 6; ++j) out << r.axis_covariance(i, j);
+    }
+    out << YAML::EndSeq;
+  }
+  out << YAML::EndMap;
+}
+
 // What `result` was computed from (docs/formats.md, "extrinsic.yaml").
 void EmitMeasurements(YAML::Emitter& out, const ExtrinsicPipelineResult& r,
                       const ExtrinsicCalibrationResult& result,
@@ -179,6 +197,7 @@ void EmitMeasurements(YAML::Emitter& out, const ExtrinsicPipelineResult& r,
     out << YAML::Key << "plane_tangent" << YAML::Value << kPlaneTangent;
     EmitLidarWalls(out, r);
     EmitCameraWalls(out, r);
+    EmitAxisShare(out, r);
   }
   EmitBalls(out, r, result);
   out << YAML::EndMap;

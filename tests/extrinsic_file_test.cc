@@ -6,9 +6,12 @@
 // Parsed back with yaml-cpp, the block must hold one entry per problem wall
 // (lidar and camera) and per problem ball, with the pipeline result's numbers
 // exactly (17 digits); the keys before it keep their order, and the file
-// and Horn's file still read with ReadExtrinsicYaml. Label "system".
+// and Horn's file still read with ReadExtrinsicYaml; the axis offset's
+// share of the covariance (an axis of one-scan sigmas given) is written as
+// carried, with the result's 6 x 6 share. Label "system".
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -31,6 +34,9 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr uint64_t kSeed = 5;
+// tilt_x, tilt_z (rad), offset_x, offset_z (m): 0.005 deg and 0.5 mm.
+constexpr double kAxisSigmas[kNumAxisParams] = {
+    0.005 * M_PI / 180, 0.005 * M_PI / 180, 0.0005, 0.0005};
 
 struct LabRun {
   ExtrinsicPipelineResult pipeline;
@@ -66,8 +72,18 @@ LabRun MakeRun() {
   stage.ball_radius_m = truth.ball_radius_m;
   const ExtrinsicPipelineOptions options = ResolvePipelineOptions(stage);
   const ImageBalls image = DetectImageBalls(left, right, rig, options);
+  // The true axis with the sigmas of a one-scan calibration in a wider
+  // room (kAxisSigmas), so that the axis's share is carried and written.
+  Eigen::Matrix4d axis_covariance = Eigen::Matrix4d::Zero();
+  for (int k = 0; k < kNumAxisParams; ++k) {
+    axis_covariance(k, k) = kAxisSigmas[k] * kAxisSigmas[k];
+  }
+  AxisGauge gauge;
+  const CloudAxis axis = CloudAxisOf(
+      cloud, AxisParamsFromServoFromLidar(truth.rig.servo_from_lidar, &gauge),
+      gauge, axis_covariance);
   run.pipeline =
-      RunExtrinsicStage(cloud, image, left, right, rig, tape, options);
+      RunExtrinsicStage(cloud, image, left, right, rig, tape, options, &axis);
   if (run.pipeline.ok) {
     const auto files = ExtrinsicFiles(
         run.pipeline, left, right, rig, {o.out_dir, "stereo.yaml", "axis.yaml"},
@@ -192,6 +208,23 @@ void CheckMeasurements(const LabRun& run) {
   }
   EXPECT_EQ(correspondences, static_cast<int>(r.problem.camera_planes.size()));
   EXPECT_GT(correspondences, 0);
+
+  // The axis's share, carried and written as the result holds it.
+  ASSERT_TRUE(r.axis_propagated) << r.axis_message;
+  const YAML::Node axis = m["axis_uncertainty"];
+  ASSERT_TRUE(axis.IsMap());
+  EXPECT_TRUE(axis["carried"].as<bool>());
+  EXPECT_EQ(axis["message"].as<std::string>(), "ok");
+  const std::vector<double> share = Numbers(axis["share_covariance"]);
+  ASSERT_EQ(share.size(), 36u);
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_EQ(share[6 * i + j], r.axis_covariance(i, j)) << i << "," << j;
+    }
+  }
+  // 0.5 mm of axis offset moves the extrinsic by a visible fraction of it.
+  EXPECT_GT(r.axis_covariance.diagonal().tail<3>().maxCoeff(),
+            std::pow(0.1 * kAxisSigmas[2], 2));
 
   const YAML::Node balls = m["balls"];
   ASSERT_GE(r.problem.balls.size(), 3u);

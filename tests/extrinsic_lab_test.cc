@@ -25,6 +25,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "calib/core/eigen_solvers.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "datasets/dataset_io.h"
 #include "datasets/simulate.h"
@@ -53,9 +54,18 @@ struct Lab {
   LidarCloud cloud;
   cv::Mat left, right;
   BallTape tape;
+  AxisCalibrationResult axis;  // mmcal's calibration of the sweep
 };
 
-Lab* MakeLab(uint64_t seed) {
+// The scene and the scans a stop of a lab: the default lab
+// (lab_static, 4 scans a stop) unless given.
+struct LabSetup {
+  std::string scene = "lab_static";  // configs/scenes/<scene>.yaml
+  int scans_per_stop = kScansPerStop;
+  bool true_axis = false;  // the cloud under the true axis, not mmcal's
+};
+
+Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
   {
     auto* l = new Lab;
     l->dir = fs::temp_directory_path() /
@@ -64,13 +74,13 @@ Lab* MakeLab(uint64_t seed) {
     fs::remove_all(l->dir);
     SimulateOptions o;
     const std::string root = MMCAL_SOURCE_DIR;
-    o.scene_path = root + "/configs/scenes/lab_static.yaml";
+    o.scene_path = root + "/configs/scenes/" + setup.scene + ".yaml";
     o.rig_path = root + "/configs/rig_paper.yaml";
     o.out_dir = l->dir.string();
     o.seed = seed;
     o.max_board_views = 0;
     o.reference_cloud = false;
-    o.lidar.scans_per_stop = kScansPerStop;
+    o.lidar.scans_per_stop = setup.scans_per_stop;
     SimulateDataset(o);
     const Dataset dataset = ReadDatasetLayout(o.out_dir);
     l->truth = ReadTruth(dataset.truth_file);
@@ -80,8 +90,15 @@ Lab* MakeLab(uint64_t seed) {
         CalibrateAxisFromSweep(sweep, CloudOptions(), AxisCalibrationConfig(),
                                AxisCalibrationOptions());
     CHECK(axis.summary.usable) << axis.summary.message;
+    l->axis = axis;
     CloudOptions cloud_options;
     cloud_options.servo_from_lidar = axis.servo_from_lidar;
+    if (setup.true_axis) {
+      // The cloud under the true axis: the extrinsic then has no axis
+      // error to carry (RunLab gives it none).
+      cloud_options.servo_from_lidar = l->truth.rig.servo_from_lidar;
+      l->axis.summary.covariance.ok = false;
+    }
     l->cloud = BuildLidarCloud(sweep, cloud_options);
     l->left = cv::imread(dataset.scene_left_image, cv::IMREAD_COLOR);
     l->right = cv::imread(dataset.scene_right_image, cv::IMREAD_COLOR);
@@ -101,31 +118,33 @@ const Lab& TheLab() {
   return *lab;
 }
 
-ExtrinsicPipelineResult RunOnCloud(const Lab& lab, const LidarCloud& cloud) {
+// The pipeline on `cloud`, with the axis calibration's uncertainty carried
+// into the extrinsic's covariance when `axis` is given.
+ExtrinsicPipelineResult RunOnCloud(const Lab& lab, const LidarCloud& cloud,
+                                   const AxisCalibrationResult* axis) {
   std::vector<Eigen::Vector3d> points;
   std::vector<double> sigmas;
+  CloudAxis cloud_axis;
   for (const CloudPoint& p : cloud.points) {
     points.push_back(p.p_in_cloud);
     sigmas.push_back(p.range_sigma_m);
+    cloud_axis.returns.push_back({p.range_m, p.alpha_rad, p.beta_rad});
+  }
+  const bool with_axis = axis != nullptr && axis->summary.covariance.ok;
+  if (with_axis) {
+    cloud_axis.params = axis->params;
+    cloud_axis.gauge = axis->gauge;
+    cloud_axis.covariance = axis->summary.covariance.covariance;
   }
   const ExtrinsicPipelineOptions options =
       ExtrinsicPipelineOptions::PingPongBalls(lab.truth.ball_radius_m);
   return RunExtrinsicPipeline(points, sigmas, lab.left, lab.right,
-                              lab.truth.rig.stereo, &lab.tape, options);
+                              lab.truth.rig.stereo, &lab.tape, options,
+                              with_axis ? &cloud_axis : nullptr);
 }
 
 ExtrinsicPipelineResult RunLab(const Lab& lab) {
-  return RunOnCloud(lab, lab.cloud);
-}
-
-// The 6-vector error in the covariance's tangent (solvers/covariance.h):
-// the rotation vector of estimate * truth^-1, then the translation.
-Eigen::Matrix<double, 6, 1> TangentError(const Rigid3d& estimate,
-                                         const Rigid3d& truth) {
-  const Eigen::AngleAxisd aa((estimate * Inverse(truth)).rotation);
-  Eigen::Matrix<double, 6, 1> e;
-  e << aa.angle() * aa.axis(), estimate.translation - truth.translation;
-  return e;
+  return RunOnCloud(lab, lab.cloud, &lab.axis);
 }
 
 // Rotation angle (rad) and translation distance (m) of a from b.
@@ -206,8 +225,9 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
   const auto [angle, distance] = Error(r.result.left_from_cloud, truth);
   EXPECT_LE(angle, kMaxRotationErrorRad);
   EXPECT_LE(distance, kMaxTranslationErrorM);
-  // Each component in the covariance's tangent (solvers/covariance.h: the
-  // rotation vector of estimate * truth^-1, then the translation).
+  // Each component in the covariance's tangent (LeftTangentError,
+  // calib/core/rigid.h: the rotation vector of estimate * truth^-1, then
+  // the translation).
   ASSERT_TRUE(r.result.summary.covariance.ok)
       << r.result.summary.covariance.message;
   const int i0 = r.result.summary.covariance.IndexOf("left_from_cloud_rx");
@@ -215,7 +235,7 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
   const Eigen::VectorXd sig =
       r.result.summary.covariance.Sigmas().segment<6>(i0);
   const Eigen::Matrix<double, 6, 1> e =
-      TangentError(r.result.left_from_cloud, truth);
+      LeftTangentError(r.result.left_from_cloud, truth);
   const Eigen::Vector3d rotation_error = e.head<3>();
   const Eigen::Vector3d translation_error = e.tail<3>();
   for (int k = 0; k < 3; ++k) {
@@ -230,12 +250,58 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
       1e3 * sig(5));
 }
 
-// Covariance honesty: the mean NEES (6 dof) over seeds, inside the
-// chi-square 95 % band (docs/extrinsic-calibration.md), each seed a
-// whole new simulation (images, sweep, tape), axis calibration and
-// pipeline: about 30 s a seed, so not part of the suite. Run with
-//   MMCAL_STUDY_SEEDS=30 ./tests/extrinsic_lab_test \
-//     --gtest_also_run_disabled_tests --gtest_filter='*SeedStudy*'
+// The axis offset's share of the covariance (CarryAxisUncertainty) rests
+// on first-order moves of the lidar's balls and walls under the axis; the
+// whole pipeline re-run on clouds rebuilt under the axis moved along its
+// least certain direction (kAxisTestSteps sigmas each way, well above the
+// solver's tolerances, still linear) must move the extrinsic as that
+// share's response says, within kAxisResponseTolerance of its size.
+constexpr double kAxisTestSteps = 10.0;
+constexpr double kAxisResponseTolerance = 0.25;
+
+TEST(ExtrinsicLab, AxisShareMatchesTheWholePipelineRerun) {
+  const Lab& lab = TheLab();
+  const ExtrinsicPipelineResult r = RunLab(lab);
+  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_TRUE(r.axis_propagated) << r.axis_message;
+  // The axis covariance's eigenvalues come ascending: the last step is
+  // along its least certain direction.
+  const int k_max = kNumAxisParams - 1;
+  const Eigen::Vector4d step = r.axis_steps.col(k_max);
+  Rigid3d moved[2];
+  for (int side = 0; side < 2; ++side) {
+    std::array<double, kNumAxisParams> params = lab.axis.params;
+    for (int j = 0; j < kNumAxisParams; ++j) {
+      params[j] += (side == 0 ? 1 : -1) * kAxisTestSteps * step(j);
+    }
+    CloudOptions cloud_options;
+    cloud_options.servo_from_lidar =
+        ServoFromLidarFromAxisParams(params, lab.axis.gauge);
+    const ExtrinsicPipelineResult m =
+        RunOnCloud(lab, BuildLidarCloud(lab.sweep, cloud_options), nullptr);
+    ASSERT_TRUE(m.ok) << m.message;
+    moved[side] = m.result.left_from_cloud;
+  }
+  const Eigen::Matrix<double, 6, 1> rerun =
+      0.5 / kAxisTestSteps * LeftTangentError(moved[0], moved[1]);
+  const Eigen::Matrix<double, 6, 1> predicted = r.axis_response.col(k_max);
+  std::printf(
+      "axis step (tilt_x %.5f deg, tilt_z %.5f deg, offset_x %.3f mm, "
+      "offset_z %.3f mm): extrinsic response predicted r (%.5f %.5f %.5f) "
+      "deg t (%.3f %.3f %.3f) mm, whole rerun r (%.5f %.5f %.5f) deg t "
+      "(%.3f %.3f %.3f) mm\n",
+      step(0) / kDeg, step(1) / kDeg, 1e3 * step(2), 1e3 * step(3),
+      predicted(0) / kDeg, predicted(1) / kDeg, predicted(2) / kDeg,
+      1e3 * predicted(3), 1e3 * predicted(4), 1e3 * predicted(5),
+      rerun(0) / kDeg, rerun(1) / kDeg, rerun(2) / kDeg, 1e3 * rerun(3),
+      1e3 * rerun(4), 1e3 * rerun(5));
+  // Rotation and translation compared apart (their units differ).
+  EXPECT_LE((rerun.head<3>() - predicted.head<3>()).norm(),
+            kAxisResponseTolerance * predicted.head<3>().norm());
+  EXPECT_LE((rerun.tail<3>() - predicted.tail<3>()).norm(),
+            kAxisResponseTolerance * predicted.tail<3>().norm());
+}
+
 // The same sweep with every servo angle's sign flipped, taken through the
 // user's steps (calibrate the axis on it, build the cloud, the extrinsic):
 // the axis stage cannot tell (a mirrored room is as planar), so the
@@ -256,7 +322,7 @@ TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
   CloudOptions cloud_options;
   cloud_options.servo_from_lidar = axis.servo_from_lidar;
   const ExtrinsicPipelineResult r =
-      RunOnCloud(lab, BuildLidarCloud(flipped, cloud_options));
+      RunOnCloud(lab, BuildLidarCloud(flipped, cloud_options), nullptr);
   std::printf("flipped servo sign: stage '%s': %s\n", r.stage.c_str(),
               r.message.c_str());
   EXPECT_FALSE(r.ok);
@@ -266,51 +332,239 @@ TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
       << r.message;
 }
 
+// Covariance honesty: the mean NEES (6 dof) over seeds, inside the
+// chi-square 95 % band (docs/extrinsic-calibration.md, "Figures across
+// scenes"), each seed a whole new simulation (images, sweep, tape), axis
+// calibration and pipeline: 5-30 s a seed, so not part of the suite. Also
+// asserted: every seed within the extrinsic's targets, and the roll (the
+// rotation about the left camera's optical axis) unbiased, its mean within
+// kRollMeanStandardErrors standard errors of 0. Run with
+//   MMCAL_STUDY_SCENE=lab_near MMCAL_STUDY_SCANS=1 MMCAL_STUDY_SEEDS=30 \
+//   ./tests/extrinsic_lab_test --gtest_also_run_disabled_tests \
+//     --gtest_filter='*SeedStudy*'
+// (scene: configs/scenes/<name>.yaml, default lab_static; scans a stop,
+// default 4; seeds 100, 101, ... unless MMCAL_STUDY_FIRST_SEED;
+// MMCAL_STUDY_TRUE_AXIS=1 builds the cloud under the true axis).
+constexpr double kRollMeanStandardErrors = 1.0;
+
+int EnvInt(const char* name, int fallback) {
+  const char* v = std::getenv(name);
+  return v != nullptr ? std::atoi(v) : fallback;
+}
+
+// The error along the covariance's eigenvectors (radians and metres
+// together: a rotation of 1 rad weighs as 1 m), best determined first:
+// which direction carries an excess.
+void PrintErrorDirections(const Eigen::Matrix<double, 6, 1>& e,
+                          const Eigen::Matrix<double, 6, 6>& c) {
+  const auto eig = SymmetricEigen<Eigen::Matrix<double, 6, 6>>(c);
+  std::printf("  error / sigma along the covariance's eigenvectors:");
+  for (int j = 0; j < 6; ++j) {
+    const Eigen::Matrix<double, 6, 1> v = eig.eigenvectors().col(j);
+    std::printf(" %+.2f [sigma %.3g; v %+.2f %+.2f %+.2f %+.2f %+.2f %+.2f]",
+                v.dot(e) / std::sqrt(eig.eigenvalues()(j)),
+                std::sqrt(eig.eigenvalues()(j)), v(0), v(1), v(2), v(3), v(4),
+                v(5));
+  }
+  std::printf("\n");
+}
+
+// Each wall as the lidar and the stereo pair measured it, against the true
+// plane: the axis-aligned room plane nearest the lidar's normal, through a
+// true ball on it (the simulated balls touch their walls).
+void PrintWallErrors(const Lab& lab, const ExtrinsicPipelineResult& r) {
+  const Rigid3d& truth = lab.truth.rig.left_from_cloud;
+  const Rigid3d cloud_from_world = Inverse(lab.truth.world_from_cloud);
+  for (size_t w = 0; w < r.problem.walls.size(); ++w) {
+    const Eigen::Vector3d& n = r.problem.walls[w].normal_in_cloud;
+    Eigen::Vector3d n_true = Eigen::Vector3d::Zero();
+    for (int axis = 0; axis < 3; ++axis) {
+      for (const double sign : {-1.0, 1.0}) {
+        const Eigen::Vector3d a =
+            cloud_from_world.rotation * (sign * Eigen::Vector3d::Unit(axis));
+        if (a.dot(n) > n_true.dot(n)) n_true = a;
+      }
+    }
+    int ball = -1;
+    for (size_t b = 0; b < r.result.summary.ball_wall.size(); ++b) {
+      if (r.result.summary.ball_wall[b] == static_cast<int>(w) &&
+          r.sources[b].ball_id >= 0) {
+        ball = r.sources[b].ball_id;
+      }
+    }
+    if (ball < 0) continue;
+    const double d_true = -n_true.dot(lab.truth.balls[ball].centre_in_cloud) +
+                          lab.truth.ball_radius_m;
+    const PlaneMeasurement& lidar = r.lidar_walls[w];
+    std::printf(
+        "  wall %zu: lidar normal error %.4f deg, offset error "
+        "%+.3f mm (1-sigma %.4f deg, %.3f mm)",
+        w, std::acos(std::min(1.0, n.dot(n_true))) / kDeg,
+        1e3 * (n_true.dot(lidar.centroid_in_left) + d_true),
+        lidar.angle_sigma_rad / kDeg, 1e3 * lidar.offset_sigma_m);
+    if (w < r.camera_planes.size() && r.camera_planes[w].ok) {
+      const PlaneMeasurement& stereo = r.camera_planes[w];
+      const Eigen::Vector3d n_left = truth.rotation * n_true;
+      const double d_left = d_true - n_left.dot(truth.translation);
+      std::printf(
+          "; stereo normal error %.4f deg, offset error %+.3f mm (1-sigma "
+          "%.4f deg, %.3f mm)",
+          std::acos(
+              std::min(1.0, std::abs(stereo.normal_in_left.dot(n_left)))) /
+              kDeg,
+          1e3 * (n_left.dot(stereo.centroid_in_left) + d_left) *
+              (stereo.normal_in_left.dot(n_left) < 0 ? -1.0 : 1.0),
+          stereo.angle_sigma_rad / kDeg, 1e3 * stereo.offset_sigma_m);
+    }
+    std::printf("\n");
+  }
+}
+
+// Where an error comes from: each ball's lidar centre against the truth
+// (mm, cloud frame; along the normal of the wall it rests on, towards the
+// sensor) and its left image centre against the true centre's projection
+// (px).
+void PrintBallErrors(const Lab& lab, const ExtrinsicPipelineResult& r) {
+  const Rigid3d& truth = lab.truth.rig.left_from_cloud;
+  for (size_t b = 0; b < r.problem.balls.size(); ++b) {
+    const int id = r.sources[b].ball_id;
+    if (id < 0) continue;
+    const Eigen::Vector3d true_centre = lab.truth.balls[id].centre_in_cloud;
+    const Eigen::Vector3d lidar_error =
+        r.problem.balls[b].centre_in_cloud - true_centre;
+    const auto true_px = lab.truth.rig.stereo.left.Project(truth * true_centre);
+    Eigen::Vector2d image_error = Eigen::Vector2d::Constant(NAN);
+    if (true_px && r.problem.balls[b].centre_left_px) {
+      image_error = *r.problem.balls[b].centre_left_px - *true_px;
+    }
+    const LidarSphere& found = r.lidar.spheres[r.sources[b].lidar];
+    const double along_normal =
+        found.wall >= 0 ? lidar_error.dot(found.wall_plane.normal) : NAN;
+    std::printf(
+        "  ball %d: lidar centre error (%+.1f %+.1f %+.1f) mm (along its "
+        "wall's normal %+.1f mm, 1-sigma %.1f mm), left image centre "
+        "error (%+.3f %+.3f) px\n",
+        id, 1e3 * lidar_error.x(), 1e3 * lidar_error.y(), 1e3 * lidar_error.z(),
+        1e3 * along_normal,
+        1e3 * std::sqrt(std::max(0.0, found.wall >= 0
+                                          ? found.wall_plane.normal.dot(
+                                                found.centre_covariance_m2 *
+                                                found.wall_plane.normal)
+                                          : 0.0)),
+        image_error.x(), image_error.y());
+  }
+}
+
 TEST(ExtrinsicLab, DISABLED_SeedStudy) {
-  const char* env = std::getenv("MMCAL_STUDY_SEEDS");
-  const int seeds = env ? std::atoi(env) : 30;
-  double nees_sum = 0;
-  int n = 0, failed = 0;
+  LabSetup setup;
+  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
+    setup.scene = scene;
+  }
+  setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
+  setup.true_axis = EnvInt("MMCAL_STUDY_TRUE_AXIS", 0) != 0;
+  const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 30);
+  const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
+  std::printf("scene %s, %d scans a stop, seeds %d..%d\n", setup.scene.c_str(),
+              setup.scans_per_stop, first_seed, first_seed + seeds - 1);
+  double nees_sum = 0, nees_conditional_sum = 0, axis_nees_sum = 0;
+  int n = 0, failed = 0, beyond_targets = 0;
   double worst_angle = 0, worst_distance = 0;
+  Eigen::Matrix<double, 6, 1> error_sum = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> error_sum2 = Eigen::Matrix<double, 6, 1>::Zero();
   for (int k = 0; k < seeds; ++k) {
-    const uint64_t seed = 100 + k;
-    std::unique_ptr<Lab> lab(MakeLab(seed));
+    const uint64_t seed = first_seed + k;
+    std::unique_ptr<Lab> lab(MakeLab(seed, setup));
     const ExtrinsicPipelineResult r = RunLab(*lab);
     if (!r.ok || !r.result.summary.covariance.ok) {
       std::printf("seed %llu: %s: %s\n", static_cast<unsigned long long>(seed),
                   r.stage.c_str(), r.message.c_str());
+      for (const std::string& why : r.lidar.rejections) {
+        std::printf("  lidar candidate rejected: %s\n", why.c_str());
+      }
       ++failed;
       continue;
     }
     const Rigid3d& truth = lab->truth.rig.left_from_cloud;
     const Eigen::Matrix<double, 6, 1> e =
-        TangentError(r.result.left_from_cloud, truth);
+        LeftTangentError(r.result.left_from_cloud, truth);
     const int i0 = r.result.summary.covariance.IndexOf("left_from_cloud_rx");
     const Eigen::Matrix<double, 6, 6> c =
         r.result.summary.covariance.covariance.block<6, 6>(i0, i0);
     const double nees = e.dot(c.ldlt().solve(e));
+    const Eigen::Matrix<double, 6, 6> c_conditional = c - r.axis_covariance;
+    const double nees_conditional = e.dot(c_conditional.ldlt().solve(e));
     const auto [angle, distance] = Error(r.result.left_from_cloud, truth);
     worst_angle = std::max(worst_angle, angle);
     worst_distance = std::max(worst_distance, distance);
+    beyond_targets +=
+        angle > kMaxRotationErrorRad || distance > kMaxTranslationErrorM;
+    const Eigen::Matrix<double, 6, 1> sig = c.diagonal().cwiseSqrt();
+    // The axis calibration against the truth (4 dof), whose covariance the
+    // extrinsic's now carries.
+    const std::array<double, kNumAxisParams> true_axis =
+        AxisParamsFromServoFromLidar(lab->truth.rig.servo_from_lidar);
+    Eigen::Vector4d axis_error;
+    for (int j = 0; j < kNumAxisParams; ++j) {
+      axis_error(j) = lab->axis.params[j] - true_axis[j];
+    }
+    const Eigen::Matrix4d axis_c = lab->axis.summary.covariance.covariance;
+    const double axis_nees = axis_error.dot(axis_c.ldlt().solve(axis_error));
+    axis_nees_sum += axis_nees;
     std::printf(
-        "seed %llu: rotation %.4f deg, translation %.2f mm, NEES "
-        "%.2f, balls lidar %zu left %zu right %zu, planes %zu\n",
+        "seed %llu: rotation %.4f deg, translation %.2f mm, NEES %.2f "
+        "(conditional on the axis %.2f; the axis's own NEES %.2f); "
+        "error/sigma r (%+.1f %+.1f %+.1f) "
+        "t (%+.1f %+.1f %+.1f); roll %+.4f deg; balls lidar %zu left %zu "
+        "right %zu used %zu, planes %zu\n",
         static_cast<unsigned long long>(seed), angle / kDeg, 1e3 * distance,
-        nees, r.lidar.spheres.size(), r.left.detections.size(),
-        r.right.detections.size(), r.problem.camera_planes.size());
+        nees, nees_conditional, axis_nees, e(0) / sig(0), e(1) / sig(1),
+        e(2) / sig(2), e(3) / sig(3), e(4) / sig(4), e(5) / sig(5), e(2) / kDeg,
+        r.lidar.spheres.size(), r.left.detections.size(),
+        r.right.detections.size(), r.problem.balls.size(),
+        r.problem.camera_planes.size());
+    std::printf(
+        "  axis error / sigma: tilt_x %+.1f, tilt_z %+.1f, offset_x %+.1f, "
+        "offset_z %+.1f (sigmas %.4f deg, %.4f deg, %.3f mm, %.3f mm)\n",
+        axis_error(0) / std::sqrt(axis_c(0, 0)),
+        axis_error(1) / std::sqrt(axis_c(1, 1)),
+        axis_error(2) / std::sqrt(axis_c(2, 2)),
+        axis_error(3) / std::sqrt(axis_c(3, 3)), std::sqrt(axis_c(0, 0)) / kDeg,
+        std::sqrt(axis_c(1, 1)) / kDeg, 1e3 * std::sqrt(axis_c(2, 2)),
+        1e3 * std::sqrt(axis_c(3, 3)));
+    PrintErrorDirections(e, c);
+    PrintWallErrors(*lab, r);
+    PrintBallErrors(*lab, r);
     nees_sum += nees;
+    nees_conditional_sum += nees_conditional;
+    error_sum += e;
+    error_sum2 += e.cwiseProduct(e);
     ++n;
   }
-  ASSERT_GT(n, 0);
+  ASSERT_GT(n, 1);
   const auto [lo, hi] = MeanNeesBand95(n, 6);
+  const Eigen::Matrix<double, 6, 1> mean = error_sum / n;
+  const Eigen::Matrix<double, 6, 1> standard_error =
+      ((error_sum2 / n - mean.cwiseProduct(mean)) * n / (n - 1.0) / n)
+          .cwiseSqrt();
   std::printf(
-      "mean NEES over %d seeds: %.3f (95 %% band %.3f..%.3f); %d "
-      "failed; worst rotation %.4f deg, translation %.2f mm\n",
-      n, nees_sum / n, lo, hi, failed, worst_angle / kDeg,
-      1e3 * worst_distance);
+      "scene %s, %d scans a stop: mean NEES over %d seeds: %.3f (95 %% band "
+      "%.3f..%.3f; conditional on the axis %.3f; the axis's own, 4 dof, "
+      "%.3f); %d failed, %d beyond the "
+      "targets; worst rotation %.4f deg, translation %.2f mm\n"
+      "  mean error (s.e.): r (%+.4f (%.4f), %+.4f (%.4f), %+.4f (%.4f)) deg, "
+      "t (%+.2f (%.2f), %+.2f (%.2f), %+.2f (%.2f)) mm\n",
+      setup.scene.c_str(), setup.scans_per_stop, n, nees_sum / n, lo, hi,
+      nees_conditional_sum / n, axis_nees_sum / n, failed, beyond_targets,
+      worst_angle / kDeg, 1e3 * worst_distance, mean(0) / kDeg,
+      standard_error(0) / kDeg, mean(1) / kDeg, standard_error(1) / kDeg,
+      mean(2) / kDeg, standard_error(2) / kDeg, 1e3 * mean(3),
+      1e3 * standard_error(3), 1e3 * mean(4), 1e3 * standard_error(4),
+      1e3 * mean(5), 1e3 * standard_error(5));
   EXPECT_EQ(failed, 0);
+  EXPECT_EQ(beyond_targets, 0);
   EXPECT_GE(nees_sum / n, lo);
   EXPECT_LE(nees_sum / n, hi);
+  EXPECT_LE(std::abs(mean(2)), kRollMeanStandardErrors * standard_error(2));
 }
 
 }  // namespace

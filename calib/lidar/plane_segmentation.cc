@@ -320,4 +320,50 @@ std::vector<SegmentedPlane> SegmentPlanes(
   return planes;
 }
 
+std::vector<bool> NearOtherPlanes(const std::vector<Eigen::Vector3d>& points,
+                                  const std::vector<SegmentedPlane>& planes,
+                                  int plane, double distance_m,
+                                  int min_points) {
+  CHECK(plane >= 0 && plane < static_cast<int>(planes.size()));
+  if (!(distance_m > 0.0)) return {};
+  // The other planes' inliers, thinned to at most kMaxTreePoints in all
+  // (their spacing stays well under distance_m).
+  constexpr size_t kMaxTreePoints = 200000;
+  size_t total = 0;
+  for (size_t q = 0; q < planes.size(); ++q) {
+    if (static_cast<int>(q) != plane &&
+        static_cast<int>(planes[q].inliers.size()) >= min_points) {
+      total += planes[q].inliers.size();
+    }
+  }
+  std::vector<bool> near(points.size(), false);
+  if (total == 0) return near;
+  const size_t step = std::max<size_t>(1, total / kMaxTreePoints);
+  std::vector<Eigen::Vector3d> others;
+  std::vector<const Plane3d*> other_planes;
+  for (size_t q = 0; q < planes.size(); ++q) {
+    if (static_cast<int>(q) == plane ||
+        static_cast<int>(planes[q].inliers.size()) < min_points) {
+      continue;
+    }
+    other_planes.push_back(&planes[q].plane);
+    for (size_t k = 0; k < planes[q].inliers.size(); k += step) {
+      others.push_back(points[planes[q].inliers[k]]);
+    }
+  }
+  const KdTree3d tree(std::move(others));
+  for (const int i : planes[plane].inliers) {
+    // Only a point near another plane can be near its inliers.
+    bool candidate = false;
+    for (const Plane3d* q : other_planes) {
+      candidate |= std::abs(q->SignedDistance(points[i])) < distance_m;
+    }
+    if (!candidate) continue;
+    double d2 = 0.0;
+    tree.Nearest(points[i], &d2);
+    near[i] = d2 < distance_m * distance_m;
+  }
+  return near;
+}
+
 }  // namespace mmcal

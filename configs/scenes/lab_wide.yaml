@@ -1,19 +1,20 @@
 # A wide synthetic lab: a room of 6 x 5 x 3 m (world x in [0, 6], y in
-# [0, 5], z in [0, 3], z up). 6 ping-pong balls (radius 20 mm) lie on the
-# west wall (x = 0) and on the floor in front of it, 2.0 to 2.3 m from the
-# lidar (1.95-2.27 m from the left camera). The rig stands 1.45 m high, 2 m
-# from that wall, pitched 20 deg down so that the cameras see the floor
-# 1.5-2 m ahead; the lidar meets the wall's balls at 11-31 deg incidence and
-# the floor's at 45-48 deg. A table with a carton and a tin stands against
+# [0, 5], z in [0, 3], z up). 6 foam balls of radius 40 mm lie on the west
+# wall (x = 0) and on the floor in front of it, 2.3 to 2.7 m from the lidar
+# (2.3-2.7 m from the left camera). The rig stands 1.45 m high, 2.4 m from
+# that wall, pitched 22 deg down so that the cameras see the floor in front
+# of the wall; the lidar meets the wall's balls at 9-30 deg incidence and
+# the floor's at 53-54 deg. A table with a carton and a tin stands against
 # the north wall, right of the balls. Beside configs/scenes/lab_static.yaml
-# it differs in the room, the rig's height and pitch, the surfaces carrying
-# the balls, their count and their distances. Why no farther: the Hokuyo at
-# 2 encoder counts a step puts 6-10 returns on a 20 mm ball at 2-2.3 m, and
-# the ball-with-wall fit needs 6 (docs/sphere-detection-lidar.md); a floor
-# ball at 2.3 m or a wall ball face-on at 3 m keeps fewer. With one scan a
-# stop, balls this far fall below the bump detector's threshold. Format:
-# docs/dataset-format.md, "Scene file". Units: metres; rectangles face into
-# the room (normal u_axis x v_axis).
+# it differs in the room, the rig's height and pitch (the servo axis
+# horizontal, the scan plane's zero pitched down), the surfaces carrying
+# the balls, their count, size and distances. Why larger balls: with one
+# scan a stop the Hokuyo puts about 15 returns on a 20 mm ball at 2.2 m,
+# each with 17 mm of range noise against the ball's 20 mm height, which the
+# bump detector (docs/sphere-detection-lidar.md) cannot tell from the
+# wall's noise (20 mm balls at 1.6-1.9 m in this room: 2-3 of 6 found; at
+# 2.0-2.3 m: 1-3). Format: docs/dataset-format.md, "Scene file". Units:
+# metres; rectangles face into the room (normal u_axis x v_axis).
 version: 1
 
 materials:
@@ -127,40 +128,40 @@ cylinders:
     height_m: 0.22
     material: red_tin
 
-# Ping-pong balls, radius 20 mm, each touching its surface: three on the
-# west wall (centre x = 0.02) at heights 0.72-1.30 m, three on the floor
-# (centre z = 0.02) 0.6-0.95 m from that wall. No two inter-ball distances
-# are alike (30 mm apart at least).
+# Foam balls, radius 40 mm (80 mm across, twice a ping-pong ball), each
+# touching its surface: three on the west wall (centre x = 0.04) at heights
+# 0.65-1.23 m, three on the floor (centre z = 0.04) 0.52-0.96 m from that
+# wall. No two inter-ball distances are alike (54 mm apart at least).
 spheres:
-  - centre_m: [0.02, 2.55, 1.30]   # west wall
-    radius_m: 0.02
+  - centre_m: [0.04, 2.41, 1.23]   # west wall
+    radius_m: 0.04
     material: ball_orange
-  - centre_m: [0.02, 2.95, 0.72]
-    radius_m: 0.02
+  - centre_m: [0.04, 2.93, 0.65]
+    radius_m: 0.04
     material: ball_white
-  - centre_m: [0.02, 3.35, 1.12]
-    radius_m: 0.02
+  - centre_m: [0.04, 3.45, 1.05]
+    radius_m: 0.04
     material: ball_white
-  - centre_m: [0.62, 2.55, 0.02]   # floor
-    radius_m: 0.02
+  - centre_m: [0.52, 2.30, 0.04]   # floor
+    radius_m: 0.04
     material: ball_orange
-  - centre_m: [0.95, 3.25, 0.02]
-    radius_m: 0.02
+  - centre_m: [0.96, 3.33, 0.04]
+    radius_m: 0.04
     material: ball_white
-  - centre_m: [0.68, 3.08, 0.02]
-    radius_m: 0.02
+  - centre_m: [0.60, 3.02, 0.04]
+    radius_m: 0.04
     material: ball_orange
 
 # The rig: the cloud (= servo) frame x forward, y left, z up before the
-# pitch; its origin 1.45 m above the floor, turned 150 deg (yaw) to face
-# the west wall, then pitched 20 deg down about its y axis (the servo axis,
-# which stays horizontal): rotation_vector_rad is that of
-# Rz(150 deg) * Ry(20 deg). The cameras sit 10 cm above the origin along
-# the cloud's z (configs/rig_paper.yaml).
+# pitch; its origin 1.45 m above the floor and 2.4 m from the west wall,
+# turned 150 deg (yaw) to face that wall, then pitched 22 deg down about its
+# y axis (the servo axis, which stays horizontal): rotation_vector_rad is
+# that of Rz(150 deg) * Ry(22 deg). The cameras sit 10 cm above the origin
+# along the cloud's z (configs/rig_paper.yaml).
 rig:
   world_from_cloud:
-    rotation_vector_rad: [-0.455530026079963, 0.122058902616254, 2.583439155197278]
-    translation_m: [2.00, 2.20, 1.45]
+    rotation_vector_rad: [-0.500760188195280, 0.134178288028582, 2.576187837218076]
+    translation_m: [2.40, 2.15, 1.45]
 
 # The chessboard shown to the stereo pair, in 30 seeded poses 0.6 to 2.0 m
 # in front of the left camera.
