@@ -98,14 +98,17 @@ PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<int>& inliers,
                                 const Plane3d& initial,
                                 const std::vector<LidarSphere>& balls,
-                                double exclusion_m, double reject_k_sigma,
-                                const std::vector<bool>& near_edge) {
+                                double exclusion_m, double reject_k_sigma) {
+  // A return is near a ball by where its beam meets the plane, not by its
+  // noisy point (which would leave out more short returns than long ones).
   std::vector<int> away_from_balls;
   for (const int i : inliers) {
-    if (!near_edge.empty() && near_edge[i]) continue;
+    const Eigen::Vector3d u = points[i].normalized();
+    const Eigen::Vector3d on_plane =
+        (-initial.offset_m / initial.normal.dot(u)) * u;
     bool near_ball = false;
     for (const LidarSphere& b : balls) {
-      near_ball |= (points[i] - b.sphere.centre).norm() < exclusion_m;
+      near_ball |= (on_plane - b.sphere.centre).norm() < exclusion_m;
     }
     if (!near_ball) away_from_balls.push_back(i);
   }
@@ -193,9 +196,8 @@ bool ExtrinsicPipelineOptions::Check(std::string* why) const {
   } else if (min_pairs_with_tape < 0 ||
              (min_pairs_with_tape > 0 && min_pairs_with_tape < 3)) {
     s << "min_pairs_with_tape must be 0 or >= 3";
-  } else if (!(wall_edge_exclusion_m >= 0) || wall_edge_min_plane_points < 1) {
-    s << "wall_edge_exclusion_m must be >= 0 and wall_edge_min_plane_points "
-         ">= 1";
+  } else if (!wall_returns.Check(&sub)) {
+    s << "wall_returns: " << sub;
   } else if (!(camera_plane_variance_factor >= 1)) {
     s << "camera_plane_variance_factor must be >= 1";
   } else if (!(plane_band_m > 0) || !(ball_exclusion_radii >= 1)) {
@@ -415,14 +417,16 @@ std::vector<int> RefitCarryingWalls(
     Plane3d initial;
     initial.normal = facing.normal_in_cloud;
     initial.offset_m = facing.offset_m;
-    PlaneMeasurement refit = RefitLidarWall(
+    // The wall's returns by their noise-free beams, not the segmentation's
+    // nearest-plane inliers (calib/lidar/beam_plane_fit.h).
+    const std::vector<int> returns = SelectFirstHitReturns(
         points_in_cloud, sigmas, options.lidar.detection.noise,
-        segmented.inliers, initial, out->lidar.spheres,
+        out->lidar.planes, plane, options.wall_returns);
+    PlaneMeasurement refit = RefitLidarWall(
+        points_in_cloud, sigmas, options.lidar.detection.noise, returns,
+        initial, out->lidar.spheres,
         options.wall_ball_exclusion_radii * options.ball_radius_m,
-        options.wall_reject_k_sigma,
-        NearOtherPlanes(points_in_cloud, out->lidar.planes, plane,
-                        options.wall_edge_exclusion_m,
-                        options.wall_edge_min_plane_points));
+        options.wall_reject_k_sigma);
     // The refit is oriented like the initial plane: towards the sensor.
     ExtrinsicWall wall = facing;
     if (refit.ok) {

@@ -34,6 +34,7 @@
 
 #include "calib/camera/stereo_planes.h"
 #include "calib/camera/stereo_rig.h"
+#include "calib/lidar/beam_plane_fit.h"
 #include "calib/lidar/lidar_model.h"
 #include "calib/spheres/sphere_image.h"
 #include "calib/spheres/sphere_matching.h"
@@ -85,14 +86,12 @@ struct ExtrinsicPipelineOptions {
   // radii of a ball, rejecting beyond wall_reject_k_sigma.
   double wall_ball_exclusion_radii = 3.0;
   double wall_reject_k_sigma = 3.0;
-  // ... and without the points within this of another segmented surface
-  // (the room's other walls, floor, furniture): near a concave edge the
-  // segmentation hands a wall's returns that came back long to the other
-  // surface more often than those that came back short, which pulls the
-  // refit towards the sensor (docs/extrinsic-calibration.md, "The chain",
-  // step 4). 0: no edge cut.
-  double wall_edge_exclusion_m = 0.08;
-  int wall_edge_min_plane_points = 500;  // smaller segments are not cut at
+  // The returns a wall refit uses: those whose noise-free beam meets the
+  // wall first (SelectFirstHitReturns, calib/lidar/beam_plane_fit.h), not
+  // the segmentation's inliers, which near a concave edge keep the short
+  // returns and lose the long ones (docs/extrinsic-calibration.md, "The
+  // chain", step 4).
+  FirstHitOptions wall_returns;
   // (No floor is added to a wall refit's covariance: the refit's own
   // covariance is that of the range noise along the beams, and the axis
   // calibration's error, which warps the cloud, is carried by

@@ -20,6 +20,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include <gtest/gtest.h>
@@ -28,6 +29,8 @@
 #include "calib/core/eigen_solvers.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "datasets/dataset_io.h"
+#include "datasets/scene.h"
+#include "datasets/scene_config.h"
 #include "datasets/simulate.h"
 #include "datasets/truth.h"
 #include "solvers/axis_calibration.h"
@@ -62,7 +65,8 @@ struct Lab {
 struct LabSetup {
   std::string scene = "lab_static";  // configs/scenes/<scene>.yaml
   int scans_per_stop = kScansPerStop;
-  bool true_axis = false;  // the cloud under the true axis, not mmcal's
+  bool true_axis = false;       // the cloud under the true axis, not mmcal's
+  bool no_range_noise = false;  // the lidar without range noise
 };
 
 Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
@@ -81,6 +85,7 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     o.max_board_views = 0;
     o.reference_cloud = false;
     o.lidar.scans_per_stop = setup.scans_per_stop;
+    o.lidar.add_noise = !setup.no_range_noise;
     SimulateDataset(o);
     const Dataset dataset = ReadDatasetLayout(o.out_dir);
     l->truth = ReadTruth(dataset.truth_file);
@@ -344,7 +349,8 @@ TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
 //     --gtest_filter='*SeedStudy*'
 // (scene: configs/scenes/<name>.yaml, default lab_static; scans a stop,
 // default 4; seeds 100, 101, ... unless MMCAL_STUDY_FIRST_SEED;
-// MMCAL_STUDY_TRUE_AXIS=1 builds the cloud under the true axis).
+// MMCAL_STUDY_TRUE_AXIS=1 builds the cloud under the true axis,
+// MMCAL_STUDY_NO_RANGE_NOISE=1 simulates the lidar without range noise).
 constexpr double kRollMeanStandardErrors = 1.0;
 
 int EnvInt(const char* name, int fallback) {
@@ -462,6 +468,7 @@ TEST(ExtrinsicLab, DISABLED_SeedStudy) {
   }
   setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
   setup.true_axis = EnvInt("MMCAL_STUDY_TRUE_AXIS", 0) != 0;
+  setup.no_range_noise = EnvInt("MMCAL_STUDY_NO_RANGE_NOISE", 0) != 0;
   const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 30);
   const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
   std::printf("scene %s, %d scans a stop, seeds %d..%d\n", setup.scene.c_str(),
@@ -567,5 +574,143 @@ TEST(ExtrinsicLab, DISABLED_SeedStudy) {
   EXPECT_LE(std::abs(mean(2)), kRollMeanStandardErrors * standard_error(2));
 }
 
+// Scratch study of the lidar walls' selection (not run by default): on
+// the cloud under the true axis, each return's true surface and range are
+// cast from the scene; for each problem wall, its segmented inliers by
+// true surface, and the mean range error r - r_true of the returns of the
+// wall's true surface that are among them and of those that are not. A
+// pull of the refit towards the sensor with unbiased noise means the
+// inliers keep the short returns and lose the long ones, or take returns of
+// other surfaces in front of the wall. Same variables as the seed study.
+TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
+  LabSetup setup;
+  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
+    setup.scene = scene;
+  }
+  setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
+  setup.true_axis = true;
+  const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 3);
+  const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
+  const Scene scene = LoadScene(std::string(MMCAL_SOURCE_DIR) +
+                                "/configs/scenes/" + setup.scene + ".yaml");
+  for (int k = 0; k < seeds; ++k) {
+    std::unique_ptr<Lab> lab(MakeLab(first_seed + k, setup));
+    const ExtrinsicPipelineResult r = RunLab(*lab);
+    ASSERT_TRUE(r.ok) << r.message;
+    const Rigid3d& world_from_cloud = lab->truth.world_from_cloud;
+    const Rigid3d& servo_from_lidar = lab->truth.rig.servo_from_lidar;
+    const size_t n = lab->cloud.points.size();
+    std::vector<int> surface(n, -1);  // kind * 1000 + index, -1: none
+    std::vector<double> error(n, NAN);
+    for (size_t i = 0; i < n; ++i) {
+      const CloudPoint& q = lab->cloud.points[i];
+      const Rigid3d world_from_lidar =
+          world_from_cloud * CloudFromLidar(q.beta_rad, servo_from_lidar);
+      const auto hit = Intersect(
+          scene, world_from_lidar.translation,
+          world_from_lidar.rotation * BeamDirectionInLidar(q.alpha_rad));
+      if (!hit) continue;
+      surface[i] = static_cast<int>(hit->kind) * 1000 + hit->index;
+      error[i] = q.range_m - hit->t;
+    }
+    for (size_t w = 0; w < r.wall_planes.size(); ++w) {
+      const std::vector<int>& inliers =
+          r.lidar.planes[r.wall_planes[w]].inliers;
+      std::map<int, int> count;
+      for (const int i : inliers) ++count[surface[i]];
+      int wall_surface = -1, best = 0;
+      for (const auto& [sfc, c] : count) {
+        if (c > best) best = c, wall_surface = sfc;
+      }
+      // The refit's candidates (solvers/extrinsic_pipeline.cc,
+      // RefitLidarWall): the wall's first-hit returns away from the balls.
+      std::vector<Eigen::Vector3d> points(n);
+      std::vector<double> sigmas(n);
+      for (size_t i = 0; i < n; ++i) {
+        points[i] = lab->cloud.points[i].p_in_cloud;
+        sigmas[i] = lab->cloud.points[i].range_sigma_m;
+      }
+      const ExtrinsicPipelineOptions options =
+          ExtrinsicPipelineOptions::PingPongBalls(lab->truth.ball_radius_m);
+      std::vector<char> in(n, 0), candidate(n, 0);
+      for (const int i : inliers) in[i] = 1;
+      const Plane3d& wall_plane = r.lidar.planes[r.wall_planes[w]].plane;
+      for (const int i : SelectFirstHitReturns(
+               points, sigmas, options.lidar.detection.noise, r.lidar.planes,
+               r.wall_planes[w], options.wall_returns)) {
+        const Eigen::Vector3d u = points[i].normalized();
+        const Eigen::Vector3d on_plane =
+            (-wall_plane.offset_m / wall_plane.normal.dot(u)) * u;
+        bool near_ball = false;
+        for (const LidarSphere& b : r.lidar.spheres) {
+          near_ball |=
+              (on_plane - b.sphere.centre).norm() <
+              options.wall_ball_exclusion_radii * options.ball_radius_m;
+        }
+        candidate[i] = !near_ball;
+      }
+      double cand_sum = 0;
+      int cand_n = 0, cand_other = 0;
+      for (size_t i = 0; i < n; ++i) {
+        if (!candidate[i]) continue;
+        if (surface[i] == wall_surface) {
+          cand_sum += error[i];
+          ++cand_n;
+        } else {
+          ++cand_other;
+        }
+      }
+      // The left-out returns of the surface by their distance to the
+      // nearest other segmented plane (infinite): within 0.15 m (an edge)
+      // or not.
+      double far_sum = 0;
+      int far_n = 0;
+      for (size_t i = 0; i < n; ++i) {
+        if (surface[i] != wall_surface || in[i]) continue;
+        double nearest = 1e9;
+        for (size_t q = 0; q < r.lidar.planes.size(); ++q) {
+          if (static_cast<int>(q) == r.wall_planes[w]) continue;
+          nearest = std::min(
+              nearest,
+              std::abs(r.lidar.planes[q].plane.SignedDistance(points[i])));
+        }
+        if (nearest > 0.15) {
+          far_sum += error[i];
+          ++far_n;
+        }
+      }
+      std::printf(
+          "seed %d wall %zu: refit candidates %d of its surface (mean r - "
+          "r_true %+.3f mm) and %d of others; left out far from other "
+          "planes: %d (mean %+.2f mm)\n",
+          first_seed + k, w, cand_n, 1e3 * cand_sum / std::max(1, cand_n),
+          cand_other, far_n, 1e3 * far_sum / std::max(1, far_n));
+      double in_sum = 0, out_sum = 0, other_h = 0;
+      int in_n = 0, out_n = 0, other_n = 0;
+      const Plane3d& plane = r.lidar.planes[r.wall_planes[w]].plane;
+      for (size_t i = 0; i < n; ++i) {
+        if (surface[i] == wall_surface) {
+          if (in[i]) {
+            in_sum += error[i];
+            ++in_n;
+          } else {
+            out_sum += error[i];
+            ++out_n;
+          }
+        } else if (in[i]) {
+          other_h += plane.SignedDistance(lab->cloud.points[i].p_in_cloud);
+          ++other_n;
+        }
+      }
+      std::printf(
+          "seed %d wall %zu: %d inliers of its surface (mean r - r_true "
+          "%+.3f mm), %d of its surface left out (mean %+.2f mm), %d "
+          "inliers of other surfaces (mean height %+.1f mm)\n",
+          first_seed + k, w, in_n, 1e3 * in_sum / std::max(1, in_n), out_n,
+          1e3 * out_sum / std::max(1, out_n), other_n,
+          1e3 * other_h / std::max(1, other_n));
+    }
+  }
+}
 }  // namespace
 }  // namespace mmcal

@@ -3,16 +3,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <utility>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <glog/logging.h>
 
 #include "calib/core/eigen_solvers.h"
+#include "calib/core/parallel.h"
+#include "calib/lidar/patch_grid.h"
 
 namespace mmcal {
 namespace {
@@ -235,6 +239,86 @@ BeamPlaneFit FitPlaneAlongBeams(
   fit.num_candidates = static_cast<int>(candidates.size());
   fit.iterations = iterations;
   return fit;
+}
+
+bool FirstHitOptions::Check(std::string* why) const {
+  std::string problem;
+  if (!(patch_radius_m > 0.0)) {
+    problem = "patch_radius_m must be > 0";
+  } else if (!(k_sigma > 0.0)) {
+    problem = "k_sigma must be > 0";
+  } else if (min_plane_points < 1) {
+    problem = "min_plane_points must be >= 1";
+  }
+  if (why != nullptr) *why = problem;
+  return problem.empty();
+}
+
+std::vector<int> SelectFirstHitReturns(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const RangeNoiseModel& noise,
+    const std::vector<SegmentedPlane>& planes, int plane,
+    const FirstHitOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  CHECK(plane >= 0 && plane < static_cast<int>(planes.size()));
+  CHECK_EQ(range_sigmas_m.size(), points_in_cloud.size());
+  // Each plane's patch (patch_grid.h): near its inliers.
+  std::vector<int> used;  // planes that can occlude or claim a beam
+  std::vector<std::unique_ptr<PatchGrid>> patches(planes.size());
+  for (size_t q = 0; q < planes.size(); ++q) {
+    if (static_cast<int>(q) != plane &&
+        static_cast<int>(planes[q].inliers.size()) < options.min_plane_points) {
+      continue;
+    }
+    patches[q] = std::make_unique<PatchGrid>(points_in_cloud, planes[q].inliers,
+                                             2.0 * options.patch_radius_m);
+    used.push_back(static_cast<int>(q));
+  }
+  Eigen::AlignedBox3d box;
+  for (const int i : planes[plane].inliers) box.extend(points_in_cloud[i]);
+  const Eigen::Vector3d margin =
+      Eigen::Vector3d::Constant(options.patch_radius_m);
+  box = Eigen::AlignedBox3d(box.min() - margin, box.max() + margin);
+  const Plane3d& own = planes[plane].plane;
+  const auto first_hit = [&](size_t i) {
+    const Eigen::Vector3d& p = points_in_cloud[i];
+    if (!box.contains(p)) return false;
+    const double r = p.norm();
+    if (!(r > 0.0)) return false;
+    const Eigen::Vector3d u = p / r;
+    const double nu = own.normal.dot(u);
+    if (nu == 0.0) return false;
+    const double rhat = -own.offset_m / nu;
+    if (!(rhat > 0.0)) return false;
+    const double sigma = range_sigmas_m[i] * noise.Sigma(rhat) / noise.Sigma(r);
+    if (!(std::abs(r - rhat) <= options.k_sigma * sigma)) return false;
+    if (!patches[plane]->Near(rhat * u)) return false;
+    for (const int q : used) {
+      if (q == plane) continue;
+      const double nq = planes[q].plane.normal.dot(u);
+      if (nq == 0.0) continue;
+      const double rq = -planes[q].plane.offset_m / nq;
+      if (rq > 0.0 && rq < rhat && patches[q]->Near(rq * u)) return false;
+    }
+    return true;
+  };
+  // In chunks on 2 threads, merged in order.
+  constexpr size_t kChunk = 1 << 16;
+  const size_t n = points_in_cloud.size();
+  const int chunks = static_cast<int>((n + kChunk - 1) / kChunk);
+  std::vector<std::vector<int>> per_chunk(chunks);
+  ParallelFor(chunks, 2, [&](int c) {
+    const size_t end = std::min(n, (c + 1) * kChunk);
+    for (size_t i = c * kChunk; i < end; ++i) {
+      if (first_hit(i)) per_chunk[c].push_back(static_cast<int>(i));
+    }
+  });
+  std::vector<int> selected;
+  for (const std::vector<int>& part : per_chunk) {
+    selected.insert(selected.end(), part.begin(), part.end());
+  }
+  return selected;
 }
 
 }  // namespace mmcal

@@ -104,4 +104,32 @@ BeamPlaneFit FitPlaneAlongBeams(
     const std::vector<int>& candidates, const Plane3d& initial,
     const BeamPlaneFitOptions& options = {});
 
+// The returns a plane fit along the beams may use, selected by their
+// noise-free beams: those whose beam (from the sensor at the cloud origin
+// through the point) meets planes[plane] first among the segmented planes
+// of at least min_plane_points, each plane limited to its inliers' patch
+// (patch_grid.h: within patch_radius_m of an inlier, never beyond 2 sqrt(3)
+// times that), at a range rhat within k_sigma range
+// sigmas (at rhat) of the measured one. A segmentation that assigns each
+// point to the plane it is nearest to keeps, near a concave edge, a wall's
+// returns that came back short and hands those that came back long to the
+// other surface, which pulls a fit on its inliers towards the sensor
+// (0.08-0.30 mm with one scan a stop in the labs,
+// docs/extrinsic-calibration.md, "The chain", step 4); which plane a beam
+// meets first does not depend on the noise, and the range window is
+// symmetric. Only the points within patch_radius_m of the plane's inliers'
+// bounding box are considered. Returns indices into points_in_cloud,
+// ascending.
+struct FirstHitOptions {
+  double patch_radius_m = 0.03;
+  double k_sigma = 4.0;
+  int min_plane_points = 500;
+  bool Check(std::string* why) const;
+};
+std::vector<int> SelectFirstHitReturns(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const RangeNoiseModel& noise,
+    const std::vector<SegmentedPlane>& planes, int plane,
+    const FirstHitOptions& options = {});
+
 }  // namespace mmcal

@@ -387,6 +387,121 @@ TEST(FitPlaneAlongBeams, TooFewOrCollinearReturnsAreNotAPlane) {
   EXPECT_NE(line.message.find("collinear"), std::string::npos) << line.message;
 }
 
+// A concave corner of two walls (x = 2 and y = 2, normals towards the
+// sensor at the origin) and a panel 4 cm in front of the first wall (x =
+// 1.96, y in [0.5, 0.9], z in [-0.2, 0.2]: within the range window of the
+// wall's beams, so only the occlusion test keeps it out), seen through
+// beams with Hokuyo range noise. Assigned by the nearer plane within a 6 cm
+// band (what a segmentation does), the first wall keeps its short returns near
+// the edge and loses its long ones to the other wall; selected by the first
+// plane each noise-free beam meets (SelectFirstHitReturns), its returns' mean
+// range error is that of all the wall's returns (the same noise draw)
+// within kMaxStandardErrors standard errors of leaving out as many returns
+// at random, while the nearest-plane selection's is beyond them (measured
+// -0.28 mm); the panel's returns are not taken, and at least kMinKeptShare
+// of the wall's are (the beams within the patch radius of the panel's
+// outline are left out).
+constexpr double kMaxStandardErrors = 3.0;
+constexpr double kMinKeptShare = 0.95;
+
+TEST(SelectFirstHitReturns, KeepsBothTailsNearAConcaveEdge) {
+  const RangeNoiseModel noise = HokuyoNoise();
+  std::vector<SegmentedPlane> planes(3);
+  planes[0].plane = {Eigen::Vector3d(-1, 0, 0), 2.0};   // x = 2
+  planes[1].plane = {Eigen::Vector3d(0, -1, 0), 2.0};   // y = 2
+  planes[2].plane = {Eigen::Vector3d(-1, 0, 0), 1.96};  // x = 1.96
+  const auto on_panel = [](const Eigen::Vector3d& p) {
+    return p.y() >= 0.5 && p.y() <= 0.9 && p.z() >= -0.2 && p.z() <= 0.2;
+  };
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  std::vector<Eigen::Vector3d> points;
+  std::vector<double> sigmas, errors;
+  std::vector<int> true_plane;
+  // Beams over azimuths 10-80 deg and elevations -30..+30 deg.
+  for (int a = 0; a < 700; ++a) {
+    for (int e = 0; e < 120; ++e) {
+      const double az = (10.0 + 0.1 * a) * kDeg;
+      const double el = (-30.0 + 0.5 * e) * kDeg;
+      const Eigen::Vector3d u(std::cos(el) * std::cos(az),
+                              std::cos(el) * std::sin(az), std::sin(el));
+      // The first surface the beam meets.
+      double best = 1e9;
+      int hit = -1;
+      for (int q = 0; q < 3; ++q) {
+        const double nu = planes[q].plane.normal.dot(u);
+        if (nu >= 0.0) continue;
+        const double t = -planes[q].plane.offset_m / nu;
+        if (q == 2 && !on_panel(t * u)) continue;
+        if (t < best) best = t, hit = q;
+      }
+      if (hit < 0) continue;
+      const double err = noise.Sigma(best) * unit(rng);
+      points.push_back((best + err) * u);
+      sigmas.push_back(noise.Sigma(best + err));
+      errors.push_back(err);
+      true_plane.push_back(hit);
+    }
+  }
+  // The segmentation's assignment: the nearer plane within 6 cm (the
+  // panel only over its extent).
+  for (size_t i = 0; i < points.size(); ++i) {
+    int nearest = -1;
+    double d_min = 0.06;
+    for (int q = 0; q < 3; ++q) {
+      const double d = std::abs(planes[q].plane.SignedDistance(points[i]));
+      if (q == 2 && !on_panel(points[i])) continue;
+      if (d <= d_min) d_min = d, nearest = q;
+    }
+    if (nearest >= 0) planes[nearest].inliers.push_back(static_cast<int>(i));
+  }
+  const auto mean_error = [&](const std::vector<int>& idx) {
+    double sum = 0;
+    for (const int i : idx) sum += errors[i];
+    return sum / static_cast<double>(idx.size());
+  };
+  std::vector<int> all_first_wall, nearest_first_wall;
+  double sum2 = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (true_plane[i] != 0) continue;
+    all_first_wall.push_back(static_cast<int>(i));
+    sum2 += errors[i] * errors[i];
+  }
+  for (const int i : planes[0].inliers) {
+    if (true_plane[i] == 0) nearest_first_wall.push_back(i);
+  }
+  const double n_all = static_cast<double>(all_first_wall.size());
+  const double rms = std::sqrt(sum2 / n_all);
+  // The standard error of a subset's mean against the whole set's when
+  // `kept` of the returns are kept regardless of their noise.
+  const auto standard_error = [&](size_t kept) {
+    return rms * std::sqrt((n_all - kept) / (kept * n_all));
+  };
+  const double all_mean = mean_error(all_first_wall);
+  const double nearest_bias = mean_error(nearest_first_wall) - all_mean;
+  const std::vector<int> selected =
+      SelectFirstHitReturns(points, sigmas, noise, planes, 0);
+  int wrong = 0;
+  for (const int i : selected) wrong += true_plane[i] != 0;
+  const double selected_bias = mean_error(selected) - all_mean;
+  std::printf(
+      "first wall: %zu returns; mean range error against all of them: "
+      "nearest-plane inliers (%zu) %+.4f mm (s.e. %.4f), first-hit returns "
+      "(%zu) %+.4f mm (s.e. %.4f), %d of another surface\n",
+      all_first_wall.size(), nearest_first_wall.size(), 1e3 * nearest_bias,
+      1e3 * standard_error(nearest_first_wall.size()), selected.size(),
+      1e3 * selected_bias, 1e3 * standard_error(selected.size()), wrong);
+  // The effect is there to remove ...
+  EXPECT_LT(nearest_bias,
+            -kMaxStandardErrors * standard_error(nearest_first_wall.size()));
+  // ... and the selection removes it, takes nothing of the other wall or
+  // of the panel, and keeps nearly every return of the wall.
+  EXPECT_LE(std::abs(selected_bias),
+            kMaxStandardErrors * standard_error(selected.size()));
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GE(static_cast<double>(selected.size()), kMinKeptShare * n_all);
+}
+
 TEST(BeamPlaneFitOptions, Check) {
   std::string why;
   EXPECT_TRUE(BeamPlaneFitOptions().Check(&why)) << why;

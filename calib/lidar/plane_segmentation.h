@@ -96,15 +96,4 @@ std::vector<int> LargestConnectedComponent(
 double PlaneRms(const std::vector<Eigen::Vector3d>& points,
                 const std::vector<int>& indices, const Plane3d& plane);
 
-// Which of planes[plane]'s inliers lie within distance_m of another
-// segmented plane's inliers (planes of at least min_points; theirs are
-// thinned to at most 200000 points in all, whose spacing stays well under a
-// distance of centimetres): a vector over all points, true at those
-// inliers; empty when distance_m is 0. The returns of a wall near a
-// concave edge, which the segmentation shares unevenly between the two
-// surfaces (docs/extrinsic-calibration.md, "The chain", step 4).
-std::vector<bool> NearOtherPlanes(const std::vector<Eigen::Vector3d>& points,
-                                  const std::vector<SegmentedPlane>& planes,
-                                  int plane, double distance_m, int min_points);
-
 }  // namespace mmcal

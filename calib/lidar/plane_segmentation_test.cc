@@ -179,54 +179,6 @@ TEST(SegmentPlanes, TooFewPointsGiveNoPlane) {
   EXPECT_TRUE(unassigned.empty());
 }
 
-// Two walls meeting at a concave edge (x = 0 and y = 0, grids of 12.5 mm)
-// and a small patch: a point of the first wall is near the second exactly
-// when it lies within the distance of the edge; the patch, smaller than
-// min_points, is not a surface to keep away from.
-TEST(NearOtherPlanes, FlagsTheBandAlongTheEdge) {
-  constexpr double kStep = 0.0125;  // grid spacing; no point at 8 cm exactly
-  constexpr double kDistance = 0.08;
-  std::vector<Eigen::Vector3d> points;
-  std::vector<SegmentedPlane> planes(3);
-  planes[0].plane = {Eigen::Vector3d::UnitX(), 0.0};  // x = 0
-  planes[1].plane = {Eigen::Vector3d::UnitY(), 0.0};  // y = 0
-  planes[2].plane = {Eigen::Vector3d::UnitZ(), -0.5};
-  for (int i = 0; i < 40; ++i) {
-    for (int k = 0; k < 40; ++k) {
-      planes[0].inliers.push_back(static_cast<int>(points.size()));
-      points.emplace_back(0.0, i * kStep, k * kStep);
-      planes[1].inliers.push_back(static_cast<int>(points.size()));
-      points.emplace_back(i * kStep, 0.0, k * kStep);
-    }
-  }
-  // The patch: 20 points at z = 0.5 just beside the first wall, far from
-  // the edge.
-  for (int i = 0; i < 20; ++i) {
-    planes[2].inliers.push_back(static_cast<int>(points.size()));
-    points.emplace_back(0.01 * (i % 5), 0.3 + 0.01 * (i / 5), 0.5);
-  }
-  const std::vector<bool> near =
-      NearOtherPlanes(points, planes, 0, kDistance, 100);
-  ASSERT_EQ(near.size(), points.size());
-  int flagged = 0;
-  for (const int i : planes[0].inliers) {
-    EXPECT_EQ(near[i], points[i].y() < kDistance) << points[i].transpose();
-    flagged += near[i];
-  }
-  EXPECT_EQ(flagged, 7 * 40);  // y = 0 .. 0.075: 7 rows of 40
-  // Only the asked plane's inliers are flagged.
-  for (const int i : planes[1].inliers) EXPECT_FALSE(near[i]);
-  // With the patch counted as a surface, the first wall's points beside it
-  // are flagged too.
-  const std::vector<bool> with_patch =
-      NearOtherPlanes(points, planes, 0, kDistance, 10);
-  int beside_patch = 0;
-  for (const int i : planes[0].inliers)
-    beside_patch += with_patch[i] && !near[i];
-  EXPECT_GT(beside_patch, 0);
-  EXPECT_TRUE(NearOtherPlanes(points, planes, 0, 0.0, 100).empty());
-}
-
 TEST(PlaneSegmentationOptions, CheckRejectsBadValues) {
   std::string why;
   EXPECT_TRUE(PlaneSegmentationOptions().Check(&why)) << why;
