@@ -129,11 +129,10 @@ TEST(RenderBoardImage, SameSeedSameBytes) {
             0.0);
 }
 
-// The paper's own radial terms fold back inside the image: its corner
-// pixels have no ray and show the background, not a wrapped-around board.
-TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
-  // The paper's camera at a quarter of its resolution (same rays, fewer
-  // pixels, so the test stays quick under the sanitizers).
+// The paper's camera, whose own radial terms fold back inside the image,
+// at a quarter of its resolution (same rays, fewer pixels, so the tests stay
+// quick under the sanitizers), with tangential terms p1, p2.
+CameraIntrinsics PaperCameraAtAQuarter(double p1, double p2) {
   CameraIntrinsics camera;
   camera.width = 320;
   camera.height = 180;
@@ -143,9 +142,16 @@ TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
                    (279.3662 + 0.5) / 4 - 0.5,
                    -0.4739,
                    0.0894,
-                   0.0,
-                   0.0,
+                   p1,
+                   p2,
                    0.0};
+  return camera;
+}
+
+// The paper's own radial terms fold back inside the image: its corner
+// pixels have no ray and show the background, not a wrapped-around board.
+TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
+  const CameraIntrinsics camera = PaperCameraAtAQuarter(0.0, 0.0);
   ASSERT_FALSE(camera.Unproject(Eigen::Vector2d(0.0, 179.0)).has_value());
   // A board far larger than the view, seen face-on; the principal point
   // looks at the inside of a square.
@@ -168,18 +174,7 @@ TEST(RenderBoardImage, PixelsBeyondTheFoldAreBackground) {
 // per-image lens gives, through a folding lens too (corners beyond the fold
 // stored as no ray).
 TEST(RenderBoardImage, CornerGridGivesTheSameBytes) {
-  CameraIntrinsics camera;
-  camera.width = 320;
-  camera.height = 180;
-  camera.params = {755.7332 / 4,
-                   749.3707 / 4,
-                   (671.2745 + 0.5) / 4 - 0.5,
-                   (279.3662 + 0.5) / 4 - 0.5,
-                   -0.4739,
-                   0.0894,
-                   0.0005,
-                   -0.0007,
-                   0.0};
+  const CameraIntrinsics camera = PaperCameraAtAQuarter(0.0005, -0.0007);
   ASSERT_FALSE(camera.Unproject(Eigen::Vector2d(0.0, 179.0)).has_value());
   const LensRays grid = LensRays::WithCornerGrid(camera, 2);
   const TargetSpec target = TargetSpec::Chessboard(6, 9, 0.03);
