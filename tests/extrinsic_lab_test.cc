@@ -206,7 +206,7 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
   for (size_t w = 0; w < r.problem.walls.size(); ++w) {
     const Eigen::Vector3d lidar_n = r.problem.walls[w].normal_in_cloud;
     Eigen::Vector3d best = Eigen::Vector3d::Zero();
-    for (const Eigen::Vector3d& axis :
+    for (const Eigen::Vector3d axis :
          {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(),
           Eigen::Vector3d::UnitZ()}) {
       for (const double sign : {-1.0, 1.0}) {
@@ -344,9 +344,9 @@ TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
 // asserted: every seed within the extrinsic's targets, and the roll (the
 // rotation about the left camera's optical axis) unbiased, its mean within
 // kRollMeanStandardErrors standard errors of 0. Run with
-//   MMCAL_STUDY_SCENE=lab_near MMCAL_STUDY_SCANS=1 MMCAL_STUDY_SEEDS=30 \
-//   ./tests/extrinsic_lab_test --gtest_also_run_disabled_tests \
-//     --gtest_filter='*SeedStudy*'
+//   MMCAL_STUDY_SCENE=lab_near MMCAL_STUDY_SCANS=1 MMCAL_STUDY_SEEDS=30
+//   ./tests/extrinsic_lab_test --gtest_also_run_disabled_tests
+//   --gtest_filter='*SeedStudy*'   (one command line)
 // (scene: configs/scenes/<name>.yaml, default lab_static; scans a stop,
 // default 4; seeds 100, 101, ... unless MMCAL_STUDY_FIRST_SEED;
 // MMCAL_STUDY_TRUE_AXIS=1 builds the cloud under the true axis,
@@ -709,6 +709,59 @@ TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
           first_seed + k, w, in_n, 1e3 * in_sum / std::max(1, in_n), out_n,
           1e3 * out_sum / std::max(1, out_n), other_n,
           1e3 * other_h / std::max(1, other_n));
+    }
+  }
+}
+
+// Scratch study of the axis calibration's selection (not run by default):
+// for each plane of the final solve, the mean range error r - r_true of its
+// points whose true surface (cast from the scene under the true axis) is
+// the plane's, and how many points of other surfaces it holds. Same
+// variables as the seed study.
+TEST(ExtrinsicLab, DISABLED_AxisSelectionStudy) {
+  LabSetup setup;
+  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
+    setup.scene = scene;
+  }
+  setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
+  const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 2);
+  const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
+  const Scene scene = LoadScene(std::string(MMCAL_SOURCE_DIR) +
+                                "/configs/scenes/" + setup.scene + ".yaml");
+  for (int k = 0; k < seeds; ++k) {
+    std::unique_ptr<Lab> lab(MakeLab(first_seed + k, setup));
+    const Rigid3d& world_from_cloud = lab->truth.world_from_cloud;
+    const Rigid3d& servo_from_lidar = lab->truth.rig.servo_from_lidar;
+    const LidarCloud& cloud = lab->cloud;  // same returns, same order
+    const AxisCalibrationResult& axis = lab->axis;
+    for (size_t j = 0; j < axis.plane_point_indices.size(); ++j) {
+      std::map<int, int> count;
+      std::vector<std::pair<int, double>> hits;  // (surface, r - r_true)
+      for (const int i : axis.plane_point_indices[j]) {
+        const CloudPoint& q = cloud.points[i];
+        const Rigid3d world_from_lidar =
+            world_from_cloud * CloudFromLidar(q.beta_rad, servo_from_lidar);
+        const auto hit = Intersect(
+            scene, world_from_lidar.translation,
+            world_from_lidar.rotation * BeamDirectionInLidar(q.alpha_rad));
+        const int surface =
+            hit ? static_cast<int>(hit->kind) * 1000 + hit->index : -1;
+        hits.push_back({surface, hit ? q.range_m - hit->t : NAN});
+        ++count[surface];
+      }
+      int own = -1, best = 0;
+      for (const auto& [sfc, c] : count) {
+        if (c > best) best = c, own = sfc;
+      }
+      double sum = 0;
+      int n = 0;
+      for (const auto& [sfc, e] : hits) {
+        if (sfc == own) sum += e, ++n;
+      }
+      std::printf(
+          "seed %d axis plane %zu: %d points of its surface, mean r - r_true "
+          "%+.3f mm; %zu of other surfaces\n",
+          first_seed + k, j, n, 1e3 * sum / std::max(1, n), hits.size() - n);
     }
   }
 }
