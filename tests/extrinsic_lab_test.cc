@@ -67,6 +67,7 @@ struct LabSetup {
   int scans_per_stop = kScansPerStop;
   bool true_axis = false;       // the cloud under the true axis, not mmcal's
   bool no_range_noise = false;  // the lidar without range noise
+  bool axis_without_balls = false;  // the axis calibrated without the balls
 };
 
 Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
@@ -90,10 +91,32 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     const Dataset dataset = ReadDatasetLayout(o.out_dir);
     l->truth = ReadTruth(dataset.truth_file);
     l->sweep = ReadSweep(dataset.sweep_file);
+    Sweep sweep_for_axis = l->sweep;
+    if (setup.axis_without_balls) {
+      // Diagnosis only: the returns of the balls, cast from the scene,
+      // become "no echo" for the axis calibration.
+      const Scene scene = LoadScene(o.scene_path);
+      for (SweepScan& scan : sweep_for_axis.scans) {
+        for (size_t b = 0; b < scan.ranges_m.size(); ++b) {
+          const int i = static_cast<int>(b);
+          const Rigid3d world_from_lidar =
+              l->truth.world_from_cloud *
+              CloudFromLidar(scan.ServoAngleAtBeam(i),
+                             l->truth.rig.servo_from_lidar);
+          const auto hit =
+              Intersect(scene, world_from_lidar.translation,
+                        world_from_lidar.rotation *
+                            BeamDirectionInLidar(scan.BeamAngle(i)));
+          if (hit && hit->kind == PrimitiveKind::kSphere) {
+            scan.ranges_m[b] = ErrorCodeRange(kErrorNoEchoMm);
+          }
+        }
+      }
+    }
     const Sweep& sweep = l->sweep;
-    const AxisCalibrationResult axis =
-        CalibrateAxisFromSweep(sweep, CloudOptions(), AxisCalibrationConfig(),
-                               AxisCalibrationOptions());
+    const AxisCalibrationResult axis = CalibrateAxisFromSweep(
+        sweep_for_axis, CloudOptions(), AxisCalibrationConfig(),
+        AxisCalibrationOptions());
     CHECK(axis.summary.usable) << axis.summary.message;
     l->axis = axis;
     CloudOptions cloud_options;
@@ -350,7 +373,9 @@ TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
 // (scene: configs/scenes/<name>.yaml, default lab_static; scans a stop,
 // default 4; seeds 100, 101, ... unless MMCAL_STUDY_FIRST_SEED;
 // MMCAL_STUDY_TRUE_AXIS=1 builds the cloud under the true axis,
-// MMCAL_STUDY_NO_RANGE_NOISE=1 simulates the lidar without range noise).
+// MMCAL_STUDY_NO_RANGE_NOISE=1 simulates the lidar without range noise,
+// MMCAL_STUDY_AXIS_WITHOUT_BALLS=1 calibrates the axis without the balls'
+// returns, found from the scene: a diagnosis).
 constexpr double kRollMeanStandardErrors = 1.0;
 
 int EnvInt(const char* name, int fallback) {
@@ -469,6 +494,7 @@ TEST(ExtrinsicLab, DISABLED_SeedStudy) {
   setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
   setup.true_axis = EnvInt("MMCAL_STUDY_TRUE_AXIS", 0) != 0;
   setup.no_range_noise = EnvInt("MMCAL_STUDY_NO_RANGE_NOISE", 0) != 0;
+  setup.axis_without_balls = EnvInt("MMCAL_STUDY_AXIS_WITHOUT_BALLS", 0) != 0;
   const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 30);
   const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
   std::printf("scene %s, %d scans a stop, seeds %d..%d\n", setup.scene.c_str(),
