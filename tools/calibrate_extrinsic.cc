@@ -31,7 +31,9 @@ int RunCalibrateExtrinsic(int argc, char** argv) {
             "dataset directory (scene pair, sweep, ball_distances.yaml)");
   flags.Add("stereo", &o.stereo, "stereo.yaml from `mmcal calibrate-stereo`");
   flags.Add("axis", &o.axis,
-            "axis.yaml from `mmcal calibrate-axis` (default: paper mode)");
+            "axis.yaml from `mmcal calibrate-axis`: the cloud is built under "
+            "it and its uncertainty carried into the extrinsic's (default: "
+            "paper mode, the covariance then conditional on the axis)");
   flags.Add("out", &o.out, "extrinsic.yaml to write");
   flags.Add("overlay_dir", &o.overlay_dir,
             "where the overlay PNGs go (default: extrinsic_overlays/ beside "
