@@ -195,17 +195,8 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
                            std::unique_ptr<EvaluationReference>* reference,
                            ChainResult* r) {
   const StereoRig& rig = r->stereo.calibration.rig;
-  const AxisCalibrationResult& axis = r->axis.calibration;
-  Eigen::MatrixXd axis_covariance;
-  std::string why_not;
-  std::optional<CloudAxis> cloud_axis;
-  if (axis.summary.covariance.SubCovariance(
-          std::vector<std::string>(kAxisParamNames,
-                                   kAxisParamNames + kNumAxisParams),
-          &axis_covariance, &why_not)) {
-    cloud_axis =
-        CloudAxisOf(r->axis.cloud, axis.params, axis.gauge, axis_covariance);
-  }
+  const std::optional<CloudAxis> cloud_axis =
+      CloudAxisOf(r->axis.cloud, r->axis.calibration);
   r->extrinsic = RunExtrinsicStage(
       r->axis.cloud, r->image_balls, inputs.scene_left, inputs.scene_right, rig,
       inputs.tape, pipeline, cloud_axis ? &*cloud_axis : nullptr);

@@ -166,6 +166,19 @@ CloudAxis CloudAxisOf(const LidarCloud& cloud,
   return axis;
 }
 
+std::optional<CloudAxis> CloudAxisOf(const LidarCloud& cloud,
+                                     const AxisCalibrationResult& axis) {
+  Eigen::MatrixXd covariance;
+  std::string why_not;
+  if (!axis.summary.covariance.SubCovariance(
+          std::vector<std::string>(kAxisParamNames,
+                                   kAxisParamNames + kNumAxisParams),
+          &covariance, &why_not)) {
+    return std::nullopt;
+  }
+  return CloudAxisOf(cloud, axis.params, axis.gauge, covariance);
+}
+
 ExtrinsicCalibrationResult HornOnlyResult(const Rigid3d& horn_left_from_cloud) {
   ExtrinsicCalibrationResult horn;
   horn.left_from_cloud = horn_left_from_cloud;

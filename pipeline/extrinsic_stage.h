@@ -14,11 +14,13 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "calib/lidar/lidar_cloud.h"
+#include "solvers/axis_calibration.h"
 #include "solvers/extrinsic_pipeline.h"
 
 namespace mmcal {
@@ -55,6 +57,11 @@ CloudAxis CloudAxisOf(const LidarCloud& cloud,
                       const std::array<double, kNumAxisParams>& params,
                       const AxisGauge& gauge,
                       const Eigen::Matrix4d& covariance);
+
+// The same from the calibration result the cloud was built under; nullopt
+// when its covariance is not ok (the extrinsic's then stays conditional).
+std::optional<CloudAxis> CloudAxisOf(const LidarCloud& cloud,
+                                     const AxisCalibrationResult& axis);
 
 // Horn's closed form as an extrinsic result without covariance (the
 // paper-mode comparison's extrinsic.yaml).

@@ -79,43 +79,27 @@ ExtrinsicWall WallFacingSensor(const Plane3d& plane) {
   return w;
 }
 
-// The wall refitted from the lidar: the segmented plane's points away from
-// every ball (a ball stands 2 radii off its wall, inside the segmentation
-// band), fitted along the beams in the range noise model
-// (calib/lidar/beam_plane_fit.h): the returns beyond grazing incidence left
-// out, each range sigma re-evaluated at the range where its beam meets the
-// plane, rejecting beyond reject_k_sigma and refitting; the covariance is
-// the fit's own, unscaled. The segmentation's own least-squares refit
-// takes balls, mixed returns and the corner's edges with it: tenths of a
-// degree that a plane correspondence, which pins the rotation, cannot
-// absorb. A total-least-squares fit across the plane (sigmas range sigma x
-// |cos incidence|), which this refit was before, takes the along-beam noise
-// as normal to the wall and tilts the normal of a wall seen at grazing
+// The wall refitted from the lidar on `returns` (WallRefitReturns), along
+// the beams in the range noise model (calib/lidar/beam_plane_fit.h): the
+// returns beyond grazing incidence left out, each range sigma re-evaluated
+// at the range where its beam meets the plane, rejecting beyond
+// reject_k_sigma and refitting; the covariance is the fit's own, unscaled.
+// The segmentation's own least-squares refit takes balls, mixed returns
+// and the corner's edges with it: tenths of a degree that a plane
+// correspondence, which pins the rotation, cannot absorb. A
+// total-least-squares fit across the plane (sigmas range sigma x |cos
+// incidence|), which this refit was before, takes the along-beam noise as
+// normal to the wall and tilts the normal of a wall seen at grazing
 // incidence (docs/extrinsic-calibration.md, "The chain", step 4).
 PlaneMeasurement RefitLidarWall(const std::vector<Eigen::Vector3d>& points,
                                 const std::vector<double>& range_sigmas_m,
                                 const RangeNoiseModel& noise,
-                                const std::vector<int>& inliers,
-                                const Plane3d& initial,
-                                const std::vector<LidarSphere>& balls,
-                                double exclusion_m, double reject_k_sigma) {
-  // A return is near a ball by where its beam meets the plane, not by its
-  // noisy point (which would leave out more short returns than long ones).
-  std::vector<int> away_from_balls;
-  for (const int i : inliers) {
-    const Eigen::Vector3d u = points[i].normalized();
-    const Eigen::Vector3d on_plane =
-        (-initial.offset_m / initial.normal.dot(u)) * u;
-    bool near_ball = false;
-    for (const LidarSphere& b : balls) {
-      near_ball |= (on_plane - b.sphere.centre).norm() < exclusion_m;
-    }
-    if (!near_ball) away_from_balls.push_back(i);
-  }
+                                const std::vector<int>& returns,
+                                const Plane3d& initial, double reject_k_sigma) {
   BeamPlaneFitOptions fit_options;
   fit_options.reject_k_sigma = reject_k_sigma;
-  const BeamPlaneFit fit = FitPlaneAlongBeams(
-      points, range_sigmas_m, noise, away_from_balls, initial, fit_options);
+  const BeamPlaneFit fit = FitPlaneAlongBeams(points, range_sigmas_m, noise,
+                                              returns, initial, fit_options);
   // PlaneMeasurement's fields named "left" hold the cloud frame here.
   PlaneMeasurement m;
   m.ok = fit.ok;
@@ -417,16 +401,10 @@ std::vector<int> RefitCarryingWalls(
     Plane3d initial;
     initial.normal = facing.normal_in_cloud;
     initial.offset_m = facing.offset_m;
-    // The wall's returns by their noise-free beams, not the segmentation's
-    // nearest-plane inliers (calib/lidar/beam_plane_fit.h).
-    const std::vector<int> returns = SelectFirstHitReturns(
-        points_in_cloud, sigmas, options.lidar.detection.noise,
-        out->lidar.planes, plane, options.wall_returns);
     PlaneMeasurement refit = RefitLidarWall(
-        points_in_cloud, sigmas, options.lidar.detection.noise, returns,
-        initial, out->lidar.spheres,
-        options.wall_ball_exclusion_radii * options.ball_radius_m,
-        options.wall_reject_k_sigma);
+        points_in_cloud, sigmas, options.lidar.detection.noise,
+        WallRefitReturns(points_in_cloud, sigmas, out->lidar, plane, options),
+        initial, options.wall_reject_k_sigma);
     // The refit is oriented like the initial plane: towards the sensor.
     ExtrinsicWall wall = facing;
     if (refit.ok) {
@@ -535,6 +513,30 @@ bool RunToHorn(const std::vector<Eigen::Vector3d>& points_in_cloud,
 }
 
 }  // namespace
+
+std::vector<int> WallRefitReturns(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const LidarSphereResult& lidar,
+    int plane, const ExtrinsicPipelineOptions& options) {
+  const Plane3d& wall = lidar.planes[plane].plane;
+  const double exclusion_m =
+      options.wall_ball_exclusion_radii * options.ball_radius_m;
+  std::vector<int> returns;
+  for (const int i : SelectFirstHitReturns(
+           points_in_cloud, range_sigmas_m, options.lidar.detection.noise,
+           lidar.planes, plane, options.wall_returns)) {
+    // Near a ball by where the beam meets the plane, not by the noisy point
+    // (which would leave out more short returns than long ones).
+    const Eigen::Vector3d u = points_in_cloud[i].normalized();
+    const Eigen::Vector3d on_plane = (-wall.offset_m / wall.normal.dot(u)) * u;
+    bool near_ball = false;
+    for (const LidarSphere& b : lidar.spheres) {
+      near_ball |= (on_plane - b.sphere.centre).norm() < exclusion_m;
+    }
+    if (!near_ball) returns.push_back(i);
+  }
+  return returns;
+}
 
 ImageBalls DetectImageBalls(const cv::Mat& left_image,
                             const cv::Mat& right_image, const StereoRig& rig,

@@ -211,6 +211,17 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
     const cv::Mat& right_image, const StereoRig& rig, const BallTape* tape,
     const ExtrinsicPipelineOptions& options, const CloudAxis* axis = nullptr);
 
+// The returns a lidar wall (lidar.planes[plane]) is refitted on: those
+// whose noise-free beam meets it first (SelectFirstHitReturns,
+// calib/lidar/beam_plane_fit.h; options.wall_returns), without those whose
+// beam meets it within wall_ball_exclusion_radii ball radii of a lidar ball
+// (a ball stands in front of its wall). `range_sigmas_m` has one sigma per
+// point. Indices into points_in_cloud, ascending.
+std::vector<int> WallRefitReturns(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const LidarSphereResult& lidar,
+    int plane, const ExtrinsicPipelineOptions& options);
+
 // The axis offset's share of the extrinsic's covariance, by first-order
 // propagation: for each eigen-direction v_k of the axis covariance (sigma
 // s_k), the cloud re-projected under params +- s_k v_k moves every problem

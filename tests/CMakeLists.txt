@@ -45,7 +45,7 @@ add_dependencies(cli_lidar_test mmcal)
 # The lidar-camera extrinsic on the simulated lab, end to end: within 3 mm
 # and 0.1 deg of the truth (docs/extrinsic-calibration.md).
 mmcal_add_test(extrinsic_lab_test SOURCES extrinsic_lab_test.cc
-  LIBS mmcal_solvers mmcal_datasets LABEL system)
+  LIBS mmcal_pipeline mmcal_datasets LABEL system)
 
 # sphereimg: the lab's 8 balls found in the rendered scene pair, centre
 # image points against the true projections, stereo triangulation.

@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <optional>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -33,6 +34,7 @@
 #include "datasets/scene_config.h"
 #include "datasets/simulate.h"
 #include "datasets/truth.h"
+#include "pipeline/extrinsic_stage.h"
 #include "solvers/axis_calibration.h"
 #include "solvers/extrinsic_pipeline.h"
 #include "tests/chi_square.h"
@@ -58,6 +60,9 @@ struct Lab {
   cv::Mat left, right;
   BallTape tape;
   AxisCalibrationResult axis;  // mmcal's calibration of the sweep
+  // Whether `cloud` is built under `axis` (its uncertainty is then carried),
+  // or under the true axis (nothing to carry).
+  bool cloud_under_axis = true;
 };
 
 // The scene and the scans a stop of a lab: the default lab
@@ -69,6 +74,38 @@ struct LabSetup {
   bool no_range_noise = false;  // the lidar without range noise
   bool axis_without_balls = false;  // the axis calibrated without the balls
 };
+
+// The first surface the true beam of a return meets (the scene under the
+// true axis, truth.yaml): nullopt when it meets nothing.
+std::optional<Hit> TrueHit(const Scene& scene, const DatasetTruth& truth,
+                           double alpha_rad, double beta_rad) {
+  const Rigid3d world_from_lidar =
+      truth.world_from_cloud *
+      CloudFromLidar(beta_rad, truth.rig.servo_from_lidar);
+  return Intersect(scene, world_from_lidar.translation,
+                   world_from_lidar.rotation * BeamDirectionInLidar(alpha_rad));
+}
+
+// One number a scene primitive, -1 for none.
+int SurfaceKey(const std::optional<Hit>& hit) {
+  return hit ? static_cast<int>(hit->kind) * 1000 + hit->index : -1;
+}
+
+// The lab's room surfaces are axis-aligned in the world frame: the one
+// nearest a measured normal (cloud frame), in the cloud frame.
+Eigen::Vector3d NearestRoomNormal(const DatasetTruth& truth,
+                                  const Eigen::Vector3d& normal_in_cloud) {
+  const Rigid3d cloud_from_world = Inverse(truth.world_from_cloud);
+  Eigen::Vector3d best = Eigen::Vector3d::Zero();
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const double sign : {-1.0, 1.0}) {
+      const Eigen::Vector3d n =
+          cloud_from_world.rotation * (sign * Eigen::Vector3d::Unit(axis));
+      if (n.dot(normal_in_cloud) > best.dot(normal_in_cloud)) best = n;
+    }
+  }
+  return best;
+}
 
 Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
   {
@@ -99,14 +136,8 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
       for (SweepScan& scan : sweep_for_axis.scans) {
         for (size_t b = 0; b < scan.ranges_m.size(); ++b) {
           const int i = static_cast<int>(b);
-          const Rigid3d world_from_lidar =
-              l->truth.world_from_cloud *
-              CloudFromLidar(scan.ServoAngleAtBeam(i),
-                             l->truth.rig.servo_from_lidar);
-          const auto hit =
-              Intersect(scene, world_from_lidar.translation,
-                        world_from_lidar.rotation *
-                            BeamDirectionInLidar(scan.BeamAngle(i)));
+          const auto hit = TrueHit(scene, l->truth, scan.BeamAngle(i),
+                                   scan.ServoAngleAtBeam(i));
           if (hit && hit->kind == PrimitiveKind::kSphere) {
             scan.ranges_m[b] = ErrorCodeRange(kErrorNoEchoMm);
           }
@@ -122,10 +153,8 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     CloudOptions cloud_options;
     cloud_options.servo_from_lidar = axis.servo_from_lidar;
     if (setup.true_axis) {
-      // The cloud under the true axis: the extrinsic then has no axis
-      // error to carry (RunLab gives it none).
       cloud_options.servo_from_lidar = l->truth.rig.servo_from_lidar;
-      l->axis.summary.covariance.ok = false;
+      l->cloud_under_axis = false;
     }
     l->cloud = BuildLidarCloud(sweep, cloud_options);
     l->left = cv::imread(dataset.scene_left_image, cv::IMREAD_COLOR);
@@ -147,32 +176,24 @@ const Lab& TheLab() {
 }
 
 // The pipeline on `cloud`, with the axis calibration's uncertainty carried
-// into the extrinsic's covariance when `axis` is given.
+// into the extrinsic's covariance when `axis` is given (CloudAxisOf,
+// pipeline/extrinsic_stage.h).
 ExtrinsicPipelineResult RunOnCloud(const Lab& lab, const LidarCloud& cloud,
                                    const AxisCalibrationResult* axis) {
   std::vector<Eigen::Vector3d> points;
   std::vector<double> sigmas;
-  CloudAxis cloud_axis;
-  for (const CloudPoint& p : cloud.points) {
-    points.push_back(p.p_in_cloud);
-    sigmas.push_back(p.range_sigma_m);
-    cloud_axis.returns.push_back({p.range_m, p.alpha_rad, p.beta_rad});
-  }
-  const bool with_axis = axis != nullptr && axis->summary.covariance.ok;
-  if (with_axis) {
-    cloud_axis.params = axis->params;
-    cloud_axis.gauge = axis->gauge;
-    cloud_axis.covariance = axis->summary.covariance.covariance;
-  }
+  CloudPointsAndSigmas(cloud, &points, &sigmas);
+  std::optional<CloudAxis> cloud_axis;
+  if (axis != nullptr) cloud_axis = CloudAxisOf(cloud, *axis);
   const ExtrinsicPipelineOptions options =
       ExtrinsicPipelineOptions::PingPongBalls(lab.truth.ball_radius_m);
   return RunExtrinsicPipeline(points, sigmas, lab.left, lab.right,
                               lab.truth.rig.stereo, &lab.tape, options,
-                              with_axis ? &cloud_axis : nullptr);
+                              cloud_axis ? &*cloud_axis : nullptr);
 }
 
 ExtrinsicPipelineResult RunLab(const Lab& lab) {
-  return RunOnCloud(lab, lab.cloud, &lab.axis);
+  return RunOnCloud(lab, lab.cloud, lab.cloud_under_axis ? &lab.axis : nullptr);
 }
 
 // Rotation angle (rad) and translation distance (m) of a from b.
@@ -225,18 +246,9 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
   }
   // Each wall: the lidar's and the stereo camera's normal against the
   // scene's (the lab's walls are axis-aligned in the world frame).
-  const Rigid3d cloud_from_world = Inverse(lab.truth.world_from_cloud);
   for (size_t w = 0; w < r.problem.walls.size(); ++w) {
     const Eigen::Vector3d lidar_n = r.problem.walls[w].normal_in_cloud;
-    Eigen::Vector3d best = Eigen::Vector3d::Zero();
-    for (const Eigen::Vector3d axis :
-         {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(),
-          Eigen::Vector3d::UnitZ()}) {
-      for (const double sign : {-1.0, 1.0}) {
-        const Eigen::Vector3d n = cloud_from_world.rotation * (sign * axis);
-        if (n.dot(lidar_n) > best.dot(lidar_n)) best = n;
-      }
-    }
+    const Eigen::Vector3d best = NearestRoomNormal(lab.truth, lidar_n);
     const double lidar_error =
         std::acos(std::min(1.0, best.dot(lidar_n))) / kDeg;
     std::printf("  wall %zu: lidar normal error %.4f deg", w, lidar_error);
@@ -383,6 +395,64 @@ int EnvInt(const char* name, int fallback) {
   return v != nullptr ? std::atoi(v) : fallback;
 }
 
+// A study's lab and seeds from the MMCAL_STUDY_* variables (docs/testing.md).
+struct StudyArgs {
+  LabSetup setup;
+  int seeds = 30;
+  int first_seed = 100;
+};
+
+StudyArgs StudyFromEnv(int default_seeds) {
+  StudyArgs a;
+  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
+    a.setup.scene = scene;
+  }
+  a.setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
+  a.setup.true_axis = EnvInt("MMCAL_STUDY_TRUE_AXIS", 0) != 0;
+  a.setup.no_range_noise = EnvInt("MMCAL_STUDY_NO_RANGE_NOISE", 0) != 0;
+  a.setup.axis_without_balls = EnvInt("MMCAL_STUDY_AXIS_WITHOUT_BALLS", 0) != 0;
+  a.seeds = EnvInt("MMCAL_STUDY_SEEDS", default_seeds);
+  a.first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
+  return a;
+}
+
+// Each point of lab.cloud by the surface its true beam meets (SurfaceKey)
+// and its range error r - r_true (NaN where it meets none).
+struct TrueReturns {
+  std::vector<int> surface;
+  std::vector<double> error_m;
+};
+
+TrueReturns CastTrueReturns(const Scene& scene, const Lab& lab) {
+  TrueReturns t;
+  t.surface.assign(lab.cloud.points.size(), -1);
+  t.error_m.assign(lab.cloud.points.size(), NAN);
+  for (size_t i = 0; i < lab.cloud.points.size(); ++i) {
+    const CloudPoint& q = lab.cloud.points[i];
+    const auto hit = TrueHit(scene, lab.truth, q.alpha_rad, q.beta_rad);
+    t.surface[i] = SurfaceKey(hit);
+    if (hit) t.error_m[i] = q.range_m - hit->t;
+  }
+  return t;
+}
+
+// The surface most of points[indices] lie on.
+int MostCommonSurface(const std::vector<int>& indices,
+                      const std::vector<int>& surface) {
+  std::map<int, int> count;
+  for (const int i : indices) ++count[surface[i]];
+  int most = -1, best = 0;
+  for (const auto& [key, c] : count) {
+    if (c > best) best = c, most = key;
+  }
+  return most;
+}
+
+Scene LoadLabScene(const LabSetup& setup) {
+  return LoadScene(std::string(MMCAL_SOURCE_DIR) + "/configs/scenes/" +
+                   setup.scene + ".yaml");
+}
+
 // The error along the covariance's eigenvectors (radians and metres
 // together: a rotation of 1 rad weighs as 1 m), best determined first:
 // which direction carries an excess.
@@ -405,17 +475,9 @@ void PrintErrorDirections(const Eigen::Matrix<double, 6, 1>& e,
 // true ball on it (the simulated balls touch their walls).
 void PrintWallErrors(const Lab& lab, const ExtrinsicPipelineResult& r) {
   const Rigid3d& truth = lab.truth.rig.left_from_cloud;
-  const Rigid3d cloud_from_world = Inverse(lab.truth.world_from_cloud);
   for (size_t w = 0; w < r.problem.walls.size(); ++w) {
     const Eigen::Vector3d& n = r.problem.walls[w].normal_in_cloud;
-    Eigen::Vector3d n_true = Eigen::Vector3d::Zero();
-    for (int axis = 0; axis < 3; ++axis) {
-      for (const double sign : {-1.0, 1.0}) {
-        const Eigen::Vector3d a =
-            cloud_from_world.rotation * (sign * Eigen::Vector3d::Unit(axis));
-        if (a.dot(n) > n_true.dot(n)) n_true = a;
-      }
-    }
+    const Eigen::Vector3d n_true = NearestRoomNormal(lab.truth, n);
     int ball = -1;
     for (size_t b = 0; b < r.result.summary.ball_wall.size(); ++b) {
       if (r.result.summary.ball_wall[b] == static_cast<int>(w) &&
@@ -487,16 +549,10 @@ void PrintBallErrors(const Lab& lab, const ExtrinsicPipelineResult& r) {
 }
 
 TEST(ExtrinsicLab, DISABLED_SeedStudy) {
-  LabSetup setup;
-  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
-    setup.scene = scene;
-  }
-  setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
-  setup.true_axis = EnvInt("MMCAL_STUDY_TRUE_AXIS", 0) != 0;
-  setup.no_range_noise = EnvInt("MMCAL_STUDY_NO_RANGE_NOISE", 0) != 0;
-  setup.axis_without_balls = EnvInt("MMCAL_STUDY_AXIS_WITHOUT_BALLS", 0) != 0;
-  const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 30);
-  const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
+  const StudyArgs args = StudyFromEnv(30);
+  const LabSetup& setup = args.setup;
+  const int seeds = args.seeds;
+  const int first_seed = args.first_seed;
   std::printf("scene %s, %d scans a stop, seeds %d..%d\n", setup.scene.c_str(),
               setup.scans_per_stop, first_seed, first_seed + seeds - 1);
   double nees_sum = 0, nees_conditional_sum = 0, axis_nees_sum = 0;
@@ -609,71 +665,33 @@ TEST(ExtrinsicLab, DISABLED_SeedStudy) {
 // inliers keep the short returns and lose the long ones, or take returns of
 // other surfaces in front of the wall. Same variables as the seed study.
 TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
-  LabSetup setup;
-  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
-    setup.scene = scene;
-  }
-  setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
-  setup.true_axis = true;
-  const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 3);
-  const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
-  const Scene scene = LoadScene(std::string(MMCAL_SOURCE_DIR) +
-                                "/configs/scenes/" + setup.scene + ".yaml");
-  for (int k = 0; k < seeds; ++k) {
-    std::unique_ptr<Lab> lab(MakeLab(first_seed + k, setup));
+  StudyArgs args = StudyFromEnv(3);
+  args.setup.true_axis = true;
+  const int first_seed = args.first_seed;
+  const Scene scene = LoadLabScene(args.setup);
+  for (int k = 0; k < args.seeds; ++k) {
+    std::unique_ptr<Lab> lab(MakeLab(first_seed + k, args.setup));
     const ExtrinsicPipelineResult r = RunLab(*lab);
     ASSERT_TRUE(r.ok) << r.message;
-    const Rigid3d& world_from_cloud = lab->truth.world_from_cloud;
-    const Rigid3d& servo_from_lidar = lab->truth.rig.servo_from_lidar;
     const size_t n = lab->cloud.points.size();
-    std::vector<int> surface(n, -1);  // kind * 1000 + index, -1: none
-    std::vector<double> error(n, NAN);
-    for (size_t i = 0; i < n; ++i) {
-      const CloudPoint& q = lab->cloud.points[i];
-      const Rigid3d world_from_lidar =
-          world_from_cloud * CloudFromLidar(q.beta_rad, servo_from_lidar);
-      const auto hit = Intersect(
-          scene, world_from_lidar.translation,
-          world_from_lidar.rotation * BeamDirectionInLidar(q.alpha_rad));
-      if (!hit) continue;
-      surface[i] = static_cast<int>(hit->kind) * 1000 + hit->index;
-      error[i] = q.range_m - hit->t;
-    }
+    const TrueReturns truth = CastTrueReturns(scene, *lab);
+    const std::vector<int>& surface = truth.surface;
+    const std::vector<double>& error = truth.error_m;
+    std::vector<Eigen::Vector3d> points;
+    std::vector<double> sigmas;
+    CloudPointsAndSigmas(lab->cloud, &points, &sigmas);
+    const ExtrinsicPipelineOptions options =
+        ExtrinsicPipelineOptions::PingPongBalls(lab->truth.ball_radius_m);
     for (size_t w = 0; w < r.wall_planes.size(); ++w) {
       const std::vector<int>& inliers =
           r.lidar.planes[r.wall_planes[w]].inliers;
-      std::map<int, int> count;
-      for (const int i : inliers) ++count[surface[i]];
-      int wall_surface = -1, best = 0;
-      for (const auto& [sfc, c] : count) {
-        if (c > best) best = c, wall_surface = sfc;
-      }
-      // The refit's candidates (solvers/extrinsic_pipeline.cc,
-      // RefitLidarWall): the wall's first-hit returns away from the balls.
-      std::vector<Eigen::Vector3d> points(n);
-      std::vector<double> sigmas(n);
-      for (size_t i = 0; i < n; ++i) {
-        points[i] = lab->cloud.points[i].p_in_cloud;
-        sigmas[i] = lab->cloud.points[i].range_sigma_m;
-      }
-      const ExtrinsicPipelineOptions options =
-          ExtrinsicPipelineOptions::PingPongBalls(lab->truth.ball_radius_m);
+      const int wall_surface = MostCommonSurface(inliers, surface);
+      // The refit's returns (WallRefitReturns, the pipeline's own).
       std::vector<char> in(n, 0), candidate(n, 0);
       for (const int i : inliers) in[i] = 1;
-      const Plane3d& wall_plane = r.lidar.planes[r.wall_planes[w]].plane;
-      for (const int i : SelectFirstHitReturns(
-               points, sigmas, options.lidar.detection.noise, r.lidar.planes,
-               r.wall_planes[w], options.wall_returns)) {
-        const Eigen::Vector3d u = points[i].normalized();
-        const Eigen::Vector3d on_plane =
-            (-wall_plane.offset_m / wall_plane.normal.dot(u)) * u;
-        bool near_ball = false;
-        for (const LidarSphere& b : r.lidar.spheres) {
-          near_ball |=
-              (on_plane - b.sphere.centre).norm() <
-              options.wall_ball_exclusion_radii * options.ball_radius_m;
-        }
-        candidate[i] = !near_ball;
+      for (const int i : WallRefitReturns(points, sigmas, r.lidar,
+                                          r.wall_planes[w], options)) {
+        candidate[i] = 1;
       }
       double cand_sum = 0;
       int cand_n = 0, cand_other = 0;
@@ -745,49 +763,26 @@ TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
 // the plane's, and how many points of other surfaces it holds. Same
 // variables as the seed study.
 TEST(ExtrinsicLab, DISABLED_AxisSelectionStudy) {
-  LabSetup setup;
-  if (const char* scene = std::getenv("MMCAL_STUDY_SCENE")) {
-    setup.scene = scene;
-  }
-  setup.scans_per_stop = EnvInt("MMCAL_STUDY_SCANS", kScansPerStop);
-  const int seeds = EnvInt("MMCAL_STUDY_SEEDS", 2);
-  const int first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
-  const Scene scene = LoadScene(std::string(MMCAL_SOURCE_DIR) +
-                                "/configs/scenes/" + setup.scene + ".yaml");
-  for (int k = 0; k < seeds; ++k) {
-    std::unique_ptr<Lab> lab(MakeLab(first_seed + k, setup));
-    const Rigid3d& world_from_cloud = lab->truth.world_from_cloud;
-    const Rigid3d& servo_from_lidar = lab->truth.rig.servo_from_lidar;
-    const LidarCloud& cloud = lab->cloud;  // same returns, same order
+  const StudyArgs args = StudyFromEnv(2);
+  const int first_seed = args.first_seed;
+  const Scene scene = LoadLabScene(args.setup);
+  for (int k = 0; k < args.seeds; ++k) {
+    std::unique_ptr<Lab> lab(MakeLab(first_seed + k, args.setup));
+    // The axis calibration's cloud has lab.cloud's returns in its order.
+    const TrueReturns truth = CastTrueReturns(scene, *lab);
     const AxisCalibrationResult& axis = lab->axis;
     for (size_t j = 0; j < axis.plane_point_indices.size(); ++j) {
-      std::map<int, int> count;
-      std::vector<std::pair<int, double>> hits;  // (surface, r - r_true)
-      for (const int i : axis.plane_point_indices[j]) {
-        const CloudPoint& q = cloud.points[i];
-        const Rigid3d world_from_lidar =
-            world_from_cloud * CloudFromLidar(q.beta_rad, servo_from_lidar);
-        const auto hit = Intersect(
-            scene, world_from_lidar.translation,
-            world_from_lidar.rotation * BeamDirectionInLidar(q.alpha_rad));
-        const int surface =
-            hit ? static_cast<int>(hit->kind) * 1000 + hit->index : -1;
-        hits.push_back({surface, hit ? q.range_m - hit->t : NAN});
-        ++count[surface];
-      }
-      int own = -1, best = 0;
-      for (const auto& [sfc, c] : count) {
-        if (c > best) best = c, own = sfc;
-      }
+      const std::vector<int>& members = axis.plane_point_indices[j];
+      const int own = MostCommonSurface(members, truth.surface);
       double sum = 0;
       int n = 0;
-      for (const auto& [sfc, e] : hits) {
-        if (sfc == own) sum += e, ++n;
+      for (const int i : members) {
+        if (truth.surface[i] == own) sum += truth.error_m[i], ++n;
       }
       std::printf(
           "seed %d axis plane %zu: %d points of its surface, mean r - r_true "
           "%+.3f mm; %zu of other surfaces\n",
-          first_seed + k, j, n, 1e3 * sum / std::max(1, n), hits.size() - n);
+          first_seed + k, j, n, 1e3 * sum / std::max(1, n), members.size() - n);
     }
   }
 }

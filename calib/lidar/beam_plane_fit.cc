@@ -249,6 +249,8 @@ bool FirstHitOptions::Check(std::string* why) const {
     problem = "k_sigma must be > 0";
   } else if (min_plane_points < 1) {
     problem = "min_plane_points must be >= 1";
+  } else if (num_threads < 0) {
+    problem = "num_threads must be >= 0";
   }
   if (why != nullptr) *why = problem;
   return problem.empty();
@@ -303,12 +305,12 @@ std::vector<int> SelectFirstHitReturns(
     }
     return true;
   };
-  // In chunks on 2 threads, merged in order.
+  // In chunks, merged in order.
   constexpr size_t kChunk = 1 << 16;
   const size_t n = points_in_cloud.size();
   const int chunks = static_cast<int>((n + kChunk - 1) / kChunk);
   std::vector<std::vector<int>> per_chunk(chunks);
-  ParallelFor(chunks, 2, [&](int c) {
+  ParallelFor(chunks, ResolveThreadCount(options.num_threads), [&](int c) {
     const size_t end = std::min(n, (c + 1) * kChunk);
     for (size_t i = c * kChunk; i < end; ++i) {
       if (first_hit(i)) per_chunk[c].push_back(static_cast<int>(i));

@@ -124,6 +124,7 @@ struct FirstHitOptions {
   double patch_radius_m = 0.03;
   double k_sigma = 4.0;
   int min_plane_points = 500;
+  int num_threads = 2;  // 0: every core
   bool Check(std::string* why) const;
 };
 std::vector<int> SelectFirstHitReturns(
