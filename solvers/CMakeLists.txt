@@ -10,6 +10,8 @@ target_link_libraries(mmcal_solvers PUBLIC mmcal_residuals mmcal_spheres mmcal_c
 mmcal_add_test(solvers_stereo_report_test SOURCES stereo_report_test.cc
   LIBS mmcal_solvers mmcal_datasets)
 mmcal_add_test(solvers_covariance_test SOURCES covariance_test.cc LIBS mmcal_solvers)
+mmcal_add_test(solvers_extrinsic_pipeline_test
+  SOURCES extrinsic_pipeline_test.cc LIBS mmcal_solvers)
 
 # The lidar-camera extrinsic (docs/extrinsic-calibration.md).
 target_sources(mmcal_solvers PRIVATE extrinsic_calibration.cc)
