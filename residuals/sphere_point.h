@@ -21,6 +21,15 @@
 // minimises is the first-hit model itself (piecewise smooth; range noise
 // moves points along their rays and so never changes which surface a ray
 // meets).
+// BallOrWallRangeResidual is the same choice in the sensor's own noise
+// model: the residual is the range error along the ray (the measured range
+// minus the range at which the ray meets the surface) over the range sigma.
+// A distance to the ball is not: range noise e moves a point seen at
+// incidence theta along its ray, and its distance from the centre grows by
+// e cos(theta) + e^2 sin^2(theta) / (2 r), which averages sigma^2
+// sin^2(theta) / (2 r) outwards (3 mm for a 20 mm ball seen through 17 mm
+// of noise, one scan a stop at 1.7 m): a fit of distances pulls the centre
+// towards the sensor. The range error is the noise itself, unbiased.
 // All residuals are dimensionless (whitened), so a solve whose noise model
 // is right ends with a variance factor near 1.
 #pragma once
@@ -160,6 +169,69 @@ struct BallOrWallPointResidual {
   Eigen::Vector3d sensor_in_cloud;
   double sigma_ball_m;
   double sigma_wall_m;
+};
+
+// Parameter blocks: centre [3], radius [1], normal [3: unit], offset [1].
+// Residuals: 1, whitened: (measured range - the range at which the ray from
+// the sensor through p meets the ball, when it does, else the wall) /
+// range_sigma_m. Near the ball's silhouette the ray meets the sphere at
+// grazing incidence and the range's derivative by the centre grows without
+// bound; the cosine of the incidence is floored at kMinCosine there (the
+// modelled range is then short by at most kMinCosine * r, on the outer 1 %
+// of the ball's disc). The wall's cosine is floored the same way.
+struct BallOrWallRangeResidual {
+  static constexpr double kMinCosine = 0.1;
+
+  BallOrWallRangeResidual(const Eigen::Vector3d& p_in_cloud,
+                          const Eigen::Vector3d& sensor_in_cloud,
+                          double range_sigma_m)
+      : range_m((p_in_cloud - sensor_in_cloud).norm()),
+        ray((p_in_cloud - sensor_in_cloud).normalized()),
+        sensor_in_cloud(sensor_in_cloud),
+        inv_sigma(1.0 / range_sigma_m) {}
+
+  template <typename T>
+  bool operator()(const T* centre, const T* radius, const T* normal,
+                  const T* offset, T* residual) const {
+    T to_centre[3], along = T(0), to_centre2 = T(0);
+    for (int k = 0; k < 3; ++k) {
+      to_centre[k] = centre[k] - T(sensor_in_cloud[k]);
+      along += T(ray[k]) * to_centre[k];
+      to_centre2 += to_centre[k] * to_centre[k];
+    }
+    const T r2 = radius[0] * radius[0];
+    const T inside = r2 - (to_centre2 - along * along);  // r^2 - miss^2
+    if (along > T(0) && inside >= T(0)) {
+      const T floor2 = T(kMinCosine * kMinCosine) * r2;
+      const T half_chord = sqrt(inside > floor2 ? inside : floor2);
+      residual[0] = (T(range_m) - (along - half_chord)) * T(inv_sigma);
+      return true;
+    }
+    // The wall: n . (s + t u) + d = 0 at t = -(n . s + d) / (n . u).
+    T n_dot_s = offset[0], n_dot_u = T(0);
+    for (int k = 0; k < 3; ++k) {
+      n_dot_s += normal[k] * T(sensor_in_cloud[k]);
+      n_dot_u += normal[k] * T(ray[k]);
+    }
+    const T min_cos = T(kMinCosine);
+    if (n_dot_u > -min_cos && n_dot_u < min_cos)
+      n_dot_u = n_dot_u < T(0) ? -min_cos : min_cos;
+    residual[0] = (T(range_m) + n_dot_s / n_dot_u) * T(inv_sigma);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector3d& p_in_cloud,
+                                     const Eigen::Vector3d& sensor_in_cloud,
+                                     double range_sigma_m) {
+    return new ceres::AutoDiffCostFunction<BallOrWallRangeResidual, 1, 3, 1, 3,
+                                           1>(new BallOrWallRangeResidual(
+        p_in_cloud, sensor_in_cloud, range_sigma_m));
+  }
+
+  double range_m;
+  Eigen::Vector3d ray;  // unit, from the sensor through p
+  Eigen::Vector3d sensor_in_cloud;
+  double inv_sigma;
 };
 
 }  // namespace mmcal

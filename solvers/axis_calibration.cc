@@ -25,6 +25,7 @@
 #include "calib/core/kdtree.h"
 #include "calib/core/stats.h"
 #include "calib/lidar/patch_grid.h"
+#include "calib/spheres/sphere_cloud.h"
 
 namespace mmcal {
 namespace {
@@ -70,7 +71,8 @@ struct Assignment {
   std::vector<std::vector<int>> members;  // per plane: point indices, asc.
   std::vector<std::vector<double>> range_sigma_m;  // at the plane's range
   std::vector<std::vector<double>> cos_incidence;  // |n . u|
-  int grazing = 0;  // near a plane (distance) but too oblique
+  int grazing = 0;        // near a plane (distance) but too oblique
+  int near_junction = 0;  // left out near a junction of two planes
 };
 
 // Which plane each point's beam meets, by casting the beam (its direction
@@ -95,7 +97,7 @@ Assignment Assign(const LidarCloud& sub, const std::vector<PlaneBlock>& planes,
   for (int j = 0; j < num_planes; ++j) p[j] = planes[j].AsPlane();
   std::vector<int> label(n, -1);
   std::vector<double> sigma(n, 0.0), cosine(n, 1.0);
-  std::vector<char> grazing(n, 0);
+  std::vector<char> grazing(n, 0), near_junction(n, 0);
   auto work = [&](int begin, int end) {
     std::vector<std::pair<double, int>> hits;  // (range to the plane, plane)
     for (int i = begin; i < end; ++i) {
@@ -124,8 +126,23 @@ Assignment Assign(const LidarCloud& sub, const std::vector<PlaneBlock>& planes,
         const double range_sigma = q.range_sigma_m *
                                    options.noise.Sigma(r_plane) /
                                    options.noise.Sigma(q.range_m);
-        if (std::abs(q.range_m - r_plane) <=
-            options.assign_k_sigma * range_sigma) {
+        // Near a junction the beam meets another plane within the two
+        // windows' reach: a return there could fall into either window,
+        // and which plane comes first depends on patches that end short of
+        // the junction (each segmentation gives the band to one of them).
+        // Left out, by the noise-free ranges alone.
+        bool junction = false;
+        if (options.exclude_junctions) {
+          for (const auto& [r_other, other] : hits) {
+            junction |=
+                other != j && std::abs(r_other - r_plane) <=
+                                  2 * options.assign_k_sigma * range_sigma;
+          }
+        }
+        if (junction) {
+          near_junction[i] = 1;
+        } else if (std::abs(q.range_m - r_plane) <=
+                   options.assign_k_sigma * range_sigma) {
           label[i] = j;
           sigma[i] = range_sigma;
           cosine[i] = c;
@@ -156,6 +173,7 @@ Assignment Assign(const LidarCloud& sub, const std::vector<PlaneBlock>& planes,
       a.cos_incidence[label[i]].push_back(cosine[i]);
     }
     a.grazing += grazing[i];
+    a.near_junction += near_junction[i];
   }
   return a;
 }
@@ -652,8 +670,72 @@ int RejectOutliers(const LidarCloud& sub, double k,
   return rejected;
 }
 
+// The balls on the planes (AxisCalibrationOptions::ball_radius_m): bumps
+// found on each plane's assigned points and the cloud's unassigned ones at
+// the current model, and the assigned returns whose beam (origin and
+// direction from the model, free of the range noise) meets their plane
+// within ball_exclusion_radii radii of a bump's centre left out. Returns
+// how many were.
+int ExcludeBalls(const LidarCloud& sub, const Rigid3d& servo_from_lidar,
+                 const std::vector<PlaneBlock>& planes,
+                 const AxisCalibrationOptions& options, Assignment* assignment,
+                 AxisCalibrationSummary* summary) {
+  if (options.ball_radius_m <= 0) return 0;
+  std::vector<SegmentedPlane> segmented(planes.size());
+  for (size_t j = 0; j < planes.size(); ++j) {
+    segmented[j].plane = planes[j].AsPlane();
+    segmented[j].inliers = assignment->members[j];
+  }
+  std::vector<double> sigmas;
+  sigmas.reserve(sub.points.size());
+  for (const CloudPoint& q : sub.points) sigmas.push_back(q.range_sigma_m);
+  LidarSphereDetectionOptions detection =
+      LidarSphereDetectionOptions::BallsOnWalls(options.ball_radius_m);
+  detection.noise = options.noise;
+  const LidarSphereDetection found = DetectWallBumpsOnPlanes(
+      sub.Positions(), sigmas, std::move(segmented), detection);
+  const Eigen::Matrix3d r = servo_from_lidar.rotation.toRotationMatrix();
+  const double exclusion_m =
+      options.ball_exclusion_radii * options.ball_radius_m;
+  int excluded = 0;
+  for (size_t j = 0; j < planes.size(); ++j) {
+    std::vector<Eigen::Vector3d> centres;
+    for (const LidarSphereCandidate& c : found.candidates)
+      if (c.wall == static_cast<int>(j)) centres.push_back(c.sphere.centre);
+    if (centres.empty()) continue;
+    const Plane3d plane = planes[j].AsPlane();
+    std::vector<int> keep;
+    std::vector<double> keep_sigma, keep_cos;
+    for (size_t m = 0; m < assignment->members[j].size(); ++m) {
+      const CloudPoint& q = sub.points[assignment->members[j][m]];
+      const Eigen::Vector3d u = BeamInCloud(r, q.alpha_rad, q.beta_rad);
+      const Eigen::Vector3d origin = q.p_in_cloud - q.range_m * u;
+      const Eigen::Vector3d on_plane =
+          origin - (plane.SignedDistance(origin) / plane.normal.dot(u)) * u;
+      bool near_ball = false;
+      for (const Eigen::Vector3d& c : centres)
+        near_ball |= (on_plane - c).norm() < exclusion_m;
+      if (near_ball) {
+        ++excluded;
+        continue;
+      }
+      keep.push_back(assignment->members[j][m]);
+      keep_sigma.push_back(assignment->range_sigma_m[j][m]);
+      keep_cos.push_back(assignment->cos_incidence[j][m]);
+    }
+    assignment->members[j].swap(keep);
+    assignment->range_sigma_m[j].swap(keep_sigma);
+    assignment->cos_incidence[j].swap(keep_cos);
+  }
+  summary->ball_centres_in_cloud.clear();
+  for (const LidarSphereCandidate& c : found.candidates)
+    summary->ball_centres_in_cloud.push_back(c.sphere.centre);
+  return excluded;
+}
+
 // Step 3: the whole solve subsample re-assigned with the refined model and
-// the last planes (their patches from the rounds' points), points beyond
+// the last planes (their patches from the rounds' points), the balls' returns
+// left out (ExcludeBalls), points beyond
 // outlier_k_sigma rejected, least squares (trivial loss), repeated until no
 // point is rejected. Returns the final problem, or null with *why.
 std::unique_ptr<AxisProblem> FinalSolve(const LidarCloud& rsub,
@@ -673,6 +755,10 @@ std::unique_ptr<AxisProblem> FinalSolve(const LidarCloud& rsub,
   state->assignment =
       Assign(*sub, state->planes, state->patches, state->Model(), options);
   summary->num_points_grazing = state->assignment.grazing;
+  summary->num_points_near_junctions = state->assignment.near_junction;
+  summary->num_points_near_balls =
+      ExcludeBalls(*sub, state->Model(), state->planes, options,
+                   &state->assignment, summary);
   const PointRobustifier trivial;
   std::unique_ptr<AxisProblem> problem;
   for (int pass = 0; pass < 3; ++pass) {
@@ -935,6 +1021,11 @@ bool AxisCalibrationOptions::Check(std::string* why) const {
     s << "max_plane_rms_ratio must exceed 1";
   } else if (!(max_incidence_deg > 0 && max_incidence_deg < 90)) {
     s << "max_incidence_deg must be in (0, 90)";
+  } else if (!(ball_radius_m >= 0 && ball_radius_m <= 0.5)) {
+    s << "ball_radius_m must be in [0, 0.5] (0: no balls)";
+  } else if (!(ball_exclusion_radii > 1)) {
+    s << "ball_exclusion_radii must be > 1 (a ball's beams meet its wall "
+         "at least one radius from its centre)";
   } else if (loss != "trivial" && loss != "huber" && loss != "cauchy") {
     s << "loss must be trivial, huber or cauchy, got '" << loss << "'";
   } else if (!(loss_scale > 0)) {

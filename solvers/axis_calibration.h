@@ -27,7 +27,8 @@
 //     point. The refined model re-projects the points and the next round
 //     segments again.
 //  3. Final, on the whole solve subsample: points re-assigned with the
-//     refined model and planes, those beyond outlier_k_sigma rejected, a
+//     refined model and planes, the returns of balls resting on the planes
+//     left out (ball_radius_m), those beyond outlier_k_sigma rejected, a
 //     least-squares (trivial loss) solve, repeated until no point is
 //     rejected.
 //  4. Covariance of the 4 parameters (solvers/covariance.h, scaled by the
@@ -85,6 +86,25 @@ struct AxisCalibrationOptions {
       1.5;  // a plane whose whitened RMS exceeds this times the median
             // plane's is a mixture of surfaces: dropped
   double max_incidence_deg = 80.0;  // points seen more obliquely are not used
+  // Balls resting on the walls (the extrinsic's targets, of this radius;
+  // 0: none) stand up to two radii proud of their wall, inside the
+  // assignment's window when one scan a stop makes the range sigma
+  // comparable to the ball: their returns would pull the plane locally
+  // towards the sensor, the same way on every sweep of the scene. The final
+  // stage finds them as bumps on its planes (DetectWallBumpsOnPlanes,
+  // calib/spheres/sphere_cloud.h, its ping-pong-ball preset) and leaves out
+  // the returns whose beam meets the plane within ball_exclusion_radii radii
+  // of a bump's centre: a selection on the beam, not on the measured range,
+  // so a wider disc costs wall points but adds no bias (the extrinsic's wall
+  // refit uses the same rule, solvers/extrinsic_pipeline.h).
+  double ball_radius_m = 0.02;
+  double ball_exclusion_radii = 3.0;
+  // Leave out the returns whose beam meets another plane within twice the
+  // assignment window of its own (the junctions of two planes, where a
+  // return could fall into either window: the first-hit choice there
+  // depends on patches that end short of the junction, and hands one
+  // plane's long or short returns to the other).
+  bool exclude_junctions = true;
   RangeNoiseModel noise;  // how a point's range sigma scales with range (its
                           // sigma is re-evaluated at the plane's range)
   std::string loss =
@@ -165,12 +185,17 @@ struct AxisCalibrationSummary : SolveSummary {
   double covariance_time_s = 0.0;
   double total_time_s = 0.0;
   // Points.
-  int64_t num_cloud_points = 0;   // in the input cloud
-  int num_points_subsampled = 0;  // in the solve subsample
-  int num_points_used = 0;        // in the final solve
-  int num_points_rejected = 0;    // final k-sigma rejection
-  int num_points_grazing = 0;     // beyond max_incidence_deg (final)
-  DroppedReturns dropped;         // returns the cloud did not make points of
+  int64_t num_cloud_points = 0;       // in the input cloud
+  int num_points_subsampled = 0;      // in the solve subsample
+  int num_points_used = 0;            // in the final solve
+  int num_points_rejected = 0;        // final k-sigma rejection
+  int num_points_grazing = 0;         // beyond max_incidence_deg (final)
+  int num_points_near_balls = 0;      // left out near a ball (final)
+  int num_points_near_junctions = 0;  // left out at junctions (final)
+  // The balls found on the final planes (centres in the cloud, m) whose
+  // returns were left out (AxisCalibrationOptions::ball_radius_m).
+  std::vector<Eigen::Vector3d> ball_centres_in_cloud;
+  DroppedReturns dropped;  // returns the cloud did not make points of
   // Planarity over all planes (pooled RMS, m).
   double rms_before_m = 0.0;
   double rms_after_m = 0.0;

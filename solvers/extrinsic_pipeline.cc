@@ -182,6 +182,8 @@ bool ExtrinsicPipelineOptions::Check(std::string* why) const {
     s << "min_pairs_with_tape must be 0 or >= 3";
   } else if (!wall_returns.Check(&sub)) {
     s << "wall_returns: " << sub;
+  } else if (!wall_flatness.Check(&sub)) {
+    s << "wall_flatness: " << sub;
   } else if (!(camera_plane_variance_factor >= 1)) {
     s << "camera_plane_variance_factor must be >= 1";
   } else if (!(plane_band_m > 0) || !(ball_exclusion_radii >= 1)) {
@@ -401,10 +403,11 @@ std::vector<int> RefitCarryingWalls(
     Plane3d initial;
     initial.normal = facing.normal_in_cloud;
     initial.offset_m = facing.offset_m;
+    out->wall_returns.push_back(
+        WallRefitReturns(points_in_cloud, sigmas, out->lidar, plane, options));
     PlaneMeasurement refit = RefitLidarWall(
         points_in_cloud, sigmas, options.lidar.detection.noise,
-        WallRefitReturns(points_in_cloud, sigmas, out->lidar, plane, options),
-        initial, options.wall_reject_k_sigma);
+        out->wall_returns.back(), initial, options.wall_reject_k_sigma);
     // The refit is oriented like the initial plane: towards the sensor.
     ExtrinsicWall wall = facing;
     if (refit.ok) {
@@ -535,7 +538,9 @@ std::vector<int> WallRefitReturns(
     }
     if (!near_ball) returns.push_back(i);
   }
-  return returns;
+  return LeaveOutUnevenDiscs(points_in_cloud, range_sigmas_m,
+                             options.lidar.detection.noise, wall, returns,
+                             options.wall_flatness);
 }
 
 ImageBalls DetectImageBalls(const cv::Mat& left_image,
@@ -728,15 +733,20 @@ void CarryAxisUncertainty(const CloudAxis& axis,
   }
   const std::vector<double>& sigmas =
       range_sigmas_m.empty() ? out->lidar.range_sigmas_m : range_sigmas_m;
-  // Each wall's points, evenly thinned to at most 20000.
+  if (out->wall_returns.size() != out->problem.walls.size()) {
+    out->axis_message =
+        "the walls' refit returns are not recorded: the covariance stays "
+        "conditional on the axis offset";
+    return;
+  }
+  // Each wall's refit returns, evenly thinned to at most 20000.
   constexpr size_t kMaxWallPoints = 20000;
   std::vector<std::vector<int>> wall_points;
-  for (const int plane : out->wall_planes) {
-    const std::vector<int>& inliers = out->lidar.planes[plane].inliers;
-    const size_t step = std::max<size_t>(1, inliers.size() / kMaxWallPoints);
+  for (const std::vector<int>& returns : out->wall_returns) {
+    const size_t step = std::max<size_t>(1, returns.size() / kMaxWallPoints);
     std::vector<int> kept;
-    for (size_t k = 0; k < inliers.size(); k += step) {
-      kept.push_back(inliers[k]);
+    for (size_t k = 0; k < returns.size(); k += step) {
+      kept.push_back(returns[k]);
     }
     wall_points.push_back(std::move(kept));
   }

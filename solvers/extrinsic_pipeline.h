@@ -92,6 +92,10 @@ struct ExtrinsicPipelineOptions {
   // returns and lose the long ones (docs/extrinsic-calibration.md, "The
   // chain", step 4).
   FirstHitOptions wall_returns;
+  // ... and without the discs where the wall is not flat
+  // (LeaveOutUnevenDiscs: a surface the segmentation did not find meeting
+  // the wall, an object on it).
+  FlatnessOptions wall_flatness;
   // (No floor is added to a wall refit's covariance: the refit's own
   // covariance is that of the range noise along the beams, and the axis
   // calibration's error, which warps the cloud, is carried by
@@ -141,8 +145,10 @@ struct ExtrinsicPipelineResult {
   // The lidar's refit of each problem wall (cloud frame, despite the
   // field names of PlaneMeasurement), with the refit's own covariance.
   std::vector<PlaneMeasurement> lidar_walls;
-  // Per problem wall: its plane in lidar.planes.
+  // Per problem wall: its plane in lidar.planes, and the returns its refit
+  // was given (WallRefitReturns; indices into the cloud, ascending).
   std::vector<int> wall_planes;
+  std::vector<std::vector<int>> wall_returns;
   ExtrinsicProblem problem;
   ExtrinsicStages stages;
   ExtrinsicCalibrationResult result;
@@ -215,8 +221,9 @@ ExtrinsicPipelineResult RunExtrinsicPipeline(
 // whose noise-free beam meets it first (SelectFirstHitReturns,
 // calib/lidar/beam_plane_fit.h; options.wall_returns), without those whose
 // beam meets it within wall_ball_exclusion_radii ball radii of a lidar ball
-// (a ball stands in front of its wall). `range_sigmas_m` has one sigma per
-// point. Indices into points_in_cloud, ascending.
+// (a ball stands in front of its wall), and without the discs where the wall
+// is not flat (LeaveOutUnevenDiscs, options.wall_flatness). `range_sigmas_m`
+// has one sigma per point. Indices into points_in_cloud, ascending.
 std::vector<int> WallRefitReturns(
     const std::vector<Eigen::Vector3d>& points_in_cloud,
     const std::vector<double>& range_sigmas_m, const LidarSphereResult& lidar,

@@ -141,6 +141,13 @@ struct BallWallFitOptions {
   bool whiten_by_incidence = true;
   double min_incidence_cosine = 0.6;  // floor of |cos| in the whitening
   Eigen::Vector3d sensor_in_cloud = Eigen::Vector3d::Zero();
+  // kFirstHitObjective's second stage: each point's residual is its range
+  // error along its ray over its range sigma (BallOrWallRangeResidual,
+  // residuals/sphere_point.h: the sensor's noise model, unbiased), or
+  // (false) its distance to the surface whitened by the incidence cosine,
+  // which pulls a small ball's centre towards the sensor by sigma^2 / (4 r)
+  // or so when the range noise is comparable to the radius.
+  bool range_residuals = true;
   // Mixed pixels: a beam whose footprint (full angle beam_divergence_rad)
   // straddles the ball's silhouette while the wall behind lies more than
   // mixed_pixel_threshold_m deeper returns a blend of the two ranges (the

@@ -36,6 +36,7 @@
 #include "datasets/truth.h"
 #include "pipeline/extrinsic_stage.h"
 #include "solvers/axis_calibration.h"
+#include "solvers/axis_report.h"
 #include "solvers/extrinsic_pipeline.h"
 #include "tests/chi_square.h"
 
@@ -73,6 +74,9 @@ struct LabSetup {
   bool true_axis = false;       // the cloud under the true axis, not mmcal's
   bool no_range_noise = false;  // the lidar without range noise
   bool axis_without_balls = false;  // the axis calibrated without the balls
+  // > 0: the axis calibrated on the room's rectangles alone, without the
+  // returns within this distance of another rectangle's plane (diagnosis).
+  double axis_clean_m = 0.0;
 };
 
 // The first surface the true beam of a return meets (the scene under the
@@ -129,6 +133,25 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     l->truth = ReadTruth(dataset.truth_file);
     l->sweep = ReadSweep(dataset.sweep_file);
     Sweep sweep_for_axis = l->sweep;
+    if (setup.axis_clean_m > 0) {
+      const Scene scene = LoadScene(o.scene_path);
+      for (SweepScan& scan : sweep_for_axis.scans) {
+        for (size_t b = 0; b < scan.ranges_m.size(); ++b) {
+          const int i = static_cast<int>(b);
+          const auto hit = TrueHit(scene, l->truth, scan.BeamAngle(i),
+                                   scan.ServoAngleAtBeam(i));
+          bool keep = hit && hit->kind == PrimitiveKind::kRectangle;
+          for (size_t k = 0; keep && k < scene.rectangles.size(); ++k) {
+            if (static_cast<int>(k) == hit->index) continue;
+            const Rectangle& rect = scene.rectangles[k];
+            keep = std::abs(rect.Normal().dot(hit->point_in_world -
+                                              rect.centre_in_world)) >
+                   setup.axis_clean_m;
+          }
+          if (!keep) scan.ranges_m[b] = ErrorCodeRange(kErrorNoEchoMm);
+        }
+      }
+    }
     if (setup.axis_without_balls) {
       // Diagnosis only: the returns of the balls, cast from the scene,
       // become "no echo" for the axis calibration.
@@ -145,10 +168,27 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
       }
     }
     const Sweep& sweep = l->sweep;
+    AxisCalibrationOptions axis_options;
+    axis_options.ball_radius_m = l->truth.ball_radius_m;
+    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_BALL_RADIUS"))
+      axis_options.ball_radius_m = std::atof(v);
+    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_MAX_POINTS"))
+      axis_options.max_points = std::atoi(v);
+    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_SEED"))
+      axis_options.seed = std::atoi(v);
+    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_JUNCTIONS"))
+      axis_options.exclude_junctions = std::atoi(v) != 0;
+    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_GAP"))
+      axis_options.assign_max_gap_m = std::atof(v);
+    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_K")) {
+      axis_options.assign_k_sigma = std::atof(v);
+      axis_options.outlier_k_sigma = std::atof(v);
+    }
     const AxisCalibrationResult axis = CalibrateAxisFromSweep(
-        sweep_for_axis, CloudOptions(), AxisCalibrationConfig(),
-        AxisCalibrationOptions());
+        sweep_for_axis, CloudOptions(), AxisCalibrationConfig(), axis_options);
     CHECK(axis.summary.usable) << axis.summary.message;
+    if (std::getenv("MMCAL_STUDY_PRINT_AXIS"))
+      std::printf("%s", FormatAxisReport(axis).c_str());
     l->axis = axis;
     CloudOptions cloud_options;
     cloud_options.servo_from_lidar = axis.servo_from_lidar;
@@ -295,8 +335,13 @@ TEST(ExtrinsicLab, RecoversLeftFromCloud) {
 // whole pipeline re-run on clouds rebuilt under the axis moved along its
 // least certain direction (kAxisTestSteps sigmas each way, well above the
 // solver's tolerances, still linear) must move the extrinsic as that
-// share's response says, within kAxisResponseTolerance of its size.
-constexpr double kAxisTestSteps = 10.0;
+// share's response says, within kAxisResponseTolerance of its size. The
+// re-run refits every ball, and a refit jumps by up to 0.3 mm when one of
+// its rays crosses the ball's silhouette (the first-hit objective, measured
+// on balls 6 and 7 with 10-sigma steps, 0.65 mm moves); 30 sigmas (about
+// 2 mm) keep the response above those jumps. The per-ball lines compare
+// each refit's move with its points' mean move (what the share uses).
+constexpr double kAxisTestSteps = 30.0;
 constexpr double kAxisResponseTolerance = 0.25;
 
 TEST(ExtrinsicLab, AxisShareMatchesTheWholePipelineRerun) {
@@ -309,6 +354,7 @@ TEST(ExtrinsicLab, AxisShareMatchesTheWholePipelineRerun) {
   const int k_max = kNumAxisParams - 1;
   const Eigen::Vector4d step = r.axis_steps.col(k_max);
   Rigid3d moved[2];
+  std::vector<Eigen::Vector3d> ball_moves[2], point_moves[2];
   for (int side = 0; side < 2; ++side) {
     std::array<double, kNumAxisParams> params = lab.axis.params;
     for (int j = 0; j < kNumAxisParams; ++j) {
@@ -317,10 +363,41 @@ TEST(ExtrinsicLab, AxisShareMatchesTheWholePipelineRerun) {
     CloudOptions cloud_options;
     cloud_options.servo_from_lidar =
         ServoFromLidarFromAxisParams(params, lab.axis.gauge);
-    const ExtrinsicPipelineResult m =
-        RunOnCloud(lab, BuildLidarCloud(lab.sweep, cloud_options), nullptr);
+    const LidarCloud moved_cloud = BuildLidarCloud(lab.sweep, cloud_options);
+    const ExtrinsicPipelineResult m = RunOnCloud(lab, moved_cloud, nullptr);
     ASSERT_TRUE(m.ok) << m.message;
     moved[side] = m.result.left_from_cloud;
+    // Each ball's refitted centre's move against its points' mean move.
+    for (size_t b = 0; b < r.problem.balls.size(); ++b) {
+      // The moved run's ball nearest this one (the order may differ).
+      const Eigen::Vector3d& c = r.problem.balls[b].centre_in_cloud;
+      Eigen::Vector3d nearest = c;
+      double best = 1e9;
+      for (const ExtrinsicBall& mb : m.problem.balls) {
+        if ((mb.centre_in_cloud - c).norm() < best) {
+          best = (mb.centre_in_cloud - c).norm();
+          nearest = mb.centre_in_cloud;
+        }
+      }
+      ball_moves[side].push_back(nearest - c);
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      const std::vector<int>& idx = r.lidar.spheres[r.sources[b].lidar].points;
+      for (const int i : idx)
+        mean +=
+            moved_cloud.points[i].p_in_cloud - lab.cloud.points[i].p_in_cloud;
+      point_moves[side].push_back(mean / std::max<size_t>(1, idx.size()));
+    }
+  }
+  for (size_t b = 0; b < ball_moves[0].size() && b < ball_moves[1].size();
+       ++b) {
+    const Eigen::Vector3d fit =
+        0.5e3 / kAxisTestSteps * (ball_moves[0][b] - ball_moves[1][b]);
+    const Eigen::Vector3d mean =
+        0.5e3 / kAxisTestSteps * (point_moves[0][b] - point_moves[1][b]);
+    std::printf(
+        "ball %zu per axis sigma: refit centre moves (%+.4f %+.4f "
+        "%+.4f) mm, its points' mean (%+.4f %+.4f %+.4f) mm\n",
+        b, fit.x(), fit.y(), fit.z(), mean.x(), mean.y(), mean.z());
   }
   const Eigen::Matrix<double, 6, 1> rerun =
       0.5 / kAxisTestSteps * LeftTangentError(moved[0], moved[1]);
@@ -411,6 +488,8 @@ StudyArgs StudyFromEnv(int default_seeds) {
   a.setup.true_axis = EnvInt("MMCAL_STUDY_TRUE_AXIS", 0) != 0;
   a.setup.no_range_noise = EnvInt("MMCAL_STUDY_NO_RANGE_NOISE", 0) != 0;
   a.setup.axis_without_balls = EnvInt("MMCAL_STUDY_AXIS_WITHOUT_BALLS", 0) != 0;
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_CLEAN_M"))
+    a.setup.axis_clean_m = std::atof(v);
   a.seeds = EnvInt("MMCAL_STUDY_SEEDS", default_seeds);
   a.first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
   return a;
@@ -613,13 +692,16 @@ TEST(ExtrinsicLab, DISABLED_SeedStudy) {
         r.problem.camera_planes.size());
     std::printf(
         "  axis error / sigma: tilt_x %+.1f, tilt_z %+.1f, offset_x %+.1f, "
-        "offset_z %+.1f (sigmas %.4f deg, %.4f deg, %.3f mm, %.3f mm)\n",
+        "offset_z %+.1f (sigmas %.4f deg, %.4f deg, %.3f mm, %.3f mm); "
+        "%zu balls on its planes, %d returns left out near them\n",
         axis_error(0) / std::sqrt(axis_c(0, 0)),
         axis_error(1) / std::sqrt(axis_c(1, 1)),
         axis_error(2) / std::sqrt(axis_c(2, 2)),
         axis_error(3) / std::sqrt(axis_c(3, 3)), std::sqrt(axis_c(0, 0)) / kDeg,
         std::sqrt(axis_c(1, 1)) / kDeg, 1e3 * std::sqrt(axis_c(2, 2)),
-        1e3 * std::sqrt(axis_c(3, 3)));
+        1e3 * std::sqrt(axis_c(3, 3)),
+        lab->axis.summary.ball_centres_in_cloud.size(),
+        lab->axis.summary.num_points_near_balls);
     PrintErrorDirections(e, c);
     PrintWallErrors(*lab, r);
     PrintBallErrors(*lab, r);
@@ -682,6 +764,36 @@ TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
     CloudPointsAndSigmas(lab->cloud, &points, &sigmas);
     const ExtrinsicPipelineOptions options =
         ExtrinsicPipelineOptions::PingPongBalls(lab->truth.ball_radius_m);
+    if (const char* probe = std::getenv("MMCAL_STUDY_PROBE")) {
+      Eigen::Vector3d c;
+      std::sscanf(probe, "%lf %lf %lf", &c.x(), &c.y(), &c.z());
+      double sum = 0, sum_a = 0, sum_b = 0;
+      int count = 0;
+      std::map<int, int> kinds;
+      for (size_t i = 0; i < n; ++i) {
+        if ((points[i] - c).norm() > 0.1) continue;
+        ++kinds[surface[i]];
+        if (!std::isfinite(error[i])) continue;
+        sum += error[i];
+        sum_a += lab->cloud.points[i].alpha_rad;
+        sum_b += lab->cloud.points[i].beta_rad;
+        ++count;
+      }
+      std::printf(
+          "probe: %d returns, mean r - r_true %+.3f mm, mean alpha "
+          "%.1f deg, beta %.1f deg;",
+          count, 1e3 * sum / std::max(1, count),
+          sum_a / std::max(1, count) / kDeg, sum_b / std::max(1, count) / kDeg);
+      for (const auto& [k, v] : kinds) std::printf(" surface %d x%d", k, v);
+      std::printf("\n");
+    }
+    for (const SegmentedPlane& p : r.lidar.planes) {
+      std::printf(
+          "  segmented plane: normal (%+.3f %+.3f %+.3f), offset %.3f "
+          "m, %zu inliers\n",
+          p.plane.normal.x(), p.plane.normal.y(), p.plane.normal.z(),
+          p.plane.offset_m, p.inliers.size());
+    }
     for (size_t w = 0; w < r.wall_planes.size(); ++w) {
       const std::vector<int>& inliers =
           r.lidar.planes[r.wall_planes[w]].inliers;
@@ -695,6 +807,10 @@ TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
       }
       double cand_sum = 0;
       int cand_n = 0, cand_other = 0;
+      // The other surfaces among the candidates: count, world position sum
+      // and height above the wall (m), per surface.
+      std::map<int, std::pair<int, Eigen::Vector4d>> others;
+      const Plane3d& wall_plane = r.lidar.planes[r.wall_planes[w]].plane;
       for (size_t i = 0; i < n; ++i) {
         if (!candidate[i]) continue;
         if (surface[i] == wall_surface) {
@@ -702,7 +818,21 @@ TEST(ExtrinsicLab, DISABLED_WallSelectionStudy) {
           ++cand_n;
         } else {
           ++cand_other;
+          auto& o = others[surface[i]];
+          if (o.first == 0) o.second.setZero();
+          ++o.first;
+          o.second.head<3>() +=
+              lab->truth.world_from_cloud * lab->cloud.points[i].p_in_cloud;
+          o.second(3) += wall_plane.SignedDistance(points[i]);
         }
+      }
+      for (const auto& [key, o] : others) {
+        if (o.first < 20) continue;
+        const Eigen::Vector4d m = o.second / o.first;
+        std::printf(
+            "  wall %zu candidates of surface %d: %d at world (%.2f %.2f "
+            "%.2f), mean height %+.1f mm\n",
+            w, key, o.first, m(0), m(1), m(2), 1e3 * m(3));
       }
       // The left-out returns of the surface by their distance to the
       // nearest other segmented plane (infinite): within 0.15 m (an edge)
@@ -776,13 +906,49 @@ TEST(ExtrinsicLab, DISABLED_AxisSelectionStudy) {
       const int own = MostCommonSurface(members, truth.surface);
       double sum = 0;
       int n = 0;
+      std::map<int, int> balls;  // sphere index -> its returns here
       for (const int i : members) {
         if (truth.surface[i] == own) sum += truth.error_m[i], ++n;
+        const int kind = truth.surface[i] / 1000;
+        if (truth.surface[i] >= 0 &&
+            kind == static_cast<int>(PrimitiveKind::kSphere))
+          ++balls[truth.surface[i] % 1000];
+      }
+      std::string on_balls;
+      for (const auto& [ball, count] : balls)
+        on_balls += " " + std::to_string(ball) + ":" + std::to_string(count);
+      // The other surfaces' returns: count and mean distance (mm, towards
+      // the sensor positive) from the final plane, per surface key.
+      std::map<int, std::pair<int, double>> others;
+      std::map<int, Eigen::Vector3d> others_sum;
+      const Plane3d& plane = axis.summary.planes[j].plane;
+      const double side =
+          plane.SignedDistance(Eigen::Vector3d::Zero()) > 0 ? 1.0 : -1.0;
+      for (const int i : members) {
+        if (truth.surface[i] == own) continue;
+        auto& o = others[truth.surface[i]];
+        ++o.first;
+        o.second +=
+            side * plane.SignedDistance(lab->cloud.points[i].p_in_cloud);
+        if (!others_sum.count(truth.surface[i]))
+          others_sum[truth.surface[i]] = Eigen::Vector3d::Zero();
+        others_sum[truth.surface[i]] +=
+            lab->truth.world_from_cloud * lab->cloud.points[i].p_in_cloud;
+      }
+      for (const auto& [key, o] : others) {
+        const Eigen::Vector3d c = others_sum[key] / o.first;
+        char where[96];
+        std::snprintf(where, sizeof(where), " (world %.2f %.2f %.2f)", c.x(),
+                      c.y(), c.z());
+        on_balls += "; surface " + std::to_string(key) + " x" +
+                    std::to_string(o.first) + " at " +
+                    std::to_string(1e3 * o.second / o.first) + " mm" + where;
       }
       std::printf(
           "seed %d axis plane %zu: %d points of its surface, mean r - r_true "
-          "%+.3f mm; %zu of other surfaces\n",
-          first_seed + k, j, n, 1e3 * sum / std::max(1, n), members.size() - n);
+          "%+.3f mm; %zu of other surfaces; of balls (ball:returns)%s\n",
+          first_seed + k, j, n, 1e3 * sum / std::max(1, n), members.size() - n,
+          on_balls.c_str());
     }
   }
 }

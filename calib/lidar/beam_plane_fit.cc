@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -15,6 +16,7 @@
 #include <glog/logging.h>
 
 #include "calib/core/eigen_solvers.h"
+#include "calib/core/kdtree.h"
 #include "calib/core/parallel.h"
 #include "calib/lidar/patch_grid.h"
 
@@ -251,6 +253,8 @@ bool FirstHitOptions::Check(std::string* why) const {
     problem = "min_plane_points must be >= 1";
   } else if (num_threads < 0) {
     problem = "num_threads must be >= 0";
+  } else if (!(junction_patch_radius_m > 0.0)) {
+    problem = "junction_patch_radius_m must be > 0";
   }
   if (why != nullptr) *why = problem;
   return problem.empty();
@@ -267,7 +271,8 @@ std::vector<int> SelectFirstHitReturns(
   CHECK_EQ(range_sigmas_m.size(), points_in_cloud.size());
   // Each plane's patch (patch_grid.h): near its inliers.
   std::vector<int> used;  // planes that can occlude or claim a beam
-  std::vector<std::unique_ptr<PatchGrid>> patches(planes.size());
+  std::vector<std::unique_ptr<PatchGrid>> patches(planes.size()),
+      wide(planes.size());
   for (size_t q = 0; q < planes.size(); ++q) {
     if (static_cast<int>(q) != plane &&
         static_cast<int>(planes[q].inliers.size()) < options.min_plane_points) {
@@ -275,6 +280,11 @@ std::vector<int> SelectFirstHitReturns(
     }
     patches[q] = std::make_unique<PatchGrid>(points_in_cloud, planes[q].inliers,
                                              2.0 * options.patch_radius_m);
+    if (options.exclude_junctions) {
+      wide[q] =
+          std::make_unique<PatchGrid>(points_in_cloud, planes[q].inliers,
+                                      2.0 * options.junction_patch_radius_m);
+    }
     used.push_back(static_cast<int>(q));
   }
   Eigen::AlignedBox3d box;
@@ -302,6 +312,14 @@ std::vector<int> SelectFirstHitReturns(
       if (nq == 0.0) continue;
       const double rq = -planes[q].plane.offset_m / nq;
       if (rq > 0.0 && rq < rhat && patches[q]->Near(rq * u)) return false;
+      // A junction: the beam meets plane q within the two windows' reach, so
+      // a return of either surface could fall into this window, and which
+      // plane comes first there depends on patches that may end short of
+      // the junction. Left out by the noise-free ranges alone.
+      if (options.exclude_junctions && rq > 0.0 &&
+          std::abs(rq - rhat) <= 2.0 * options.k_sigma * sigma &&
+          wide[q]->Near(rq * u))
+        return false;
     }
     return true;
   };
@@ -321,6 +339,112 @@ std::vector<int> SelectFirstHitReturns(
     selected.insert(selected.end(), part.begin(), part.end());
   }
   return selected;
+}
+
+bool FlatnessOptions::Check(std::string* why) const {
+  std::string problem;
+  if (!(disc_radius_m > 0.0)) {
+    problem = "disc_radius_m must be > 0";
+  } else if (!(max_z > 0.0)) {
+    problem = "max_z must be > 0";
+  } else if (min_disc_points < 1) {
+    problem = "min_disc_points must be >= 1";
+  } else if (rounds < 1) {
+    problem = "rounds must be >= 1";
+  }
+  if (why != nullptr) *why = problem;
+  return problem.empty();
+}
+
+namespace {
+
+// Which candidates lie in a disc whose normalised mean range error
+// against `plane` exceeds options.max_z (LeaveOutUnevenDiscs). A return
+// belongs to the disc where its beam meets the plane (noise-free): a disc
+// taken over the measured points would gather the long returns of beams
+// that pass beside it wherever the density of beams changes (the servo's
+// poles), and see unevenness in the noise.
+std::vector<char> UnevenDiscMembers(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const Plane3d& plane,
+    const std::vector<int>& candidates, const FlatnessOptions& options) {
+  const Eigen::Vector3d n = plane.normal.normalized();
+  const size_t m = candidates.size();
+  std::vector<Eigen::Vector3d> feet(m);
+  std::vector<double> error(m), weight(m);
+  for (size_t k = 0; k < m; ++k) {
+    const Eigen::Vector3d& p = points_in_cloud[candidates[k]];
+    const double r = p.norm();
+    const Eigen::Vector3d u = p / r;
+    const double nu = n.dot(u);
+    const double rhat = std::abs(nu) > 1e-9 ? -plane.offset_m / nu : r;
+    feet[k] = rhat * u;
+    error[k] = r - rhat;
+    weight[k] = 1.0 / (range_sigmas_m[candidates[k]] *
+                       range_sigmas_m[candidates[k]]);
+  }
+  // Disc centres: the mean foot of each cell of half a radius.
+  const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+  const double cell = 0.5 * options.disc_radius_m;
+  std::map<std::pair<int64_t, int64_t>, std::pair<Eigen::Vector3d, int>> cells;
+  for (size_t k = 0; k < m; ++k) {
+    const auto key = std::make_pair(
+        static_cast<int64_t>(std::floor(feet[k].dot(e1) / cell)),
+        static_cast<int64_t>(std::floor(feet[k].dot(e2) / cell)));
+    auto& c = cells[key];
+    if (c.second == 0) c.first.setZero();
+    c.first += feet[k];
+    ++c.second;
+  }
+  const KdTree3d tree(feet);
+  std::vector<char> uneven(m, 0);
+  for (const auto& [key, c] : cells) {
+    const std::vector<int> disc =
+        tree.WithinRadius(c.first / c.second, options.disc_radius_m);
+    if (static_cast<int>(disc.size()) < options.min_disc_points) continue;
+    double sum_ew = 0.0, sum_w = 0.0;
+    for (const int k : disc) {
+      sum_ew += error[k] * weight[k];
+      sum_w += weight[k];
+    }
+    if (std::abs(sum_ew / std::sqrt(sum_w)) <= options.max_z) continue;
+    for (const int k : disc) uneven[k] = 1;
+  }
+  return uneven;
+}
+
+}  // namespace
+
+std::vector<int> LeaveOutUnevenDiscs(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const RangeNoiseModel& noise,
+    const Plane3d& plane, const std::vector<int>& candidates,
+    const FlatnessOptions& options, int* left_out) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  CHECK_EQ(range_sigmas_m.size(), points_in_cloud.size());
+  // The heights are taken against the plane refitted on the flat part: the
+  // given plane carries the uneven part's pull, which would make discs far
+  // from its centroid look uneven.
+  Plane3d reference = plane;
+  std::vector<char> uneven;
+  std::vector<int> kept;
+  for (int round = 0; round < options.rounds; ++round) {
+    std::vector<char> now = UnevenDiscMembers(points_in_cloud, range_sigmas_m,
+                                              reference, candidates, options);
+    if (round > 0 && now == uneven) break;
+    uneven.swap(now);
+    kept.clear();
+    for (size_t k = 0; k < candidates.size(); ++k)
+      if (!uneven[k]) kept.push_back(candidates[k]);
+    const BeamPlaneFit fit = FitPlaneAlongBeams(points_in_cloud, range_sigmas_m,
+                                                noise, kept, reference);
+    if (!fit.ok) break;
+    reference = Plane3d{fit.normal_in_cloud, fit.offset_m};
+  }
+  if (left_out != nullptr)
+    *left_out = static_cast<int>(candidates.size() - kept.size());
+  return kept;
 }
 
 }  // namespace mmcal

@@ -117,13 +117,22 @@ BeamPlaneFit FitPlaneAlongBeams(
 // (0.08-0.30 mm with one scan a stop in the labs,
 // docs/extrinsic-calibration.md, "The chain", step 4); which plane a beam
 // meets first does not depend on the noise, and the range window is
-// symmetric. Only the points within patch_radius_m of the plane's inliers'
-// bounding box are considered. Returns indices into points_in_cloud,
-// ascending.
+// symmetric. Near a junction (the beam meets another segmented plane
+// within 2 k_sigma range sigmas of this one) a return of either surface
+// could fall into the window, and the first plane there depends on where
+// the segmentation ended each patch: those returns are left out
+// (exclude_junctions; by the noise-free ranges, so without bias). Only the
+// points within patch_radius_m of the plane's inliers' bounding box are
+// considered. Returns indices into points_in_cloud, ascending.
 struct FirstHitOptions {
   double patch_radius_m = 0.03;
   double k_sigma = 4.0;
   int min_plane_points = 500;
+  bool exclude_junctions = true;
+  // The other plane counts at a junction where its hit lies this near its
+  // inliers (patch_grid.h: within this, never beyond 2 sqrt(3) times it):
+  // wider than the band a segmentation gives one of two meeting planes.
+  double junction_patch_radius_m = 0.15;
   int num_threads = 2;  // 0: every core
   bool Check(std::string* why) const;
 };
@@ -132,5 +141,33 @@ std::vector<int> SelectFirstHitReturns(
     const std::vector<double>& range_sigmas_m, const RangeNoiseModel& noise,
     const std::vector<SegmentedPlane>& planes, int plane,
     const FirstHitOptions& options = {});
+
+// The candidates of a plane without the discs where the surface is not
+// flat: an unsegmented surface meeting the plane (a wall the segmentation
+// did not find, whose returns near the corner lie within the window), an
+// object or ball resting on it. Disc centres are the mean feet (projections
+// onto the plane) of the candidates in cells of half a disc radius; in a
+// disc of disc_radius_m the normalised mean height z = sum(h / s^2) /
+// sqrt(sum(1 / s^2)), h the signed distance towards the sensor (cloud
+// origin) and s the range sigma times |n . u|, is N(0, 1) on a flat surface
+// whatever the noise; a disc of at least min_disc_points with |z| > max_z
+// (5: a chance of 6e-7 a disc) has its candidates left out. The heights
+// are taken against the plane refitted along the beams (FitPlaneAlongBeams,
+// from `plane`) on what is kept, up to `rounds` times until the discs
+// settle: the given plane carries the uneven part's pull. Returns indices
+// into points_in_cloud, ascending; *left_out (optional) counts the
+// candidates removed.
+struct FlatnessOptions {
+  double disc_radius_m = 0.10;
+  double max_z = 5.0;
+  int min_disc_points = 10;
+  int rounds = 3;
+  bool Check(std::string* why) const;
+};
+std::vector<int> LeaveOutUnevenDiscs(
+    const std::vector<Eigen::Vector3d>& points_in_cloud,
+    const std::vector<double>& range_sigmas_m, const RangeNoiseModel& noise,
+    const Plane3d& plane, const std::vector<int>& candidates,
+    const FlatnessOptions& options, int* left_out = nullptr);
 
 }  // namespace mmcal

@@ -479,8 +479,10 @@ TEST(SelectFirstHitReturns, KeepsBothTailsNearAConcaveEdge) {
   };
   const double all_mean = mean_error(all_first_wall);
   const double nearest_bias = mean_error(nearest_first_wall) - all_mean;
+  FirstHitOptions first_hit;
+  first_hit.exclude_junctions = false;  // the patches alone decide
   const std::vector<int> selected =
-      SelectFirstHitReturns(points, sigmas, noise, planes, 0);
+      SelectFirstHitReturns(points, sigmas, noise, planes, 0, first_hit);
   int wrong = 0;
   for (const int i : selected) wrong += true_plane[i] != 0;
   const double selected_bias = mean_error(selected) - all_mean;
@@ -500,6 +502,134 @@ TEST(SelectFirstHitReturns, KeepsBothTailsNearAConcaveEdge) {
             kMaxStandardErrors * standard_error(selected.size()));
   EXPECT_EQ(wrong, 0);
   EXPECT_GE(static_cast<double>(selected.size()), kMinKeptShare * n_all);
+
+  // With the junctions left out (the default): still unbiased and nothing
+  // of another surface, and it keeps at least kMinKeptShare of the returns
+  // that are not at a junction: those whose beam meets no other plane
+  // within 2 k_sigma range sigmas at a point within the wide patch's
+  // largest reach (2 sqrt(3) junction_patch_radius_m) of its extent.
+  const FirstHitOptions defaults;
+  const double reach = 2.0 * std::sqrt(3.0) * defaults.junction_patch_radius_m;
+  int at_junction = 0;
+  for (const int i : all_first_wall) {
+    const Eigen::Vector3d u = points[i].normalized();
+    const double rhat =
+        -planes[0].plane.offset_m / planes[0].plane.normal.dot(u);
+    const double window = 2.0 * defaults.k_sigma * noise.Sigma(rhat);
+    bool junction = false;
+    for (int q = 1; q < 3; ++q) {
+      const double nq = planes[q].plane.normal.dot(u);
+      if (nq == 0.0) continue;
+      const double rq = -planes[q].plane.offset_m / nq;
+      const Eigen::Vector3d hit = rq * u;
+      // The panel's extent grown by the reach (the wall y = 2 is seen over
+      // the whole beam range).
+      const bool near =
+          q == 1 || (hit.y() >= 0.5 - reach && hit.y() <= 0.9 + reach &&
+                     std::abs(hit.z()) <= 0.2 + reach);
+      junction |= rq > 0.0 && std::abs(rq - rhat) <= window && near;
+    }
+    at_junction += junction;
+  }
+  const std::vector<int> without_junctions =
+      SelectFirstHitReturns(points, sigmas, noise, planes, 0);
+  int wrong_j = 0;
+  for (const int i : without_junctions) wrong_j += true_plane[i] != 0;
+  const double junction_bias = mean_error(without_junctions) - all_mean;
+  std::printf(
+      "without the junctions: %zu returns, %+.4f mm (s.e. %.4f), %d of "
+      "another surface; %d of the wall's returns at a junction at most\n",
+      without_junctions.size(), 1e3 * junction_bias,
+      1e3 * standard_error(without_junctions.size()), wrong_j, at_junction);
+  EXPECT_LE(std::abs(junction_bias),
+            kMaxStandardErrors * standard_error(without_junctions.size()));
+  EXPECT_EQ(wrong_j, 0);
+  EXPECT_GE(static_cast<double>(without_junctions.size()),
+            kMinKeptShare * (n_all - at_junction));
+}
+
+// A wall x = 2 seen from the origin beside a wall y = 1.5 that no
+// segmentation found: the candidates within 4 sigmas of the first wall's
+// range along each beam take the second wall's returns near the corner
+// (up to 4 sigmas proud). LeaveOutUnevenDiscs must leave out nearly all of
+// them (at most kMaxOtherShare of those there were), keep the first
+// wall's mean range error within kMaxStandardErrors standard errors of the
+// whole wall's, and on the wall alone leave out at most kMaxFlatLoss of the
+// returns (a disc with |z| > 5 on a flat wall is a 6e-7 event).
+constexpr double kMaxOtherShare = 0.05;
+constexpr double kMaxFlatLoss = 0.01;
+
+TEST(LeaveOutUnevenDiscs, RemovesAnUnsegmentedCornerAndKeepsAFlatWall) {
+  const RangeNoiseModel noise = HokuyoNoise();
+  const Plane3d wall{Eigen::Vector3d(-1, 0, 0), 2.0};   // x = 2
+  const Plane3d other{Eigen::Vector3d(0, -1, 0), 1.5};  // y = 1.5
+  for (const bool with_other : {true, false}) {
+    std::mt19937_64 rng(23);
+    std::normal_distribution<double> unit(0.0, 1.0);
+    std::vector<Eigen::Vector3d> points;
+    std::vector<double> sigmas, errors;
+    std::vector<int> on_wall, candidates;
+    for (int a = 0; a < 500; ++a) {
+      for (int e = 0; e < 160; ++e) {
+        const double az = (5.0 + 0.1 * a) * kDeg;
+        const double el = (-20.0 + 0.25 * e) * kDeg;
+        const Eigen::Vector3d u(std::cos(el) * std::cos(az),
+                                std::cos(el) * std::sin(az), std::sin(el));
+        const double t_wall = -wall.offset_m / wall.normal.dot(u);
+        const double nu = other.normal.dot(u);
+        const double t_other = nu < 0 ? -other.offset_m / nu : 1e9;
+        const bool hits_wall = !with_other || t_wall < t_other;
+        const double t = hits_wall ? t_wall : t_other;
+        const double err = noise.Sigma(t) * unit(rng);
+        const int i = static_cast<int>(points.size());
+        points.push_back((t + err) * u);
+        sigmas.push_back(noise.Sigma(t + err));
+        errors.push_back(err);
+        if (hits_wall) on_wall.push_back(i);
+        // The candidates: within 4 sigmas of the wall's range.
+        if (std::abs(t + err - t_wall) <= 4.0 * noise.Sigma(t_wall))
+          candidates.push_back(i);
+      }
+    }
+    std::vector<char> is_wall(points.size(), 0);
+    for (const int i : on_wall) is_wall[i] = 1;
+    int others_before = 0;
+    for (const int i : candidates) others_before += !is_wall[i];
+    int left_out = 0;
+    const std::vector<int> kept = LeaveOutUnevenDiscs(
+        points, sigmas, noise, wall, candidates, FlatnessOptions(), &left_out);
+    int others_after = 0, n_kept_wall = 0;
+    double sum_kept = 0.0, sum_all = 0.0, sum2 = 0.0;
+    for (const int i : kept) {
+      if (!is_wall[i]) {
+        ++others_after;
+        continue;
+      }
+      sum_kept += errors[i];
+      ++n_kept_wall;
+    }
+    for (const int i : on_wall)
+      sum_all += errors[i], sum2 += errors[i] * errors[i];
+    const double n_all = static_cast<double>(on_wall.size());
+    const double bias = sum_kept / n_kept_wall - sum_all / n_all;
+    const double se = std::sqrt(sum2 / n_all) *
+                      std::sqrt((n_all - n_kept_wall) / (n_kept_wall * n_all));
+    std::printf(
+        "%s: %zu candidates, %d of the other wall; left out %d, kept %d of "
+        "the other wall; mean range error %+.4f mm against the whole wall's "
+        "(s.e. %.4f)\n",
+        with_other ? "with the unsegmented wall" : "the wall alone",
+        candidates.size(), others_before, left_out, others_after, 1e3 * bias,
+        1e3 * se);
+    EXPECT_EQ(kept.size() + left_out, candidates.size());
+    if (with_other) {
+      EXPECT_GT(others_before, 500);  // the effect is there
+      EXPECT_LE(others_after, kMaxOtherShare * others_before);
+      EXPECT_LE(std::abs(bias), kMaxStandardErrors * std::max(se, 1e-6));
+    } else {
+      EXPECT_LE(left_out, kMaxFlatLoss * candidates.size());
+    }
+  }
 }
 
 TEST(BeamPlaneFitOptions, Check) {

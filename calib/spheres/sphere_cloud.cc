@@ -1147,4 +1147,28 @@ LidarSphereDetection DetectLidarSphereCandidates(
   return out;
 }
 
+LidarSphereDetection DetectWallBumpsOnPlanes(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<double>& range_sigmas_m,
+    std::vector<SegmentedPlane> planes,
+    const LidarSphereDetectionOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  const SteadyTime start = Now();
+  LidarSphereDetection out;
+  out.range_sigmas_m = RangeSigmas(points, range_sigmas_m, options.noise,
+                                   options.sensor_in_cloud);
+  std::vector<char> in_plane(points.size(), 0);
+  for (SegmentedPlane& p : planes) {
+    p.plane = FacingSensor(p.plane, options.sensor_in_cloud);
+    for (int i : p.inliers) in_plane[i] = 1;
+  }
+  for (size_t i = 0; i < points.size(); ++i)
+    if (!in_plane[i]) out.off_plane.push_back(static_cast<int>(i));
+  out.planes = std::move(planes);
+  DetectWallBumps(points, options, &out);
+  out.time_total_s = SecondsSince(start);
+  return out;
+}
+
 }  // namespace mmcal

@@ -270,4 +270,16 @@ LidarSphereDetection DetectLidarSphereCandidates(
     const std::vector<double>& range_sigmas_m,
     const LidarSphereDetectionOptions& options);
 
+// Detector 2 alone, on planes found elsewhere (their inliers index
+// `points`; each is turned to face options.sensor_in_cloud): the wall bumps
+// of radius options.radius_m, found and judged as
+// DetectLidarSphereCandidates does (options.find_planes and the detector
+// switches are not used). The axis calibration (solvers/axis_calibration.h)
+// uses it to leave the balls out of its planes. Same preconditions.
+LidarSphereDetection DetectWallBumpsOnPlanes(
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<double>& range_sigmas_m,
+    std::vector<SegmentedPlane> planes,
+    const LidarSphereDetectionOptions& options);
+
 }  // namespace mmcal
