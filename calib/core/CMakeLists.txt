@@ -5,6 +5,7 @@
 add_library(mmcal_core
   atomic_file.cc
   file_list.cc
+  input_file.cc
   eigen_solvers.cc
   horn.cc
   kdtree.cc

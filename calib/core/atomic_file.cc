@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <climits>
 #include <cstring>
 #include <filesystem>
 #include <system_error>
@@ -117,6 +118,7 @@ void WriteFilesAtomically(
   // Every temporary first: a failure removes those already written and leaves
   // every target as it was.
   std::vector<std::string> temporaries;
+  temporaries.reserve(files.size());  // no allocation between write and record
   try {
     for (const auto& [path, contents] : files) {
       temporaries.push_back(WriteTemporary(path, contents));
@@ -124,6 +126,17 @@ void WriteFilesAtomically(
   } catch (...) {
     for (const std::string& tmp : temporaries) ::unlink(tmp.c_str());
     throw;
+  }
+  // A directory in a target's place fails its rename, after the targets
+  // before it were replaced: for a set, refuse it before the first rename.
+  for (size_t i = 0; files.size() > 1 && i < files.size(); ++i) {
+    std::error_code ec;
+    if (fs::is_directory(fs::symlink_status(files[i].first, ec))) {
+      for (const std::string& tmp : temporaries) ::unlink(tmp.c_str());
+      Fail(files[i].first,
+           "it is a directory, so the file cannot replace it (no file of "
+           "the set was written)");
+    }
   }
   for (size_t i = 0; i < files.size(); ++i) {
     const std::string& path = files[i].first;
@@ -165,6 +178,76 @@ void EnsureDirectory(const std::string& dir) {
   // paths (e.g. a trailing "."); confirm the result.
   if (!fs::is_directory(fs::status(dir, ec))) {
     throw InputError(dir + ": cannot create directory");
+  }
+}
+
+namespace {
+
+// The longest suffix WriteTemporary adds: ".tmp." and a pid (at most 7
+// digits on Linux, pid_max <= 2^22).
+constexpr size_t kTemporarySuffixBytes = 12;
+
+// Why `dir` can neither be used nor created as a directory; "" when it can.
+std::string DirectoryPathProblem(const fs::path& dir) {
+  for (fs::path p = dir; !p.empty(); p = p.parent_path()) {
+    std::error_code ec;
+    const fs::file_status status = fs::status(p, ec);
+    if (status.type() != fs::file_type::not_found) {
+      if (ec) return "'" + p.string() + "': " + ec.message();
+      if (!fs::is_directory(status)) {
+        return "'" + p.string() + "' exists and is not a directory";
+      }
+      return "";
+    }
+    if (p == p.parent_path()) break;
+  }
+  return "";
+}
+
+// A component longer than NAME_MAX, or "".
+std::string LongComponent(const fs::path& path, size_t reserve) {
+  const size_t name_max = NAME_MAX;
+  for (const fs::path& part : path) {
+    if (part.string().size() + reserve > name_max) {
+      return "a path component of " + std::to_string(part.string().size()) +
+             " bytes, longer than the " + std::to_string(name_max - reserve) +
+             " allowed (NAME_MAX " + std::to_string(name_max) +
+             (reserve ? ", less the temporary's suffix)" : ")");
+    }
+  }
+  return "";
+}
+
+}  // namespace
+
+void RequireOutputFilePath(const std::string& path) {
+  if (path.empty()) Fail(path, "empty path");
+  const fs::path p(path);
+  if (!p.has_filename())
+    Fail(path, "expected a file name, got a directory path");
+  std::string problem = LongComponent(p.parent_path(), 0);
+  if (problem.empty())
+    problem = LongComponent(p.filename(), kTemporarySuffixBytes);
+  if (!problem.empty()) Fail(path, problem);
+  std::error_code ec;
+  const fs::file_status status = fs::status(p, ec);
+  if (fs::is_directory(status)) {
+    Fail(path, "it is a directory, expected a file to write");
+  }
+  if (ec && status.type() != fs::file_type::not_found) Fail(path, ec.message());
+  problem = DirectoryPathProblem(ParentDirectory(path));
+  if (!problem.empty()) Fail(path, problem);
+}
+
+void RequireOutputDirectoryPath(const std::string& dir) {
+  if (dir.empty()) {
+    throw InputError(
+        "output directory: expected a directory path, got an empty string");
+  }
+  std::string problem = LongComponent(dir, 0);
+  if (problem.empty()) problem = DirectoryPathProblem(dir);
+  if (!problem.empty()) {
+    throw InputError(dir + ": cannot create directory: " + problem);
   }
 }
 

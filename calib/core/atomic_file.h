@@ -24,8 +24,10 @@ void WriteFileAtomically(const std::string& path, const std::string& contents);
 
 // Several files as one step: every temporary is written and fsynced before
 // the first rename, so a failure while writing (a full disk, a missing
-// directory) leaves every target untouched. Only a failing rename, after
-// all the data is safely on disk, can leave the earlier targets replaced.
+// directory) leaves every target untouched, and so does a target that is a
+// directory (checked after the data is written, before the first rename).
+// Only a rename that fails otherwise, after all the data is safely on
+// disk, can leave the earlier targets replaced.
 void WriteFilesAtomically(
     const std::vector<std::pair<std::string, std::string>>& path_and_contents);
 
@@ -33,6 +35,18 @@ void WriteFilesAtomically(
 // directory (a symlink to one counts). Throws InputError if `dir` is empty,
 // exists but is not a directory, or cannot be created.
 void EnsureDirectory(const std::string& dir);
+
+// Checks, before any work is done, that `path` can be written as an output
+// file: not empty, not an existing directory, every path component at most
+// NAME_MAX bytes (the file's name short enough for the temporary's
+// ".tmp.<pid>" suffix), and its folder an existing directory or one that
+// EnsureParentDirectory can create (no part of it an existing file, no
+// symlink loop). Throws InputError "<path>: cannot write file: <reason>".
+void RequireOutputFilePath(const std::string& path);
+
+// The same for an output directory: `dir` is an existing directory or can be
+// created with its parents.
+void RequireOutputDirectoryPath(const std::string& dir);
 
 // EnsureDirectory on the folder that holds `file` (nothing for a bare file
 // name): the commands that write one file create its folder as the

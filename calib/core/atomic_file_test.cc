@@ -5,8 +5,11 @@
 
 #include <unistd.h>
 
+#include <climits>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <set>
 #include <sstream>
@@ -16,6 +19,8 @@
 #include <gtest/gtest.h>
 
 #include "calib/core/input_error.h"
+
+#include <sys/resource.h>
 
 namespace mmcal {
 namespace {
@@ -152,6 +157,81 @@ TEST_F(AtomicFileTest, SetOfFilesIsAllOrNothingWhileWriting) {
   EXPECT_EQ(ReadAll(first), "new\n");
   EXPECT_EQ(ReadAll(dir_ / "b"), "b");
   EXPECT_EQ(Entries(dir_), (std::set<std::string>{"b", "first.yaml"}));
+}
+
+// A write that fails half-way (here the file-size limit, as a full disk
+// would) removes its temporary and leaves the old target as it was.
+TEST_F(AtomicFileTest, FailedWriteRemovesTemporary) {
+  const std::string path = (dir_ / "big.bin").string();
+  WriteFileAtomically(path, "old");
+  struct rlimit saved;
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+  void (*old_handler)(int) = std::signal(SIGXFSZ, SIG_IGN);
+  struct rlimit small = saved;
+  small.rlim_cur = 4096;
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  bool threw = false;
+  try {
+    WriteFileAtomically(path, std::string(1 << 20, 'x'));
+  } catch (const InputError& e) {
+    threw = true;
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos);
+  }
+  ::setrlimit(RLIMIT_FSIZE, &saved);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_TRUE(threw);
+  EXPECT_EQ(ReadAll(path), "old");
+  EXPECT_EQ(Entries(dir_), std::set<std::string>{"big.bin"});
+}
+
+// A set whose second target is a directory is refused before the first
+// target is replaced.
+TEST_F(AtomicFileTest, DirectoryInATargetsPlaceLeavesTheSetUntouched) {
+  const std::string first = (dir_ / "first.txt").string();
+  const std::string second = (dir_ / "second.txt").string();
+  WriteFileAtomically(first, "old");
+  std::filesystem::create_directories(second);
+  EXPECT_THROW(WriteFilesAtomically({{first, "new"}, {second, "new"}}),
+               InputError);
+  EXPECT_EQ(ReadAll(first), "old");
+  EXPECT_EQ(Entries(dir_), (std::set<std::string>{"first.txt", "second.txt"}));
+}
+
+// The output-path checks a command makes before any work.
+TEST_F(AtomicFileTest, OutputPathChecksNameThePathAndTheReason) {
+  const std::string file = (dir_ / "a.txt").string();
+  WriteFileAtomically(file, "x");
+  const auto message = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NO_THROW(RequireOutputFilePath((dir_ / "new/deeper/b.txt").string()));
+  EXPECT_NO_THROW(RequireOutputFilePath(file));  // replaced
+  EXPECT_NO_THROW(RequireOutputDirectoryPath((dir_ / "new/out").string()));
+  EXPECT_THAT(message([&] { RequireOutputFilePath(dir_.string()); }),
+              HasSubstr("is a directory"));
+  EXPECT_THAT(message([&] { RequireOutputFilePath(file + "/b/c.txt"); }),
+              HasSubstr("is not a directory"));
+  EXPECT_THAT(message([&] { RequireOutputDirectoryPath(file + "/out"); }),
+              HasSubstr("is not a directory"));
+  EXPECT_THAT(message([&] { RequireOutputDirectoryPath(file); }),
+              HasSubstr("is not a directory"));
+  const std::string long_name(NAME_MAX, 'n');
+  EXPECT_THAT(
+      message([&] { RequireOutputFilePath((dir_ / long_name).string()); }),
+      HasSubstr("NAME_MAX"));
+  fs::create_symlink("loop", dir_ / "loop");
+  EXPECT_THAT(message([&] {
+                RequireOutputFilePath((dir_ / "loop" / "x.txt").string());
+              }),
+              HasSubstr("Too many levels of symbolic links"));
+  EXPECT_THAT(message([&] { RequireOutputFilePath(""); }),
+              HasSubstr("empty path"));
+  EXPECT_EQ(Entries(dir_), (std::set<std::string>{"a.txt", "loop"}));
 }
 
 TEST_F(AtomicFileTest, EnsureDirectoryCreatesNestedAndIsIdempotent) {
