@@ -269,10 +269,13 @@ BallTape ReadBallDistances(const std::string& path) {
   doc.RejectUnknownKeys({"format", "format_version", "num_balls", "distances"});
   CheckFormat(doc, kBallDistancesFormat, kBallDistancesFormatVersion);
   BallTape d;
-  const std::string balls_expected =
-      "a positive integer number of balls (ids 0 .. num_balls - 1)";
+  const std::string balls_expected = "an integer number of balls in [1, " +
+                                     Text(kMaxTapeBalls) +
+                                     "] (ids 0 .. num_balls - 1)";
   d.num_balls = doc.Get<int>("num_balls", balls_expected);
-  if (d.num_balls < 1) doc.Fail("num_balls", balls_expected, Text(d.num_balls));
+  if (d.num_balls < 1 || d.num_balls > kMaxTapeBalls) {
+    doc.Fail("num_balls", balls_expected, Text(d.num_balls));
+  }
   const std::string id_expected = "two different ball ids in [0, " +
                                   Text(d.num_balls) +
                                   ") (num_balls: " + Text(d.num_balls) + ")";

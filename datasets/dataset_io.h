@@ -101,11 +101,14 @@ Dataset ReadDatasetLayout(const std::string& dir);
 // ball_distances.yaml holds a BallTape (calib/spheres/ball_tape.h).
 // The YAML text; CHECK-fails on a measurement the reader would refuse.
 std::string SerializeBallDistances(const BallTape& d);
+// The most balls a ball_distances.yaml may number: a room corner holds a
+// few dozen at most, and the matching's tables grow with num_balls^2.
+inline constexpr int kMaxTapeBalls = 1000;
 // Parses ball_distances.yaml. Throws InputError naming the file and the
 // field (`distances[3].ids`, `distances[3].distance_m`) for another format
-// or version, a num_balls < 1, an id that is not an integer in [0,
-// num_balls) (a distance naming a ball that does not exist), the same ball
-// twice, a pair measured twice, a distance or sigma that is negative,
+// or version, a num_balls outside [1, kMaxTapeBalls], an id that is not an
+// integer in [0, num_balls) (a distance naming a ball that does not exist), the
+// same ball twice, a pair measured twice, a distance or sigma that is negative,
 // zero, NaN or infinite, or an unknown field.
 BallTape ReadBallDistances(const std::string& path);
 void WriteBallDistances(const std::string& path, const BallTape& d);

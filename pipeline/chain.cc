@@ -416,6 +416,7 @@ int RunCalibrateJob(const CalibrateJobOptions& options, ChainResult* result,
     if (options.out.empty()) {
       throw InputError("--out: expected an output directory");
     }
+    RequireOutputDirectoryPath(options.out);  // before any work
     if (options.progress) std::cerr << "== reading " << options.dataset << "\n";
     DatasetInputs inputs = LoadDatasetInputs(options.dataset);
     if (options.progress && !inputs.scene_note.empty()) {

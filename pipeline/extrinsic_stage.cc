@@ -226,6 +226,15 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
           "--stereo: expected the stereo.yaml of "
           "`mmcal calibrate-stereo`");
     }
+    // Every output path checked before any work.
+    const std::string overlay_dir =
+        options.overlay_dir.empty()
+            ? (fs::path(options.out).parent_path() / "extrinsic_overlays")
+                  .string()
+            : options.overlay_dir;
+    RequireOutputFilePath(options.out);
+    RequireOutputDirectoryPath(overlay_dir);
+    if (!options.horn_out.empty()) RequireOutputFilePath(options.horn_out);
     const SteadyTime start = Now();
     const Dataset dataset = ReadDatasetLayout(options.dataset);
     const StereoRig rig = ReadStereoRigFile(options.stereo);
@@ -271,14 +280,11 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
       return 3;
     }
     std::cout << FormatExtrinsicReport(r.result, r.stages);
-    const std::string overlay_dir =
-        options.overlay_dir.empty()
-            ? (fs::path(options.out).parent_path() / "extrinsic_overlays")
-                  .string()
-            : options.overlay_dir;
     const auto files = ExtrinsicFiles(
         r, left, right, rig, {options.dataset, options.stereo, options.axis},
         options.out, overlay_dir, options.horn_out);
+    EnsureParentDirectory(options.out);
+    if (!options.horn_out.empty()) EnsureParentDirectory(options.horn_out);
     EnsureDirectory(overlay_dir);
     WriteFilesAtomically(files);
     char seconds[32];

@@ -3,10 +3,12 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calib/core/input_error.h"
+#include "calib/core/input_file.h"
 
 namespace mmcal {
 
 cv::Mat ReadColourImage(const std::string& path) {
+  RequireInputFile(path, "image");
   cv::Mat image;
   try {
     image = cv::imread(path, cv::IMREAD_COLOR);

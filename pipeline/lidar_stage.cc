@@ -7,6 +7,7 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/input_file.h"
 #include "calib/core/stats.h"
 #include "datasets/dataset_io.h"
 #include "solvers/axis_report.h"
@@ -15,9 +16,8 @@ namespace mmcal {
 
 Sweep ReadSweepOfDataset(const std::string& dataset_or_sweep,
                          std::string* sweep_path) {
-  namespace fs = std::filesystem;
   std::string path = dataset_or_sweep;
-  if (fs::is_directory(dataset_or_sweep)) {
+  if (IsDirectoryNoThrow(dataset_or_sweep)) {
     path = ReadDatasetLayout(dataset_or_sweep).sweep_file;
   }
   if (sweep_path != nullptr) *sweep_path = path;
@@ -95,6 +95,13 @@ int RunAxisJob(const AxisJobOptions& options,
     if (options.out.empty()) {
       throw InputError("--out: expected the axis.yaml file to write");
     }
+    // Every output path checked before any work: nothing is written
+    // unless both files can be.
+    RequireOutputFilePath(options.out);
+    if (!options.cloud_out.empty()) {
+      RequireWritablePointCloudPath(options.cloud_out);
+      RequireOutputFilePath(options.cloud_out);
+    }
     const SteadyTime start = Now();
     std::string sweep_path;
     const Sweep sweep = ReadSweepOfDataset(options.dataset, &sweep_path);
@@ -107,12 +114,19 @@ int RunAxisJob(const AxisJobOptions& options,
       if (result_out) *result_out = std::move(result);
       return 3;
     }
+    // Both files rendered, then written as one step (all or nothing).
+    std::vector<std::pair<std::string, std::string>> files = {
+        {options.out, AxisCalibrationYaml(result, stage.inputs)}};
+    if (!options.cloud_out.empty()) {
+      files.emplace_back(
+          options.cloud_out,
+          EncodePointCloud(options.cloud_out, ToPointCloud(stage.cloud)));
+    }
     EnsureParentDirectory(options.out);
     if (!options.cloud_out.empty()) EnsureParentDirectory(options.cloud_out);
-    WriteAxisCalibrationYaml(options.out, result, stage.inputs);
+    WriteFilesAtomically(files);
     std::cout << "\nwrote " << options.out;
     if (!options.cloud_out.empty()) {
-      WritePointCloud(options.cloud_out, ToPointCloud(stage.cloud));
       std::cout << " and " << options.cloud_out << " ("
                 << stage.cloud.points.size() << " points)";
     }

@@ -159,6 +159,7 @@ int RunStereoJob(const StereoJobOptions& options,
   try {
     if (options.out.empty())
       throw InputError("--out: expected an output directory");
+    RequireOutputDirectoryPath(options.out);  // before any work
     const BoardImages images =
         ListBoardImages(options.target, options.left, options.right);
     StereoStage stage = CalibrateStereoFromImages(

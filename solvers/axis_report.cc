@@ -335,8 +335,14 @@ AxisCalibrationFile ReadAxisCalibrationYaml(const std::string& path,
     file.covariance.setConstant(NAN);
   }
   const YamlMapReader obs = doc.Map("observability", "the observability block");
-  for (const YAML::Node& n : obs.Sequence("unobservable", "a list of names")) {
-    file.unobservable.push_back(n.as<std::string>());
+  const YAML::Node names = obs.Sequence("unobservable", "a list of names");
+  for (size_t k = 0; k < names.size(); ++k) {
+    if (!names[k].IsScalar()) {
+      throw InputError(path,
+                       "observability.unobservable[" + std::to_string(k) + "]",
+                       "a name", YamlDescribe(names[k]));
+    }
+    file.unobservable.push_back(names[k].Scalar());
   }
   return file;
 }

@@ -1,5 +1,6 @@
 #include "solvers/covariance_yaml.h"
 
+#include <cmath>
 #include <vector>
 
 #include "calib/core/input_error.h"
@@ -71,6 +72,11 @@ CovarianceReport ReadCovarianceReport(const YAML::Node& node,
     }
     report.message = require("message").as<std::string>();
     report.variance_factor = require(variance_factor_key).as<double>();
+    if (report.ok && !std::isfinite(report.variance_factor)) {
+      throw InputError(file, field + "." + variance_factor_key,
+                       "a finite number",
+                       YamlDescribe(node[variance_factor_key]));
+    }
   } catch (const YAML::Exception&) {
     throw InputError(file, field,
                      "ok (bool), message, " + variance_factor_key + " (number)",

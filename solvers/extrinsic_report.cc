@@ -317,17 +317,9 @@ ExtrinsicFile ReadExtrinsicYaml(const std::string& path) {
   const YamlMapReader pose(path, doc.Node("left_from_cloud"), "left_from_cloud",
                            "a pose map");
   ExtrinsicFile file;
-  const std::vector<double> q =
-      pose.GetDoubles("quaternion_xyzw", 4, 4, "4 numbers [qx, qy, qz, qw]");
   const std::vector<double> t =
       pose.GetDoubles("translation_m", 3, 3, "3 numbers (m)");
-  const Eigen::Quaterniond rotation(q[3], q[0], q[1], q[2]);
-  if (std::abs(rotation.norm() - 1.0) > kYamlUnitTolerance) {
-    throw InputError(path, "left_from_cloud.quaternion_xyzw",
-                     "a unit quaternion",
-                     "norm " + std::to_string(rotation.norm()));
-  }
-  file.left_from_cloud.rotation = rotation.normalized();
+  file.left_from_cloud.rotation = ReadCalibrationRotation(pose);
   file.left_from_cloud.translation = Eigen::Vector3d(t[0], t[1], t[2]);
   if (!doc.Has("uncertainty")) {
     throw InputError(path, "uncertainty", "the uncertainty block", "missing");

@@ -21,6 +21,9 @@ namespace mmcal {
 namespace {
 
 constexpr double kStrongCorrelation = 0.9;
+// The largest image side a stereo.yaml may give: the colouring and overlay
+// buffers are image-sized, and no camera mmcal meets comes near.
+constexpr int kMaxImageSidePx = 65536;
 
 constexpr const char* kParameterOrder[9] = {"fx", "fy", "cx", "cy", "k1",
                                             "k2", "p1", "p2", "k3"};
@@ -35,6 +38,13 @@ void EmitCamera(YAML::Emitter& out, const CameraIntrinsics& c) {
   out << YAML::EndSeq << YAML::EndMap;
 }
 
+template <typename T>
+std::string Text(const T& v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
 template <typename... Args>
 std::string Sprintf(const char* fmt, Args... args) {
   char buf[256];
@@ -42,52 +52,26 @@ std::string Sprintf(const char* fmt, Args... args) {
   return buf;
 }
 
-// yaml-cpp node access with errors that name the file and key.
-YAML::Node Require(const YAML::Node& node, const std::string& key,
-                   const std::string& file, const std::string& path) {
-  const YAML::Node child = node[key];
-  if (!child) throw InputError(file, path + key, "a value (key missing)");
-  return child;
-}
-
-template <typename T>
-T As(const YAML::Node& node, const std::string& file, const std::string& field,
-     const std::string& expected) {
-  try {
-    return node.as<T>();
-  } catch (const YAML::Exception&) {
-    throw InputError(file, field, expected,
-                     "'" + YAML::Dump(node) + "' (line " +
-                         std::to_string(node.Mark().line + 1) + ")");
-  }
-}
-
-CameraIntrinsics ReadCamera(const YAML::Node& node, const std::string& file,
-                            const std::string& prefix) {
+// One camera map {image_width, image_height, intrinsics: 9 numbers}.
+CameraIntrinsics ReadCamera(const YamlMapReader& map) {
   CameraIntrinsics c;
-  c.width = As<int>(Require(node, "image_width", file, prefix), file,
-                    prefix + "image_width", "a positive integer");
-  c.height = As<int>(Require(node, "image_height", file, prefix), file,
-                     prefix + "image_height", "a positive integer");
-  if (c.width <= 0)
-    throw InputError(file, prefix + "image_width", "a positive integer");
-  if (c.height <= 0)
-    throw InputError(file, prefix + "image_height", "a positive integer");
-  const auto p =
-      As<std::vector<double>>(Require(node, "intrinsics", file, prefix), file,
-                              prefix + "intrinsics", "a list of 9 numbers");
-  if (p.size() != 9) {
-    throw InputError(file, prefix + "intrinsics",
-                     "9 numbers [fx fy cx cy k1 k2 p1 p2 k3]",
-                     std::to_string(p.size()));
+  const std::string size_expected =
+      "an integer number of pixels in [1, " + Text(kMaxImageSidePx) + "]";
+  c.width = map.Get<int>("image_width", size_expected);
+  c.height = map.Get<int>("image_height", size_expected);
+  if (c.width <= 0 || c.width > kMaxImageSidePx) {
+    map.Fail("image_width", size_expected, Text(c.width));
   }
-  for (size_t i = 0; i < 9; ++i) {
-    if (!std::isfinite(p[i]))
-      throw InputError(file, prefix + "intrinsics", "finite numbers");
-    c.params[i] = p[i];
+  if (c.height <= 0 || c.height > kMaxImageSidePx) {
+    map.Fail("image_height", size_expected, Text(c.height));
   }
+  const std::string expected =
+      "9 finite numbers [fx fy cx cy k1 k2 p1 p2 k3] with fx, fy > 0";
+  const std::vector<double> p = map.GetDoubles("intrinsics", 9, 9, expected);
+  for (size_t i = 0; i < 9; ++i) c.params[i] = p[i];
   if (!(c.fx() > 0 && c.fy() > 0)) {
-    throw InputError(file, prefix + "intrinsics", "positive fx and fy");
+    map.Fail("intrinsics", expected,
+             "fx " + Text(c.fx()) + ", fy " + Text(c.fy()));
   }
   return c;
 }
@@ -185,62 +169,38 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
 }
 
 StereoRig ReadStereoCalibrationYaml(const std::string& path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw InputError(path, "(file)", "a readable mmcal stereo.yaml",
-                     "cannot open it");
-  } catch (const YAML::Exception& e) {
-    throw InputError(path, "(file)", "valid YAML", e.what());
+  const YAML::Node root = LoadYamlFile(path, "an mmcal stereo.yaml");
+  if (!root.IsMap()) {
+    throw InputError(path, "(file)", "an mmcal stereo.yaml mapping",
+                     YamlDescribe(root));
   }
-  if (!root.IsMap()) throw InputError(path, "(file)", "a YAML mapping");
-  const std::string format = As<std::string>(Require(root, "format", path, ""),
-                                             path, "format", "a string");
+  const YamlMapReader doc(path, root, "", "an mmcal stereo.yaml mapping");
+  const std::string format = doc.Get<std::string>("format", "a string");
   if (format != kStereoFormatName) {
-    throw InputError(path, "format", std::string("'") + kStereoFormatName + "'",
-                     "'" + format + "'");
+    doc.Fail("format", std::string("'") + kStereoFormatName + "'",
+             "'" + format + "'");
   }
-  const int version = As<int>(Require(root, "format_version", path, ""), path,
-                              "format_version", "an integer");
+  const int version = doc.Get<int>("format_version", "an integer");
   if (version != kStereoFormatVersion) {
-    throw InputError(path, "format_version",
-                     std::to_string(kStereoFormatVersion),
-                     std::to_string(version));
+    doc.Fail("format_version", Text(kStereoFormatVersion), Text(version));
   }
-  const std::string model = As<std::string>(Require(root, "model", path, ""),
-                                            path, "model", "a string");
+  const std::string model = doc.Get<std::string>("model", "a string");
   if (model != BrownConradyModel::kName) {
-    throw InputError(path, "model",
-                     std::string("'") + BrownConradyModel::kName + "'",
-                     "'" + model + "'");
+    doc.Fail("model", std::string("'") + BrownConradyModel::kName + "'",
+             "'" + model + "'");
   }
-  const YAML::Node cameras = Require(root, "cameras", path, "");
+  const YamlMapReader cameras =
+      doc.Map("cameras", "a map {left, right} of camera maps");
   StereoRig rig;
-  rig.left = ReadCamera(Require(cameras, "left", path, "cameras."), path,
-                        "cameras.left.");
-  rig.right = ReadCamera(Require(cameras, "right", path, "cameras."), path,
-                         "cameras.right.");
-  const YAML::Node pose = Require(root, "right_from_left", path, "");
-  const auto q = As<std::vector<double>>(
-      Require(pose, "quaternion_xyzw", path, "right_from_left."), path,
-      "right_from_left.quaternion_xyzw", "4 numbers");
-  const auto t = As<std::vector<double>>(
-      Require(pose, "translation_m", path, "right_from_left."), path,
-      "right_from_left.translation_m", "3 numbers");
-  if (q.size() != 4)
-    throw InputError(path, "right_from_left.quaternion_xyzw", "4 numbers");
-  if (t.size() != 3)
-    throw InputError(path, "right_from_left.translation_m", "3 numbers");
-  const Eigen::Quaterniond quat(q[3], q[0], q[1], q[2]);
-  if (!(std::abs(quat.norm() - 1.0) < 1e-6)) {
-    throw InputError(path, "right_from_left.quaternion_xyzw",
-                     "a unit quaternion");
-  }
-  rig.right_from_left = Rigid3d(quat, Eigen::Vector3d(t[0], t[1], t[2]));
-  if (!rig.right_from_left.translation.allFinite()) {
-    throw InputError(path, "right_from_left.translation_m", "finite numbers");
-  }
+  const std::string camera_expected =
+      "a camera map {image_width, image_height, intrinsics}";
+  rig.left = ReadCamera(cameras.Map("left", camera_expected));
+  rig.right = ReadCamera(cameras.Map("right", camera_expected));
+  const YamlMapReader pose = doc.Map(
+      "right_from_left", "a pose map {quaternion_xyzw, translation_m, ...}");
+  rig.right_from_left.rotation = ReadCalibrationRotation(pose);
+  rig.right_from_left.translation =
+      pose.GetVector3("translation_m", "3 finite numbers (m)");
   return rig;
 }
 

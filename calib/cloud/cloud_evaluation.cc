@@ -365,8 +365,11 @@ void ComputeDistances(const PointCloud& cloud, EvaluationReference* reference,
       const int i = query_order[m];
       const Eigen::Vector3d p = ref_from_cloud * cloud.xyz[i].cast<double>();
       double d2 = 0;
-      reference->points().Nearest(p, &d2);
-      ev->nn_distance_m[i] = static_cast<float>(std::sqrt(d2));
+      // No neighbour at all (a point so far off that its distance
+      // overflows): an outlier, with no plane.
+      ev->nn_distance_m[i] = reference->points().Nearest(p, &d2) < 0
+                                 ? std::numeric_limits<float>::infinity()
+                                 : static_cast<float>(std::sqrt(d2));
       plane_of[m] = planes->tree().Nearest(p);
     }
   });
@@ -375,6 +378,10 @@ void ComputeDistances(const PointCloud& cloud, EvaluationReference* reference,
     for (int64_t m = begin; m < end; ++m) {
       const int i = query_order[m];
       const int j = plane_of[m];
+      if (j < 0) {
+        ev->plane_distance_m[i] = std::numeric_limits<float>::quiet_NaN();
+        continue;
+      }
       const Eigen::Vector3d p = ref_from_cloud * cloud.xyz[i].cast<double>();
       const Eigen::Vector3d n = planes->normal(j).cast<double>();
       const double offset = planes->plane_offset_m(j);
@@ -767,12 +774,16 @@ cv::Mat RenderErrorImage(const std::vector<Eigen::Vector3f>& points_in_cloud,
   return image;
 }
 
-void WritePngImage(const std::string& path, const cv::Mat& image) {
+std::string EncodePngImage(const std::string& path, const cv::Mat& image) {
   std::vector<uchar> buffer;
   if (image.empty() || !cv::imencode(".png", image, buffer)) {
     throw InputError(path + ": cannot encode the image as PNG");
   }
-  WriteFileAtomically(path, std::string(buffer.begin(), buffer.end()));
+  return std::string(buffer.begin(), buffer.end());
+}
+
+void WritePngImage(const std::string& path, const cv::Mat& image) {
+  WriteFileAtomically(path, EncodePngImage(path, image));
 }
 
 }  // namespace mmcal

@@ -283,5 +283,7 @@ cv::Mat RenderErrorImage(const std::vector<Eigen::Vector3f>& points_in_cloud,
                          const ErrorImageOptions& options = {});
 // PNG-encodes and writes atomically; InputError when it cannot.
 void WritePngImage(const std::string& path, const cv::Mat& image);
+// The PNG bytes WritePngImage writes (`path` names the file in the error).
+std::string EncodePngImage(const std::string& path, const cv::Mat& image);
 
 }  // namespace mmcal

@@ -18,6 +18,7 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/input_file.h"
 #include "calib/core/io_counters.h"
 
 namespace mmcal {
@@ -1804,21 +1805,25 @@ void WritePcd(const std::string& path, const PointCloud& cloud) {
   WriteFileAtomically(path, EncodePcd(cloud));
 }
 
-void WritePointCloud(const std::string& path, const PointCloud& cloud) {
-  switch (FormatFromPath(path)) {
-    case PointCloudFormat::kPly:
-      WritePly(path, cloud);
-      return;
-    case PointCloudFormat::kPcd:
-      WritePcd(path, cloud);
-      return;
-    case PointCloudFormat::kXyz:
-      throw InputError(path, "extension",
-                       ".ply or .pcd (mmcal writes no XYZ files)", "xyz");
+std::string EncodePointCloud(const std::string& path, const PointCloud& cloud) {
+  RequireWritablePointCloudPath(path);
+  return FormatFromPath(path) == PointCloudFormat::kPly ? EncodePly(cloud)
+                                                        : EncodePcd(cloud);
+}
+
+void RequireWritablePointCloudPath(const std::string& path) {
+  if (FormatFromPath(path) == PointCloudFormat::kXyz) {
+    throw InputError(path, "extension",
+                     ".ply or .pcd (mmcal writes no XYZ files)", "xyz");
   }
 }
 
+void WritePointCloud(const std::string& path, const PointCloud& cloud) {
+  WriteFileAtomically(path, EncodePointCloud(path, cloud));
+}
+
 std::string ReadFileBytes(const std::string& path) {
+  RequireInputFile(path, "file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path + ": cannot open file");
   std::string bytes((std::istreambuf_iterator<char>(in)),

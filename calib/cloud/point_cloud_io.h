@@ -177,6 +177,11 @@ void WritePly(const std::string& path, const PointCloud& cloud,
 void WritePcd(const std::string& path, const PointCloud& cloud);
 // WritePly or WritePcd by the extension (XYZ is read-only: InputError).
 void WritePointCloud(const std::string& path, const PointCloud& cloud);
+// The bytes WritePointCloud writes to `path` (PLY or PCD by its extension).
+std::string EncodePointCloud(const std::string& path, const PointCloud& cloud);
+// Throws InputError ('extension') unless `path` ends in .ply or .pcd: the
+// check a command makes on an output cloud's path before any work.
+void RequireWritablePointCloudPath(const std::string& path);
 // Reads the whole file and decodes it by the extension; InputError when
 // the file cannot be opened or read.
 PointCloud ReadPointCloud(const std::string& path,

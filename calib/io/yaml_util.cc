@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <system_error>
@@ -13,6 +14,7 @@
 
 #include "calib/core/eigen_solvers.h"
 #include "calib/core/input_error.h"
+#include "calib/core/input_file.h"
 
 namespace mmcal {
 
@@ -31,18 +33,92 @@ std::string YamlDescribe(const YAML::Node& node) {
   return "'" + node.Scalar() + "'" + YamlLine(node);
 }
 
+namespace {
+
+thread_local std::string last_yaml_file;
+
+// Key text of a map's key for messages: its scalar, or its YAML text.
+std::string KeyText(const YAML::Node& key) {
+  return key.IsScalar() ? key.Scalar() : YAML::Dump(key);
+}
+
+}  // namespace
+
+const std::string& LastYamlFileLoaded() { return last_yaml_file; }
+
+std::string DescribeYamlException(const YAML::Exception& e) {
+  std::string where = last_yaml_file.empty() ? "a YAML file" : last_yaml_file;
+  if (!e.mark.is_null()) {
+    where += ":" + std::to_string(e.mark.line + 1) + ":" +
+             std::to_string(e.mark.column + 1);
+  }
+  std::string hint;
+  const std::string msg = e.msg;
+  if (msg.find("operator[] call on a scalar") != std::string::npos) {
+    hint = " (a single value where a map of fields was expected)";
+  } else if (msg.find("bad conversion") != std::string::npos) {
+    hint = " (a value of another type than the field needs)";
+  } else if (msg.find("invalid node") != std::string::npos) {
+    hint = " (a field missing, or of another kind than expected)";
+  }
+  return where + ": cannot read the YAML: " + msg + hint +
+         " (the last YAML file read; the line is where yaml-cpp stopped)";
+}
+
+void RejectDuplicateKeys(const std::string& file, const YAML::Node& root) {
+  // Iterative depth-first walk (a deep file must not overflow the stack)
+  // that keeps only maps and sequences on its stack and counts every node,
+  // so that an alias bomb stops early.
+  std::vector<std::pair<YAML::Node, std::string>> stack = {{root, ""}};
+  size_t visited = 0;
+  const auto count = [&](const std::string& path) {
+    if (++visited > kYamlMaxNodes) {
+      throw InputError(file, path.empty() ? "<document>" : path,
+                       "at most " + std::to_string(kYamlMaxNodes) +
+                           " nodes (counting each use of an alias)",
+                       "more (input too large)");
+    }
+  };
+  const auto visit = [&](const YAML::Node& child, std::string path) {
+    count(path);
+    if (child.IsMap() || child.IsSequence()) {
+      stack.emplace_back(child, std::move(path));
+    }
+  };
+  while (!stack.empty()) {
+    const auto [node, path] = stack.back();
+    stack.pop_back();
+    const auto child_path = [&](const std::string& key) {
+      return path.empty() ? key : path + "." + key;
+    };
+    if (node.IsMap()) {
+      std::map<std::string, YAML::Node> keys;
+      for (const auto& item : node) {
+        const std::string key = KeyText(item.first);
+        const auto [it, inserted] = keys.emplace(key, item.first);
+        if (!inserted) {
+          throw InputError(file, child_path(key), "each key once in a map",
+                           "a second '" + key + "'" + YamlLine(item.first) +
+                               " (the first" + YamlLine(it->second) + ")");
+        }
+        visit(item.second, child_path(key));
+      }
+    } else if (node.IsSequence()) {
+      size_t i = 0;
+      for (const auto& item : node) {
+        visit(item, path + "[" + std::to_string(i++) + "]");
+      }
+    }
+  }
+}
+
 YAML::Node LoadYamlFile(const std::string& path, const std::string& what) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw InputError(path + ": cannot open " + what + ": " +
-                     (std::filesystem::exists(path, ec) ? "not a regular file"
-                                                        : "no such file"));
-  }
-  if (!std::ifstream(path).good()) {
-    throw InputError(path + ": cannot open " + what + ": not readable");
-  }
+  RequireInputFile(path, what);
+  last_yaml_file = path;
   try {
-    return YAML::LoadFile(path);
+    const YAML::Node root = YAML::LoadFile(path);
+    RejectDuplicateKeys(path, root);
+    return root;
   } catch (const YAML::ParserException& e) {
     throw InputError(path + ":" + std::to_string(e.mark.line + 1) +
                      ": not valid YAML: " + e.msg);
@@ -55,6 +131,11 @@ YamlMapReader::YamlMapReader(const std::string& file, const YAML::Node& node,
                              const std::string& key_path,
                              const std::string& expected)
     : file_(file), node_(node), key_path_(key_path) {
+  // An absent field's node is invalid in yaml-cpp (IsMap would throw).
+  if (!node_.IsDefined()) {
+    throw InputError(file_, key_path_.empty() ? "<document>" : key_path_,
+                     expected, "nothing (field missing)");
+  }
   if (!node_.IsMap()) {
     throw InputError(file_, key_path_.empty() ? "<document>" : key_path_,
                      expected, YamlDescribe(node_));
@@ -209,6 +290,107 @@ const std::vector<std::string>& YamlRotationKeys() {
   return keys;
 }
 
+namespace {
+
+constexpr const char* kMatrixExpected =
+    "a rotation matrix as three rows [[r00, r01, r02], [r10, r11, r12], "
+    "[r20, r21, r22]]";
+
+// The 3 x 3 matrix of three rows of three finite numbers at `key`.
+Eigen::Matrix3d ReadMatrixRows(const YamlMapReader& map,
+                               const std::string& key) {
+  const YAML::Node rows = map.Sequence(key, kMatrixExpected);
+  if (rows.size() != 3) {
+    map.Fail(key, kMatrixExpected,
+             "a sequence of " + std::to_string(rows.size()) + " rows");
+  }
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i) {
+    const std::vector<double> row = YamlDoubles(
+        map.file(), rows[i], map.PathOf(key) + "[" + std::to_string(i) + "]", 3,
+        3, "a row of three numbers");
+    for (int j = 0; j < 3; ++j) m(i, j) = row[j];
+  }
+  return m;
+}
+
+std::string Number(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// A rotation vector's angle beyond this is no rotation a file means (they
+// are below pi), and from about 1e154 rad its norm overflows to infinity.
+constexpr double kMaxRotationVectorNormRad = 1000.0;
+
+// The rotation of the rotation vector at `key`.
+Eigen::Quaterniond ReadRotationVector(const YamlMapReader& map,
+                                      const std::string& key) {
+  const std::string expected =
+      "a rotation vector [rx, ry, rz] (axis * angle, radians, |r| <= " +
+      Number(kMaxRotationVectorNormRad) + ")";
+  const Eigen::Vector3d r = map.GetVector3(key, expected);
+  if (!(r.stableNorm() <= kMaxRotationVectorNormRad)) {
+    map.Fail(key, expected, "|r| = " + Number(r.stableNorm()) + " rad");
+  }
+  return Rigid3d::FromAngleAxis(r, Eigen::Vector3d::Zero()).rotation;
+}
+
+}  // namespace
+
+Eigen::Quaterniond ReadCalibrationRotation(const YamlMapReader& map) {
+  const double tol = kCalibrationRotationTolerance;
+  const std::string within = " within " + Number(tol);
+  std::vector<std::pair<std::string, Eigen::Quaterniond>> forms;
+  if (map.Has("rotation_vector_rad")) {
+    forms.emplace_back("rotation_vector_rad",
+                       ReadRotationVector(map, "rotation_vector_rad"));
+  }
+  if (map.Has("quaternion_xyzw")) {
+    const std::string expected =
+        "a unit quaternion [qx, qy, qz, qw] (norm" + within + " of 1)";
+    const std::vector<double> q =
+        map.GetDoubles("quaternion_xyzw", 4, 4, expected);
+    const Eigen::Quaterniond quat(q[3], q[0], q[1], q[2]);
+    if (!(std::abs(quat.norm() - 1.0) <= tol)) {
+      map.Fail("quaternion_xyzw", expected,
+               "a quaternion of norm " + Number(quat.norm()));
+    }
+    forms.emplace_back("quaternion_xyzw", quat.normalized());
+  }
+  if (map.Has("rotation_matrix")) {
+    const Eigen::Matrix3d m = ReadMatrixRows(map, "rotation_matrix");
+    const double orthogonality =
+        (m * m.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    const double det = m.determinant();
+    if (!(orthogonality <= tol) || !(std::abs(det - 1.0) <= tol)) {
+      map.Fail("rotation_matrix",
+               std::string(kMatrixExpected) +
+                   " (max |R R^T - I| and |det - 1|" + within + ")",
+               "max |R R^T - I| = " + Number(orthogonality) +
+                   ", det = " + Number(det));
+    }
+    forms.emplace_back("rotation_matrix", Eigen::Quaterniond(m).normalized());
+  }
+  if (forms.empty()) {
+    map.FailSelf(
+        "a rotation (rotation_vector_rad, quaternion_xyzw or "
+        "rotation_matrix)",
+        "none of them");
+  }
+  for (size_t i = 1; i < forms.size(); ++i) {
+    const double angle_rad = forms[0].second.angularDistance(forms[i].second);
+    if (!(angle_rad <= tol)) {
+      map.Fail(forms[i].first,
+               "the same rotation as " + forms[0].first + " (within " +
+                   Number(tol) + " rad)",
+               "a rotation " + Number(angle_rad) + " rad away from it");
+    }
+  }
+  return forms[0].second;
+}
+
 Eigen::Quaterniond ReadRotation(const YamlMapReader& map, bool required) {
   std::vector<std::string> given;
   for (const std::string& key : YamlRotationKeys()) {
@@ -227,9 +409,7 @@ Eigen::Quaterniond ReadRotation(const YamlMapReader& map, bool required) {
   }
   const std::string& key = given[0];
   if (key == "rotation_vector_rad") {
-    const Eigen::Vector3d r = map.GetVector3(
-        key, "a rotation vector [rx, ry, rz] (axis * angle, radians)");
-    return Rigid3d::FromAngleAxis(r, Eigen::Vector3d::Zero()).rotation;
+    return ReadRotationVector(map, key);
   }
   if (key == "yaw_deg") {
     const double yaw_deg = map.Get<double>(key, "an angle about +z in degrees");
@@ -249,21 +429,8 @@ Eigen::Quaterniond ReadRotation(const YamlMapReader& map, bool required) {
     return quat.normalized();
   }
   // rotation_matrix
-  const std::string expected =
-      "a rotation matrix as three rows [[r00, r01, r02], [r10, r11, r12], "
-      "[r20, r21, r22]]";
-  const YAML::Node rows = map.Sequence(key, expected);
-  if (rows.size() != 3) {
-    map.Fail(key, expected,
-             "a sequence of " + std::to_string(rows.size()) + " rows");
-  }
-  Eigen::Matrix3d m;
-  for (int i = 0; i < 3; ++i) {
-    const std::vector<double> row = YamlDoubles(
-        map.file(), rows[i], map.PathOf(key) + "[" + std::to_string(i) + "]", 3,
-        3, "a row of three numbers");
-    for (int j = 0; j < 3; ++j) m(i, j) = row[j];
-  }
+  const std::string expected = kMatrixExpected;
+  const Eigen::Matrix3d m = ReadMatrixRows(map, key);
   const double orthogonality =
       (m * m.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (orthogonality > kYamlRotationMatrixTolerance || m.determinant() <= 0) {

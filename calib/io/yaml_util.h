@@ -5,8 +5,11 @@
 // LoadYamlFile parses a file; YamlMapReader reads the fields of one map of
 // it and hands out readers for the maps and lists below it, each knowing its
 // key path; ReadRotation / ReadPose read the rotation and pose forms shared
-// by the scene and rig files (docs/dataset-format.md). Used by the target,
-// scene and rig files.
+// by the scene and rig files (docs/dataset-format.md). Used by every YAML
+// reader of mmcal (target, scene, rig, dataset, ball distances, truth,
+// stereo.yaml, axis.yaml, extrinsic.yaml), so that one piece of code decides
+// what a malformed file gives (docs/formats.md, "Rules every YAML reader
+// applies").
 #pragma once
 
 #include <cmath>
@@ -35,7 +38,27 @@ std::string YamlDescribe(const YAML::Node& node);
 // <what>: no such file" (or "not a regular file", "not readable"),
 // "<path>:<line>: not valid YAML: <reason>" or "<path>: cannot read <what>:
 // <reason>".
+// Every file it parses is checked by RejectDuplicateKeys.
 YAML::Node LoadYamlFile(const std::string& path, const std::string& what);
+
+// Throws InputError "<file>: field '<key path>': expected each key once in
+// a map, got a second '<key>' at line N (the first at line M)" for the first
+// map of `root` that holds a key twice (yaml-cpp keeps both silently, and a
+// reader would see only one of them). A document of more than kYamlMaxNodes
+// nodes, counting every expansion of an alias, is refused too (a few lines
+// of aliases can stand for billions of nodes).
+void RejectDuplicateKeys(const std::string& file, const YAML::Node& root);
+inline constexpr size_t kYamlMaxNodes = 4'000'000;
+
+// The file LoadYamlFile read last on this thread ("" before any).
+const std::string& LastYamlFileLoaded();
+
+// A yaml-cpp exception a reader did not turn into an InputError itself, in
+// words for a user: the YAML file read last, the line and column yaml-cpp
+// marks, its reason, and what it usually means ("operator[] call on a
+// scalar": a value where a map was expected). Used by the commands'
+// boundary (tools/main.cc).
+std::string DescribeYamlException(const YAML::Exception& e);
 
 // The numbers of a sequence node at `key_path` (between min_size and
 // max_size of them, all finite); throws InputError naming the item at fault.
@@ -134,7 +157,7 @@ class YamlMapReader {
 
 // Rotations and poses in files (docs/dataset-format.md, "Poses"). A rotation
 // is given by exactly one of these fields of the map that holds it:
-//   rotation_vector_rad: [rx, ry, rz]      axis * angle, radians
+//   rotation_vector_rad: [rx, ry, rz]      axis * angle, radians, |r| <= 1000
 //   quaternion_xyzw: [qx, qy, qz, qw]      |q| within kYamlUnitTolerance of 1
 //   rotation_matrix: [[r00, r01, r02], [r10, ...], [r20, ...]]   rows;
 //                     max |R R^T - I| <= kYamlRotationMatrixTolerance,
@@ -149,6 +172,17 @@ const std::vector<std::string>& YamlRotationKeys();
 // The rotation given in `map`. When none of the fields is present: identity
 // if !required, else InputError. Two of them given is an InputError.
 Eigen::Quaterniond ReadRotation(const YamlMapReader& map, bool required);
+
+// The rotation of a pose map in a calibration file mmcal wrote (stereo.yaml,
+// extrinsic.yaml), where several forms may be given for other readers:
+// every one of rotation_vector_rad, quaternion_xyzw and rotation_matrix
+// that is present is read, at least one must be, and
+//   - the quaternion's norm is within kCalibrationRotationTolerance of 1,
+//   - the matrix has max |R R^T - I| and |det R - 1| within it,
+//   - all the given forms are the same rotation within it (radians).
+// Files are written with 17 digits, so a file mmcal wrote passes by far.
+inline constexpr double kCalibrationRotationTolerance = 1e-6;
+Eigen::Quaterniond ReadCalibrationRotation(const YamlMapReader& map);
 
 // A pose map: `translation_m: [x, y, z]` (metres) and one rotation field;
 // no other fields. Maps b_from_a: p_in_b = R p_in_a + t.

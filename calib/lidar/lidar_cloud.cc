@@ -223,7 +223,14 @@ std::vector<ScanServoAngle> ScanServoAngles(const Sweep& sweep,
       }
     }
     const double denom = m * stt - st * st;
-    CHECK_GT(denom, 0.0);
+    if (!(denom > 0.0)) {
+      // Readings at one instant (a sweep file whose beam time is zero):
+      // no line to fit, so the scan's own start and end angles.
+      out[k].beta0_rad = s.servo_angle_start_rad;
+      out[k].rate_rad_per_beam =
+          (s.servo_angle_end_rad - s.servo_angle_start_rad) / (n - 1);
+      continue;
+    }
     const double slope = (m * sta - st * sa) / denom;
     const double intercept = (sa - slope * st) / m;
     out[k].beta0_rad = intercept;

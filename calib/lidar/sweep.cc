@@ -12,6 +12,7 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/input_file.h"
 #include "calib/core/io_counters.h"
 
 namespace mmcal {
@@ -280,6 +281,7 @@ Sweep ParseSweep(const std::string& bytes, const std::string& file) {
 
 Sweep ReadSweep(const std::string& path) {
   Count(&GlobalIoCounters().sweep_reads);
+  RequireInputFile(path, "sweep file");
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw InputError(path + ": cannot open sweep file");
   const std::streamoff size = in.tellg();
