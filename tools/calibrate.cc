@@ -24,7 +24,8 @@ int RunCalibrate(int argc, char** argv) {
   flags.Add("out", &o.out, "output directory (created if missing)");
   flags.Add("paper", &o.paper_mode_too,
             "also run the paper's method into OUT/paper");
-  flags.Add("threads", &o.threads, "threads of every stage");
+  flags.Add("threads", &o.threads, "threads of every stage",
+            FlagRange::Between(0, kMaxFlagThreads));
   flags.Add("progress", &o.progress, "print a line per stage on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;

@@ -33,23 +33,32 @@ int RunCalibrateAxis(int argc, char** argv) {
   flags.Add("average", &o.stage.average_repeated_scans,
             "average the repeated scans of a stop beam by beam (static mode)");
   flags.Add("max_points", &o.stage.solver.max_points,
-            "random subsample of the cloud in the solve (0: every point)");
+            "random subsample of the cloud in the solve (0: every point)",
+            FlagRange::Between(0, 100000000));
   flags.Add("loss", &o.stage.solver.loss,
             "robust loss of the rounds: trivial, huber or cauchy");
   flags.Add("loss_scale", &o.stage.solver.loss_scale,
-            "scale of the robust loss, in range sigmas");
-  flags.Add("rounds", &o.stage.solver.rounds,
-            "segmentation + robust solve rounds before the final solve");
+            "scale of the robust loss, in range sigmas", FlagRange::Positive());
+  flags.Add(
+      "rounds", &o.stage.solver.rounds,
+      "segmentation + robust solve rounds before the final solve",
+      FlagRange::Between(1, 100).Because("each round re-segments and re-solves "
+                                         "the whole cloud; 3 is the default"));
   flags.Add("outlier_k_sigma", &o.stage.solver.outlier_k_sigma,
-            "final solve: reject points beyond k range sigmas");
+            "final solve: reject points beyond k range sigmas",
+            FlagRange::Above(1));
   flags.Add("near_sigma_m", &o.stage.solver.noise.near_sigma_m,
-            "range 1-sigma below near_limit_m (Hokuyo: 30 mm / 3)");
+            "range 1-sigma below near_limit_m (Hokuyo: 30 mm / 3)",
+            FlagRange::Positive(1));
   flags.Add("far_relative_sigma", &o.stage.solver.noise.far_relative_sigma,
-            "range 1-sigma / range beyond near_limit_m (Hokuyo: 3 % / 3)");
+            "range 1-sigma / range beyond near_limit_m (Hokuyo: 3 % / 3)",
+            FlagRange::Positive(1));
   flags.Add("near_limit_m", &o.stage.solver.noise.near_limit_m,
-            "where the relative noise branch starts, m");
+            "where the relative noise branch starts, m",
+            FlagRange::Between(0, 1000));
   flags.Add("threads", &o.stage.solver.num_threads,
-            "Ceres and assignment threads");
+            "Ceres and assignment threads",
+            FlagRange::Between(1, kMaxFlagThreads));
   flags.Add("seed", &o.stage.solver.seed, "subsampling and segmentation seed");
   flags.Add("progress", &o.stage.progress, "print a line per stage on stderr");
   int code = 0;

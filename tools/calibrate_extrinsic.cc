@@ -1,4 +1,5 @@
 // mmcal calibrate-extrinsic: flags -> ExtrinsicJobOptions -> RunExtrinsicJob.
+#include "calib/core/input_error.h"
 #include "pipeline/extrinsic_stage.h"
 #include "tools/commands.h"
 #include "tools/flags.h"
@@ -39,7 +40,7 @@ int RunCalibrateExtrinsic(int argc, char** argv) {
             "where the overlay PNGs go (default: extrinsic_overlays/ beside "
             "--out)");
   flags.Add("ball_radius_m", &o.stage.ball_radius_m,
-            "the balls' radius, metres");
+            "the balls' radius, metres", FlagRange::Positive(10));
   flags.Add("use_right_image", &o.stage.pipeline.config.use_right_image,
             "use the right image's ball centres too");
   flags.Add("use_walls", &o.stage.pipeline.config.use_walls,
@@ -51,8 +52,9 @@ int RunCalibrateExtrinsic(int argc, char** argv) {
   flags.Add("loss", &o.stage.pipeline.solver.loss,
             "robust loss of the first solve: trivial, huber or cauchy");
   flags.Add("loss_scale", &o.stage.pipeline.solver.loss_scale,
-            "scale of the robust loss, in sigmas");
-  flags.Add("threads", &o.stage.pipeline.solver.num_threads, "Ceres threads");
+            "scale of the robust loss, in sigmas", FlagRange::Positive());
+  flags.Add("threads", &o.stage.pipeline.solver.num_threads, "Ceres threads",
+            FlagRange::Between(1, kMaxFlagThreads));
   flags.Add("progress", &o.stage.progress, "print a line per stage on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
@@ -61,6 +63,12 @@ int RunCalibrateExtrinsic(int argc, char** argv) {
                  "mmcal calibrate-extrinsic: --dataset, --stereo and --out are "
                  "required\n\n%s",
                  flags.Help().c_str());
+    return 2;
+  }
+  try {
+    ResolvePipelineOptions(o.stage);  // the options, before any work
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "mmcal calibrate-extrinsic: %s\n", e.what());
     return 2;
   }
   return RunExtrinsicJob(o, nullptr);

@@ -511,6 +511,13 @@ std::string FormatLeaveOneOut(const LeaveOneOutResult& loo) {
 int RunJob(const SingleJobOptions& o, const CameraIntrinsics& camera) {
   try {
     const auto start = std::chrono::steady_clock::now();
+    // Every output path checked before any work.
+    RequireOutputFilePath(o.out);
+    RequireOutputDirectoryPath(
+        o.overlay_dir.empty()
+            ? (fs::path(o.out).parent_path() / "single_camera_overlays")
+                  .string()
+            : o.overlay_dir);
     const std::vector<std::string> cloud_paths = ListClouds(o.clouds);
     const std::vector<std::string> image_paths = ListImages(o.images, "images");
     if (cloud_paths.size() != image_paths.size()) {
@@ -610,6 +617,7 @@ int RunJob(const SingleJobOptions& o, const CameraIntrinsics& camera) {
                            OverlayPng(images[k], camera, measurements[k],
                                       clouds[k], result.camera_from_lidar));
     }
+    EnsureParentDirectory(o.out);
     EnsureDirectory(overlay_dir);
     WriteFilesAtomically(outputs);
     const double elapsed_s =
@@ -661,24 +669,29 @@ int RunCalibrateExtrinsicSingle(int argc, char** argv) {
             "where the overlay PNGs go (default: single_camera_overlays/ "
             "beside --out)");
   flags.Add("radius_m", &o.solver.radius_m,
-            "the sphere's radius, metres (0: the median of the lidar fits)");
+            "the sphere's radius, metres (0: the median of the lidar fits)",
+            FlagRange::Between(0, 10));
   flags.Add("leave_one_out", &o.leave_one_out,
             "also solve without each scene in turn and predict it");
   flags.Add("common_radius", &o.solver.refit_with_common_radius,
             "refit every lidar sphere with the common radius");
   flags.Add("image_centre_floor_sigma_px",
             &o.solver.image_centre_floor_sigma_px,
-            "added in quadrature to the image centre's sigma, px");
+            "added in quadrature to the image centre's sigma, px",
+            FlagRange::Between(0, 1000));
   flags.Add("lidar_centre_floor_sigma_m", &o.solver.lidar_centre_floor_sigma_m,
-            "added in quadrature to the lidar centre's sigma, m");
+            "added in quadrature to the lidar centre's sigma, m",
+            FlagRange::Between(0, 10));
   flags.Add("max_horn_residual_m", &o.solver.max_horn_residual_m,
             "leave out a scene whose Horn residual exceeds this, m (0: no "
-            "gate)");
+            "gate)",
+            FlagRange::Between(0, 1000));
   flags.Add("loss", &o.solver.solver.loss,
             "robust loss of the first solve: trivial, huber or cauchy");
   flags.Add("loss_scale", &o.solver.solver.loss_scale,
-            "scale of the robust loss, in sigmas");
-  flags.Add("threads", &o.solver.solver.num_threads, "Ceres threads");
+            "scale of the robust loss, in sigmas", FlagRange::Positive());
+  flags.Add("threads", &o.solver.solver.num_threads, "Ceres threads",
+            FlagRange::Between(1, kMaxFlagThreads));
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   if (o.camera.empty() || o.clouds.empty() || o.images.empty() ||

@@ -30,15 +30,17 @@ int RunCalibrateStereo(int argc, char** argv) {
   flags.Add("loss", &o.solver.loss,
             "robust loss of the first solve: trivial, huber or cauchy");
   flags.Add("loss_scale_px", &o.solver.loss_scale_px,
-            "scale of the robust loss, pixels");
+            "scale of the robust loss, pixels", FlagRange::Positive());
   flags.Add(
       "outlier_k_sigma", &o.solver.outlier_k_sigma,
-      "reject corners whose error exceeds k times the per-coordinate sigma");
+      "reject corners whose error exceeds k times the per-coordinate sigma",
+      FlagRange::Above(1));
   flags.Add("estimate_k3", &o.config.estimate_k3,
             "estimate the sixth-order radial term k3");
   flags.Add("estimate_tangential", &o.config.estimate_tangential,
             "estimate p1, p2");
-  flags.Add("threads", &o.solver.num_threads, "Ceres threads");
+  flags.Add("threads", &o.solver.num_threads, "Ceres threads",
+            FlagRange::Between(1, kMaxFlagThreads));
   flags.Add("progress", &o.progress,
             "print a line per image pair while detecting");
   int code = 0;

@@ -38,7 +38,8 @@ int RunCloud(int argc, char** argv) {
   flags.Add("average", &cloud_options.average_repeated_scans,
             "average the repeated scans of a stop beam by beam");
   flags.Add("outlier_k", &cloud_options.outlier_k,
-            "averaging: reject returns beyond k sigmas of the beam's median");
+            "averaging: reject returns beyond k sigmas of the beam's median",
+            FlagRange::Positive());
   flags.Add("progress", &progress, "print what was built on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
@@ -47,8 +48,14 @@ int RunCloud(int argc, char** argv) {
                  flags.Help().c_str());
     return 2;
   }
+  if (std::string why; !cloud_options.Check(&why)) {
+    std::fprintf(stderr, "mmcal cloud: %s\n", why.c_str());
+    return 2;
+  }
   try {
-    FormatFromPath(out);  // a bad extension before any work
+    // The output path and its extension checked before any work.
+    RequireWritablePointCloudPath(out);
+    RequireOutputFilePath(out);
     if (axis.empty()) {
       cloud_options.paper_mode = true;
     } else {

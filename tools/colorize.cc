@@ -33,7 +33,9 @@
 #include "calib/camera/stereo_rig.h"
 #include "calib/cloud/colorizer.h"
 #include "calib/cloud/point_cloud_io.h"
+#include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
 #include "pipeline/colour_stage.h"
 #include "pipeline/image_file.h"
 #include "solvers/covariance.h"
@@ -54,12 +56,13 @@ std::optional<CovarianceReport> StereoCovariance(const std::string& path,
     *why = "an OpenCV stereo YAML has no covariance";
     return std::nullopt;
   }
-  const YAML::Node root = YAML::LoadFile(path);
-  if (!root["uncertainty"]) {
+  const YamlMapReader doc(path, LoadYamlFile(path, "an mmcal stereo.yaml"), "",
+                          "an mmcal stereo.yaml mapping");
+  if (!doc.Has("uncertainty")) {
     *why = "no uncertainty block";
     return std::nullopt;
   }
-  return ReadCovarianceReport(root["uncertainty"], path, "uncertainty",
+  return ReadCovarianceReport(doc.Node("uncertainty"), path, "uncertainty",
                               "variance_factor_px2");
 }
 
@@ -104,18 +107,23 @@ int RunColorize(int argc, char** argv) {
             "leave out the points that were not coloured (counted)");
   flags.Add("occlusion_tolerance_m", &occlusion_tolerance_m,
             "depth beyond the nearest one in the window that counts as "
-            "occluded, m (plus occlusion_rel_tolerance x depth)");
+            "occluded, m (plus occlusion_rel_tolerance x depth)",
+            FlagRange::Between(0, 1000));
   flags.Add("occlusion_rel_tolerance", &options.occlusion_rel_tolerance,
-            "relative part of the occlusion tolerance");
+            "relative part of the occlusion tolerance",
+            FlagRange::Between(0, 10));
   flags.Add("occlusion_radius_cells", &options.occlusion_radius_cells,
-            "half-width of the nearest-depth window, depth cells");
+            "half-width of the nearest-depth window, depth cells",
+            FlagRange::Between(0, 32));
   flags.Add("depth_cell_px", &options.depth_cell_px,
-            "side of a depth-buffer cell, px");
+            "side of a depth-buffer cell, px", FlagRange::Between(1, 64));
   flags.Add("z_min_m", &options.z_min_m,
-            "points nearer than this in front of the camera are 'behind', m");
+            "points nearer than this in front of the camera are 'behind', m",
+            FlagRange::Positive(1000));
   flags.Add("sigma", &sigma,
             "compute each point's projection 1-sigma from the covariances");
-  flags.Add("threads", &options.num_threads, "threads (0: all cores)");
+  flags.Add("threads", &options.num_threads, "threads (0: all cores)",
+            FlagRange::Between(0, kMaxFlagThreads));
   flags.Add("progress", &progress, "print what was done on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
@@ -146,6 +154,7 @@ int RunColorize(int argc, char** argv) {
       throw InputError(out_path, "extension", ".ply or .pcd (XYZ is read-only)",
                        "'" + out_path + "'");
     }
+    RequireOutputFilePath(out_path);  // before any work
     const StereoRig rig = ReadStereoRigFile(stereo_path);
     const ExtrinsicFile extrinsic = ReadExtrinsicYaml(extrinsic_path);
     const cv::Mat image = ReadColourImage(image_path);
@@ -204,6 +213,7 @@ int RunColorize(int argc, char** argv) {
                 << " belong to this cloud and camera? Nothing written.\n";
       return 3;
     }
+    EnsureParentDirectory(out_path);
     WriteColouredCloud(out_path, stage);
     const PointCloud& out = stage.cloud;
     std::cout << "wrote " << out_path << " (" << out.size() << " points, "
@@ -215,10 +225,6 @@ int RunColorize(int argc, char** argv) {
     return 0;
   } catch (const InputError& e) {
     std::cerr << "mmcal: " << e.what() << "\n";
-    return 1;
-  } catch (const YAML::Exception& e) {
-    std::cerr << "mmcal: " << stereo_path
-              << ": cannot read the YAML: " << e.what() << "\n";
     return 1;
   }
 }

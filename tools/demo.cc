@@ -12,6 +12,7 @@
 #include <iostream>
 #include <tuple>
 
+#include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
@@ -146,14 +147,18 @@ int RunDemo(int argc, char** argv) {
   flags.Add("seed", &sim.seed, "random seed (same seed, same dataset)");
   flags.Add("scene", &sim.scene_path, "scene file");
   flags.Add("rig", &sim.rig_path, "rig file (the truth)");
-  flags.Add("views", &sim.max_board_views,
-            "board pairs to render (-1: every pose of the scene file)");
-  flags.Add("threads", &sim.num_threads, "threads (0: all cores)");
+  flags.Add(
+      "views", &sim.max_board_views,
+      "board pairs to render (-1: every pose of the scene file)",
+      FlagRange::Between(-1, kMaxFlagBoardViews).Because(kBoardViewsCost));
+  flags.Add("threads", &sim.num_threads, "threads (0: all cores)",
+            FlagRange::Between(0, kMaxFlagThreads));
   // Static mode: 4 scans a servo stop, averaged beam by beam (the paper
   // took one). It halves the range noise, which the 20 mm balls need.
   sim.lidar.scans_per_stop = 4;
   flags.Add("scans_per_stop", &sim.lidar.scans_per_stop,
-            "lidar scans at each servo stop (static mode)");
+            "lidar scans at each servo stop (static mode)",
+            FlagRange::Between(1, 100));
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   sim.scene_path = FindConfig(sim.scene_path);
@@ -168,6 +173,9 @@ int RunDemo(int argc, char** argv) {
   }
   StereoRig truth;
   try {
+    // Both output folders checked before the simulation.
+    RequireOutputDirectoryPath(out);
+    RequireOutputDirectoryPath((fs::path(out) / "calib").string());
     truth = LoadRig(sim.rig_path).stereo;
     std::cerr << "simulating the synthetic lab into " << sim.out_dir << "\n";
     SimulateTimings timings;

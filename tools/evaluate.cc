@@ -110,22 +110,26 @@ int RunEvaluate(int argc, char** argv) {
   flags.Add("error_signed", &signed_error,
             "--error_png: signed distances, blue (behind) to red (in front)");
   flags.Add("error_max_m", &png_max_error_m,
-            "--error_png: top of the colour scale, m");
+            "--error_png: top of the colour scale, m", FlagRange::Positive());
   flags.Add("all_points", &all_points,
             "evaluate every point, not only the coloured ones (flag 0)");
   flags.Add("reference_colours_as_truth", &colour_truth,
             "colour error against the nearest reference point's colour (a "
             "reference coloured with the scene's rendered colour)");
   flags.Add("colour_truth_radius_m", &colour_truth_radius_m,
-            "no colour truth where the nearest reference point is farther, m");
+            "no colour truth where the nearest reference point is farther, m",
+            FlagRange::Positive());
   flags.Add("max_distance_m", &options.max_distance_m,
-            "points farther than this from the reference are outliers, m");
+            "points farther than this from the reference are outliers, m",
+            FlagRange::Positive());
   flags.Add("near_sensor_radius_m", &options.near_sensor_radius_m,
-            "radius of the near-sensor density region, m");
+            "radius of the near-sensor density region, m",
+            FlagRange::Positive());
   flags.Add("sensor_x", &sensor_x, "sensor position in the cloud frame, m");
   flags.Add("sensor_y", &sensor_y, "sensor position in the cloud frame, m");
   flags.Add("sensor_z", &sensor_z, "sensor position in the cloud frame, m");
-  flags.Add("threads", &options.num_threads, "threads (0: all cores)");
+  flags.Add("threads", &options.num_threads, "threads (0: all cores)",
+            FlagRange::Between(0, kMaxFlagThreads));
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   if (cloud_path.empty() || reference_path.empty()) {
@@ -154,6 +158,9 @@ int RunEvaluate(int argc, char** argv) {
     return 2;
   }
   try {
+    // The output paths checked before any work.
+    if (!out_path.empty()) RequireOutputFilePath(out_path);
+    if (!png_path.empty()) RequireOutputFilePath(png_path);
     const Rigid3d initial =
         initial_path.empty() ? Rigid3d() : ReadInitialTransform(initial_path);
     std::optional<StereoRig> rig;
@@ -221,13 +228,18 @@ int RunEvaluate(int argc, char** argv) {
       image = RenderErrorImage(cloud.xyz, error, rig->left,
                                extrinsic->left_from_cloud, png_options);
     }
+    // Both files rendered, then written as one step (all or nothing).
+    std::vector<std::pair<std::string, std::string>> files;
     if (!out_path.empty()) {
-      WriteFileAtomically(out_path, EvaluationYaml(ev, options, inputs));
+      EnsureParentDirectory(out_path);
+      files.emplace_back(out_path, EvaluationYaml(ev, options, inputs));
     }
     if (!png_path.empty()) {
-      WritePngImage(png_path, image);
-      std::printf("wrote %s\n", png_path.c_str());
+      EnsureParentDirectory(png_path);
+      files.emplace_back(png_path, EncodePngImage(png_path, image));
     }
+    WriteFilesAtomically(files);
+    if (!png_path.empty()) std::printf("wrote %s\n", png_path.c_str());
     if (!out_path.empty()) std::printf("wrote %s\n", out_path.c_str());
     return 0;
   } catch (const InputError& e) {

@@ -38,14 +38,32 @@ FlagSet::FlagSet(std::string command, std::string usage,
 void FlagSet::Add(const std::string& n, std::string* v, const std::string& h) {
   flags_.push_back({n, v, h, DefaultText(v)});
 }
-void FlagSet::Add(const std::string& n, double* v, const std::string& h) {
-  flags_.push_back({n, v, h, DefaultText(v)});
+void FlagSet::Add(const std::string& n, double* v, const std::string& h,
+                  std::optional<FlagRange> r) {
+  flags_.push_back({n, v, h, DefaultText(v), std::move(r)});
 }
-void FlagSet::Add(const std::string& n, int* v, const std::string& h) {
-  flags_.push_back({n, v, h, DefaultText(v)});
+void FlagSet::Add(const std::string& n, int* v, const std::string& h,
+                  std::optional<FlagRange> r) {
+  flags_.push_back({n, v, h, DefaultText(v), std::move(r)});
 }
-void FlagSet::Add(const std::string& n, uint64_t* v, const std::string& h) {
-  flags_.push_back({n, v, h, DefaultText(v)});
+void FlagSet::Add(const std::string& n, uint64_t* v, const std::string& h,
+                  std::optional<FlagRange> r) {
+  flags_.push_back({n, v, h, DefaultText(v), std::move(r)});
+}
+
+std::string FlagRange::Text() const {
+  const auto bound = [](double b) {
+    if (std::isinf(b)) return std::string(b < 0 ? "-inf" : "inf");
+    std::ostringstream s;
+    if (b == std::floor(b) && std::abs(b) < 1e15) {
+      s << static_cast<long long>(b);
+    } else {
+      s << b;
+    }
+    return s.str();
+  };
+  return (min_open ? "(" : "[") + bound(min) + ", " + bound(max) +
+         (std::isinf(max) ? ")" : "]");
 }
 void FlagSet::Add(const std::string& n, bool* v, const std::string& h) {
   flags_.push_back({n, v, h, DefaultText(v)});
@@ -56,8 +74,9 @@ std::string FlagSet::Help() const {
   s << "usage: mmcal " << command_ << " " << usage_ << "\n\n"
     << description_ << "\n\nflags:\n";
   for (const Flag& f : flags_) {
-    s << "  --" << f.name << "  (default " << f.default_text << ")\n      "
-      << f.help << "\n";
+    s << "  --" << f.name << "  (default " << f.default_text;
+    if (f.range) s << ", range " << f.range->Text();
+    s << ")\n      " << f.help << "\n";
   }
   s << "  --help\n      show this help\n";
   return s.str();
@@ -103,6 +122,23 @@ bool FlagSet::Set(const Flag& flag, const std::string& value,
         }
       },
       flag.target);
+  if (ok && flag.range) {
+    double v = 0.0;
+    std::visit(
+        [&](auto* p) {
+          using T = std::decay_t<decltype(*p)>;
+          if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>)
+            v = static_cast<double>(*p);
+        },
+        flag.target);
+    if (!flag.range->Contains(v)) {
+      *error = "flag --" + flag.name + ": expected a value in " +
+               flag.range->Text() +
+               (flag.range->why.empty() ? "" : " (" + flag.range->why + ")") +
+               ", got '" + value + "'";
+      return false;
+    }
+  }
   if (!ok) {
     const char* kinds[] = {"a string", "a finite number", "an integer",
                            "a non-negative integer", "true or false"};

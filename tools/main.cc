@@ -2,10 +2,17 @@
 // Thin dispatcher: `mmcal <command> [flags]`; each command is one file.
 #include <cstdio>
 #include <cstring>
+#include <exception>
+#include <filesystem>
+#include <ios>
+#include <new>
 #include <string>
 
 #include <glog/logging.h>
+#include <yaml-cpp/yaml.h>
 
+#include "calib/core/input_error.h"
+#include "calib/io/yaml_util.h"
 #include "tools/commands.h"
 
 namespace {
@@ -57,6 +64,44 @@ void PrintUsage(FILE* f) {
     std::fprintf(f, "  %-28s %s\n", c.name, c.summary);
 }
 
+// The one boundary of every command (docs/cli.md, "Exit codes"): an
+// exception a command did not turn into its exit code itself is bad input,
+// exit 1, with a message naming the command and, where the exception knows
+// them, the path or the YAML file and line. Nothing a command writes is
+// half-done by then: every output is renamed into place only when complete
+// (calib/core/atomic_file.h).
+int RunCommand(const Command& c, int argc, char** argv) {
+  const std::string who = std::string("mmcal ") + c.name + ": ";
+  try {
+    return c.run(argc, argv);
+  } catch (const mmcal::InputError& e) {
+    std::fprintf(stderr, "mmcal: %s\n", e.what());
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::string paths = e.path1().string();
+    if (!e.path2().empty()) paths += " -> " + e.path2().string();
+    std::fprintf(stderr, "%s%s: %s (bad input path)\n", who.c_str(),
+                 paths.c_str(), e.code().message().c_str());
+  } catch (const YAML::Exception& e) {
+    std::fprintf(stderr, "%s%s\n", who.c_str(),
+                 mmcal::DescribeYamlException(e).c_str());
+  } catch (const std::ios_base::failure& e) {
+    std::fprintf(stderr, "%scannot read an input file: %s\n", who.c_str(),
+                 e.what());
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr,
+                 "%sinput too large: out of memory while reading or "
+                 "processing it (a count or size in an input file, or a "
+                 "flag, asks for more than this machine holds)\n",
+                 who.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%sunexpected error: %s\n", who.c_str(), e.what());
+  } catch (...) {
+    std::fprintf(stderr, "%sunexpected error of an unknown kind\n",
+                 who.c_str());
+  }
+  return 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -69,7 +114,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   for (const Command& c : kCommands) {
-    if (argv[1] == std::string(c.name)) return c.run(argc, argv);
+    if (argv[1] == std::string(c.name)) return RunCommand(c, argc, argv);
   }
   std::fprintf(stderr, "mmcal: unknown command '%s'\n\n", argv[1]);
   PrintUsage(stderr);

@@ -53,20 +53,29 @@ int RunSimulate(int argc, char** argv) {
   flags.Add("rig", &o.rig_path, "rig file: the true rig");
   flags.Add("out", &o.out_dir, "dataset directory to create");
   flags.Add("seed", &o.seed, "master random seed (same seed, same bytes)");
-  flags.Add("threads", &o.num_threads, "threads (0: all cores)");
-  flags.Add("views", &o.max_board_views,
-            "board pairs to render (-1: every pose of the scene file)");
-  flags.Add("sweep_start_deg", &sweep_start_deg, "first servo angle, degrees");
-  flags.Add("sweep_end_deg", &sweep_end_deg, "last servo angle, degrees");
+  flags.Add("threads", &o.num_threads, "threads (0: all cores)",
+            FlagRange::Between(0, kMaxFlagThreads));
+  flags.Add(
+      "views", &o.max_board_views,
+      "board pairs to render (-1: every pose of the scene file)",
+      FlagRange::Between(-1, kMaxFlagBoardViews).Because(kBoardViewsCost));
+  flags.Add("sweep_start_deg", &sweep_start_deg, "first servo angle, degrees",
+            FlagRange::Between(-180, 180));
+  flags.Add("sweep_end_deg", &sweep_end_deg, "last servo angle, degrees",
+            FlagRange::Between(-180, 180));
   flags.Add("step_counts", &o.lidar.step_counts,
-            "encoder counts between scans (4096 a turn)");
+            "encoder counts between scans (4096 a turn)",
+            FlagRange::Between(1, 4096));
   flags.Add("scans_per_stop", &o.lidar.scans_per_stop,
-            "stop-and-go: repeated scans at each servo angle (static mode)");
+            "stop-and-go: repeated scans at each servo angle (static mode)",
+            FlagRange::Between(1, 100));
   flags.Add("continuous", &o.lidar.continuous,
             "the servo turns during each scan (else stop-and-go)");
   flags.Add("reference", &o.reference_cloud, "simulate the reference cloud");
   flags.Add("reference_spacing_m", &o.reference.max_spacing_m,
-            "largest point spacing of the reference cloud, metres");
+            "largest point spacing of the reference cloud, metres",
+            FlagRange::Between(kMinReferenceSpacingM, 0.1)
+                .Because(kReferenceSpacingCost));
   flags.Add("progress", &progress, "print one line per step on stderr");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
