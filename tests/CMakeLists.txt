@@ -89,3 +89,12 @@ add_dependencies(cli_single_camera_test mmcal)
 mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system)
 target_compile_definitions(chain_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(chain_test mmcal)
+
+# The hostile-input corpus: `mmcal` over a table of malformed inputs (symlink
+# loops, over-long names, directories for files, scalars for maps, duplicate
+# keys, NaN numbers, bad rotations, huge counts, bad flags): the documented
+# exit code, a message naming the file or flag, and nothing written.
+mmcal_add_test(hostile_input_test SOURCES hostile_input_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
+target_compile_definitions(hostile_input_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(hostile_input_test mmcal)
