@@ -47,40 +47,47 @@ CovarianceReport ReadCovarianceReport(const YAML::Node& node,
                                       const std::string& file,
                                       const std::string& field,
                                       const std::string& variance_factor_key) {
-  auto require = [&](const std::string& key) {
-    if (!node.IsMap() || !node[key]) {
-      throw InputError(file, field + "." + key, "present", "missing");
-    }
-    return node[key];
-  };
+  const YamlMapReader map(file, node, field,
+                          "an uncertainty map {ok, message, " +
+                              variance_factor_key + ", names, ...}");
+  // A list of names (every item a scalar).
   auto strings = [&](const std::string& key) {
-    try {
-      return require(key).as<std::vector<std::string>>();
-    } catch (const YAML::Exception&) {
-      throw InputError(file, field + "." + key, "a list of strings",
-                       YamlDescribe(node[key]));
+    const YAML::Node list = map.Sequence(key, "a list of strings");
+    std::vector<std::string> out;
+    for (size_t i = 0; i < list.size(); ++i) {
+      if (!list[i].IsScalar()) {
+        throw InputError(file, map.PathOf(key) + "[" + std::to_string(i) + "]",
+                         "a string", YamlDescribe(list[i]));
+      }
+      out.push_back(list[i].Scalar());
     }
+    return out;
   };
   CovarianceReport report;
+  report.ok = map.Get<bool>("ok", "true or false");
+  // A report that says it is not ok may stop there (a tool that computed
+  // no covariance writes `ok: false` and why): nothing else is read.
+  if (!report.ok && !map.Has("names")) {
+    if (map.Has("message") && map.Node("message").IsScalar()) {
+      report.message = map.Node("message").Scalar();
+    }
+    return report;
+  }
+  const YAML::Node message = map.Node("message");
+  if (!message.IsDefined() || !(message.IsScalar() || message.IsNull())) {
+    map.Fail("message", "a string", YamlDescribe(message));
+  }
+  report.message = message.IsScalar() ? message.Scalar() : "";
+  // The variance factor may be NaN in a report that is not ok.
+  const YAML::Node factor = map.Scalar(variance_factor_key, "a number");
   try {
-    report.ok = require("ok").as<bool>();
-    // A report that says it is not ok may stop there (a tool that computed
-    // no covariance writes `ok: false` and why): nothing else is read.
-    if (!report.ok && !node["names"]) {
-      if (node["message"]) report.message = node["message"].as<std::string>();
-      return report;
-    }
-    report.message = require("message").as<std::string>();
-    report.variance_factor = require(variance_factor_key).as<double>();
-    if (report.ok && !std::isfinite(report.variance_factor)) {
-      throw InputError(file, field + "." + variance_factor_key,
-                       "a finite number",
-                       YamlDescribe(node[variance_factor_key]));
-    }
+    report.variance_factor = factor.as<double>();
   } catch (const YAML::Exception&) {
-    throw InputError(file, field,
-                     "ok (bool), message, " + variance_factor_key + " (number)",
-                     "values of another type");
+    map.Fail(variance_factor_key, "a number", "'" + factor.Scalar() + "'");
+  }
+  if (report.ok && !std::isfinite(report.variance_factor)) {
+    map.Fail(variance_factor_key, "a finite number",
+             "'" + factor.Scalar() + "'");
   }
   report.names = strings("names");
   report.units = strings("units");
@@ -91,8 +98,12 @@ CovarianceReport ReadCovarianceReport(const YAML::Node& node,
                      std::to_string(n) + " units (one per name)",
                      std::to_string(report.units.size()));
   }
+  if (!map.Has("covariance_row_major")) {
+    map.Fail("covariance_row_major", "names^2 numbers, row-major",
+             "nothing (field missing)");
+  }
   const std::vector<double> values =
-      YamlDoubles(file, require("covariance_row_major"),
+      YamlDoubles(file, map.Node("covariance_row_major"),
                   field + ".covariance_row_major", static_cast<int>(n * n),
                   static_cast<int>(n * n), "names^2 numbers, row-major");
   if (values.size() != n * n) {

@@ -656,6 +656,28 @@ std::vector<Case> ExtrinsicYamlCases() {
        [](const fs::path& d) {
          EditYaml(d / kExtrinsic, [](YAML::Node& r) { r["uncertainty"] = 1; });
        }},
+      {"ExtrinsicCovarianceNamesIsAScalar",
+       "colorize",
+       Colorize(),
+       kExitBadInput,
+       {e, "uncertainty.names", "a list of strings"},
+       [](const fs::path& d) {
+         EditYaml(d / kExtrinsic, [](YAML::Node& r) {
+           r["uncertainty"]["ok"] = true;
+           r["uncertainty"]["names"] = 5;
+         });
+       }},
+      {"ExtrinsicVarianceFactorIsNaN",
+       "colorize",
+       Colorize(),
+       kExitBadInput,
+       {e, "uncertainty.variance_factor", "a finite number"},
+       [](const fs::path& d) {
+         EditYaml(d / kExtrinsic, [](YAML::Node& r) {
+           r["uncertainty"]["ok"] = true;
+           r["uncertainty"]["variance_factor"] = "@NAN@";
+         });
+       }},
       {"ExtrinsicVersionIsText",
        "colorize",
        Colorize(),
