@@ -897,6 +897,18 @@ std::vector<Case> DatasetCases() {
        [](const fs::path& d) {
          WriteText(d / "scene.yaml", "walls: []\nwalls: []\n");
        }},
+      {"SimulateSceneIsASymlinkLoop",
+       "simulate",
+       SimulateArgs({"--scene", "{D}/loop.yaml"}),
+       kExitBadInput,
+       {"{D}/loop.yaml", "Too many levels of symbolic links"},
+       [](const fs::path& d) { SymlinkLoop(d / "loop.yaml"); }},
+      {"DemoRigIsADirectory",
+       "demo",
+       {"--out", "{D}/out/demo", "--rig", "{D}/rig.yaml"},
+       kExitBadInput,
+       {"{D}/rig.yaml", "is a directory"},
+       [](const fs::path& d) { fs::create_directories(d / "rig.yaml"); }},
       {"SimulateRigIsAScalarForAMap",
        "simulate",
        SimulateArgs({"--rig", "{D}/rig.yaml"}),

@@ -30,9 +30,13 @@ namespace {
 // from, so `mmcal demo` works from any directory of a checkout.
 std::string FindConfig(const std::string& path) {
   namespace fs = std::filesystem;
-  if (fs::exists(path) || fs::path(path).is_absolute()) return path;
+  std::error_code ec;  // a path that cannot be examined is kept as given
+  if (fs::symlink_status(path, ec).type() != fs::file_type::not_found ||
+      fs::path(path).is_absolute()) {
+    return path;
+  }
   const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
-  return fs::exists(in_source) ? in_source.string() : path;
+  return fs::exists(in_source, ec) ? in_source.string() : path;
 }
 
 void PrintAgainstTruth(const StereoCalibrationResult& result,

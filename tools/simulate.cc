@@ -20,12 +20,15 @@ namespace {
 // source tree the tool was built from (as `mmcal demo` does).
 std::string FindConfigFile(const std::string& path) {
   namespace fs = std::filesystem;
-  if (path.empty() || fs::exists(path) || fs::path(path).is_absolute()) {
+  std::error_code ec;  // a path that cannot be examined is kept as given
+  if (path.empty() ||
+      fs::symlink_status(path, ec).type() != fs::file_type::not_found ||
+      fs::path(path).is_absolute()) {
     return path;
   }
 #ifdef MMCAL_SOURCE_DIR
   const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
-  if (fs::exists(in_source)) return in_source.string();
+  if (fs::exists(in_source, ec)) return in_source.string();
 #endif
   return path;
 }
