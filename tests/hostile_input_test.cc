@@ -1094,6 +1094,20 @@ TEST_F(HostileInputLab, CloudUnderTheAxisFileSucceeds) {
   EXPECT_TRUE(fs::exists(root_ / kOut / "cloud.ply"));
 }
 
+// cloud creates the folder of --out with its parents, as the commands that
+// write a folder do.
+TEST_F(HostileInputLab, CloudCreatesItsOutputFolder) {
+  WriteLab(root_);
+  const fs::path out = root_ / kOut / "new" / "deeper" / "cloud.ply";
+  std::vector<std::string> args;
+  for (const std::string& a : CloudArgs({"--out", out.string()})) {
+    args.push_back(Expand(a, root_.string()));
+  }
+  const RunResult r = RunMmcal("cloud", args);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::is_regular_file(out)) << r.output;
+}
+
 TEST_F(HostileInputLab, LabFilesAreRead) {
   WriteLab(root_);
   EXPECT_NO_THROW(ReadStereoRigFile((root_ / kStereo).string()));
