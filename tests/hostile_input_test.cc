@@ -32,6 +32,8 @@
 #include "solvers/stereo_report.h"
 #include "tests/cli_support.h"
 
+#include <sys/stat.h>
+
 namespace mmcal {
 namespace {
 
@@ -411,6 +413,22 @@ std::vector<Case> PathCases() {
        EvaluateArgs({"--out", "{D}/out"}),
        kExitBadInput,
        {"{D}/out", "is a directory"}},
+      {"EvaluateOutputIsAFifo",
+       "evaluate",
+       EvaluateArgs({"--out", "{D}/out/fifo.yaml"}),
+       kExitBadInput,
+       {"{D}/out/fifo.yaml", "not a regular file"},
+       [](const fs::path& d) {
+         ASSERT_EQ(::mkfifo((d / kOut / "fifo.yaml").c_str(), 0600), 0);
+       }},
+      {"ColorizeStereoIsAFifo",
+       "colorize",
+       Colorize({"--stereo", "{D}/fifo.yaml"}),
+       kExitBadInput,
+       {"{D}/fifo.yaml", "not a regular file"},
+       [](const fs::path& d) {
+         ASSERT_EQ(::mkfifo((d / "fifo.yaml").c_str(), 0600), 0);
+       }},
       {"ColorizeOutputOfAnotherExtension",
        "colorize",
        Colorize({"--out", "{D}/out/coloured.xyz"}),

@@ -48,6 +48,18 @@ std::string DirectoryProblem(const fs::path& dir) {
   return "";
 }
 
+// "" unless `path` exists and is neither a regular file nor a directory.
+std::string SpecialFileProblem(const std::string& path) {
+  std::error_code ec;
+  const fs::file_status status = fs::symlink_status(path, ec);
+  if (ec || !fs::exists(status) || fs::is_regular_file(status) ||
+      fs::is_directory(status) || fs::is_symlink(status)) {
+    return "";
+  }
+  return "it exists and is not a regular file (a device, FIFO or socket is "
+         "not replaced)";
+}
+
 // Best effort: makes the rename itself durable. Failure here does not undo a
 // completed write, so it is not reported.
 void SyncDirectory(const fs::path& dir) {
@@ -68,6 +80,12 @@ std::string WriteTemporary(const std::string& path,
   if (path.empty()) Fail(path, "empty path");
   const fs::path dir = ParentDirectory(path);
   if (const std::string problem = DirectoryProblem(dir); !problem.empty()) {
+    Fail(path, problem);
+  }
+
+  // A device, FIFO or socket in the target's place would be replaced by a
+  // regular file (the rename does not write through it): refuse it.
+  if (const std::string problem = SpecialFileProblem(path); !problem.empty()) {
     Fail(path, problem);
   }
 
@@ -235,6 +253,7 @@ void RequireOutputFilePath(const std::string& path) {
     Fail(path, "it is a directory, expected a file to write");
   }
   if (ec && status.type() != fs::file_type::not_found) Fail(path, ec.message());
+  if (problem = SpecialFileProblem(path); !problem.empty()) Fail(path, problem);
   problem = DirectoryPathProblem(ParentDirectory(path));
   if (!problem.empty()) Fail(path, problem);
 }

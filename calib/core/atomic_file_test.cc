@@ -21,6 +21,7 @@
 #include "calib/core/input_error.h"
 
 #include <sys/resource.h>
+#include <sys/stat.h>
 
 namespace mmcal {
 namespace {
@@ -195,6 +196,23 @@ TEST_F(AtomicFileTest, DirectoryInATargetsPlaceLeavesTheSetUntouched) {
                InputError);
   EXPECT_EQ(ReadAll(first), "old");
   EXPECT_EQ(Entries(dir_), (std::set<std::string>{"first.txt", "second.txt"}));
+}
+
+// A FIFO (or a device) in the target's place is refused, not replaced by a
+// regular file.
+TEST_F(AtomicFileTest, SpecialFileTargetIsRefusedAndKept) {
+  const fs::path fifo = dir_ / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  try {
+    WriteFileAtomically(fifo.string(), "x");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr(fifo.string()));
+    EXPECT_THAT(e.what(), HasSubstr("not a regular file"));
+  }
+  EXPECT_TRUE(fs::is_fifo(fs::symlink_status(fifo)));
+  EXPECT_EQ(Entries(dir_), std::set<std::string>{"fifo"});
+  EXPECT_THROW(RequireOutputFilePath(fifo.string()), InputError);
 }
 
 // The output-path checks a command makes before any work.
