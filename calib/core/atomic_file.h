@@ -17,8 +17,9 @@ namespace mmcal {
 // Replaces (or creates) `path` with `contents`. The temporary is
 // `path + ".tmp.<pid>"`. New files get mode 0666 minus the umask. Throws
 // InputError ("<path>: cannot write file: <reason>") when the directory is
-// missing, is not a directory, is not writable, or any write, fsync or rename
-// fails; nothing is left behind in that case and an existing target is
+// missing, is not a directory, is not writable, the target is a device, FIFO
+// or socket (it would be replaced by a regular file), or any write, fsync or
+// rename fails; nothing is left behind in that case and an existing target is
 // untouched.
 void WriteFileAtomically(const std::string& path, const std::string& contents);
 
