@@ -67,9 +67,10 @@ void PrintUsage(FILE* f) {
 // The one boundary of every command (docs/cli.md, "Exit codes"): an
 // exception a command did not turn into its exit code itself is bad input,
 // exit 1, with a message naming the command and, where the exception knows
-// them, the path or the YAML file and line. Nothing a command writes is
-// half-done by then: every output is renamed into place only when complete
-// (calib/core/atomic_file.h).
+// them, the path or the YAML file and line. An output file is never left
+// half-written by then (each is renamed into place only when complete,
+// calib/core/atomic_file.h), and the commands check their paths and inputs
+// before the first write, so these exceptions come before any output.
 int RunCommand(const Command& c, int argc, char** argv) {
   const std::string who = std::string("mmcal ") + c.name + ": ";
   try {
@@ -79,7 +80,7 @@ int RunCommand(const Command& c, int argc, char** argv) {
   } catch (const std::filesystem::filesystem_error& e) {
     std::string paths = e.path1().string();
     if (!e.path2().empty()) paths += " -> " + e.path2().string();
-    std::fprintf(stderr, "%s%s: %s (bad input path)\n", who.c_str(),
+    std::fprintf(stderr, "%s%s: %s (a path that cannot be used)\n", who.c_str(),
                  paths.c_str(), e.code().message().c_str());
   } catch (const YAML::Exception& e) {
     std::fprintf(stderr, "%s%s\n", who.c_str(),
