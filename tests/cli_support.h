@@ -108,9 +108,14 @@ class ScratchDirTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    root_ = std::filesystem::temp_directory_path() /
-            ("mmcal_" + std::string(info->test_suite_name()) + "_" +
-             std::string(info->name()) + "_" + std::to_string(::getpid()));
+    // One folder, also for parameterised tests (whose names hold '/').
+    std::string name = "mmcal_" + std::string(info->test_suite_name()) + "_" +
+                       std::string(info->name()) + "_" +
+                       std::to_string(::getpid());
+    for (char& c : name) {
+      if (c == '/') c = '_';
+    }
+    root_ = std::filesystem::temp_directory_path() / name;
     std::filesystem::remove_all(root_);
     ASSERT_TRUE(std::filesystem::create_directories(root_));
   }
