@@ -12,6 +12,7 @@
 #include <iostream>
 #include <tuple>
 
+#include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
@@ -29,9 +30,13 @@ namespace {
 // from, so `mmcal demo` works from any directory of a checkout.
 std::string FindConfig(const std::string& path) {
   namespace fs = std::filesystem;
-  if (fs::exists(path) || fs::path(path).is_absolute()) return path;
+  std::error_code ec;  // a path that cannot be examined is kept as given
+  if (fs::symlink_status(path, ec).type() != fs::file_type::not_found ||
+      fs::path(path).is_absolute()) {
+    return path;
+  }
   const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
-  return fs::exists(in_source) ? in_source.string() : path;
+  return fs::exists(in_source, ec) ? in_source.string() : path;
 }
 
 void PrintAgainstTruth(const StereoCalibrationResult& result,
@@ -146,14 +151,18 @@ int RunDemo(int argc, char** argv) {
   flags.Add("seed", &sim.seed, "random seed (same seed, same dataset)");
   flags.Add("scene", &sim.scene_path, "scene file");
   flags.Add("rig", &sim.rig_path, "rig file (the truth)");
-  flags.Add("views", &sim.max_board_views,
-            "board pairs to render (-1: every pose of the scene file)");
-  flags.Add("threads", &sim.num_threads, "threads (0: all cores)");
+  flags.Add(
+      "views", &sim.max_board_views,
+      "board pairs to render (-1: every pose of the scene file)",
+      FlagRange::Between(-1, kMaxFlagBoardViews).Because(kBoardViewsCost));
+  flags.Add("threads", &sim.num_threads, "threads (0: all cores)",
+            FlagRange::Between(0, kMaxFlagThreads));
   // Static mode: 4 scans a servo stop, averaged beam by beam (the paper
   // took one). It halves the range noise, which the 20 mm balls need.
   sim.lidar.scans_per_stop = 4;
   flags.Add("scans_per_stop", &sim.lidar.scans_per_stop,
-            "lidar scans at each servo stop (static mode)");
+            "lidar scans at each servo stop (static mode)",
+            FlagRange::Between(1, 100));
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   sim.scene_path = FindConfig(sim.scene_path);
@@ -168,6 +177,9 @@ int RunDemo(int argc, char** argv) {
   }
   StereoRig truth;
   try {
+    // Both output folders checked before the simulation.
+    RequireOutputDirectoryPath(out);
+    RequireOutputDirectoryPath((fs::path(out) / "calib").string());
     truth = LoadRig(sim.rig_path).stereo;
     std::cerr << "simulating the synthetic lab into " << sim.out_dir << "\n";
     SimulateTimings timings;
