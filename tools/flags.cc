@@ -36,7 +36,7 @@ FlagSet::FlagSet(std::string command, std::string usage,
       description_(std::move(description)) {}
 
 void FlagSet::Add(const std::string& n, std::string* v, const std::string& h) {
-  flags_.push_back({n, v, h, DefaultText(v)});
+  flags_.push_back({n, v, h, DefaultText(v), std::nullopt});
 }
 void FlagSet::Add(const std::string& n, double* v, const std::string& h,
                   std::optional<FlagRange> r) {
@@ -66,7 +66,7 @@ std::string FlagRange::Text() const {
          (std::isinf(max) ? ")" : "]");
 }
 void FlagSet::Add(const std::string& n, bool* v, const std::string& h) {
-  flags_.push_back({n, v, h, DefaultText(v)});
+  flags_.push_back({n, v, h, DefaultText(v), std::nullopt});
 }
 
 std::string FlagSet::Help() const {
