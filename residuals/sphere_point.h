@@ -115,6 +115,23 @@ struct SphereOnPlanePrior {
   double sigma_m;
 };
 
+// Along the unit ray from the sensor: the centre's distance along it
+// (`along`) and its squared distance from the sensor (`to_centre2`); the ray
+// meets the sphere of radius r when along > 0 and to_centre2 - along^2 <=
+// r^2.
+template <typename T>
+void RayToCentre(const T* centre, const Eigen::Vector3d& ray,
+                 const Eigen::Vector3d& sensor_in_cloud, T* along,
+                 T* to_centre2) {
+  *along = T(0);
+  *to_centre2 = T(0);
+  for (int k = 0; k < 3; ++k) {
+    const T d = centre[k] - T(sensor_in_cloud[k]);
+    *along += T(ray[k]) * d;
+    *to_centre2 += d * d;
+  }
+}
+
 // Parameter blocks: centre [3], radius [1], normal [3: unit], offset [1].
 // Residuals: 1, whitened: the ball's (|p - c| - r) / sigma_ball when the ray
 // from the sensor through p meets the ball, else (n . p + d) / sigma_wall.
@@ -131,12 +148,8 @@ struct BallOrWallPointResidual {
   template <typename T>
   bool operator()(const T* centre, const T* radius, const T* normal,
                   const T* offset, T* residual) const {
-    T to_centre[3], along = T(0), to_centre2 = T(0);
-    for (int k = 0; k < 3; ++k) {
-      to_centre[k] = centre[k] - T(sensor_in_cloud[k]);
-      along += T(ray[k]) * to_centre[k];
-      to_centre2 += to_centre[k] * to_centre[k];
-    }
+    T along, to_centre2;
+    RayToCentre(centre, ray, sensor_in_cloud, &along, &to_centre2);
     const bool hits =
         along > T(0) && to_centre2 - along * along <= radius[0] * radius[0];
     if (hits) {
@@ -193,12 +206,8 @@ struct BallOrWallRangeResidual {
   template <typename T>
   bool operator()(const T* centre, const T* radius, const T* normal,
                   const T* offset, T* residual) const {
-    T to_centre[3], along = T(0), to_centre2 = T(0);
-    for (int k = 0; k < 3; ++k) {
-      to_centre[k] = centre[k] - T(sensor_in_cloud[k]);
-      along += T(ray[k]) * to_centre[k];
-      to_centre2 += to_centre[k] * to_centre[k];
-    }
+    T along, to_centre2;
+    RayToCentre(centre, ray, sensor_in_cloud, &along, &to_centre2);
     const T r2 = radius[0] * radius[0];
     const T inside = r2 - (to_centre2 - along * along);  // r^2 - miss^2
     if (along > T(0) && inside >= T(0)) {

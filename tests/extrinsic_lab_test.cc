@@ -133,37 +133,33 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     l->truth = ReadTruth(dataset.truth_file);
     l->sweep = ReadSweep(dataset.sweep_file);
     Sweep sweep_for_axis = l->sweep;
-    if (setup.axis_clean_m > 0) {
+    if (setup.axis_clean_m > 0 || setup.axis_without_balls) {
+      // Diagnosis only: returns cast from the scene become "no echo" for
+      // the axis calibration: the balls' (axis_without_balls), or all but
+      // the room's rectangles' away from their junctions (axis_clean_m).
       const Scene scene = LoadScene(o.scene_path);
-      for (SweepScan& scan : sweep_for_axis.scans) {
-        for (size_t b = 0; b < scan.ranges_m.size(); ++b) {
-          const int i = static_cast<int>(b);
-          const auto hit = TrueHit(scene, l->truth, scan.BeamAngle(i),
-                                   scan.ServoAngleAtBeam(i));
-          bool keep = hit && hit->kind == PrimitiveKind::kRectangle;
-          for (size_t k = 0; keep && k < scene.rectangles.size(); ++k) {
-            if (static_cast<int>(k) == hit->index) continue;
-            const Rectangle& rect = scene.rectangles[k];
-            keep = std::abs(rect.Normal().dot(hit->point_in_world -
-                                              rect.centre_in_world)) >
-                   setup.axis_clean_m;
-          }
-          if (!keep) scan.ranges_m[b] = ErrorCodeRange(kErrorNoEchoMm);
+      const auto drop = [&](const std::optional<Hit>& hit) {
+        if (setup.axis_without_balls && hit &&
+            hit->kind == PrimitiveKind::kSphere)
+          return true;
+        if (!(setup.axis_clean_m > 0)) return false;
+        if (!hit || hit->kind != PrimitiveKind::kRectangle) return true;
+        for (size_t k = 0; k < scene.rectangles.size(); ++k) {
+          if (static_cast<int>(k) == hit->index) continue;
+          const Rectangle& rect = scene.rectangles[k];
+          if (std::abs(rect.Normal().dot(hit->point_in_world -
+                                         rect.centre_in_world)) <=
+              setup.axis_clean_m)
+            return true;
         }
-      }
-    }
-    if (setup.axis_without_balls) {
-      // Diagnosis only: the returns of the balls, cast from the scene,
-      // become "no echo" for the axis calibration.
-      const Scene scene = LoadScene(o.scene_path);
+        return false;
+      };
       for (SweepScan& scan : sweep_for_axis.scans) {
         for (size_t b = 0; b < scan.ranges_m.size(); ++b) {
           const int i = static_cast<int>(b);
-          const auto hit = TrueHit(scene, l->truth, scan.BeamAngle(i),
-                                   scan.ServoAngleAtBeam(i));
-          if (hit && hit->kind == PrimitiveKind::kSphere) {
+          if (drop(TrueHit(scene, l->truth, scan.BeamAngle(i),
+                           scan.ServoAngleAtBeam(i))))
             scan.ranges_m[b] = ErrorCodeRange(kErrorNoEchoMm);
-          }
         }
       }
     }
