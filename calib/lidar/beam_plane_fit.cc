@@ -380,8 +380,8 @@ std::vector<char> UnevenDiscMembers(
     const double rhat = std::abs(nu) > 1e-9 ? -plane.offset_m / nu : r;
     feet[k] = rhat * u;
     error[k] = r - rhat;
-    weight[k] = 1.0 / (range_sigmas_m[candidates[k]] *
-                       range_sigmas_m[candidates[k]]);
+    weight[k] =
+        1.0 / (range_sigmas_m[candidates[k]] * range_sigmas_m[candidates[k]]);
   }
   // Disc centres: the mean foot of each cell of half a radius.
   const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
