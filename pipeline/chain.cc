@@ -319,6 +319,9 @@ ChainOptions ChainOptions::Resolved() const {
   ChainOptions o = *this;
   o.stereo_solver.num_threads = threads;
   o.axis.solver.num_threads = threads;
+  // The balls the extrinsic uses rest on the walls the axis calibration
+  // fits: it leaves them out at the same radius.
+  o.axis.solver.ball_radius_m = extrinsic.ball_radius_m;
   o.axis.progress = progress;
   o.extrinsic.pipeline.solver.num_threads = threads;
   o.extrinsic.progress = progress;
@@ -427,6 +430,7 @@ int RunCalibrateJob(const CalibrateJobOptions& options, ChainResult* result,
     chain.threads = options.threads;
     chain.progress = options.progress;
     chain.paper_mode_too = options.paper_mode_too;
+    chain.extrinsic.ball_radius_m = options.ball_radius_m;
     chain.reports = true;
     ChainResult r = RunChain(inputs, chain);
     const std::string written = WriteChainOutputs(r, inputs, options.out);

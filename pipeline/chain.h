@@ -129,6 +129,7 @@ struct CalibrateJobOptions {
   bool paper_mode_too = true;  // also run the paper's method into OUT/paper
   int threads = 2;
   bool progress = true;
+  double ball_radius_m = 0.02;  // the balls' radius (extrinsic and axis)
 };
 
 // `mmcal calibrate`: loads the dataset, runs the chain, prints each stage's

@@ -1021,8 +1021,8 @@ bool AxisCalibrationOptions::Check(std::string* why) const {
     s << "max_plane_rms_ratio must exceed 1";
   } else if (!(max_incidence_deg > 0 && max_incidence_deg < 90)) {
     s << "max_incidence_deg must be in (0, 90)";
-  } else if (!(ball_radius_m >= 0 && ball_radius_m <= 0.5)) {
-    s << "ball_radius_m must be in [0, 0.5] (0: no balls)";
+  } else if (!(ball_radius_m >= 0 && ball_radius_m <= 10)) {
+    s << "ball_radius_m must be in [0, 10] (0: no balls)";
   } else if (!(ball_exclusion_radii > 1)) {
     s << "ball_exclusion_radii must be > 1 (a ball's beams meet its wall "
          "at least one radius from its centre)";

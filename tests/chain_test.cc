@@ -230,5 +230,18 @@ TEST_F(ChainTest, InMemoryChainWritesNothing) {
   EXPECT_FALSE(fs::exists(fs::path(dataset) / "stereo"));
 }
 
+// The balls the extrinsic uses are the balls the axis calibration leaves
+// out of its planes: one radius for both stages, whatever the threads.
+TEST(ChainOptions, TheAxisStageTakesTheExtrinsicsBallRadius) {
+  ChainOptions options;
+  options.extrinsic.ball_radius_m = 0.04;
+  options.axis.solver.ball_radius_m = 0.02;
+  options.threads = 1;
+  const ChainOptions resolved = options.Resolved();
+  EXPECT_EQ(resolved.axis.solver.ball_radius_m, 0.04);
+  EXPECT_EQ(resolved.extrinsic.ball_radius_m, 0.04);
+  EXPECT_EQ(resolved.axis.solver.num_threads, 1);
+}
+
 }  // namespace
 }  // namespace mmcal

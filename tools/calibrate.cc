@@ -24,6 +24,10 @@ int RunCalibrate(int argc, char** argv) {
   flags.Add("out", &o.out, "output directory (created if missing)");
   flags.Add("paper", &o.paper_mode_too,
             "also run the paper's method into OUT/paper");
+  flags.Add("ball_radius_m", &o.ball_radius_m,
+            "the balls' radius, metres (the extrinsic's targets; the axis "
+            "calibration leaves them out of its planes)",
+            FlagRange::Positive(10));
   flags.Add("threads", &o.threads, "threads of every stage",
             FlagRange::Between(0, kMaxFlagThreads));
   flags.Add("progress", &o.progress, "print a line per stage on stderr");

@@ -47,6 +47,10 @@ int RunCalibrateAxis(int argc, char** argv) {
   flags.Add("outlier_k_sigma", &o.stage.solver.outlier_k_sigma,
             "final solve: reject points beyond k range sigmas",
             FlagRange::Above(1));
+  flags.Add("ball_radius_m", &o.stage.solver.ball_radius_m,
+            "radius of the balls resting on the walls, left out of the "
+            "planes (0: none)",
+            FlagRange::Between(0, 10));
   flags.Add("near_sigma_m", &o.stage.solver.noise.near_sigma_m,
             "range 1-sigma below near_limit_m (Hokuyo: 30 mm / 3)",
             FlagRange::Positive(1));

@@ -176,6 +176,7 @@ int RunDemo(int argc, char** argv) {
     return 2;
   }
   StereoRig truth;
+  double ball_radius_m = 0.02;
   try {
     // Both output folders checked before the simulation.
     RequireOutputDirectoryPath(out);
@@ -185,6 +186,10 @@ int RunDemo(int argc, char** argv) {
     SimulateTimings timings;
     SimulateDataset(sim, &timings);
     std::cerr << "dataset ready in " << timings.total_s << " s\n";
+    // The scene's balls, as a user would measure them.
+    ball_radius_m =
+        ReadTruth((fs::path(sim.out_dir) / kDatasetTruthFile).string())
+            .ball_radius_m;
   } catch (const InputError& e) {
     std::fprintf(stderr, "mmcal demo: %s\n", e.what());
     return 1;
@@ -192,6 +197,7 @@ int RunDemo(int argc, char** argv) {
   CalibrateJobOptions job;
   job.dataset = sim.out_dir;
   job.out = (fs::path(out) / "calib").string();
+  job.ball_radius_m = ball_radius_m;
   job.threads = sim.num_threads > 0 ? sim.num_threads : 2;
   ChainResult chain;
   DatasetInputs inputs;
