@@ -640,6 +640,32 @@ RoundEnd RobustRound(int round, const std::vector<int>& seg_index,
   return RoundEnd::kNext;
 }
 
+// Keeps plane j's assigned points for which keep(point index, its range
+// sigma, its |cos| of incidence) holds, with their sigmas and cosines;
+// returns how many were dropped.
+template <typename Keep>
+int KeepMembers(size_t j, const Keep& keep, Assignment* assignment) {
+  std::vector<int> members;
+  std::vector<double> sigmas, cosines;
+  int dropped = 0;
+  for (size_t m = 0; m < assignment->members[j].size(); ++m) {
+    const int i = assignment->members[j][m];
+    const double s = assignment->range_sigma_m[j][m];
+    const double c = assignment->cos_incidence[j][m];
+    if (!keep(i, s, c)) {
+      ++dropped;
+      continue;
+    }
+    members.push_back(i);
+    sigmas.push_back(s);
+    cosines.push_back(c);
+  }
+  assignment->members[j].swap(members);
+  assignment->range_sigma_m[j].swap(sigmas);
+  assignment->cos_incidence[j].swap(cosines);
+  return dropped;
+}
+
 // Drops the assigned points whose whitened residual at the current estimate
 // exceeds k; returns how many.
 int RejectOutliers(const LidarCloud& sub, double k,
@@ -648,24 +674,13 @@ int RejectOutliers(const LidarCloud& sub, double k,
   int rejected = 0;
   for (size_t j = 0; j < planes.size(); ++j) {
     const Plane3d plane = planes[j].AsPlane();
-    std::vector<int> keep;
-    std::vector<double> keep_sigma, keep_cos;
-    for (size_t m = 0; m < assignment->members[j].size(); ++m) {
-      const int i = assignment->members[j][m];
-      const double s = assignment->range_sigma_m[j][m];
-      const double c = assignment->cos_incidence[j][m];
-      const double w = plane.SignedDistance(sub.points[i].p_in_cloud) / (s * c);
-      if (std::abs(w) <= k) {
-        keep.push_back(i);
-        keep_sigma.push_back(s);
-        keep_cos.push_back(c);
-      } else {
-        ++rejected;
-      }
-    }
-    assignment->members[j].swap(keep);
-    assignment->range_sigma_m[j].swap(keep_sigma);
-    assignment->cos_incidence[j].swap(keep_cos);
+    rejected += KeepMembers(
+        j,
+        [&](int i, double s, double c) {
+          return std::abs(plane.SignedDistance(sub.points[i].p_in_cloud) /
+                          (s * c)) <= k;
+        },
+        assignment);
   }
   return rejected;
 }
@@ -704,28 +719,19 @@ int ExcludeBalls(const LidarCloud& sub, const Rigid3d& servo_from_lidar,
       if (c.wall == static_cast<int>(j)) centres.push_back(c.sphere.centre);
     if (centres.empty()) continue;
     const Plane3d plane = planes[j].AsPlane();
-    std::vector<int> keep;
-    std::vector<double> keep_sigma, keep_cos;
-    for (size_t m = 0; m < assignment->members[j].size(); ++m) {
-      const CloudPoint& q = sub.points[assignment->members[j][m]];
-      const Eigen::Vector3d u = BeamInCloud(r, q.alpha_rad, q.beta_rad);
-      const Eigen::Vector3d origin = q.p_in_cloud - q.range_m * u;
-      const Eigen::Vector3d on_plane =
-          origin - (plane.SignedDistance(origin) / plane.normal.dot(u)) * u;
-      bool near_ball = false;
-      for (const Eigen::Vector3d& c : centres)
-        near_ball |= (on_plane - c).norm() < exclusion_m;
-      if (near_ball) {
-        ++excluded;
-        continue;
-      }
-      keep.push_back(assignment->members[j][m]);
-      keep_sigma.push_back(assignment->range_sigma_m[j][m]);
-      keep_cos.push_back(assignment->cos_incidence[j][m]);
-    }
-    assignment->members[j].swap(keep);
-    assignment->range_sigma_m[j].swap(keep_sigma);
-    assignment->cos_incidence[j].swap(keep_cos);
+    excluded += KeepMembers(
+        j,
+        [&](int i, double, double) {
+          const CloudPoint& q = sub.points[i];
+          const Eigen::Vector3d u = BeamInCloud(r, q.alpha_rad, q.beta_rad);
+          const Eigen::Vector3d origin = q.p_in_cloud - q.range_m * u;
+          const Eigen::Vector3d on_plane =
+              origin - (plane.SignedDistance(origin) / plane.normal.dot(u)) * u;
+          for (const Eigen::Vector3d& c : centres)
+            if ((on_plane - c).norm() < exclusion_m) return false;
+          return true;
+        },
+        assignment);
   }
   summary->ball_centres_in_cloud.clear();
   for (const LidarSphereCandidate& c : found.candidates)

@@ -604,22 +604,16 @@ class BallWallFit {
       const double inflate =
           mixed_[k] ? options_.mixed_pixel_sigma_factor : 1.0;
       if (options_.assignment == BallWallAssignment::kFirstHitObjective &&
-          first_hit_objective_ && options_.range_residuals) {
-        problem->AddResidualBlock(
-            BallOrWallRangeResidual::Create(points_[i], sensor_,
-                                            inflate * range_sigmas_m_[i]),
-            MakeLoss(loss, options_.loss_scale), centre_, radius_, normal_,
-            offset_);
-        continue;
-      }
-      if (options_.assignment == BallWallAssignment::kFirstHitObjective &&
           first_hit_objective_) {
-        problem->AddResidualBlock(
-            BallOrWallPointResidual::Create(points_[i], sensor_,
-                                            inflate * BallSigma(i, b),
-                                            inflate * WallSigma(i, w)),
-            MakeLoss(loss, options_.loss_scale), centre_, radius_, normal_,
-            offset_);
+        ceres::CostFunction* cost =
+            options_.range_residuals
+                ? BallOrWallRangeResidual::Create(points_[i], sensor_,
+                                                  inflate * range_sigmas_m_[i])
+                : BallOrWallPointResidual::Create(points_[i], sensor_,
+                                                  inflate * BallSigma(i, b),
+                                                  inflate * WallSigma(i, w));
+        problem->AddResidualBlock(cost, MakeLoss(loss, options_.loss_scale),
+                                  centre_, radius_, normal_, offset_);
         continue;
       }
       if (on_ball_[k] > kMinWeight) {

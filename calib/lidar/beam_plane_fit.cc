@@ -280,7 +280,7 @@ std::vector<int> SelectFirstHitReturns(
     }
     patches[q] = std::make_unique<PatchGrid>(points_in_cloud, planes[q].inliers,
                                              2.0 * options.patch_radius_m);
-    if (options.exclude_junctions) {
+    if (options.exclude_junctions && static_cast<int>(q) != plane) {
       wide[q] =
           std::make_unique<PatchGrid>(points_in_cloud, planes[q].inliers,
                                       2.0 * options.junction_patch_radius_m);
