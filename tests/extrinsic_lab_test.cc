@@ -68,6 +68,26 @@ struct Lab {
 
 // The scene and the scans a stop of a lab: the default lab
 // (lab_static, 4 scans a stop) unless given.
+// A study's changes to the axis calibration's options (docs/testing.md,
+// MMCAL_STUDY_AXIS_*; diagnoses only): unset fields keep the defaults.
+struct AxisStudyOverrides {
+  std::optional<double> ball_radius_m;  // else the truth's radius
+  std::optional<int> max_points;
+  std::optional<uint64_t> seed;
+  std::optional<bool> exclude_junctions;
+  std::optional<double> assign_max_gap_m;
+  std::optional<double> k_sigma;  // the window and the outlier cut
+  bool print_report = false;
+  void Apply(AxisCalibrationOptions* o) const {
+    if (ball_radius_m) o->ball_radius_m = *ball_radius_m;
+    if (max_points) o->max_points = *max_points;
+    if (seed) o->seed = *seed;
+    if (exclude_junctions) o->exclude_junctions = *exclude_junctions;
+    if (assign_max_gap_m) o->assign_max_gap_m = *assign_max_gap_m;
+    if (k_sigma) o->assign_k_sigma = o->outlier_k_sigma = *k_sigma;
+  }
+};
+
 struct LabSetup {
   std::string scene = "lab_static";  // configs/scenes/<scene>.yaml
   int scans_per_stop = kScansPerStop;
@@ -77,6 +97,7 @@ struct LabSetup {
   // > 0: the axis calibrated on the room's rectangles alone, without the
   // returns within this distance of another rectangle's plane (diagnosis).
   double axis_clean_m = 0.0;
+  AxisStudyOverrides axis;
 };
 
 // The first surface the true beam of a return meets (the scene under the
@@ -166,24 +187,11 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     const Sweep& sweep = l->sweep;
     AxisCalibrationOptions axis_options;
     axis_options.ball_radius_m = l->truth.ball_radius_m;
-    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_BALL_RADIUS"))
-      axis_options.ball_radius_m = std::atof(v);
-    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_MAX_POINTS"))
-      axis_options.max_points = std::atoi(v);
-    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_SEED"))
-      axis_options.seed = std::atoi(v);
-    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_JUNCTIONS"))
-      axis_options.exclude_junctions = std::atoi(v) != 0;
-    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_GAP"))
-      axis_options.assign_max_gap_m = std::atof(v);
-    if (const char* v = std::getenv("MMCAL_STUDY_AXIS_K")) {
-      axis_options.assign_k_sigma = std::atof(v);
-      axis_options.outlier_k_sigma = std::atof(v);
-    }
+    setup.axis.Apply(&axis_options);
     const AxisCalibrationResult axis = CalibrateAxisFromSweep(
         sweep_for_axis, CloudOptions(), AxisCalibrationConfig(), axis_options);
     CHECK(axis.summary.usable) << axis.summary.message;
-    if (std::getenv("MMCAL_STUDY_PRINT_AXIS"))
+    if (setup.axis.print_report)
       std::printf("%s", FormatAxisReport(axis).c_str());
     l->axis = axis;
     CloudOptions cloud_options;
@@ -486,6 +494,20 @@ StudyArgs StudyFromEnv(int default_seeds) {
   a.setup.axis_without_balls = EnvInt("MMCAL_STUDY_AXIS_WITHOUT_BALLS", 0) != 0;
   if (const char* v = std::getenv("MMCAL_STUDY_AXIS_CLEAN_M"))
     a.setup.axis_clean_m = std::atof(v);
+  AxisStudyOverrides& axis = a.setup.axis;
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_BALL_RADIUS"))
+    axis.ball_radius_m = std::atof(v);
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_MAX_POINTS"))
+    axis.max_points = std::atoi(v);
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_SEED"))
+    axis.seed = std::strtoull(v, nullptr, 10);
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_JUNCTIONS"))
+    axis.exclude_junctions = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_GAP"))
+    axis.assign_max_gap_m = std::atof(v);
+  if (const char* v = std::getenv("MMCAL_STUDY_AXIS_K"))
+    axis.k_sigma = std::atof(v);
+  axis.print_report = std::getenv("MMCAL_STUDY_PRINT_AXIS") != nullptr;
   a.seeds = EnvInt("MMCAL_STUDY_SEEDS", default_seeds);
   a.first_seed = EnvInt("MMCAL_STUDY_FIRST_SEED", 100);
   return a;
