@@ -739,9 +739,36 @@ int ExcludeBalls(const LidarCloud& sub, const Rigid3d& servo_from_lidar,
   return excluded;
 }
 
+// Each plane's assigned points without the discs where the surface is not
+// flat (LeaveOutUnevenDiscs at the current positions); returns how many
+// were left out.
+int LeaveOutUneven(const LidarCloud& sub, const std::vector<PlaneBlock>& planes,
+                   const AxisCalibrationOptions& options,
+                   Assignment* assignment) {
+  if (!options.leave_out_uneven) return 0;
+  const std::vector<Eigen::Vector3d> positions = sub.Positions();
+  std::vector<double> sigmas;
+  sigmas.reserve(sub.points.size());
+  for (const CloudPoint& q : sub.points) sigmas.push_back(q.range_sigma_m);
+  std::vector<char> flat(sub.points.size(), 0);
+  int left_out = 0;
+  for (size_t j = 0; j < planes.size(); ++j) {
+    for (const int i : LeaveOutUnevenDiscs(
+             positions, sigmas, options.noise, planes[j].AsPlane(),
+             assignment->members[j], options.flatness)) {
+      flat[i] = 1;
+    }
+    left_out += KeepMembers(
+        j, [&](int i, double, double) { return flat[i] != 0; }, assignment);
+    for (const int i : assignment->members[j]) flat[i] = 0;
+  }
+  return left_out;
+}
+
 // Step 3: the whole solve subsample re-assigned with the refined model and
 // the last planes (their patches from the rounds' points), the balls' returns
-// left out (ExcludeBalls), points beyond
+// left out (ExcludeBalls), then the uneven discs (LeaveOutUneven), points
+// beyond
 // outlier_k_sigma rejected, least squares (trivial loss), repeated until no
 // point is rejected. Returns the final problem, or null with *why.
 std::unique_ptr<AxisProblem> FinalSolve(const LidarCloud& rsub,
@@ -765,6 +792,8 @@ std::unique_ptr<AxisProblem> FinalSolve(const LidarCloud& rsub,
   summary->num_points_near_balls =
       ExcludeBalls(*sub, state->Model(), state->planes, options,
                    &state->assignment, summary);
+  summary->num_points_uneven =
+      LeaveOutUneven(*sub, state->planes, options, &state->assignment);
   const PointRobustifier trivial;
   std::unique_ptr<AxisProblem> problem;
   for (int pass = 0; pass < 3; ++pass) {
@@ -1032,6 +1061,8 @@ bool AxisCalibrationOptions::Check(std::string* why) const {
   } else if (!(ball_exclusion_radii > 1)) {
     s << "ball_exclusion_radii must be > 1 (a ball's beams meet its wall "
          "at least one radius from its centre)";
+  } else if (std::string f; !flatness.Check(&f)) {
+    s << "flatness." << f;
   } else if (loss != "trivial" && loss != "huber" && loss != "cauchy") {
     s << "loss must be trivial, huber or cauchy, got '" << loss << "'";
   } else if (!(loss_scale > 0)) {

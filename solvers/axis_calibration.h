@@ -52,6 +52,7 @@
 #include <Eigen/Core>
 
 #include "calib/core/rigid.h"
+#include "calib/lidar/beam_plane_fit.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "calib/lidar/plane_segmentation.h"
 #include "residuals/point_to_plane.h"
@@ -105,6 +106,16 @@ struct AxisCalibrationOptions {
   // depends on patches that end short of the junction, and hands one
   // plane's long or short returns to the other).
   bool exclude_junctions = true;
+  // Leave out the discs of each final plane where the surface is not flat
+  // (LeaveOutUnevenDiscs, calib/lidar/beam_plane_fit.h; the extrinsic's wall
+  // refit uses the same rule and defaults): a surface the segmentation did
+  // not find meeting the plane (a ceiling seen only near its corners, whose
+  // returns there fall within the walls' windows), an object standing on
+  // it. configs/scenes/lab_wide.yaml without range noise: 901 ceiling
+  // returns at +49 mm in the north wall's window and 560 in the west
+  // wall's put offset_x 0.54 mm off (docs/axis-calibration.md).
+  bool leave_out_uneven = true;
+  FlatnessOptions flatness;
   RangeNoiseModel noise;  // how a point's range sigma scales with range (its
                           // sigma is re-evaluated at the plane's range)
   std::string loss =
@@ -192,6 +203,7 @@ struct AxisCalibrationSummary : SolveSummary {
   int num_points_grazing = 0;         // beyond max_incidence_deg (final)
   int num_points_near_balls = 0;      // left out near a ball (final)
   int num_points_near_junctions = 0;  // left out at junctions (final)
+  int num_points_uneven = 0;          // left out in uneven discs (final)
   // The balls found on the final planes (centres in the cloud, m) whose
   // returns were left out (AxisCalibrationOptions::ball_radius_m).
   std::vector<Eigen::Vector3d> ball_centres_in_cloud;

@@ -167,6 +167,7 @@ void EmitPointCounts(YAML::Emitter& out, const AxisCalibrationSummary& s) {
   out << YAML::Key << "near_balls" << YAML::Value << s.num_points_near_balls;
   out << YAML::Key << "near_junctions" << YAML::Value
       << s.num_points_near_junctions;
+  out << YAML::Key << "uneven" << YAML::Value << s.num_points_uneven;
   out << YAML::Key << "balls" << YAML::Value << s.ball_centres_in_cloud.size();
   out << YAML::Key << "dropped_returns" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "no_echo" << YAML::Value << d.no_echo;
@@ -361,11 +362,12 @@ std::string FormatAxisReport(const AxisCalibrationResult& result) {
   o << Sprintf(
       "  points: cloud %lld, solve subsample %d, used %d in %zu planes, "
       "rejected %d (k-sigma), grazing %d, at junctions %d, near %zu balls "
-      "on the walls %d\n",
+      "on the walls %d, in uneven discs %d\n",
       static_cast<long long>(s.num_cloud_points), s.num_points_subsampled,
       s.num_points_used, s.planes.size(), s.num_points_rejected,
       s.num_points_grazing, s.num_points_near_junctions,
-      s.ball_centres_in_cloud.size(), s.num_points_near_balls);
+      s.ball_centres_in_cloud.size(), s.num_points_near_balls,
+      s.num_points_uneven);
   const DroppedReturns& d = s.dropped;
   o << Sprintf(
       "  returns that were no distance: %lld (no echo %lld, low intensity "

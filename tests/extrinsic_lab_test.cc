@@ -453,6 +453,40 @@ TEST(ExtrinsicLab, FlippedServoSignIsRefusedNamingTheSign) {
       << r.message;
 }
 
+// The axis calibration's model error on a scene unlike the default lab:
+// configs/scenes/lab_wide.yaml (rig pitched 22 deg down, the ceiling seen
+// only near its corners and not segmented, a table against the north wall),
+// one scan a stop, the lidar WITHOUT range noise, so what is left is bias.
+// Before the flatness rule (AxisCalibrationOptions::leave_out_uneven) the
+// ceiling's returns near its junctions with the north and west walls, in
+// those walls' windows, put offset_x 0.54 mm, offset_z 0.30 mm and the
+// tilts 0.005 deg off; with it, 0.00 mm, 0.06 mm and 0.0007 deg (seed 100).
+// Tolerances: half the axis's 1-sigma at one scan a stop with noise
+// (0.17-0.22 mm and 0.003-0.004 deg on this scene), so that the bias is
+// negligible beside what the covariance reports.
+TEST(ExtrinsicLab, AxisWithoutRangeNoiseIsUnbiasedOnTheWideLab) {
+  LabSetup setup;
+  setup.scene = "lab_wide";
+  setup.scans_per_stop = 1;
+  setup.no_range_noise = true;
+  std::unique_ptr<Lab> lab(MakeLab(100, setup));
+  ASSERT_TRUE(lab->axis.summary.usable) << lab->axis.summary.message;
+  const std::array<double, kNumAxisParams> truth =
+      AxisParamsFromServoFromLidar(lab->truth.rig.servo_from_lidar);
+  constexpr double kMaxTiltErrorRad = 0.002 * kDeg;
+  constexpr double kMaxOffsetErrorM = 0.1e-3;
+  const char* names[kNumAxisParams] = {"tilt_x", "tilt_z", "offset_x",
+                                       "offset_z"};
+  for (int j = 0; j < kNumAxisParams; ++j) {
+    const double error = lab->axis.params[j] - truth[j];
+    std::printf("%s error %+.3g (%s)\n", names[j],
+                j < 2 ? error / kDeg : 1e3 * error, j < 2 ? "deg" : "mm");
+    EXPECT_LT(std::abs(error), j < 2 ? kMaxTiltErrorRad : kMaxOffsetErrorM)
+        << names[j];
+  }
+  EXPECT_GT(lab->axis.summary.num_points_uneven, 0);
+}
+
 // Covariance honesty: the mean NEES (6 dof) over seeds, inside the
 // chi-square 95 % band (docs/extrinsic-calibration.md, "Figures across
 // scenes"), each seed a whole new simulation (images, sweep, tape), axis

@@ -1,10 +1,12 @@
-// The 8 ping-pong balls of the synthetic lab found in the camera images
-// (docs/sphere-detection-image.md): the scene pair of
-// configs/scenes/lab_static.yaml rendered through the TRUE lenses of
+// The balls of each synthetic lab found in the camera images
+// (docs/sphere-detection-image.md): the scene pair of each of
+// configs/scenes/lab_static.yaml (8 ping-pong balls of 20 mm at 1.6-1.9 m),
+// lab_near.yaml and lab_wide.yaml (6 foam balls of 40 mm at 2.3-2.7 m, on a
+// light wall and a grey floor) rendered through the TRUE lenses of
 // configs/rig_paper.yaml at the true rig (as datasets/simulate.cc renders
 // it: 4 samples a pixel, noise 1.5 grey levels, shadows), the balls
 // detected with the PingPongBallCues() preset (orange and white, one preset
-// for both) and the known radius of 20 mm, against the truth: each scene
+// for both) and the scene's known radius, against the truth: each scene
 // sphere's centre mapped into the left camera by left_from_cloud *
 // Inverse(world_from_cloud), into the right by right_from_left, and
 // projected through the true lenses.
@@ -24,6 +26,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -38,12 +41,11 @@
 namespace mmcal {
 namespace {
 
-constexpr int kNumBalls = 8;
-constexpr double kBallRadiusM = 0.02;
 constexpr uint32_t kLeftSeed = 11, kRightSeed = 12;  // sensor noise
 // A detection belongs to a ball when its centre image point lies within
-// this of the ball's true projection: a third of the ~9 px apparent radius,
-// far above any centre error and far below the 60 px between two balls.
+// this of the ball's true projection: a third of the ~9 px apparent radius
+// of the smallest balls (lab_static), far above any centre error and far
+// below the 60 px between two balls.
 constexpr double kMatchRadiusPx = 3.0;
 // The centre image point's error, each ball and image. The reported
 // 1-sigma is 0.03-0.05 px a ball (50-60 edge points of 0.15-0.25 px RMS)
@@ -69,6 +71,8 @@ double Since(std::chrono::steady_clock::time_point t0) {
 }
 
 struct Lab {
+  std::string scene_name;
+  double ball_radius_m = 0.0;
   RigConfig rig;
   SceneConfig scene;
   Rigid3d left_from_world;
@@ -77,39 +81,52 @@ struct Lab {
   double render_s = 0.0;
 };
 
-const Lab& GetLab() {
-  static const Lab* lab = [] {
-    namespace fs = std::filesystem;
-    auto* out = new Lab;
-    const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
-    out->rig = LoadRig((configs / "rig_paper.yaml").string());
-    out->scene = LoadSceneConfig(
-        (configs / "scenes" / "lab_static.yaml").string(), out->rig);
-    out->left_from_world =
-        out->rig.left_from_cloud * Inverse(out->scene.world_from_cloud);
-    const Rigid3d right_from_world =
-        out->rig.stereo.right_from_left * out->left_from_world;
-    for (const Sphere& s : out->scene.scene.spheres) {
-      out->balls_in_left.push_back(out->left_from_world * s.centre_in_world);
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    SceneRenderOptions render;  // simulate.cc's defaults
-    render.num_threads = 2;
-    render.seed = kLeftSeed;
-    out->left = RenderSceneImage(out->scene.scene, out->rig.stereo.left,
-                                 out->left_from_world, render);
-    render.seed = kRightSeed;
-    out->right = RenderSceneImage(out->scene.scene, out->rig.stereo.right,
-                                  right_from_world, render);
-    out->render_s = Since(t0);
-    return out;
-  }();
-  return *lab;
+// Renders one scene's pair. Every ball of a scene has the same radius.
+Lab MakeLab(const std::string& scene_name) {
+  namespace fs = std::filesystem;
+  Lab lab;
+  Lab* out = &lab;
+  out->scene_name = scene_name;
+  const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
+  out->rig = LoadRig((configs / "rig_paper.yaml").string());
+  out->scene = LoadSceneConfig(
+      (configs / "scenes" / (scene_name + ".yaml")).string(), out->rig);
+  out->ball_radius_m = out->scene.scene.spheres.at(0).radius_m;
+  out->left_from_world =
+      out->rig.left_from_cloud * Inverse(out->scene.world_from_cloud);
+  const Rigid3d right_from_world =
+      out->rig.stereo.right_from_left * out->left_from_world;
+  for (const Sphere& s : out->scene.scene.spheres) {
+    out->balls_in_left.push_back(out->left_from_world * s.centre_in_world);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  SceneRenderOptions render;  // simulate.cc's defaults
+  render.num_threads = 2;
+  render.seed = kLeftSeed;
+  out->left = RenderSceneImage(out->scene.scene, out->rig.stereo.left,
+                               out->left_from_world, render);
+  render.seed = kRightSeed;
+  out->right = RenderSceneImage(out->scene.scene, out->rig.stereo.right,
+                                right_from_world, render);
+  out->render_s = Since(t0);
+  return lab;
+}
+
+// Each scene's lab, rendered once for the process.
+const Lab& GetLab(const std::string& scene_name) {
+  static std::map<std::string, Lab>* labs = new std::map<std::string, Lab>;
+  auto it = labs->find(scene_name);
+  if (it == labs->end()) {
+    it = labs->emplace(scene_name, MakeLab(scene_name)).first;
+  }
+  return it->second;
 }
 
 // The preset as shipped: PingPongBallCues() (one preset for the orange and
 // the white balls), the known radius, and its 0.03 px centre floor.
-SphereImageOptions LabOptions() { return PingPongBallOptions(kBallRadiusM); }
+SphereImageOptions LabOptions(double ball_radius_m) {
+  return PingPongBallOptions(ball_radius_m);
+}
 
 // One ball in one image: the detection matched to it (or none).
 struct BallInImage {
@@ -132,10 +149,11 @@ struct ImageResult {
 // projection. `cam_from_left` maps the left frame into this camera's.
 ImageResult DetectInImage(const cv::Mat& image, const CameraIntrinsics& camera,
                           const Rigid3d& cam_from_left,
-                          const std::vector<Eigen::Vector3d>& balls_in_left) {
+                          const std::vector<Eigen::Vector3d>& balls_in_left,
+                          double ball_radius_m) {
   ImageResult out;
   const auto t0 = std::chrono::steady_clock::now();
-  out.detections = DetectSpheres(image, camera, LabOptions());
+  out.detections = DetectSpheres(image, camera, LabOptions(ball_radius_m));
   out.detect_s = Since(t0);
   out.balls.resize(balls_in_left.size());
   const Rigid3d left_from_cam = Inverse(cam_from_left);
@@ -168,29 +186,48 @@ ImageResult DetectInImage(const cv::Mat& image, const CameraIntrinsics& camera,
   return out;
 }
 
-class SphereImageLab : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    const Lab& lab = GetLab();
-    ASSERT_EQ(static_cast<int>(lab.balls_in_left.size()), kNumBalls);
-    left_ = new ImageResult(DetectInImage(lab.left, lab.rig.stereo.left,
-                                          Rigid3d(), lab.balls_in_left));
-    right_ = new ImageResult(DetectInImage(lab.right, lab.rig.stereo.right,
-                                           lab.rig.stereo.right_from_left,
-                                           lab.balls_in_left));
-    std::printf(
-        "render %.2f s (both images), detection %.2f s left, %.2f s "
-        "right\n",
-        lab.render_s, left_->detect_s, right_->detect_s);
-  }
-  static ImageResult* left_;
-  static ImageResult* right_;
+// Both images' detections of one scene, computed once for the process.
+struct SceneDetections {
+  ImageResult left, right;
 };
-ImageResult* SphereImageLab::left_ = nullptr;
-ImageResult* SphereImageLab::right_ = nullptr;
 
-TEST_F(SphereImageLab, EveryBallFoundInBothImagesWithHonestSigma) {
-  const Lab& lab = GetLab();
+const SceneDetections& GetDetections(const std::string& scene_name) {
+  static std::map<std::string, SceneDetections>* all =
+      new std::map<std::string, SceneDetections>;
+  auto it = all->find(scene_name);
+  if (it != all->end()) return it->second;
+  const Lab& lab = GetLab(scene_name);
+  SceneDetections d;
+  d.left = DetectInImage(lab.left, lab.rig.stereo.left, Rigid3d(),
+                         lab.balls_in_left, lab.ball_radius_m);
+  d.right = DetectInImage(lab.right, lab.rig.stereo.right,
+                          lab.rig.stereo.right_from_left, lab.balls_in_left,
+                          lab.ball_radius_m);
+  std::printf(
+      "%s: render %.2f s (both images), detection %.2f s left, %.2f s "
+      "right\n",
+      scene_name.c_str(), lab.render_s, d.left.detect_s, d.right.detect_s);
+  return all->emplace(scene_name, std::move(d)).first->second;
+}
+
+class SphereImageLab : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    lab_ = &GetLab(GetParam());
+    const SceneDetections& d = GetDetections(GetParam());
+    left_ = &d.left;
+    right_ = &d.right;
+    num_balls_ = static_cast<int>(lab_->balls_in_left.size());
+    ASSERT_GT(num_balls_, 0);
+  }
+  const Lab* lab_ = nullptr;
+  const ImageResult* left_ = nullptr;
+  const ImageResult* right_ = nullptr;
+  int num_balls_ = 0;
+};
+
+TEST_P(SphereImageLab, EveryBallFoundInBothImagesWithHonestSigma) {
+  const Lab& lab = *lab_;
   const char* names[2] = {"left", "right"};
   const ImageResult* results[2] = {left_, right_};
   double nees_sum = 0.0, sq_sum = 0.0, ellipse_sq_sum = 0.0;
@@ -203,7 +240,7 @@ TEST_F(SphereImageLab, EveryBallFoundInBothImagesWithHonestSigma) {
         "sigma v  NEES  ellipse err  rms px  inl  known-r 3-D err mm\n",
         names[k], r.detections.num_candidates, r.detections.detections.size(),
         r.false_positives);
-    for (int b = 0; b < kNumBalls; ++b) {
+    for (int b = 0; b < num_balls_; ++b) {
       const BallInImage& ball = r.balls[b];
       if (ball.detection < 0) {
         std::printf("  %d  MISSED at (%.2f, %.2f)\n", b, ball.truth_px.x(),
@@ -241,7 +278,7 @@ TEST_F(SphereImageLab, EveryBallFoundInBothImagesWithHonestSigma) {
   for (int k = 0; k < 2; ++k) {
     const ImageResult& r = *results[k];
     EXPECT_EQ(r.false_positives, 0) << names[k];
-    for (int b = 0; b < kNumBalls; ++b) {
+    for (int b = 0; b < num_balls_; ++b) {
       const BallInImage& ball = r.balls[b];
       EXPECT_GE(ball.detection, 0) << names[k] << " ball " << b << " missed";
       if (ball.detection < 0) continue;
@@ -266,8 +303,8 @@ TEST_F(SphereImageLab, EveryBallFoundInBothImagesWithHonestSigma) {
               left_->detect_s, right_->detect_s);
 }
 
-TEST_F(SphereImageLab, StereoMatchesByEpipolarLineAndTriangulates) {
-  const Lab& lab = GetLab();
+TEST_P(SphereImageLab, StereoMatchesByEpipolarLineAndTriangulates) {
+  const Lab& lab = *lab_;
   const StereoSphereResult stereo =
       MatchStereoSpheres(left_->detections.detections,
                          right_->detections.detections, lab.rig.stereo);
@@ -277,12 +314,12 @@ TEST_F(SphereImageLab, StereoMatchesByEpipolarLineAndTriangulates) {
       "sigma (x, y, z) mm     NEES\n",
       stereo.matches.size(), stereo.unmatched_left.size(),
       stereo.unmatched_right.size());
-  EXPECT_EQ(static_cast<int>(stereo.matches.size()), kNumBalls);
+  EXPECT_EQ(static_cast<int>(stereo.matches.size()), num_balls_);
   EXPECT_TRUE(stereo.unmatched_left.empty());
   EXPECT_TRUE(stereo.unmatched_right.empty());
   double nees_sum = 0.0;
   int n = 0;
-  for (int b = 0; b < kNumBalls; ++b) {
+  for (int b = 0; b < num_balls_; ++b) {
     const int dl = left_->balls[b].detection;
     const int dr = right_->balls[b].detection;
     if (dl < 0 || dr < 0) continue;
@@ -315,6 +352,22 @@ TEST_F(SphereImageLab, StereoMatchesByEpipolarLineAndTriangulates) {
     EXPECT_LE(nees_sum / n, band.second);
   }
 }
+
+std::string SceneName(const ::testing::TestParamInfo<std::string>& p) {
+  return p.param;
+}
+
+// The scene the tolerances above were set on, in CI.
+INSTANTIATE_TEST_SUITE_P(Scenes, SphereImageLab,
+                         ::testing::Values("lab_static"), SceneName);
+// The other two scenes, by hand (--gtest_also_run_disabled_tests): they do
+// not meet the same targets yet. The 40 mm balls of lab_wide, lit from
+// behind the rig with their shadows beside them, keep centre errors of up
+// to 0.34 px (NEES 12.6) and lab_near's 20 mm balls up to 0.21 px (NEES
+// 5.0): the limbs in shade against the shadow (docs/sphere-detection-
+// image.md, "Shadows").
+INSTANTIATE_TEST_SUITE_P(DISABLED_OtherScenes, SphereImageLab,
+                         ::testing::Values("lab_near", "lab_wide"), SceneName);
 
 }  // namespace
 }  // namespace mmcal

@@ -1072,9 +1072,11 @@ double StandardNormalCdf(double x) {
 // total blur), so f(-a), f(a) and the integral of f over [-a, a] give
 // s_in, s_out and J by a 3x3 solve per channel; then the maximum of
 // sum_c f_c^2 lies at x* = S^2 sum_c J_c (s_out - s_in) / sum_c J_c^2.
-double ShadingShift(const Gradients& g, const Eigen::Vector2d& edge,
-                    const Eigen::Vector2d& dir, double total_sigma, double step,
-                    double max_shift) {
+std::optional<double> ShadingShift(const Gradients& g,
+                                   const Eigen::Vector2d& edge,
+                                   const Eigen::Vector2d& dir,
+                                   double total_sigma, double step,
+                                   double max_shift, double min_strength) {
   const double a = 3.0 * total_sigma;
   std::vector<double> fm, fp, f;
   if (!DirectionalDerivatives(g, edge - a * dir, dir, &fm) ||
@@ -1084,12 +1086,29 @@ double ShadingShift(const Gradients& g, const Eigen::Vector2d& edge,
   const int n = std::max(2, static_cast<int>(std::ceil(2.0 * a / step)));
   const double h = 2.0 * a / n;
   std::vector<double> integral(fm.size(), 0.0);
+  std::vector<double> strength(n + 1, 0.0);
   for (int i = 0; i <= n; ++i) {
     if (!DirectionalDerivatives(g, edge + (-a + i * h) * dir, dir, &f)) {
       return 0.0;
     }
     const double wgt = (i == 0 || i == n) ? 0.5 * h : h;
-    for (size_t c = 0; c < f.size(); ++c) integral[c] += wgt * f[c];
+    for (size_t c = 0; c < f.size(); ++c) {
+      integral[c] += wgt * f[c];
+      strength[i] += f[c] * f[c];
+    }
+    strength[i] = std::sqrt(strength[i]);
+  }
+  // Another edge within the window (a local maximum of the strength of at
+  // least min_strength more than a blur sigma from this one): the model of
+  // one jump between two ramps does not hold, and its shift would follow
+  // the other edge (a ball's limb 3 px from its shadow's edge); the point
+  // is dropped.
+  for (int i = 1; i < n; ++i) {
+    const double from_edge = std::abs(-a + i * h);
+    if (from_edge > total_sigma && strength[i] >= min_strength &&
+        strength[i] >= strength[i - 1] && strength[i] > strength[i + 1]) {
+      return std::nullopt;
+    }
   }
   const double big = StandardNormalCdf(3.0), small = 1.0 - big;
   const double tail = std::exp(-4.5) / std::sqrt(2.0 * kPi) / total_sigma;
@@ -1110,14 +1129,97 @@ double ShadingShift(const Gradients& g, const Eigen::Vector2d& edge,
                     max_shift);
 }
 
+// Whether a hue (degrees) lies in the cue's hue box (which wraps through 0
+// when hue_min_deg > hue_max_deg).
+bool HueInCue(const SphereCue& cue, double deg) {
+  return cue.hue_min_deg <= cue.hue_max_deg
+             ? deg >= cue.hue_min_deg && deg <= cue.hue_max_deg
+             : deg >= cue.hue_min_deg || deg <= cue.hue_max_deg;
+}
+
+// Whether a colour (B, G, R, any scale) has the cue's chromaticity: its hue
+// and saturation inside the cue's boxes (OpenCV's HSV: S = (V - min) / V),
+// whatever its value, so that a shaded part of the ball still counts.
+bool ChromaInCue(const SphereCue& cue, const Eigen::Vector3d& bgr) {
+  const double v = bgr.maxCoeff(), lo = bgr.minCoeff();
+  if (!(v > 0.0)) return false;
+  const double sat = (v - lo) / v;
+  if (sat < cue.saturation_min || sat > cue.saturation_max) return false;
+  if (cue.hue_min_deg <= 0.0 && cue.hue_max_deg >= 360.0) return true;
+  if (!(v > lo)) return false;  // grey: no hue
+  const double b = bgr[0], g = bgr[1], r = bgr[2];
+  double hue;
+  if (v == r) {
+    hue = 60.0 * (g - b) / (v - lo);
+  } else if (v == g) {
+    hue = 120.0 + 60.0 * (b - r) / (v - lo);
+  } else {
+    hue = 240.0 + 60.0 * (r - g) / (v - lo);
+  }
+  if (hue < 0.0) hue += 360.0;
+  return HueInCue(cue, hue);
+}
+
+// Whether a cue can tell the ball from its surroundings by colour alone.
+bool CueHasChroma(const SphereCue& cue) {
+  return cue.saturation_min > 0.0 || cue.saturation_max < 1.0 ||
+         cue.hue_min_deg > 0.0 || cue.hue_max_deg < 360.0;
+}
+
+// The colour test of an edge point (SphereImageOptions::edge_colour_check):
+// the image's mean colour over [gap, gap + span] px inside the point along
+// the ray has the cue's chromaticity and the mean over the same span
+// outside has not. Off (Accepts() always true) without a cue.
+struct EdgeColourTest {
+  const cv::Mat* bgr = nullptr;  // the whole image, CV_8UC3
+  const SphereCue* cue = nullptr;
+  double gap_px = 1.0, span_px = 2.0, step_px = 0.5;
+
+  bool On() const { return bgr != nullptr && cue != nullptr; }
+  // The mean colour over origin + s dir, s in [s0, s1]; false off the image.
+  bool MeanColour(const Eigen::Vector2d& origin, const Eigen::Vector2d& dir,
+                  double s0, double s1, Eigen::Vector3d* mean) const {
+    const int n = std::max(2, static_cast<int>(std::ceil((s1 - s0) / step_px)));
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int i = 0; i <= n; ++i) {
+      const Eigen::Vector2d p = origin + (s0 + (s1 - s0) * i / n) * dir;
+      const int x = static_cast<int>(std::floor(p.x()));
+      const int y = static_cast<int>(std::floor(p.y()));
+      if (x < 0 || y < 0 || x + 1 >= bgr->cols || y + 1 >= bgr->rows)
+        return false;
+      const double a = p.x() - x, b = p.y() - y;
+      const cv::Vec3b* r0 = bgr->ptr<cv::Vec3b>(y);
+      const cv::Vec3b* r1 = bgr->ptr<cv::Vec3b>(y + 1);
+      for (int c = 0; c < 3; ++c) {
+        sum[c] += (1 - b) * ((1 - a) * r0[x][c] + a * r0[x + 1][c]) +
+                  b * ((1 - a) * r1[x][c] + a * r1[x + 1][c]);
+      }
+    }
+    *mean = sum / (n + 1);
+    return true;
+  }
+  bool Accepts(const Eigen::Vector2d& edge, const Eigen::Vector2d& dir) const {
+    if (!On()) return true;
+    Eigen::Vector3d inside, outside;
+    if (!MeanColour(edge, dir, -gap_px - span_px, -gap_px, &inside) ||
+        !MeanColour(edge, dir, gap_px, gap_px + span_px, &outside)) {
+      return false;
+    }
+    return ChromaInCue(*cue, inside) && !ChromaInCue(*cue, outside);
+  }
+};
+
 // The edge along origin + s dir, s in [s0, s1]: the sub-sample maximum of
 // the directional gradient strength; nullopt when the peak is at an end of
-// the band, weaker than min_strength, or the band leaves the image.
+// the band, weaker than min_strength, or the band leaves the image. With
+// the colour test on, the strongest local maximum of at least min_strength
+// that passes it (a shading edge inside the ball, or a shadow's edge
+// beside it, does not), nullopt when none does.
 std::optional<double> EdgeAlongLine(const Gradients& g,
                                     const Eigen::Vector2d& origin,
                                     const Eigen::Vector2d& dir, double s0,
-                                    double s1, double step,
-                                    double min_strength) {
+                                    double s1, double step, double min_strength,
+                                    const EdgeColourTest& colour) {
   const int total = static_cast<int>(std::floor((s1 - s0) / step)) + 1;
   // The band is cut where it leaves the gradient region (the image): the
   // samples up to there are searched, a peak at the cut is refused below.
@@ -1131,14 +1233,32 @@ std::optional<double> EdgeAlongLine(const Gradients& g,
   }
   const int n = static_cast<int>(e.size());
   if (n < 3) return std::nullopt;
-  const int k =
-      static_cast<int>(std::max_element(e.begin(), e.end()) - e.begin());
-  if (k == 0 || k == n - 1 || e[k] < min_strength) return std::nullopt;
-  const double denom = e[k - 1] - 2.0 * e[k] + e[k + 1];
-  const double delta =
-      denom < 0.0 ? std::clamp(0.5 * (e[k - 1] - e[k + 1]) / denom, -0.5, 0.5)
-                  : 0.0;
-  return s0 + (k + delta) * step;
+  auto refined = [&](int k) {
+    const double denom = e[k - 1] - 2.0 * e[k] + e[k + 1];
+    const double delta =
+        denom < 0.0 ? std::clamp(0.5 * (e[k - 1] - e[k + 1]) / denom, -0.5, 0.5)
+                    : 0.0;
+    return s0 + (k + delta) * step;
+  };
+  if (!colour.On()) {
+    const int k =
+        static_cast<int>(std::max_element(e.begin(), e.end()) - e.begin());
+    if (k == 0 || k == n - 1 || e[k] < min_strength) return std::nullopt;
+    return refined(k);
+  }
+  std::vector<int> peaks;
+  for (int k = 1; k + 1 < n; ++k) {
+    if (e[k] >= min_strength && e[k] >= e[k - 1] && e[k] > e[k + 1]) {
+      peaks.push_back(k);
+    }
+  }
+  std::sort(peaks.begin(), peaks.end(),
+            [&](int a, int b) { return e[a] > e[b]; });
+  for (int k : peaks) {
+    const double s = refined(k);
+    if (colour.Accepts(origin + s * dir, dir)) return s;
+  }
+  return std::nullopt;
 }
 
 int RayCount(double radius_px, const SphereImageOptions& o) {
@@ -1157,24 +1277,30 @@ double CurvatureShift(double radius_px, const SphereImageOptions& o) {
   return TotalBlurSq(o) / (2.0 * radius_px);
 }
 
-// The edge point at `along` on origin + s dir with both corrections.
-Eigen::Vector2d CorrectedEdge(const Gradients& g, const Eigen::Vector2d& origin,
-                              const Eigen::Vector2d& dir, double along,
-                              double curvature_shift,
-                              const SphereImageOptions& o) {
+// The edge point at `along` on origin + s dir with both corrections;
+// nullopt when the shading correction finds another edge in its window.
+std::optional<Eigen::Vector2d> CorrectedEdge(const Gradients& g,
+                                             const Eigen::Vector2d& origin,
+                                             const Eigen::Vector2d& dir,
+                                             double along,
+                                             double curvature_shift,
+                                             const SphereImageOptions& o) {
   Eigen::Vector2d p = origin + along * dir;
   if (o.shading_correction) {
-    p -= ShadingShift(g, p, dir, std::sqrt(TotalBlurSq(o)),
-                      o.edge_sample_step_px, o.max_shading_shift_px) *
-         dir;
+    const std::optional<double> shift = ShadingShift(
+        g, p, dir, std::sqrt(TotalBlurSq(o)), o.edge_sample_step_px,
+        o.max_shading_shift_px, o.min_edge_strength);
+    if (!shift) return std::nullopt;
+    p -= *shift * dir;
   }
-  return p + curvature_shift * dir;
+  return Eigen::Vector2d(p + curvature_shift * dir);
 }
 
 std::vector<Eigen::Vector2d> EdgesFromCentre(const Gradients& g,
                                              const Eigen::Vector2d& centre,
                                              double radius,
-                                             const SphereImageOptions& o) {
+                                             const SphereImageOptions& o,
+                                             const EdgeColourTest& colour) {
   const int n = RayCount(radius, o);
   const double band =
       std::max(o.edge_search_fraction * radius, o.edge_refine_band_px);
@@ -1185,8 +1311,10 @@ std::vector<Eigen::Vector2d> EdgesFromCentre(const Gradients& g,
     const Eigen::Vector2d dir(std::cos(a), std::sin(a));
     const auto s = EdgeAlongLine(g, centre, dir, std::max(0.5, radius - band),
                                  radius + band, o.edge_sample_step_px,
-                                 o.min_edge_strength);
-    if (s) out.push_back(CorrectedEdge(g, centre, dir, *s, shift, o));
+                                 o.min_edge_strength, colour);
+    if (!s) continue;
+    const auto p = CorrectedEdge(g, centre, dir, *s, shift, o);
+    if (p) out.push_back(*p);
   }
   return out;
 }
@@ -1194,7 +1322,8 @@ std::vector<Eigen::Vector2d> EdgesFromCentre(const Gradients& g,
 std::vector<Eigen::Vector2d> EdgesAlongOutline(const Gradients& g,
                                                const CameraIntrinsics& camera,
                                                const SphereImageFit& fit,
-                                               const SphereImageOptions& o) {
+                                               const SphereImageOptions& o,
+                                               const EdgeColourTest& colour) {
   const double radius_px =
       std::tan(fit.half_angle_rad) * std::sqrt(camera.fx() * camera.fy());
   const int n = RayCount(radius_px, o);
@@ -1212,8 +1341,10 @@ std::vector<Eigen::Vector2d> EdgesAlongOutline(const Gradients& g,
     if ((outline[k] - fit.centre_px).dot(nrm) < 0.0) nrm = -nrm;
     const auto s = EdgeAlongLine(g, outline[k], nrm, -o.edge_refine_band_px,
                                  o.edge_refine_band_px, o.edge_sample_step_px,
-                                 o.min_edge_strength);
-    if (s) out.push_back(CorrectedEdge(g, outline[k], nrm, *s, shift, o));
+                                 o.min_edge_strength, colour);
+    if (!s) continue;
+    const auto p = CorrectedEdge(g, outline[k], nrm, *s, shift, o);
+    if (p) out.push_back(*p);
   }
   return out;
 }
@@ -1329,6 +1460,10 @@ bool SphereImageOptions::Check(std::string* why) const {
     return Fail(why, "min_edge_strength must be >= 0");
   if (!(optics_blur_sigma_px >= 0.0))
     return Fail(why, "optics_blur_sigma_px must be >= 0");
+  if (!(edge_colour_gap_px >= 0.0 && edge_colour_span_px > 0.0 &&
+        std::isfinite(edge_colour_gap_px + edge_colour_span_px)))
+    return Fail(why,
+                "edge_colour_gap_px must be >= 0 and edge_colour_span_px > 0");
   if (!(max_shading_shift_px >= 0.0))
     return Fail(why, "max_shading_shift_px must be >= 0");
   if (!(std::isfinite(centre_floor_sigma_px) && centre_floor_sigma_px >= 0.0))
@@ -1397,11 +1532,7 @@ cv::Mat SphereCueMask(const cv::Mat& image, const SphereCue& cue,
   cv::split(hsv, ch);
   cv::Mat lut(1, 256, CV_8U);
   for (int h = 0; h < 256; ++h) {
-    const double deg = h * 360.0 / 256.0;
-    const bool in = cue.hue_min_deg <= cue.hue_max_deg
-                        ? deg >= cue.hue_min_deg && deg <= cue.hue_max_deg
-                        : deg >= cue.hue_min_deg || deg <= cue.hue_max_deg;
-    lut.at<uint8_t>(h) = in ? 255 : 0;
+    lut.at<uint8_t>(h) = HueInCue(cue, h * 360.0 / 256.0) ? 255 : 0;
   }
   cv::Mat mask, h_ok, s_ok, v_ok;
   cv::LUT(ch[0], lut, h_ok);
@@ -1457,6 +1588,33 @@ SphereImageFit RefineSphereImage(const std::vector<Eigen::Vector2d>& points_px,
   return FitFromStart(points_px, pts, camera, w_start, std::nullopt, options);
 }
 
+namespace {
+
+// One candidate's fit: pass 1's edges on rays from its centre, then
+// refine_passes passes along the fitted outline's normals; the fit of
+// pass 1 when it has too few inliers to refine. fit.edge_colour_checked
+// says whether `colour` was on.
+SphereImageFit FitFromEdges(const Gradients& g, const CameraIntrinsics& camera,
+                            const Candidate& c,
+                            const SphereImageOptions& options,
+                            const EdgeColourTest& colour) {
+  std::vector<Eigen::Vector2d> edges =
+      EdgesFromCentre(g, c.centre, c.radius, options, colour);
+  SphereImageFit fit = FitSphereImage(edges, camera, options);
+  if (fit.usable || fit.num_inliers >= options.min_inliers) {
+    for (int pass = 0; pass < options.refine_passes; ++pass) {
+      edges = EdgesAlongOutline(g, camera, fit, options, colour);
+      SphereImageFit next = RefineSphereImage(edges, camera, fit.w, options);
+      if (next.num_inliers == 0) break;
+      fit = std::move(next);
+    }
+  }
+  fit.edge_colour_checked = colour.On();
+  return fit;
+}
+
+}  // namespace
+
 SphereDetectionResult DetectSpheres(const cv::Mat& image,
                                     const CameraIntrinsics& camera,
                                     const SphereImageOptions& options) {
@@ -1489,18 +1647,24 @@ SphereDetectionResult DetectSpheres(const cv::Mat& image,
     const std::string label =
         Str("candidate (", c.centre.x(), ", ", c.centre.y(), ") r ", c.radius,
             " px, cue '", options.cues[c.cue].name, "': ");
-    std::vector<Eigen::Vector2d> edges =
-        EdgesFromCentre(g, c.centre, c.radius, options);
-    SphereImageFit fit = FitSphereImage(edges, camera, options);
-    if (!fit.usable && fit.num_inliers < options.min_inliers) {
-      result.rejected.push_back(label + fit.message);
-      continue;
+    // The colour test where the image and the cue have colour; a fit that
+    // fails with it (a ball whose surroundings share its colour) is tried
+    // again on the intensity edges alone.
+    EdgeColourTest colour;
+    if (options.edge_colour_check && image.channels() == 3 &&
+        CueHasChroma(options.cues[c.cue])) {
+      colour.bgr = &bgr;
+      colour.cue = &options.cues[c.cue];
+      colour.gap_px = std::max(options.edge_colour_gap_px,
+                               2.0 * options.optics_blur_sigma_px);
+      colour.span_px = options.edge_colour_span_px;
     }
-    for (int pass = 0; pass < options.refine_passes; ++pass) {
-      edges = EdgesAlongOutline(g, camera, fit, options);
-      SphereImageFit next = RefineSphereImage(edges, camera, fit.w, options);
-      if (next.num_inliers == 0) break;
-      fit = std::move(next);
+    SphereImageFit fit = FitFromEdges(g, camera, c, options, colour);
+    if (!fit.usable && colour.On()) {
+      SphereImageFit plain = FitFromEdges(g, camera, c, options, {});
+      if (plain.usable || plain.num_inliers > fit.num_inliers) {
+        fit = std::move(plain);
+      }
     }
     if (!fit.usable) {
       result.rejected.push_back(label + fit.message);

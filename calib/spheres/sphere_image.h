@@ -131,6 +131,25 @@ struct SphereImageOptions {
   int max_rays = 2048;             // ... and at most
   double min_edge_strength = 4.0;  // grey levels / px; weaker peaks dropped
   bool colour_edges = true;        // false: the gradient of the grey image only
+  // Colour test of each edge point: the mean colour over
+  // [gap, gap + span] px inside the point along the ray must have the
+  // cue's chromaticity (its hue and saturation boxes, any value) and the
+  // mean over the same span outside must not; on a ray whose strongest peak
+  // fails, the next strongest of at least min_edge_strength is tried. A
+  // shaded limb against a shadow has little intensity contrast, and there
+  // the strongest gradient is the shading's edge inside the ball or the
+  // shadow's edge beside it, both one-sided: on the 40 mm balls of
+  // configs/scenes/lab_wide.yaml, 1.0-1.6 px centre errors without the test
+  // (docs/sphere-detection-image.md). The gap clears the edge's blur (the
+  // lens's and the pixel's, ~0.3 px on the lab, up to ~1 px on a real
+  // camera: optics_blur_sigma_px, if larger, is used instead, doubled);
+  // the span averages the sensor noise. Used only on a colour image with a
+  // cue that constrains hue or saturation; a candidate whose fit fails with
+  // the test (a ball against surroundings of its own colour) is fitted
+  // again without it (SphereImageFit::edge_colour_checked).
+  bool edge_colour_check = true;
+  double edge_colour_gap_px = 1.0;
+  double edge_colour_span_px = 2.0;
   // Move each edge point outward by sigma^2 / (2 R), the inward shift of the
   // gradient maximum of a blurred disc of radius R (sigma^2 =
   // edge_smoothing_sigma_px^2 + optics_blur_sigma_px^2 + 1/12 for the pixel
@@ -230,6 +249,10 @@ struct SphereImageFit {
   std::vector<double> residual_px;
   int num_inliers = 0;
   double arc_coverage = 0.0;  // share of 36 sectors around the centre
+  // Whether the edge points passed the colour test
+  // (SphereImageOptions::edge_colour_check); false when it was off or the
+  // fit fell back to intensity edges alone.
+  bool edge_colour_checked = false;
 
   Eigen::Vector2d CentreSigmaPx() const;  // sqrt of the diagonal
   Eigen::Vector3d CentreSigmaM() const;   // sqrt of the diagonal

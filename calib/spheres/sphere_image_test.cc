@@ -574,6 +574,84 @@ TEST(DetectSpheres, ShadingCorrectionRemovesTheLitLimbBias) {
   EXPECT_GT(uncorrected.norm(), kUncorrectedBiasAtLeastPx);
 }
 
+// A white ball in front of a beige wall, lit from above and behind the
+// camera, casting its shadow on the wall below it (as the 40 mm balls of
+// configs/scenes/lab_wide.yaml): its lower limb, in its own shade, meets the
+// shadow with almost no intensity step, and the strongest gradient on those
+// rays is the shading's edge inside the ball or the shadow's edge beside it.
+// The colour test (SphereImageOptions::edge_colour_check) keeps only peaks
+// with the cue's chromaticity inside and another outside. Measured (seed
+// 17): 2.49 px with the test off, 0.39 px with it on; what is left is the
+// shaded limb's own edge against the shadow, which no peak of the gradient
+// locates well (docs/sphere-detection-image.md, "Shadows").
+TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
+  CameraIntrinsics cam = Pinhole();
+  cam.width = 240;
+  cam.height = 200;
+  cam.params[2] = 119.5;
+  cam.params[3] = 99.5;
+  // The mean of lab_wide's plaster (rgb 0.88 0.85 0.78 and 0.50 0.46 0.40).
+  const cv::Vec3d wall_bgr(0.59 * 255, 0.655 * 255, 0.69 * 255);
+  const double ambient = 0.3;
+  cv::Mat image(cam.height, cam.width, CV_8UC3,
+                cv::Scalar(wall_bgr * (ambient + 0.6)));
+  const double r = 0.04;
+  const Eigen::Vector3d c(0.012, -0.004, 2.5);  // ~12 px
+  // The shadow: the ball's disc moved down and right by 0.6 radius on the
+  // wall, lit by the ambient share only.
+  const Eigen::Vector3d shadow_centre =
+      c + Eigen::Vector3d(0.6 * r, 0.6 * r, 0.05);
+  DrawSphere(&image, cam, shadow_centre, r, wall_bgr * ambient, 8);
+  // Towards the light: up (-y) and towards the camera (-z).
+  DrawShadedSphere(&image, cam, c, r, {0.94 * 255, 0.96 * 255, 0.96 * 255},
+                   {-0.4, -0.6, -0.7}, ambient, 8);
+  AddNoise(&image, 1.5, 17);
+  SphereImageOptions o = PingPongBallOptions(r);
+  const Eigen::Vector2d truth = *cam.Project(c);
+  auto centre_error = [&](bool colour_check) {
+    o.edge_colour_check = colour_check;
+    const SphereDetectionResult res = DetectSpheres(image, cam, o);
+    EXPECT_EQ(res.detections.size(), 1u);
+    if (res.detections.empty()) return Eigen::Vector2d(1e9, 1e9);
+    EXPECT_EQ(res.detections[0].fit.edge_colour_checked, colour_check);
+    return Eigen::Vector2d(res.detections[0].fit.centre_px - truth);
+  };
+  const Eigen::Vector2d checked = centre_error(true);
+  const Eigen::Vector2d unchecked = centre_error(false);
+  std::printf(
+      "shadowed ball: centre error with the colour test (%.3f, %.3f) px, "
+      "without (%.3f, %.3f) px\n",
+      checked.x(), checked.y(), unchecked.x(), unchecked.y());
+  constexpr double kCheckedTolerancePx = 0.5;
+  constexpr double kUncheckedBiasAtLeastPx = 1.0;
+  EXPECT_LT(checked.norm(), kCheckedTolerancePx);
+  EXPECT_GT(unchecked.norm(), kUncheckedBiasAtLeastPx);
+}
+
+// The colour test needs a colour that tells the ball from its
+// surroundings: a white ball on a white wall fails it on every ray, and the
+// fit falls back to the intensity edges (edge_colour_checked false).
+TEST(DetectSpheres, ColourTestFallsBackOnSurroundingsOfTheBallsColour) {
+  CameraIntrinsics cam = Pinhole();
+  cam.width = 240;
+  cam.height = 200;
+  cam.params[2] = 119.5;
+  cam.params[3] = 99.5;
+  cv::Mat image(cam.height, cam.width, CV_8UC3, cv::Scalar(120, 120, 120));
+  const double r = 0.02;
+  const Eigen::Vector3d c(0.0, 0.0, 1.5);
+  DrawSphere(&image, cam, c, r, {235, 235, 235}, 8);
+  AddNoise(&image, 1.5, 19);
+  SphereImageOptions o = PingPongBallOptions(r);
+  o.cues[1].value_min = 0.7;  // the white cue by brightness: the wall is grey
+  const SphereDetectionResult res = DetectSpheres(image, cam, o);
+  ASSERT_EQ(res.detections.size(), 1u);
+  EXPECT_FALSE(res.detections[0].fit.edge_colour_checked);
+  constexpr double kTolerancePx = 0.05;  // a uniform disc: no shading bias
+  EXPECT_LT((res.detections[0].fit.centre_px - *cam.Project(c)).norm(),
+            kTolerancePx);
+}
+
 TEST(DetectSpheres, EmptyImageGivesNoDetection) {
   const CameraIntrinsics cam = Distorted();
   cv::Mat image(cam.height, cam.width, CV_8UC3, cv::Scalar(100, 100, 100));
