@@ -639,6 +639,15 @@ void PrintWallErrors(const Lab& lab, const ExtrinsicPipelineResult& r) {
           1e3 * (n_left.dot(stereo.centroid_in_left) + d_left) *
               (stereo.normal_in_left.dot(n_left) < 0 ? -1.0 : 1.0),
           stereo.angle_sigma_rad / kDeg, 1e3 * stereo.offset_sigma_m);
+      // The normal's error as a rotation, its component about the left
+      // camera's optical axis (z): what a wall contributes to the roll.
+      const Eigen::Vector3d stereo_n = stereo.normal_in_left.dot(n_left) < 0
+                                           ? -stereo.normal_in_left
+                                           : stereo.normal_in_left;
+      const Eigen::Vector3d lidar_n_left = truth.rotation * n;
+      std::printf("; about the optical axis lidar %+.4f, stereo %+.4f deg",
+                  std::asin(n_left.cross(lidar_n_left).z()) / kDeg,
+                  std::asin(n_left.cross(stereo_n).z()) / kDeg);
     }
     std::printf("\n");
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <sstream>
@@ -959,7 +960,8 @@ std::vector<Candidate> FindCandidates(const cv::Mat& bgr,
 // Gaussian-derivative gradients of each channel (float) over a region of
 // the image; `origin` is the region's top-left pixel.
 struct Gradients {
-  std::vector<cv::Mat> gx, gy;  // CV_32F, one per channel
+  std::vector<cv::Mat> gx, gy;    // CV_32F, one per channel
+  std::vector<cv::Mat> smoothed;  // the channels blurred alike, CV_32F
   int cols = 0, rows = 0;
   Eigen::Vector2d origin = Eigen::Vector2d::Zero();
 };
@@ -1012,8 +1014,30 @@ Gradients ComputeGradients(const cv::Mat& image, const cv::Rect& region,
                     cv::BORDER_REPLICATE);
     out.gx.push_back(gx);
     out.gy.push_back(gy);
+    cv::Mat sm;
+    cv::sepFilter2D(c, sm, CV_32F, smooth, smooth.t(), cv::Point(-1, -1), 0,
+                    cv::BORDER_REPLICATE);
+    out.smoothed.push_back(sm);
   }
   return out;
+}
+
+// The smoothed channels at a sub-pixel point, bilinear; false outside the
+// gradient region.
+bool SmoothedColour(const Gradients& g, const Eigen::Vector2d& p,
+                    Eigen::Vector3d* out) {
+  if (g.smoothed.size() != 3) return false;
+  const double u = p.x() - g.origin.x(), v = p.y() - g.origin.y();
+  if (!(u >= 0.0 && v >= 0.0 && u < g.cols - 1 && v < g.rows - 1)) return false;
+  const int x = static_cast<int>(u), y = static_cast<int>(v);
+  const double a = u - x, b = v - y;
+  for (int c = 0; c < 3; ++c) {
+    const float* r0 = g.smoothed[c].ptr<float>(y);
+    const float* r1 = g.smoothed[c].ptr<float>(y + 1);
+    (*out)[c] = (1 - b) * ((1 - a) * r0[x] + a * r0[x + 1]) +
+                b * ((1 - a) * r1[x] + a * r1[x + 1]);
+  }
+  return true;
 }
 
 // Directional derivative magnitude over the channels at a sub-pixel point,
@@ -1166,6 +1190,71 @@ bool CueHasChroma(const SphereCue& cue) {
          cue.hue_min_deg > 0.0 || cue.hue_max_deg < 360.0;
 }
 
+// The outline along origin + s dir by unmixing (edge_unmixing): each
+// smoothed colour c(s) = alpha a + beta b, a the mean colour over
+// [-(gap + span), -gap] inside the peak at s = along, b over [gap, gap +
+// span] outside; beta is then the blurred share of the background,
+// whatever the ball's shading (which scales a), and the outline is where
+// beta crosses half its value just outside. nullopt when a and b are too
+// close in chromaticity to unmix (the sine of their angle below min_sin),
+// a has not the cue's chromaticity or b has (the colour test), or there is
+// no crossing near the peak.
+std::optional<double> UnmixedEdgeAlongLine(const Gradients& g,
+                                           const Eigen::Vector2d& origin,
+                                           const Eigen::Vector2d& dir,
+                                           double along, double sigma,
+                                           double min_sin,
+                                           const SphereCue& cue) {
+  const double gap = 2.0 * sigma + 0.5, span = 2.0, step = 0.25;
+  auto mean = [&](double s0, double s1, Eigen::Vector3d* m) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero(), c;
+    int n = 0;
+    for (double s = s0; s <= s1 + 1e-9; s += step, ++n) {
+      if (!SmoothedColour(g, origin + (along + s) * dir, &c)) return false;
+      sum += c;
+    }
+    *m = sum / n;
+    return true;
+  };
+  Eigen::Vector3d a, b;
+  if (!mean(-gap - span, -gap, &a) || !mean(gap, gap + span, &b) ||
+      !ChromaInCue(cue, a) || ChromaInCue(cue, b)) {
+    return std::nullopt;
+  }
+  const double sin_ab = a.normalized().cross(b.normalized()).norm();
+  if (!(sin_ab >= min_sin)) return std::nullopt;
+  Eigen::Matrix<double, 3, 2> m;
+  m << a, b;
+  const Eigen::Matrix2d normal = m.transpose() * m;
+  const Eigen::Matrix2d normal_inv = normal.inverse();
+  auto beta = [&](double s, double* out) {
+    Eigen::Vector3d c;
+    if (!SmoothedColour(g, origin + (along + s) * dir, &c)) return false;
+    *out = (normal_inv * (m.transpose() * c))(1);
+    return true;
+  };
+  double near_out;
+  if (!beta(gap, &near_out)) return std::nullopt;
+  if (!(near_out > 0.5)) return std::nullopt;
+  const double half = 0.5 * near_out;
+  // The crossing nearest the peak, searched outward and inward.
+  double best = std::numeric_limits<double>::infinity();
+  double prev_s = -gap, prev;
+  if (!beta(prev_s, &prev)) return std::nullopt;
+  for (double s = -gap + step; s <= gap + 1e-9; s += step) {
+    double cur;
+    if (!beta(s, &cur)) return std::nullopt;
+    if (prev < half && cur >= half) {
+      const double x = prev_s + step * (half - prev) / (cur - prev);
+      if (std::abs(x) < std::abs(best)) best = x;
+    }
+    prev = cur;
+    prev_s = s;
+  }
+  if (!std::isfinite(best)) return std::nullopt;
+  return along + best;
+}
+
 // The colour test of an edge point (SphereImageOptions::edge_colour_check):
 // the image's mean colour over [gap, gap + span] px inside the point along
 // the ray has the cue's chromaticity and the mean over the same span
@@ -1174,6 +1263,12 @@ struct EdgeColourTest {
   const cv::Mat* bgr = nullptr;  // the whole image, CV_8UC3
   const SphereCue* cue = nullptr;
   double gap_px = 1.0, span_px = 2.0, step_px = 0.5;
+  // Whether the point is then placed by unmixing (UnmixedEdgeAlongLine)
+  // instead of the gradient's peak and the shading correction, and the
+  // least sine of the angle between the two colours it unmixes.
+  bool unmix = false;
+  double unmix_min_sin = 0.05;
+  double blur_sigma_px = 1.0;  // the total blur (TotalBlurSq)
 
   bool On() const { return bgr != nullptr && cue != nullptr; }
   // The mean colour over origin + s dir, s in [s0, s1]; false off the image.
@@ -1207,6 +1302,16 @@ struct EdgeColourTest {
     }
     return ChromaInCue(*cue, inside) && !ChromaInCue(*cue, outside);
   }
+  // Where the edge at the peak `along` lies when it passes the colour
+  // test: the peak, or unmixed about it (unmix); nullopt when the test or
+  // the unmixing fails.
+  std::optional<double> Place(const Gradients& g, const Eigen::Vector2d& origin,
+                              const Eigen::Vector2d& dir, double along) const {
+    if (!Accepts(origin + along * dir, dir)) return std::nullopt;
+    if (!unmix) return along;
+    return UnmixedEdgeAlongLine(g, origin, dir, along, blur_sigma_px,
+                                unmix_min_sin, *cue);
+  }
 };
 
 // The edge along origin + s dir, s in [s0, s1]: the sub-sample maximum of
@@ -1214,7 +1319,8 @@ struct EdgeColourTest {
 // the band, weaker than min_strength, or the band leaves the image. With
 // the colour test on, the strongest local maximum of at least min_strength
 // that passes it (a shading edge inside the ball, or a shadow's edge
-// beside it, does not), nullopt when none does.
+// beside it, does not), placed by unmixing when that is on
+// (EdgeColourTest::Place); nullopt when none does.
 std::optional<double> EdgeAlongLine(const Gradients& g,
                                     const Eigen::Vector2d& origin,
                                     const Eigen::Vector2d& dir, double s0,
@@ -1255,8 +1361,9 @@ std::optional<double> EdgeAlongLine(const Gradients& g,
   std::sort(peaks.begin(), peaks.end(),
             [&](int a, int b) { return e[a] > e[b]; });
   for (int k : peaks) {
-    const double s = refined(k);
-    if (colour.Accepts(origin + s * dir, dir)) return s;
+    const std::optional<double> placed =
+        colour.Place(g, origin, dir, refined(k));
+    if (placed) return placed;
   }
   return std::nullopt;
 }
@@ -1277,14 +1384,17 @@ double CurvatureShift(double radius_px, const SphereImageOptions& o) {
   return TotalBlurSq(o) / (2.0 * radius_px);
 }
 
-// The edge point at `along` on origin + s dir with both corrections;
-// nullopt when the shading correction finds another edge in its window.
-std::optional<Eigen::Vector2d> CorrectedEdge(const Gradients& g,
-                                             const Eigen::Vector2d& origin,
-                                             const Eigen::Vector2d& dir,
-                                             double along,
-                                             double curvature_shift,
-                                             const SphereImageOptions& o) {
+// The edge point at `along` on origin + s dir: as placed by unmixing
+// (colour.unmix), else the peak with the shading correction; then the
+// curvature correction. nullopt when the shading correction finds another
+// edge in its window.
+std::optional<Eigen::Vector2d> CorrectedEdge(
+    const Gradients& g, const Eigen::Vector2d& origin,
+    const Eigen::Vector2d& dir, double along, double curvature_shift,
+    const SphereImageOptions& o, const EdgeColourTest& colour) {
+  if (colour.unmix) {  // placed by EdgeAlongLine already
+    return Eigen::Vector2d(origin + (along + curvature_shift) * dir);
+  }
   Eigen::Vector2d p = origin + along * dir;
   if (o.shading_correction) {
     const std::optional<double> shift = ShadingShift(
@@ -1313,7 +1423,7 @@ std::vector<Eigen::Vector2d> EdgesFromCentre(const Gradients& g,
                                  radius + band, o.edge_sample_step_px,
                                  o.min_edge_strength, colour);
     if (!s) continue;
-    const auto p = CorrectedEdge(g, centre, dir, *s, shift, o);
+    const auto p = CorrectedEdge(g, centre, dir, *s, shift, o, colour);
     if (p) out.push_back(*p);
   }
   return out;
@@ -1343,7 +1453,7 @@ std::vector<Eigen::Vector2d> EdgesAlongOutline(const Gradients& g,
                                  o.edge_refine_band_px, o.edge_sample_step_px,
                                  o.min_edge_strength, colour);
     if (!s) continue;
-    const auto p = CorrectedEdge(g, outline[k], nrm, *s, shift, o);
+    const auto p = CorrectedEdge(g, outline[k], nrm, *s, shift, o, colour);
     if (p) out.push_back(*p);
   }
   return out;
@@ -1416,6 +1526,18 @@ std::vector<SphereCue> PingPongBallCues() {
   return {orange, white};
 }
 
+const char* SphereEdgeModelName(SphereEdgeModel model) {
+  switch (model) {
+    case SphereEdgeModel::kUnmixed:
+      return "unmixed";
+    case SphereEdgeModel::kColourChecked:
+      return "colour-checked";
+    case SphereEdgeModel::kIntensity:
+      break;
+  }
+  return "intensity";
+}
+
 SphereImageOptions PingPongBallOptions(double radius_m) {
   SphereImageOptions o;
   o.cues = PingPongBallCues();
@@ -1460,6 +1582,8 @@ bool SphereImageOptions::Check(std::string* why) const {
     return Fail(why, "min_edge_strength must be >= 0");
   if (!(optics_blur_sigma_px >= 0.0))
     return Fail(why, "optics_blur_sigma_px must be >= 0");
+  if (!(edge_unmixing_min_sin > 0.0 && edge_unmixing_min_sin < 1.0))
+    return Fail(why, "edge_unmixing_min_sin must lie in (0, 1)");
   if (!(edge_colour_gap_px >= 0.0 && edge_colour_span_px > 0.0 &&
         std::isfinite(edge_colour_gap_px + edge_colour_span_px)))
     return Fail(why,
@@ -1592,8 +1716,8 @@ namespace {
 
 // One candidate's fit: pass 1's edges on rays from its centre, then
 // refine_passes passes along the fitted outline's normals; the fit of
-// pass 1 when it has too few inliers to refine. fit.edge_colour_checked
-// says whether `colour` was on.
+// pass 1 when it has too few inliers to refine. fit.edge_model says which
+// edges `colour` made.
 SphereImageFit FitFromEdges(const Gradients& g, const CameraIntrinsics& camera,
                             const Candidate& c,
                             const SphereImageOptions& options,
@@ -1609,7 +1733,9 @@ SphereImageFit FitFromEdges(const Gradients& g, const CameraIntrinsics& camera,
       fit = std::move(next);
     }
   }
-  fit.edge_colour_checked = colour.On();
+  fit.edge_model = !colour.On()   ? SphereEdgeModel::kIntensity
+                   : colour.unmix ? SphereEdgeModel::kUnmixed
+                                  : SphereEdgeModel::kColourChecked;
   return fit;
 }
 
@@ -1647,24 +1773,33 @@ SphereDetectionResult DetectSpheres(const cv::Mat& image,
     const std::string label =
         Str("candidate (", c.centre.x(), ", ", c.centre.y(), ") r ", c.radius,
             " px, cue '", options.cues[c.cue].name, "': ");
-    // The colour test where the image and the cue have colour; a fit that
-    // fails with it (a ball whose surroundings share its colour) is tried
-    // again on the intensity edges alone.
+    // Where the image and the cue have colour: the unmixed edges, then (the
+    // fit unusable: the ball and its surroundings too alike in colour to
+    // unmix) the colour-checked peaks, then the intensity peaks alone.
     EdgeColourTest colour;
+    std::vector<EdgeColourTest> models;
     if (options.edge_colour_check && image.channels() == 3 &&
-        CueHasChroma(options.cues[c.cue])) {
+        options.colour_edges && CueHasChroma(options.cues[c.cue])) {
       colour.bgr = &bgr;
       colour.cue = &options.cues[c.cue];
       colour.gap_px = std::max(options.edge_colour_gap_px,
                                2.0 * options.optics_blur_sigma_px);
       colour.span_px = options.edge_colour_span_px;
-    }
-    SphereImageFit fit = FitFromEdges(g, camera, c, options, colour);
-    if (!fit.usable && colour.On()) {
-      SphereImageFit plain = FitFromEdges(g, camera, c, options, {});
-      if (plain.usable || plain.num_inliers > fit.num_inliers) {
-        fit = std::move(plain);
+      colour.unmix_min_sin = options.edge_unmixing_min_sin;
+      colour.blur_sigma_px = std::sqrt(TotalBlurSq(options));
+      if (options.edge_unmixing) {
+        models.push_back(colour);
+        models.back().unmix = true;
       }
+      models.push_back(colour);
+    }
+    models.push_back(EdgeColourTest{});
+    SphereImageFit fit;
+    for (const EdgeColourTest& model : models) {
+      SphereImageFit next = FitFromEdges(g, camera, c, options, model);
+      const bool better = next.usable || next.num_inliers > fit.num_inliers;
+      if (better) fit = std::move(next);
+      if (fit.usable) break;
     }
     if (!fit.usable) {
       result.rejected.push_back(label + fit.message);

@@ -146,10 +146,27 @@ struct SphereImageOptions {
   // the span averages the sensor noise. Used only on a colour image with a
   // cue that constrains hue or saturation; a candidate whose fit fails with
   // the test (a ball against surroundings of its own colour) is fitted
-  // again without it (SphereImageFit::edge_colour_checked).
+  // again without it (SphereImageFit::edge_model).
   bool edge_colour_check = true;
   double edge_colour_gap_px = 1.0;
   double edge_colour_span_px = 2.0;
+  // Unmixing (with the colour test on): each colour-checked point is then
+  // placed where the background's share of the smoothed colour crosses a
+  // half: c(s) = alpha a + beta b along the ray, a the mean colour over
+  // 2-4 px inside (beyond 2 blur sigmas + 0.5 px), b over as much outside,
+  // solved per sample by least squares; beta is the blurred indicator of
+  // the background whatever the ball's shading (shading only scales a).
+  // A Lambertian limb lit from the camera's side darkens as sqrt(2 d / R)
+  // over its last pixels and moves the gradient's peak inside by up to a
+  // pixel; on drawn balls lit from near the camera (DetectSpheres.
+  // UnmixingRemovesTheLimbDarkeningBias) centre errors of up to 0.87 px
+  // and depth errors of up to 0.75 m fall to 0.09 px and 0.05 m.
+  // A ray whose two colours are too alike (the sine of their angle in RGB
+  // below edge_unmixing_min_sin: the unmixing would amplify the noise
+  // 1 / sine times) gives no point; a ball whose unmixed fit is not usable
+  // (a white ball on a light wall) is fitted on the colour-checked peaks.
+  bool edge_unmixing = true;
+  double edge_unmixing_min_sin = 0.05;
   // Move each edge point outward by sigma^2 / (2 R), the inward shift of the
   // gradient maximum of a blurred disc of radius R (sigma^2 =
   // edge_smoothing_sigma_px^2 + optics_blur_sigma_px^2 + 1/12 for the pixel
@@ -210,6 +227,10 @@ struct Ellipse2d {
   Eigen::Matrix3d Conic() const;
 };
 
+// How a fit's edge points were placed (SphereImageFit::edge_model).
+enum class SphereEdgeModel { kIntensity, kColourChecked, kUnmixed };
+const char* SphereEdgeModelName(SphereEdgeModel model);
+
 // The fit of one sphere's outline (FitSphereImage).
 struct SphereImageFit {
   bool usable = false;
@@ -249,10 +270,10 @@ struct SphereImageFit {
   std::vector<double> residual_px;
   int num_inliers = 0;
   double arc_coverage = 0.0;  // share of 36 sectors around the centre
-  // Whether the edge points passed the colour test
-  // (SphereImageOptions::edge_colour_check); false when it was off or the
-  // fit fell back to intensity edges alone.
-  bool edge_colour_checked = false;
+  // Which edge points the fit used (SphereImageOptions::edge_unmixing,
+  // edge_colour_check): unmixed, colour-checked peaks, or intensity peaks
+  // alone (the colour test off, or the fit fell back to them).
+  SphereEdgeModel edge_model = SphereEdgeModel::kIntensity;
 
   Eigen::Vector2d CentreSigmaPx() const;  // sqrt of the diagonal
   Eigen::Vector3d CentreSigmaM() const;   // sqrt of the diagonal

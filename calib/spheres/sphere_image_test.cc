@@ -554,6 +554,7 @@ TEST(DetectSpheres, ShadingCorrectionRemovesTheLitLimbBias) {
   AddNoise(&image, 1.5, 13);
   SphereImageOptions o = DiscOptions(r);
   o.cues = PingPongBallCues();
+  o.edge_unmixing = false;  // unmixed points are not shading-corrected
   const Eigen::Vector2d truth = *cam.Project(c);
   auto centre_error = [&](bool correct) {
     o.shading_correction = correct;
@@ -580,10 +581,11 @@ TEST(DetectSpheres, ShadingCorrectionRemovesTheLitLimbBias) {
 // shadow with almost no intensity step, and the strongest gradient on those
 // rays is the shading's edge inside the ball or the shadow's edge beside it.
 // The colour test (SphereImageOptions::edge_colour_check) keeps only peaks
-// with the cue's chromaticity inside and another outside. Measured (seed
-// 17): 2.49 px with the test off, 0.39 px with it on; what is left is the
-// shaded limb's own edge against the shadow, which no peak of the gradient
-// locates well (docs/sphere-detection-image.md, "Shadows").
+// with the cue's chromaticity inside and another outside, and unmixing
+// places them (edge_unmixing). Measured (seed 17): 2.49 px with the test
+// off, 0.045 px with it on (0.39 px with the colour test and unmixing off:
+// the peaks of a shaded limb against its shadow are biased,
+// docs/sphere-detection-image.md, "Shadows").
 TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
   CameraIntrinsics cam = Pinhole();
   cam.width = 240;
@@ -613,7 +615,8 @@ TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
     const SphereDetectionResult res = DetectSpheres(image, cam, o);
     EXPECT_EQ(res.detections.size(), 1u);
     if (res.detections.empty()) return Eigen::Vector2d(1e9, 1e9);
-    EXPECT_EQ(res.detections[0].fit.edge_colour_checked, colour_check);
+    EXPECT_EQ(res.detections[0].fit.edge_model != SphereEdgeModel::kIntensity,
+              colour_check);
     return Eigen::Vector2d(res.detections[0].fit.centre_px - truth);
   };
   const Eigen::Vector2d checked = centre_error(true);
@@ -622,7 +625,7 @@ TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
       "shadowed ball: centre error with the colour test (%.3f, %.3f) px, "
       "without (%.3f, %.3f) px\n",
       checked.x(), checked.y(), unchecked.x(), unchecked.y());
-  constexpr double kCheckedTolerancePx = 0.5;
+  constexpr double kCheckedTolerancePx = 0.1;
   constexpr double kUncheckedBiasAtLeastPx = 1.0;
   EXPECT_LT(checked.norm(), kCheckedTolerancePx);
   EXPECT_GT(unchecked.norm(), kUncheckedBiasAtLeastPx);
@@ -630,7 +633,7 @@ TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
 
 // The colour test needs a colour that tells the ball from its
 // surroundings: a white ball on a white wall fails it on every ray, and the
-// fit falls back to the intensity edges (edge_colour_checked false).
+// fit falls back to the intensity edges (edge_model kIntensity).
 TEST(DetectSpheres, ColourTestFallsBackOnSurroundingsOfTheBallsColour) {
   CameraIntrinsics cam = Pinhole();
   cam.width = 240;
@@ -646,10 +649,92 @@ TEST(DetectSpheres, ColourTestFallsBackOnSurroundingsOfTheBallsColour) {
   o.cues[1].value_min = 0.7;  // the white cue by brightness: the wall is grey
   const SphereDetectionResult res = DetectSpheres(image, cam, o);
   ASSERT_EQ(res.detections.size(), 1u);
-  EXPECT_FALSE(res.detections[0].fit.edge_colour_checked);
+  EXPECT_EQ(res.detections[0].fit.edge_model, SphereEdgeModel::kIntensity);
   constexpr double kTolerancePx = 0.05;  // a uniform disc: no shading bias
   EXPECT_LT((res.detections[0].fit.centre_px - *cam.Project(c)).norm(),
             kTolerancePx);
+}
+
+// Lambertian balls lit from near the camera darken towards their limbs as
+// sqrt(2 d / R), which moves the gradient's peak inside the outline: balls
+// of 20 and 40 mm at 2.5 m (6 and 12 px), five light directions (from the
+// side to straight from the camera), a dark and a light grey background,
+// no shadow, noise 1.5 grey levels (seed 17). Orange balls are unmixed:
+// measured centre errors RMS 0.027 px, up to 0.10 px, depth RMS 17 mm,
+// against RMS 0.24 px, up to 0.87 px and 113 mm on the gradient's peaks.
+// White balls on grey are too close to it in colour to unmix (sine ~0.04)
+// and keep the peaks' bias (RMS 0.34 px, up to 0.70 px, depth RMS 205 mm):
+// the known limit, asserted as the fallback taken.
+TEST(DetectSpheres, UnmixingRemovesTheLimbDarkeningBias) {
+  CameraIntrinsics cam = Pinhole();
+  cam.width = 240;
+  cam.height = 200;
+  cam.params[2] = 119.5;
+  cam.params[3] = 99.5;
+  const Eigen::Vector3d c(0.012, -0.004, 2.5);
+  const std::vector<Eigen::Vector3d> lights = {{0.3, -0.95, -0.07},
+                                               {0, -0.6, -0.8},
+                                               {0.2, -0.3, -0.93},
+                                               {0, 0, -1},
+                                               {0, -0.9, 0.3}};
+  struct Errors {
+    double centre_rms = 0, centre_max = 0, depth_rms = 0;
+    SphereEdgeModel model = SphereEdgeModel::kIntensity;
+  };
+  auto errors = [&](const cv::Vec3d& albedo, bool unmix) {
+    Errors out;
+    double c2 = 0, d2 = 0;
+    int n = 0;
+    for (const double r : {0.04, 0.02}) {
+      for (const Eigen::Vector3d& l : lights) {
+        for (const int bg : {60, 140}) {
+          cv::Mat image(cam.height, cam.width, CV_8UC3,
+                        cv::Scalar(bg, bg * 1.05, bg * 1.1));
+          DrawShadedSphere(&image, cam, c, r, albedo, l, 0.3, 8);
+          AddNoise(&image, 1.5, 17);
+          SphereImageOptions o = PingPongBallOptions(r);
+          o.edge_unmixing = unmix;
+          const SphereDetectionResult res = DetectSpheres(image, cam, o);
+          EXPECT_EQ(res.detections.size(), 1u);
+          if (res.detections.empty()) continue;
+          const SphereImageFit& f = res.detections[0].fit;
+          const double e = (f.centre_px - *cam.Project(c)).norm();
+          c2 += e * e;
+          out.centre_max = std::max(out.centre_max, e);
+          if (f.centre_in_cam) {
+            const double d = f.centre_in_cam->norm() - c.norm();
+            d2 += d * d;
+          }
+          out.model = f.edge_model;
+          ++n;
+        }
+      }
+    }
+    out.centre_rms = std::sqrt(c2 / std::max(1, n));
+    out.depth_rms = std::sqrt(d2 / std::max(1, n));
+    return out;
+  };
+  const cv::Vec3d orange(0.05 * 255, 0.45 * 255, 255);
+  const cv::Vec3d white(0.94 * 255, 0.96 * 255, 0.96 * 255);
+  const Errors orange_on = errors(orange, true);
+  const Errors orange_off = errors(orange, false);
+  const Errors white_on = errors(white, true);
+  std::printf(
+      "limb darkening, orange: unmixed centre RMS %.3f px (max %.3f), depth "
+      "RMS %.1f mm; gradient peaks %.3f px (max %.3f), %.1f mm; white (%s): "
+      "%.3f px (max %.3f), %.1f mm\n",
+      orange_on.centre_rms, orange_on.centre_max, 1e3 * orange_on.depth_rms,
+      orange_off.centre_rms, orange_off.centre_max, 1e3 * orange_off.depth_rms,
+      SphereEdgeModelName(white_on.model), white_on.centre_rms,
+      white_on.centre_max, 1e3 * white_on.depth_rms);
+  constexpr double kUnmixedMaxCentrePx = 0.2;
+  constexpr double kUnmixedDepthRmsM = 0.05;
+  constexpr double kPeakBiasAtLeastPx = 0.5;
+  EXPECT_EQ(orange_on.model, SphereEdgeModel::kUnmixed);
+  EXPECT_LT(orange_on.centre_max, kUnmixedMaxCentrePx);
+  EXPECT_LT(orange_on.depth_rms, kUnmixedDepthRmsM);
+  EXPECT_GT(orange_off.centre_max, kPeakBiasAtLeastPx);
+  EXPECT_EQ(white_on.model, SphereEdgeModel::kColourChecked);
 }
 
 TEST(DetectSpheres, EmptyImageGivesNoDetection) {
