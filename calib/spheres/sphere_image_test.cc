@@ -44,6 +44,31 @@ CameraIntrinsics Distorted() {
   return c;
 }
 
+// Pinhole() on a 240 x 200 image (principal point at its centre): one
+// drawn ball's neighbourhood.
+CameraIntrinsics SmallPinhole() {
+  CameraIntrinsics cam = Pinhole();
+  cam.width = 240;
+  cam.height = 200;
+  cam.params[2] = 119.5;
+  cam.params[3] = 99.5;
+  return cam;
+}
+
+// The centre image point's error of the one ball DetectSpheres should find
+// (1e9 px when it finds none; the count is asserted).
+Eigen::Vector2d OnlyBallCentreError(const cv::Mat& image,
+                                    const CameraIntrinsics& cam,
+                                    const SphereImageOptions& o,
+                                    const Eigen::Vector2d& truth,
+                                    SphereEdgeModel* model = nullptr) {
+  const SphereDetectionResult res = DetectSpheres(image, cam, o);
+  EXPECT_EQ(res.detections.size(), 1u);
+  if (res.detections.empty()) return Eigen::Vector2d(1e9, 1e9);
+  if (model != nullptr) *model = res.detections[0].fit.edge_model;
+  return Eigen::Vector2d(res.detections[0].fit.centre_px - truth);
+}
+
 // The centre (camera frame) of a sphere of `radius_m` at `distance_m` along
 // the ray through pixel `uv`.
 Eigen::Vector3d CentreThroughPixel(const CameraIntrinsics& cam,
@@ -460,11 +485,7 @@ TEST(DetectSpheres, FindsDrawnBallsOfTwoCues) {
 // comes out ~0.06 px short; corrected, it is right to 0.03 px (measured
 // 0.024 px).
 TEST(DetectSpheres, CurvatureCorrectionRemovesTheRadiusBias) {
-  CameraIntrinsics cam = Pinhole();
-  cam.width = 240;
-  cam.height = 200;
-  cam.params[2] = 119.5;
-  cam.params[3] = 99.5;
+  const CameraIntrinsics cam = SmallPinhole();
   cv::Mat image(cam.height, cam.width, CV_8UC3, cv::Scalar(100, 100, 100));
   const double r = 0.02;
   const Eigen::Vector3d c(0.013, -0.007, 1.78);  // ~9 px
@@ -540,11 +561,7 @@ void DrawShadedSphere(cv::Mat* image, const CameraIntrinsics& cam,
 // jump), which pulls the centre towards the light: measured 0.08 px
 // uncorrected, 0.016 px corrected (seed 13).
 TEST(DetectSpheres, ShadingCorrectionRemovesTheLitLimbBias) {
-  CameraIntrinsics cam = Pinhole();
-  cam.width = 240;
-  cam.height = 200;
-  cam.params[2] = 119.5;
-  cam.params[3] = 99.5;
+  const CameraIntrinsics cam = SmallPinhole();
   cv::Mat image(cam.height, cam.width, CV_8UC3, cv::Scalar(60, 60, 60));
   const double r = 0.02;
   const Eigen::Vector3d c(0.011, -0.006, 1.7);  // ~9.4 px
@@ -558,10 +575,7 @@ TEST(DetectSpheres, ShadingCorrectionRemovesTheLitLimbBias) {
   const Eigen::Vector2d truth = *cam.Project(c);
   auto centre_error = [&](bool correct) {
     o.shading_correction = correct;
-    const SphereDetectionResult res = DetectSpheres(image, cam, o);
-    EXPECT_EQ(res.detections.size(), 1u);
-    if (res.detections.empty()) return Eigen::Vector2d(1e9, 1e9);
-    return Eigen::Vector2d(res.detections[0].fit.centre_px - truth);
+    return OnlyBallCentreError(image, cam, o, truth);
   };
   const Eigen::Vector2d corrected = centre_error(true);
   const Eigen::Vector2d uncorrected = centre_error(false);
@@ -587,11 +601,7 @@ TEST(DetectSpheres, ShadingCorrectionRemovesTheLitLimbBias) {
 // the peaks of a shaded limb against its shadow are biased,
 // docs/sphere-detection-image.md, "Shadows").
 TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
-  CameraIntrinsics cam = Pinhole();
-  cam.width = 240;
-  cam.height = 200;
-  cam.params[2] = 119.5;
-  cam.params[3] = 99.5;
+  const CameraIntrinsics cam = SmallPinhole();
   // The mean of lab_wide's plaster (rgb 0.88 0.85 0.78 and 0.50 0.46 0.40).
   const cv::Vec3d wall_bgr(0.59 * 255, 0.655 * 255, 0.69 * 255);
   const double ambient = 0.3;
@@ -612,12 +622,10 @@ TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
   const Eigen::Vector2d truth = *cam.Project(c);
   auto centre_error = [&](bool colour_check) {
     o.edge_colour_check = colour_check;
-    const SphereDetectionResult res = DetectSpheres(image, cam, o);
-    EXPECT_EQ(res.detections.size(), 1u);
-    if (res.detections.empty()) return Eigen::Vector2d(1e9, 1e9);
-    EXPECT_EQ(res.detections[0].fit.edge_model != SphereEdgeModel::kIntensity,
-              colour_check);
-    return Eigen::Vector2d(res.detections[0].fit.centre_px - truth);
+    SphereEdgeModel model;
+    const Eigen::Vector2d e = OnlyBallCentreError(image, cam, o, truth, &model);
+    EXPECT_EQ(model != SphereEdgeModel::kIntensity, colour_check);
+    return e;
   };
   const Eigen::Vector2d checked = centre_error(true);
   const Eigen::Vector2d unchecked = centre_error(false);
@@ -635,11 +643,7 @@ TEST(DetectSpheres, ColourTestRemovesTheShadowedLimbBias) {
 // surroundings: a white ball on a white wall fails it on every ray, and the
 // fit falls back to the intensity edges (edge_model kIntensity).
 TEST(DetectSpheres, ColourTestFallsBackOnSurroundingsOfTheBallsColour) {
-  CameraIntrinsics cam = Pinhole();
-  cam.width = 240;
-  cam.height = 200;
-  cam.params[2] = 119.5;
-  cam.params[3] = 99.5;
+  const CameraIntrinsics cam = SmallPinhole();
   cv::Mat image(cam.height, cam.width, CV_8UC3, cv::Scalar(120, 120, 120));
   const double r = 0.02;
   const Eigen::Vector3d c(0.0, 0.0, 1.5);
@@ -666,11 +670,7 @@ TEST(DetectSpheres, ColourTestFallsBackOnSurroundingsOfTheBallsColour) {
 // and keep the peaks' bias (RMS 0.34 px, up to 0.70 px, depth RMS 205 mm):
 // the known limit, asserted as the fallback taken.
 TEST(DetectSpheres, UnmixingRemovesTheLimbDarkeningBias) {
-  CameraIntrinsics cam = Pinhole();
-  cam.width = 240;
-  cam.height = 200;
-  cam.params[2] = 119.5;
-  cam.params[3] = 99.5;
+  const CameraIntrinsics cam = SmallPinhole();
   const Eigen::Vector3d c(0.012, -0.004, 2.5);
   const std::vector<Eigen::Vector3d> lights = {{0.3, -0.95, -0.07},
                                                {0, -0.6, -0.8},
