@@ -18,6 +18,15 @@ option(MMCAL_BUILD_SYSTEM "Build the tool, system tests and benchmarks" ON)
 # OFF leaves out the unit tests (label unit): CI's Release build, whose unit
 # tests run in the sanitizer build instead (docs/testing.md).
 option(MMCAL_BUILD_UNIT_TESTS "Build the unit tests" ON)
+# The libFuzzer targets in fuzz/, one per parser (clang only; implies the
+# sanitizers; scripts/fuzz.sh builds and runs them, docs/testing.md).
+option(MMCAL_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+if(MMCAL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MMCAL_FUZZ needs clang: CC=clang CXX=clang++ cmake ...")
+  endif()
+  set(MMCAL_SANITIZE ON)
+endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # gold (part of binutils) links the ~60 test executables about twice as
@@ -44,6 +53,11 @@ if(MMCAL_SANITIZE)
   # outside their block. glibc's and ASan's malloc are 16-byte aligned on
   # x86_64, so keep Eigen's usual assumption in the sanitizer build.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
+if(MMCAL_FUZZ)
+  # Coverage instrumentation for every library; the fuzz targets alone link
+  # libFuzzer's main (-fsanitize=fuzzer, fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(Ceres 2.1 REQUIRED)
@@ -92,6 +106,9 @@ add_subdirectory(pipeline)
 if(MMCAL_BUILD_SYSTEM)
   add_subdirectory(tools)
   add_subdirectory(tests)
+endif()
+if(MMCAL_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(MMCAL_BUILD_SYSTEM AND MMCAL_BUILD_BENCH)
   find_package(benchmark QUIET)

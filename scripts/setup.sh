@@ -4,6 +4,8 @@
 #   scripts/setup.sh          what the build and `mmcal demo` need
 #   scripts/setup.sh --tests  also what the tests need (Open3D's Python
 #                             reader, the independent check of our PLY/PCD)
+#   scripts/setup.sh --fuzz   also clang and its runtime libraries, libFuzzer
+#                             among them (scripts/fuzz.sh, docs/testing.md)
 set -euo pipefail
 
 PACKAGES=(
@@ -16,6 +18,11 @@ PACKAGES=(
 )
 if [ "${1:-}" = "--tests" ]; then
   PACKAGES+=(python3-open3d)
+fi
+if [ "${1:-}" = "--fuzz" ]; then
+  # libclang-rt-14-dev holds libclang_rt.fuzzer (Debian's libfuzzer-14-dev
+  # is only needed to link libFuzzer without clang's -fsanitize=fuzzer).
+  PACKAGES+=(clang libclang-rt-14-dev)
 fi
 
 missing=()

@@ -86,7 +86,10 @@ void RejectDuplicateKeys(const std::string& file, const YAML::Node& root) {
     }
   };
   while (!stack.empty()) {
-    const auto [node, path] = stack.back();
+    // Named copies, not a structured binding: clang before 16 cannot
+    // capture a binding in the lambda below (C++17).
+    const YAML::Node node = stack.back().first;
+    const std::string path = stack.back().second;
     stack.pop_back();
     const auto child_path = [&](const std::string& key) {
       return path.empty() ? key : path + "." + key;

@@ -1,0 +1,8 @@
+// libFuzzer target: PCD clouds (DecodePcd, both non-finite point options).
+#include "fuzz/cloud_decode.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  mmcal::fuzz::DecodeBothWays(mmcal::fuzz::Bytes(data, size), "fuzz.pcd",
+                              mmcal::DecodePcd);
+  return 0;
+}
