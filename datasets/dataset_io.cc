@@ -57,6 +57,9 @@ void RequireFile(const std::string& path, const std::string& field,
   if (status.type() == fs::file_type::not_found) {
     throw InputError(path, field, what, "no such file");
   }
+  if (ec) {  // a symlink loop, a name too long: the system's reason
+    throw InputError(path, field, what, ec.message());
+  }
   if (!fs::is_regular_file(status)) {
     throw InputError(path, field, what, "not a regular file");
   }

@@ -73,6 +73,7 @@ CameraIntrinsics ReadCamera(const YamlMapReader& map) {
     map.Fail("intrinsics", expected,
              "fx " + Text(c.fx()) + ", fy " + Text(c.fy()));
   }
+  RequireMonotonicLens(c, map.file(), map.PathOf("intrinsics"));
   return c;
 }
 

@@ -10,10 +10,12 @@
 // the scratch directory (no output, no `*.tmp.*` temporary). Every case
 // fails before any real work, so the whole table runs in seconds.
 #include <climits>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <limits>
 #include <set>
 #include <string>
 #include <vector>
@@ -23,10 +25,15 @@
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
 
+#include "calib/camera/camera_io.h"
+#include "calib/camera/target.h"
 #include "calib/cloud/point_cloud_io.h"
 #include "calib/core/rigid.h"
 #include "calib/lidar/sweep.h"
 #include "datasets/dataset_io.h"
+#include "datasets/rig_config.h"
+#include "datasets/scene_config.h"
+#include "datasets/truth.h"
 #include "solvers/axis_report.h"
 #include "solvers/extrinsic_report.h"
 #include "solvers/stereo_report.h"
@@ -146,6 +153,7 @@ void WriteLab(const fs::path& d) {
   StereoCalibrationResult stereo;
   stereo.rig = SmallRig();
   WriteText(d / kStereo, StereoCalibrationYaml(stereo, {}));
+  WriteText(d / "opencv_stereo.yaml", OpenCvStereoYaml(stereo.rig));
 
   ExtrinsicCalibrationResult extrinsic;
   extrinsic.left_from_cloud = Rigid3d::FromAngleAxis(
@@ -1045,10 +1053,859 @@ std::vector<Case> FlagCases() {
   };
 }
 
+// ---- the second half: every input kind of issue 19 ----------------------
+
+// A file of the source tree (configs/...), for the cases that corrupt a
+// copy of one.
+fs::path SourceFile(const std::string& relative) {
+  return fs::path(MMCAL_SOURCE_DIR) / relative;
+}
+
+// Copies the source tree's `from` to {D}/`to`, then replaces the first
+// `find` by `with` in the copy (no edit when `find` is empty).
+void CopyAndReplace(const fs::path& d, const std::string& from,
+                    const std::string& to, const std::string& find = "",
+                    const std::string& with = "") {
+  WriteText(d / to, ReadText(SourceFile(from)));
+  if (!find.empty()) Replace(d / to, find, with);
+}
+
+// The corruption that writes `bytes` to {D}/`file`.
+std::function<void(const fs::path&)> Writes(const std::string& file,
+                                            const std::string& bytes) {
+  return [file, bytes](const fs::path& d) { WriteText(d / file, bytes); };
+}
+
+// The bytes of a value as the sweep file stores it (little-endian, as on
+// x86-64).
+template <typename T>
+std::string Bytes(T value) {
+  std::string s(sizeof(value), '\0');
+  std::memcpy(s.data(), &value, sizeof(value));
+  return s;
+}
+
+// Overwrites the bytes of the lab's sweep at `offset`.
+void PatchSweep(const fs::path& d, size_t offset, const std::string& bytes) {
+  std::string s = ReadText(d / kSweep);
+  ASSERT_LE(offset + bytes.size(), s.size());
+  s.replace(offset, bytes.size(), bytes);
+  WriteText(d / kSweep, s);
+}
+
+// The lab's sweep (4 scans of 40 beams): the file header, then each scan's
+// 52-byte header and 40 float ranges (calib/lidar/sweep.h).
+constexpr size_t kLabScanBytes = kSweepScanHeaderBytes + 4 * 40;
+constexpr size_t ScanAt(int scan) {
+  return kSweepHeaderBytes + scan * kLabScanBytes;
+}
+
+std::string Repeat(const std::string& s, int times) {
+  std::string out;
+  for (int i = 0; i < times; ++i) out += s;
+  return out;
+}
+
+// A cloud case: {D}/`file` holds `bytes` and is the cloud `args` name; the
+// message names the file and holds `parts`.
+Case CloudCase(const std::string& name, const std::string& command,
+               const std::vector<std::string>& args, const std::string& file,
+               const std::string& bytes, std::vector<std::string> parts) {
+  parts.insert(parts.begin(), "{D}/" + file);
+  return {name, command, args, kExitBadInput, parts, Writes(file, bytes)};
+}
+
+// A PLY header of `format` with an `element vertex` of `count` and the
+// properties `properties` (one per line), then `body`.
+std::string Ply(const std::string& format, const std::string& count,
+                const std::string& properties, const std::string& body) {
+  return "ply\nformat " + format + "\nelement vertex " + count + "\n" +
+         properties + "end_header\n" + body;
+}
+constexpr char kXyzFloat[] =
+    "property float x\nproperty float y\nproperty float z\n";
+
+std::vector<Case> PlyCases() {
+  const auto evaluate = [](const std::string& file) {
+    return EvaluateArgs({"--cloud", "{D}/" + file});
+  };
+  const auto colorize = [](const std::string& file) {
+    return Colorize({"--cloud", "{D}/" + file});
+  };
+  const std::string a = "ascii 1.0";
+  return {
+      CloudCase("PlyBadMagic", "evaluate", evaluate("bad.ply"), "bad.ply",
+                "plx\n" + Ply(a, "1", kXyzFloat, "0 0 1\n").substr(4),
+                {"'magic'", "'plx'"}),
+      CloudCase("PlyEmpty", "colorize", colorize("bad.ply"), "bad.ply", "",
+                {"'magic'", "no header line"}),
+      CloudCase(
+          "PlyNoEndHeader", "evaluate", evaluate("bad.ply"), "bad.ply",
+          "ply\nformat ascii 1.0\nelement vertex 1\n" + std::string(kXyzFloat),
+          {"'end_header'"}),
+      CloudCase("PlyFormatVersionTwo", "colorize", colorize("bad.ply"),
+                "bad.ply", Ply("ascii 2.0", "1", kXyzFloat, "0 0 1\n"),
+                {"'format'", "'format ascii 2.0'"}),
+      CloudCase("PlyUnknownFormat", "evaluate", evaluate("bad.ply"), "bad.ply",
+                Ply("binary_middle_endian 1.0", "1", kXyzFloat, ""),
+                {"'format'", "binary_middle_endian"}),
+      CloudCase("PlyVertexCountHuge", "evaluate", evaluate("bad.ply"),
+                "bad.ply", Ply(a, "1000000000000000", kXyzFloat, "0 0 1\n"),
+                {"'element vertex'", "[0, 2^31)", "1000000000000000"}),
+      CloudCase("PlyVertexCountNegative", "colorize", colorize("bad.ply"),
+                "bad.ply", Ply(a, "-5", kXyzFloat, "0 0 1\n"),
+                {"'element vertex'", "'-5'"}),
+      CloudCase("PlyCoordinateIsText", "evaluate", evaluate("bad.ply"),
+                "bad.ply", Ply(a, "1", kXyzFloat, "0 zero 1\n"),
+                {"'vertex[0].y'", "'zero'"}),
+      CloudCase("PlyRowTooShort", "colorize", colorize("bad.ply"), "bad.ply",
+                Ply(a, "2", kXyzFloat, "0 0 1\n0 0\n"),
+                {"'vertex data'", "truncated"}),
+      CloudCase("PlyCoordinateIsNaN", "evaluate", evaluate("bad.ply"),
+                "bad.ply", Ply(a, "2", kXyzFloat, "0 0 1\nnan 0 1\n"),
+                {"'vertex[1].x'", "finite"}),
+      CloudCase("PlyNoX", "colorize", colorize("bad.ply"), "bad.ply",
+                Ply(a, "1", "property float y\nproperty float z\n", "0 1\n"),
+                {"'element vertex'", "no 'x'"}),
+      CloudCase(
+          "PlyUnknownPropertyType", "evaluate", evaluate("bad.ply"), "bad.ply",
+          Ply(a, "1", "property float x\nproperty float y\nproperty quad z\n",
+              "0 0 1\n"),
+          {"'element vertex.property[2]'", "'property quad z'"}),
+      CloudCase("PlyListCoordinate", "colorize", colorize("bad.ply"), "bad.ply",
+                Ply(a, "1",
+                    "property list uchar float x\nproperty float y\n"
+                    "property float z\n",
+                    "2 1 1 0 0\n"),
+                {"'element vertex.property[0]'", "a list"}),
+      CloudCase("PlyUnknownHeaderLine", "evaluate", evaluate("bad.ply"),
+                "bad.ply",
+                "ply\nformat ascii 1.0\ncolour 3\nelement vertex 1\n" +
+                    std::string(kXyzFloat) + "end_header\n0 0 1\n",
+                {"'header'", "'colour 3'"}),
+      CloudCase("PlyBinaryTruncated", "evaluate",
+                EvaluateArgs({"--reference", "{D}/bad.ply"}), "bad.ply",
+                Ply("binary_little_endian 1.0", "10", kXyzFloat,
+                    std::string(20, '\0')),
+                {"'vertex data'", "120 bytes", "20 bytes"}),
+      CloudCase("PlyNoPoints", "evaluate", evaluate("bad.ply"), "bad.ply",
+                Ply(a, "0", kXyzFloat, ""), {"'points'", "an empty cloud"}),
+  };
+}
+
+std::string Pcd(const std::string& fields, const std::string& size,
+                const std::string& type, const std::string& count,
+                const std::string& width, const std::string& points,
+                const std::string& data, const std::string& body) {
+  return "VERSION 0.7\nFIELDS " + fields + "\nSIZE " + size + "\nTYPE " + type +
+         "\nCOUNT " + count + "\nWIDTH " + width + "\nHEIGHT 1\nPOINTS " +
+         points + "\nDATA " + data + "\n" + body;
+}
+// x y z float, `n` points (WIDTH and POINTS), DATA `data`, then `body`.
+std::string PcdXyz(const std::string& n, const std::string& data,
+                   const std::string& body) {
+  return Pcd("x y z", "4 4 4", "F F F", "1 1 1", n, n, data, body);
+}
+
+std::vector<Case> PcdCases() {
+  const auto evaluate = [](const std::string& file) {
+    return EvaluateArgs({"--cloud", "{D}/" + file});
+  };
+  const auto colorize = [](const std::string& file) {
+    return Colorize({"--cloud", "{D}/" + file});
+  };
+  return {
+      CloudCase("PcdEmpty", "evaluate", evaluate("bad.pcd"), "bad.pcd", "",
+                {"'magic'", "PCD header"}),
+      CloudCase("PcdNoFields", "colorize", colorize("bad.pcd"), "bad.pcd",
+                "VERSION 0.7\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\n"
+                "HEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n",
+                {"'FIELDS'", "a FIELDS line"}),
+      CloudCase(
+          "PcdSizeOfTwoEntries", "evaluate", evaluate("bad.pcd"), "bad.pcd",
+          Pcd("x y z", "4 4", "F F F", "1 1 1", "1", "1", "ascii", "0 0 1\n"),
+          {"'SIZE'", "3 entries", "got 2"}),
+      CloudCase("PcdPointsDisagreeWithWidth", "colorize", colorize("bad.pcd"),
+                "bad.pcd",
+                Pcd("x y z", "4 4 4", "F F F", "1 1 1", "2", "3", "ascii",
+                    "0 0 1\n1 0 1\n"),
+                {"'POINTS'", "WIDTH * HEIGHT = 2", "got 3"}),
+      CloudCase("PcdUnknownData", "evaluate", evaluate("bad.pcd"), "bad.pcd",
+                PcdXyz("1", "zipped", "0 0 1\n"), {"'DATA'", "'DATA zipped'"}),
+      CloudCase("PcdCompressedTruncated", "colorize", colorize("bad.pcd"),
+                "bad.pcd", PcdXyz("2", "binary_compressed", Bytes(16)),
+                {"'data'", "truncated"}),
+      CloudCase("PcdValueIsText", "evaluate", evaluate("bad.pcd"), "bad.pcd",
+                PcdXyz("2", "ascii", "0 a 1\n1 0 1\n"),
+                {"'point[0].y'", "'a'"}),
+      CloudCase(
+          "PcdUnknownType", "colorize", colorize("bad.pcd"), "bad.pcd",
+          Pcd("x y z", "4 4 4", "F F Q", "1 1 1", "1", "1", "ascii", "0 0 1\n"),
+          {"'TYPE'", "TYPE Q"}),
+      CloudCase(
+          "PcdFloatOfThreeBytes", "evaluate", evaluate("bad.pcd"), "bad.pcd",
+          Pcd("x y z", "4 4 3", "F F F", "1 1 1", "1", "1", "ascii", "0 0 1\n"),
+          {"'TYPE'", "SIZE 3"}),
+      CloudCase("PcdWidthNegative", "colorize", colorize("bad.pcd"), "bad.pcd",
+                PcdXyz("-1", "ascii", "0 0 1\n"), {"'WIDTH'", "'WIDTH -1'"}),
+      CloudCase("PcdWidthHuge", "evaluate", evaluate("bad.pcd"), "bad.pcd",
+                PcdXyz("1000000000000", "binary", ""),
+                {"'WIDTH'", "[0, 2^31)"}),
+      CloudCase(
+          "PcdNoX", "colorize", colorize("bad.pcd"), "bad.pcd",
+          Pcd("a y z", "4 4 4", "F F F", "1 1 1", "1", "1", "ascii", "0 0 1\n"),
+          {"'FIELDS'", "no 'x'"}),
+      CloudCase("PcdCoordinateIsNaN", "evaluate", evaluate("bad.pcd"),
+                "bad.pcd", PcdXyz("2", "ascii", "nan 0 1\n1 0 1\n"),
+                {"'point[0].x'", "finite"}),
+      CloudCase("PcdBinaryTruncated", "colorize", colorize("bad.pcd"),
+                "bad.pcd", PcdXyz("4", "binary", std::string(10, '\0')),
+                {"'data'", "48 bytes", "10 bytes"}),
+      CloudCase("PcdNoDataLine", "evaluate", evaluate("bad.pcd"), "bad.pcd",
+                "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                "COUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\n",
+                {"'DATA'", "no DATA line"}),
+      CloudCase("PcdViewpointOfThreeNumbers", "colorize", colorize("bad.pcd"),
+                "bad.pcd",
+                "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                "COUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nVIEWPOINT 0 0 0\nPOINTS 1\n"
+                "DATA ascii\n0 0 1\n",
+                {"'VIEWPOINT'", "seven numbers"}),
+  };
+}
+
+std::vector<Case> XyzCases() {
+  const auto evaluate = [](const std::string& file) {
+    return EvaluateArgs({"--cloud", "{D}/" + file});
+  };
+  const auto colorize = [](const std::string& file) {
+    return Colorize({"--cloud", "{D}/" + file});
+  };
+  return {
+      CloudCase("XyzTwoColumns", "evaluate", evaluate("bad.xyz"), "bad.xyz",
+                "0 1\n2 3\n", {"'line 1'", "got 2"}),
+      CloudCase("XyzValueIsText", "colorize", colorize("bad.xyz"), "bad.xyz",
+                "0 1 a\n", {"'line 1'", "'0 1 a'"}),
+      CloudCase("XyzCoordinateIsNaN", "evaluate", evaluate("bad.txt"),
+                "bad.txt", "0 1 2\nnan 1 2\n", {"'line 2'", "finite"}),
+      CloudCase("XyzEmpty", "colorize", colorize("bad.xyz"), "bad.xyz", "",
+                {"'points'", "an empty cloud"}),
+      CloudCase("XyzRagged", "evaluate", evaluate("bad.asc"), "bad.asc",
+                "0 1 2\n0 1 2 4 5 6\n", {"'line 2'", "3 values"}),
+      CloudCase("XyzValueOverflows", "colorize", colorize("bad.xyz"), "bad.xyz",
+                "0 1 1e400\n", {"'line 1'", "1e400"}),
+      CloudCase("XyzLineOfAMillionValues", "evaluate", evaluate("bad.xyz"),
+                "bad.xyz", Repeat("1 ", 1000000) + "\n", {"'line 1'"}),
+      CloudCase("CloudExtensionUnknown", "colorize", colorize("cloud.las"),
+                "cloud.las", "0 0 1\n", {"'extension'"}),
+  };
+}
+
+// A sweep case: the lab's sweep with `bytes` written at `offset`, given
+// to `command` (cloud or calibrate-axis); the message names the sweep and
+// the field.
+Case SweepCase(const std::string& name, const std::string& command,
+               size_t offset, const std::string& bytes,
+               const std::string& field, const std::string& got = "") {
+  std::vector<std::string> message = {"{D}/sweep.sweep", field};
+  if (!got.empty()) message.push_back(got);
+  return {name,
+          command,
+          command == "cloud" ? CloudArgs() : AxisArgs(),
+          kExitBadInput,
+          message,
+          [offset, bytes](const fs::path& d) { PatchSweep(d, offset, bytes); }};
+}
+
+std::vector<Case> SweepCases() {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  return {
+      SweepCase("SweepBadMagic", "cloud", 0, "MMCALSWQ", "'magic'",
+                "\"MMCALSWQ\""),
+      SweepCase("SweepVersionTwo", "calibrate-axis", 8, Bytes(uint32_t{2}),
+                "'version'", "got 2"),
+      SweepCase("SweepScanCountHuge", "cloud", 12, Bytes(uint32_t{100000000}),
+                "'scans[4]'", "truncated"),
+      SweepCase("SweepBeamCountHuge", "calibrate-axis", 16,
+                Bytes(uint32_t{0xffffffff}), "'scans[0].num_ranges'",
+                "4294967295"),
+      SweepCase("SweepCountsPerTurnZero", "cloud", 20, Bytes(uint32_t{0}),
+                "'servo_counts_per_turn'", "got 0"),
+      SweepCase("SweepScanTimeNaN", "calibrate-axis", 24,
+                Bytes(std::numeric_limits<double>::quiet_NaN()),
+                "'scan_time_s'", "nan"),
+      SweepCase("SweepRangeMinAboveMax", "cloud", 32, Bytes(10.0),
+                "'range_max_m'", "> range_min_m"),
+      SweepCase("SweepScanOfOtherBeamCount", "calibrate-axis", ScanAt(1) + 48,
+                Bytes(uint32_t{39}), "'scans[1].num_ranges'", "got 39"),
+      SweepCase("SweepRangeIsNaN", "cloud", ScanAt(0) + 52, Bytes(nan),
+                "'scans[0].ranges_m[0]'", "nan"),
+      SweepCase("SweepRangeNegative", "calibrate-axis", ScanAt(2) + 56,
+                Bytes(-1.0f), "'scans[2].ranges_m[1]'", "-1"),
+      SweepCase("SweepTimestampRepeated", "cloud", ScanAt(1), Bytes(0.0),
+                "'scans[1].timestamp_s'", "strictly increasing"),
+      SweepCase("SweepAngleIncrementZero", "calibrate-axis", ScanAt(0) + 40,
+                Bytes(0.0), "'scans[0].angle_increment_rad'", "got 0"),
+      SweepCase("SweepServoAngleInfinite", "cloud", ScanAt(3) + 8, Bytes(inf),
+                "'scans[3].servo_angle_start_rad'", "inf"),
+      {"SweepTrailingBytes",
+       "calibrate-axis",
+       AxisArgs(),
+       kExitBadInput,
+       {"{D}/sweep.sweep", "'num_scans'", "2 trailing bytes"},
+       [](const fs::path& d) {
+         WriteText(d / kSweep, ReadText(d / kSweep) + "xx");
+       }},
+      {"SweepHeaderOnly",
+       "cloud",
+       CloudArgs(),
+       kExitBadInput,
+       {"{D}/sweep.sweep", "'header'", "got 30 bytes"},
+       [](const fs::path& d) {
+         WriteText(d / kSweep, ReadText(d / kSweep).substr(0, 30));
+       }},
+      {"SweepEmpty",
+       "calibrate-axis",
+       AxisArgs(),
+       kExitBadInput,
+       {"{D}/sweep.sweep", "'header'"},
+       Writes(kSweep, "")},
+  };
+}
+
+// calibrate-stereo over the lab's target.yaml holding `text`.
+Case TargetCase(const std::string& name, const std::string& text,
+                std::vector<std::string> parts) {
+  parts.insert(parts.begin(), "{D}/target.yaml");
+  return {name,  "calibrate-stereo",   StereoArgs(), kExitBadInput,
+          parts, Writes(kTarget, text)};
+}
+
+std::vector<Case> TargetCases() {
+  const std::string board = "type: chessboard\nrows: 6\ncols: 9\n";
+  const std::string grid =
+      "type: aprilgrid\nrows: 6\ncols: 6\ntag_size_m: 0.088\n";
+  return {
+      TargetCase("TargetUnknownType",
+                 "type: checkers\nrows: 6\ncols: 9\nsquare_size_m: 0.04\n",
+                 {"'type'", "'checkers'"}),
+      TargetCase("TargetRowsZero",
+                 "type: chessboard\nrows: 0\ncols: 9\nsquare_size_m: 0.04\n",
+                 {"'rows'", "[2, 1000]", "got 0"}),
+      TargetCase("TargetRowsHuge",
+                 "type: chessboard\nrows: 100000\ncols: 9\n"
+                 "square_size_m: 0.04\n",
+                 {"'rows'", "[2, 1000]", "100000"}),
+      TargetCase("TargetRowsIsText",
+                 "type: chessboard\nrows: six\ncols: 9\nsquare_size_m: 0.04\n",
+                 {"'rows'", "'six'"}),
+      TargetCase("TargetSquareNegative", board + "square_size_m: -0.04\n",
+                 {"'square_size_m'", "-0.04"}),
+      TargetCase("TargetSquareIsNaN", board + "square_size_m: .nan\n",
+                 {"'square_size_m'", "'.nan'"}),
+      TargetCase("TargetUnknownFamily",
+                 grid + "tag_spacing: 0.3\ntag_family: tag25h9\n",
+                 {"'tag_family'", "'tag25h9'"}),
+      TargetCase("TargetTagSpacingNegative",
+                 grid + "tag_spacing: -1\ntag_family: tag36h11\n",
+                 {"'tag_spacing'", "got -1"}),
+      TargetCase("TargetUnknownKey",
+                 board + "square_size_m: 0.04\nsquare_mm: 40\n",
+                 {"'square_mm'", "an unknown field"}),
+      TargetCase("TargetIsAScalar", "chessboard\n",
+                 {"'<document>'", "'chessboard'"}),
+      TargetCase("TargetEmpty", "", {"'<document>'", "an empty value"}),
+      TargetCase("TargetNotYaml", "type: [chessboard\n", {"not valid YAML"}),
+      TargetCase("TargetTabIndent", "type:\tchessboard\n\trows: 6\n",
+                 {"not valid YAML", "tab"}),
+      {"TargetIsADirectory",
+       "calibrate-stereo",
+       StereoArgs(),
+       kExitBadInput,
+       {"{D}/target.yaml"},
+       [](const fs::path& d) {
+         fs::remove(d / kTarget);
+         fs::create_directories(d / kTarget);
+       }},
+  };
+}
+
+// The lab's OpenCV stereo YAML (calib/camera/camera_io.h), read by colorize
+// as --stereo (told from stereo.yaml by its %YAML: directive).
+constexpr char kOpenCv[] = "opencv_stereo.yaml";
+
+// Replaces the data of the OpenCV matrix `key` in the lab's OpenCV YAML.
+void ReplaceOpenCvData(const fs::path& d, const std::string& key,
+                       const std::string& data) {
+  std::string text = ReadText(d / kOpenCv);
+  const size_t at = text.find(key + ": !!opencv-matrix");
+  ASSERT_NE(at, std::string::npos) << key;
+  const size_t begin = text.find("data: [", at);
+  const size_t end = text.find(']', begin);
+  ASSERT_NE(end, std::string::npos) << key;
+  text.replace(begin, end + 1 - begin, "data: [ " + data + " ]");
+  WriteText(d / kOpenCv, text);
+}
+
+Case OpenCvCase(const std::string& name,
+                const std::function<void(const fs::path&)>& corrupt,
+                std::vector<std::string> parts) {
+  parts.insert(parts.begin(), "{D}/opencv_stereo.yaml");
+  return {name,
+          "colorize",
+          Colorize({"--stereo", "{D}/opencv_stereo.yaml"}),
+          kExitBadInput,
+          parts,
+          corrupt};
+}
+
+std::vector<Case> OpenCvCases() {
+  const auto replace = [](const std::string& from, const std::string& to) {
+    return [from, to](const fs::path& d) { Replace(d / kOpenCv, from, to); };
+  };
+  const auto data = [](const std::string& key, const std::string& values) {
+    return
+        [key, values](const fs::path& d) { ReplaceOpenCvData(d, key, values); };
+  };
+  return {
+      OpenCvCase("OpenCvNoK1", replace("K1:", "K9:"), {"'K1'", "no such key"}),
+      OpenCvCase("OpenCvK1OfTwoRows", replace("rows: 3", "rows: 2"),
+                 {"'K1'", "an unreadable matrix"}),
+      OpenCvCase("OpenCvD1OfSevenColumns", replace("cols: 5", "cols: 7"),
+                 {"'D1'", "an unreadable matrix"}),
+      OpenCvCase("OpenCvRNotARotation",
+                 data("R", "1.5, 0., 0., 0., 1., 0., 0., 0., 1."),
+                 {"'R'", "rotation matrix", "det = 1.5"}),
+      OpenCvCase("OpenCvTIsNaN", data("T", ".Nan, 0., 0."),
+                 {"'T'", "NaN or infinity"}),
+      OpenCvCase("OpenCvK1WithSkew",
+                 data("K1", "60., 5., 31.5, 0., 60., 23.5, 0., 0., 1."),
+                 {"'K1'", "not of that form"}),
+      OpenCvCase("OpenCvFocalNegative",
+                 data("K2", "-60., 0., 31.5, 0., 60., 23.5, 0., 0., 1."),
+                 {"'K2'", "fx = -60"}),
+      OpenCvCase("OpenCvLensFoldsBack", data("D1", "-5., 0., 0., 0., 0."),
+                 {"'D1'", "folds back"}),
+      OpenCvCase("OpenCvWidthZero",
+                 replace("image_width: 64", "image_width: 0"),
+                 {"'image_width'", "got 0"}),
+      OpenCvCase("OpenCvWidthIsText",
+                 replace("image_width: 64", "image_width: wide"),
+                 {"'image_width'", "a non-integer value"}),
+      OpenCvCase("OpenCvNotWellFormed", replace("rows: 3", "rows: [3"),
+                 {"'(file)'", "a parse error"}),
+      OpenCvCase("OpenCvTruncated",
+                 [](const fs::path& d) {
+                   const std::string text = ReadText(d / kOpenCv);
+                   WriteText(d / kOpenCv, text.substr(0, text.size() / 2));
+                 },
+                 {"'(file)'"}),
+      {"StereoLensFoldsBack",
+       "colorize",
+       Colorize(),
+       kExitBadInput,
+       {"{D}/stereo.yaml", "cameras.right.intrinsics", "folds back"},
+       [](const fs::path& d) {
+         EditYaml(d / kStereo, [](YAML::Node& r) {
+           r["cameras"]["right"]["intrinsics"][4] = -5.0;
+         });
+       }},
+      {"StereoLensFoldsBackForExtrinsic",
+       "calibrate-extrinsic",
+       ExtrinsicArgs(),
+       kExitBadInput,
+       {"{D}/stereo.yaml", "cameras.left.intrinsics", "folds back"},
+       [](const fs::path& d) {
+         EditYaml(d / kStereo, [](YAML::Node& r) {
+           r["cameras"]["left"]["intrinsics"][4] = -5.0;
+         });
+       }},
+  };
+}
+
+// A dataset case: the lab's dataset.yaml edited by `corrupt`, read by
+// `command` (calibrate-extrinsic unless given); the message names `file`
+// (under {D}/lab) and holds `parts`.
+Case DatasetIndexCase(const std::string& name, const std::string& file,
+                      std::vector<std::string> parts,
+                      const std::function<void(const fs::path&)>& corrupt) {
+  parts.insert(parts.begin(), "{D}/lab/" + file);
+  return {name,   "calibrate-extrinsic", ExtrinsicArgs(), kExitBadInput, parts,
+          corrupt};
+}
+
+std::vector<Case> DatasetIndexCases() {
+  const auto replace = [](const std::string& from, const std::string& to) {
+    return [from, to](const fs::path& d) {
+      Replace(d / kLab / kDatasetFile, from, to);
+    };
+  };
+  const auto remove = [](const std::string& file) {
+    return [file](const fs::path& d) { fs::remove(d / kLab / file); };
+  };
+  const std::string y = kDatasetFile;
+  return {
+      DatasetIndexCase("DatasetFormatWrong", y, {"'format'", "'mmcal-data'"},
+                       replace("mmcal-dataset", "mmcal-data")),
+      DatasetIndexCase("DatasetVersionNine", y, {"'format_version'", "got 9"},
+                       replace("format_version: 1", "format_version: 9")),
+      DatasetIndexCase("DatasetBoardPairsNegative", y,
+                       {"'contents.board_pairs'", "-2"},
+                       replace("board_pairs: 0", "board_pairs: -2")),
+      DatasetIndexCase("DatasetBoardPairsWithoutImages", "target.yaml",
+                       {"board"}, replace("board_pairs: 0", "board_pairs: 3")),
+      DatasetIndexCase("DatasetSyntheticNotABool", y,
+                       {"'synthetic'", "'maybe'"},
+                       replace("synthetic: false", "synthetic: maybe")),
+      DatasetIndexCase("DatasetUnknownKey", y,
+                       {"'comment'", "an unknown field"},
+                       replace("synthetic:", "comment: x\nsynthetic:")),
+      DatasetIndexCase("DatasetSourcesIsAScalar", y, {"'sources'", "'5'"},
+                       replace("synthetic:", "sources: 5\nsynthetic:")),
+      DatasetIndexCase(
+          "DatasetSeedIsText", y, {"'seed'", "'one'"},
+          replace("synthetic: false", "synthetic: true\nseed: one")),
+      DatasetIndexCase("DatasetContentsUnknownKey", y,
+                       {"'contents.lidar'", "an unknown field"},
+                       replace("board_pairs:", "lidar: true\n  board_pairs:")),
+      DatasetIndexCase(
+          "DatasetReferenceDeclaredButMissing", kDatasetReferenceCloudFile,
+          {"'contents.reference_cloud'", "no such file"},
+          replace("reference_cloud: false", "reference_cloud: true")),
+      DatasetIndexCase("DatasetTruthDeclaredButMissing", kDatasetTruthFile,
+                       {"'contents.truth'", "no such file"},
+                       replace("truth: false", "truth: true")),
+      DatasetIndexCase("DatasetBallDistancesMissing", kDatasetBallDistancesFile,
+                       {"'ball_distances'", "no such file"},
+                       remove(kDatasetBallDistancesFile)),
+      DatasetIndexCase("DatasetSceneImageMissing", kDatasetSceneRightImage,
+                       {"'scene_pair'", "no such file"},
+                       remove(kDatasetSceneRightImage)),
+      DatasetIndexCase("DatasetNotYaml", y, {"not valid YAML"},
+                       Writes(std::string(kLab) + "/" + y, "format: [\n")),
+      DatasetIndexCase("DatasetEmpty", y, {"'<document>'", "an empty value"},
+                       Writes(std::string(kLab) + "/" + y, "")),
+      DatasetIndexCase("DatasetIndexIsASymlinkLoop", y,
+                       {"Too many levels of symbolic links"},
+                       [](const fs::path& d) {
+                         fs::remove(d / kLab / kDatasetFile);
+                         SymlinkLoop(d / kLab / kDatasetFile);
+                       }),
+      DatasetIndexCase("DatasetIndexMissing", y, {"no such file"},
+                       remove(kDatasetFile)),
+  };
+}
+
+std::vector<Case> BallDistanceCases() {
+  const auto ball_case = [](const std::string& name,
+                            std::vector<std::string> parts,
+                            const std::function<void(YAML::Node&)>& edit) {
+    parts.insert(parts.begin(), "{D}/lab/ball_distances.yaml");
+    return Case{name,
+                "calibrate-extrinsic",
+                ExtrinsicArgs(),
+                kExitBadInput,
+                parts,
+                [edit](const fs::path& d) {
+                  EditYaml(d / kLab / kDatasetBallDistancesFile, edit);
+                }};
+  };
+  return {
+      ball_case("BallsFormatWrong", {"'format'"},
+                [](YAML::Node& r) { r["format"] = "mmcal-balls"; }),
+      ball_case("BallsVersionTwo", {"'format_version'"},
+                [](YAML::Node& r) { r["format_version"] = 2; }),
+      ball_case("BallsSigmaNegative", {"distances[0].sigma_m"},
+                [](YAML::Node& r) { r["distances"][0]["sigma_m"] = -0.001; }),
+      ball_case("BallsSameBallTwice", {"distances[1].ids"},
+                [](YAML::Node& r) {
+                  r["distances"][1]["ids"] = std::vector<int>{2, 2};
+                }),
+      ball_case("BallsDistanceNegative", {"distances[2].distance_m"},
+                [](YAML::Node& r) { r["distances"][2]["distance_m"] = -0.5; }),
+      ball_case("BallsIdsOfThree", {"distances[0].ids"},
+                [](YAML::Node& r) {
+                  r["distances"][0]["ids"] = std::vector<int>{0, 1, 2};
+                }),
+      ball_case("BallsUnknownKey", {"'tape'", "an unknown field"},
+                [](YAML::Node& r) { r["tape"] = "steel"; }),
+      ball_case("BallsDocumentIsASequence", {"<document>"},
+                [](YAML::Node& r) { r = YAML::Load("[1, 2]"); }),
+  };
+}
+
+// simulate over a copy of configs/scenes/test_small.yaml (in {D}/scenes/,
+// beside a copy of configs/targets/) with `find` replaced by `with`.
+Case SceneCase(const std::string& name, const std::string& find,
+               const std::string& with, std::vector<std::string> parts) {
+  parts.insert(parts.begin(), "{D}/scenes/scene.yaml");
+  return {name,
+          "simulate",
+          SimulateArgs({"--scene", "{D}/scenes/scene.yaml"}),
+          kExitBadInput,
+          parts,
+          [find, with](const fs::path& d) {
+            CopyAndReplace(d, "configs/targets/chessboard_9x6_40mm.yaml",
+                           "targets/chessboard_9x6_40mm.yaml");
+            CopyAndReplace(d, "configs/scenes/test_small.yaml",
+                           "scenes/scene.yaml", find, with);
+          }};
+}
+
+std::vector<Case> SceneCases() {
+  return {
+      SceneCase("SceneBallRadiusNegative", "radius_m: 0.02", "radius_m: -0.02",
+                {"'spheres[0].radius_m'", "-0.02"}),
+      SceneCase("SceneBallRadiusIsNaN", "radius_m: 0.02", "radius_m: .nan",
+                {"'spheres[0].radius_m'", "'.nan'"}),
+      SceneCase("SceneUnknownKey", "version: 1", "version: 1\ncolour: red",
+                {"'colour'", "an unknown field"}),
+      SceneCase("SceneVersionSeven", "version: 1", "version: 7",
+                {"'version'", "got 7"}),
+      SceneCase("SceneUnknownMaterial", "material: floor", "material: marble",
+                {"'rectangles[0].material'", "'marble'"}),
+      SceneCase("SceneAxisNotUnit", "u_axis: [1, 0, 0]", "u_axis: [2, 0, 0]",
+                {"'rectangles[0].u_axis'", "norm 2"}),
+      SceneCase("SceneAxesParallel", "v_axis: [0, 1, 0]", "v_axis: [1, 0, 0]",
+                {"'rectangles[0].v_axis'", "orthogonal"}),
+      SceneCase("SceneTargetMissing", "../targets/chessboard_9x6_40mm.yaml",
+                "../targets/none.yaml", {"'boards.target'", "none.yaml"}),
+      SceneCase("SceneBoardRotationIsNaN", "[1.2092, -1.2092, 1.2092]",
+                "[.nan, 0, 0]",
+                {"'boards.world_from_board[0].rotation_vector_rad[0]'"}),
+      SceneCase("SceneTwoRotationForms", "yaw_deg: 30",
+                "yaw_deg: 30\n      rotation_vector_rad: [0, 0, 1]",
+                {"'boards.world_from_board[1].yaw_deg'", "only one of"}),
+      SceneCase("SceneColourOutOfRange", "rgb: [1.0, 0.45, 0.05]",
+                "rgb: [2.0, 0.45, 0.05]", {"'materials[2].rgb'", "[0, 1]"}),
+      SceneCase("SceneUnknownTexture", "texture: noise", "texture: plaid",
+                {"'materials[0].texture'", "'plaid'"}),
+      SceneCase("SceneHalfSizeNegative", "half_u_m: 1.0", "half_u_m: -1.0",
+                {"'rectangles[0].half_u_m'", "got -1"}),
+      SceneCase("SceneBallTouchesNothing", "centre_m: [1.98, 1.60, 1.20]",
+                "centre_m: [1.5, 1.60, 1.20]",
+                {"impossible scene geometry", "spheres[0]", "touches no"}),
+      SceneCase("SceneRigYawInfinite", "yaw_deg: 45", "yaw_deg: .inf",
+                {"'rig.world_from_cloud.yaw_deg'", "'.inf'"}),
+      SceneCase("SceneBallListTwice", "spheres:\n", "spheres: []\nspheres:\n",
+                {"'spheres'", "a second 'spheres'"}),
+  };
+}
+
+// simulate with a copy of configs/rig_paper.yaml as --rig, `find` replaced
+// by `with`.
+Case RigCase(const std::string& name, const std::string& find,
+             const std::string& with, std::vector<std::string> parts) {
+  parts.insert(parts.begin(), "{D}/rig.yaml");
+  return {name,
+          "simulate",
+          SimulateArgs({"--rig", "{D}/rig.yaml"}),
+          kExitBadInput,
+          parts,
+          [find, with](const fs::path& d) {
+            CopyAndReplace(d, "configs/rig_paper.yaml", "rig.yaml", find, with);
+          }};
+}
+
+std::vector<Case> RigCases() {
+  return {
+      RigCase("RigImageWidthZero", "image_width: 1280", "image_width: 0",
+              {"'stereo.left.image_width'", "got 0"}),
+      RigCase("RigFocalIsNaN", "fx: 755.7", "fx: .nan",
+              {"'stereo.left.fx'", "'.nan'"}),
+      RigCase("RigLensFoldsBack", "distortion: [-0.25", "distortion: [-5",
+              {"'stereo.left.distortion'", "folds back"}),
+      RigCase("RigMatrixNotARotation", "- [-0.005993939031",
+              "- [-1.005993939031",
+              {"'left_from_cloud.rotation_matrix'", "R R^T - I"}),
+      RigCase("RigNoBeams", "num_beams: 683", "num_beams: 0",
+              {"'lidar.num_beams'", "[2, 100000]"}),
+      RigCase("RigBeamsAbsurd", "num_beams: 683", "num_beams: 2000000000",
+              {"'lidar.num_beams'", "2000000000"}),
+      RigCase("RigCountsPerTurnNegative", "counts_per_turn: 4096",
+              "counts_per_turn: -1", {"'servo.counts_per_turn'", "got -1"}),
+      RigCase("RigUnknownKey", "version: 1", "version: 1\nimu: {}",
+              {"'imu'", "an unknown field"}),
+      RigCase("RigStereoMissing",
+              "stereo:", "stereo_pair:", {"'stereo_pair'", "an unknown field"}),
+      RigCase("RigRangeMinAboveMax", "range_min_m: 0.02", "range_min_m: 6",
+              {"'lidar.range_max_m'", "above range_min_m"}),
+      RigCase("RigDuplicateKey", "scan_time_s: 0.1",
+              "scan_time_s: 0.1\n  scan_time_s: 0.2",
+              {"'lidar.scan_time_s'", "a second 'scan_time_s'"}),
+      RigCase("RigAngleMinAbsurd", "angle_min_rad: -2.0923497946760147",
+              "angle_min_rad: -20", {"'lidar.angle_min_rad'", "[-pi, pi]"}),
+  };
+}
+
+// Declares a truth.yaml in the lab's dataset and writes it: the truth of
+// the paper's rig (configs/rig_paper.yaml), the rest defaults.
+void WriteLabTruth(const fs::path& d) {
+  Replace(d / kLab / kDatasetFile, "truth: false", "truth: true");
+  DatasetTruth truth;
+  truth.rig = LoadRig(SourceFile("configs/rig_paper.yaml").string());
+  WriteText(d / kLab / kDatasetTruthFile, SerializeTruth(truth));
+}
+
+// The lab's dataset declares a truth.yaml (contents.truth) holding the
+// truth of the paper's rig (configs/rig_paper.yaml), edited by `edit`;
+// calibrate reads it with the dataset's other inputs before any stage.
+Case TruthCase(const std::string& name, std::vector<std::string> parts,
+               const std::function<void(YAML::Node&)>& edit) {
+  parts.insert(parts.begin(), "{D}/lab/truth.yaml");
+  return {name,
+          "calibrate",
+          {"--dataset", "{D}/lab", "--out", "{D}/out/calib", "--threads", "1"},
+          kExitBadInput,
+          parts,
+          [edit](const fs::path& d) {
+            WriteLabTruth(d);
+            EditYaml(d / kLab / kDatasetTruthFile, edit);
+          }};
+}
+
+std::vector<Case> TruthCases() {
+  return {
+      TruthCase("TruthFormatWrong", {"'format'", "'mmcal-lies'"},
+                [](YAML::Node& r) { r["format"] = "mmcal-lies"; }),
+      TruthCase("TruthDocumentIsAScalar", {"'<document>'"},
+                [](YAML::Node& r) { r = YAML::Node("truth"); }),
+      TruthCase(
+          "TruthRigFocalIsNaN", {"rig.stereo.left.fx"},
+          [](YAML::Node& r) { r["rig"]["stereo"]["left"]["fx"] = "@NAN@"; }),
+      TruthCase("TruthUnknownKey", {"'lies'", "an unknown field"},
+                [](YAML::Node& r) { r["lies"] = 1; }),
+      TruthCase("TruthPoseIsAScalar", {"world_from_cloud"},
+                [](YAML::Node& r) { r["world_from_cloud"] = 2; }),
+      TruthCase("TruthBallRadiusNegative", {"'ball_radius_m'"},
+                [](YAML::Node& r) { r["ball_radius_m"] = -1; }),
+      TruthCase("TruthSeedNegative", {"'seed'"},
+                [](YAML::Node& r) { r["seed"] = -4; }),
+  };
+}
+
+// calibrate-extrinsic-single with `camera` as --camera over one cloud and
+// one image of the lab.
+std::vector<std::string> SingleArgs(const std::string& camera) {
+  return {"--camera", camera,
+          "--clouds", "{D}/single/*.xyz",
+          "--images", "{D}/single/*.png",
+          "--out",    "{D}/out/single.yaml"};
+}
+void WriteSinglePair(const fs::path& d) {
+  WriteText(d / "single" / "a.xyz", "0 0 1\n0.1 0 1\n0 0.1 1\n");
+  WriteImage(d / "single" / "a.png");
+}
+Case SingleCameraCase(const std::string& name, const std::string& camera,
+                      const std::string& why) {
+  return {name,          "calibrate-extrinsic-single",       SingleArgs(camera),
+          kExitBadFlags, {"--camera '" + camera + "'", why}, WriteSinglePair};
+}
+
+std::vector<Case> MoreFlagAndOutputCases() {
+  const std::string cam = "60,60,31.5,23.5,64,48";
+  return {
+      SingleCameraCase("SingleCameraOfThreeNumbers", "1,1,1", "3 numbers"),
+      SingleCameraCase("SingleCameraItemIsText", cam + ",nope",
+                       "item 7 'nope'"),
+      SingleCameraCase("SingleCameraFocalNegative", "-" + cam,
+                       "fx and fy must be > 0"),
+      SingleCameraCase("SingleCameraWidthZero", "60,60,31.5,23.5,0,48",
+                       "width must be a positive"),
+      SingleCameraCase("SingleCameraTrailingComma", cam + ",",
+                       "a trailing comma"),
+      SingleCameraCase("SingleCameraLensFoldsBack", cam + ",-5,0,0,0",
+                       "not invertible over the image"),
+      {"SingleCloudOfTwoColumns",
+       "calibrate-extrinsic-single",
+       SingleArgs(cam),
+       kExitBadInput,
+       {"{D}/single/a.xyz", "'line 1'"},
+       [](const fs::path& d) {
+         WriteSinglePair(d);
+         WriteText(d / "single" / "a.xyz", "0 1\n");
+       }},
+      {"SingleCloudsAndImagesDisagree",
+       "calibrate-extrinsic-single",
+       SingleArgs(cam),
+       kExitBadInput,
+       {"--clouds {D}/single/*.xyz matches 1 files", "matches 2"},
+       [](const fs::path& d) {
+         WriteSinglePair(d);
+         WriteImage(d / "single" / "b.png");
+       }},
+      FlagCase("ColorizeOcclusionRadiusHuge", "colorize", Colorize(),
+               "occlusion_radius_cells", "33", "[0, 32]"),
+      FlagCase("ColorizeZMinZero", "colorize", Colorize(), "z_min_m", "0",
+               "(0, 1000]"),
+      FlagCase("EvaluateErrorMaxZero", "evaluate", EvaluateArgs(),
+               "error_max_m", "0", "(0, inf)"),
+      FlagCase("AxisNearLimitNegative", "calibrate-axis", AxisArgs(),
+               "near_limit_m", "-1", "[0, 1000]"),
+      FlagCase("ExtrinsicThreadsHuge", "calibrate-extrinsic", ExtrinsicArgs(),
+               "threads", "5000", "[1, 1024]"),
+      {"ColorizeOutputIsADirectory",
+       "colorize",
+       Colorize({"--out", "{D}/out"}),
+       kExitBadInput,
+       {"{D}/out"}},
+      {"ExtrinsicOutputIsADirectory",
+       "calibrate-extrinsic",
+       ExtrinsicArgs({"--out", "{D}/out"}),
+       kExitBadInput,
+       {"{D}/out"}},
+      {"AxisOutputUnderAFile",
+       "calibrate-axis",
+       AxisArgs({"--out", "{D}/left.png/axis.yaml"}),
+       kExitBadInput,
+       {"{D}/left.png"}},
+      {"SingleOutputIsADirectory",
+       "calibrate-extrinsic-single",
+       {"--camera", cam, "--clouds", "{D}/single/*.xyz", "--images",
+        "{D}/single/*.png", "--out", "{D}/out"},
+       kExitBadInput,
+       {"{D}/out"},
+       WriteSinglePair},
+  };
+}
+
+// Data that parses but cannot be calibrated: exit 3 with the reason, and
+// nothing written.
+std::vector<Case> DegenerateCases() {
+  return {
+      {"AxisSweepWithoutReturns",
+       "calibrate-axis",
+       AxisArgs(),
+       testing_cli::kExitSolveRefused,
+       {"too few points in the cloud", "no output written"},
+       [](const fs::path& d) {
+         WriteSweep((d / kSweep).string(),
+                    testing_cli::StopAndGoSweep(4, 40, 16, -1.0, 0.05,
+                                                [](double) { return 0.0f; }));
+       }},
+      {"ColorizeCloudOutOfView",
+       "colorize",
+       Colorize(),
+       testing_cli::kExitSolveRefused,
+       {"no point of {D}/cloud.ply could be coloured", "Nothing written"},
+       [](const fs::path& d) {
+         EditYaml(d / kExtrinsic, [](YAML::Node& r) {
+           r["left_from_cloud"]["translation_m"] =
+               std::vector<double>{0, 0, -100};
+         });
+       }},
+  };
+}
+
 std::vector<Case> AllCases() {
   std::vector<Case> all;
-  for (auto part : {PathCases(), StereoYamlCases(), ExtrinsicYamlCases(),
-                    AxisYamlCases(), DatasetCases(), FlagCases()}) {
+  for (auto part :
+       {PathCases(), StereoYamlCases(), ExtrinsicYamlCases(), AxisYamlCases(),
+        DatasetCases(), FlagCases(), PlyCases(), PcdCases(), XyzCases(),
+        SweepCases(), TargetCases(), OpenCvCases(), DatasetIndexCases(),
+        BallDistanceCases(), SceneCases(), RigCases(), TruthCases(),
+        MoreFlagAndOutputCases(), DegenerateCases()}) {
     all.insert(all.end(), part.begin(), part.end());
   }
   return all;
@@ -1134,6 +1991,7 @@ TEST_F(HostileInputLab, CloudCreatesItsOutputFolder) {
 TEST_F(HostileInputLab, LabFilesAreRead) {
   WriteLab(root_);
   EXPECT_NO_THROW(ReadStereoRigFile((root_ / kStereo).string()));
+  EXPECT_NO_THROW(ReadStereoRigFile((root_ / "opencv_stereo.yaml").string()));
   EXPECT_NO_THROW(ReadExtrinsicYaml((root_ / kExtrinsic).string()));
   EXPECT_NO_THROW(ReadAxisCalibrationYaml((root_ / kAxis).string()));
   EXPECT_NO_THROW(ReadDatasetLayout((root_ / kLab).string()));
@@ -1141,9 +1999,24 @@ TEST_F(HostileInputLab, LabFilesAreRead) {
       ReadBallDistances((root_ / kLab / kDatasetBallDistancesFile).string()));
 }
 
+// The files the corpus copies or writes before corrupting them read.
+TEST_F(HostileInputLab, BaseFilesOfTheCorruptedCopiesAreRead) {
+  WriteLab(root_);
+  WriteLabTruth(root_);
+  EXPECT_NO_THROW(ReadTruth((root_ / kLab / kDatasetTruthFile).string()));
+  EXPECT_NO_THROW(ReadDatasetLayout((root_ / kLab).string()));
+  CopyAndReplace(root_, "configs/targets/chessboard_9x6_40mm.yaml",
+                 "targets/chessboard_9x6_40mm.yaml");
+  CopyAndReplace(root_, "configs/scenes/test_small.yaml", "scenes/scene.yaml");
+  EXPECT_NO_THROW(LoadSceneConfig((root_ / "scenes/scene.yaml").string()));
+  CopyAndReplace(root_, "configs/rig_paper.yaml", "rig.yaml");
+  EXPECT_NO_THROW(LoadRig((root_ / "rig.yaml").string()));
+  EXPECT_NO_THROW(LoadTargetSpec((root_ / kTarget).string()));
+}
+
 TEST_F(HostileInputLab, CorpusIsLargeAndNamesAreUnique) {
   const std::vector<Case> all = AllCases();
-  EXPECT_GE(all.size(), 60u);
+  EXPECT_GE(all.size(), 200u);
   std::set<std::string> names;
   for (const Case& c : all) EXPECT_TRUE(names.insert(c.name).second) << c.name;
 }

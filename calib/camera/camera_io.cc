@@ -357,6 +357,8 @@ StereoRig ReadOpenCvStereoYaml(const std::string& path) {
   reader.DistortionInto("D1", &rig.left);
   reader.CameraMatrixInto("K2", &rig.right);
   reader.DistortionInto("D2", &rig.right);
+  RequireMonotonicLens(rig.left, path, "D1");
+  RequireMonotonicLens(rig.right, path, "D2");
   rig.right_from_left = Rigid3d(reader.Rotation("R"), reader.Translation("T"));
   return rig;
 }

@@ -7,6 +7,8 @@
 
 #include <Eigen/LU>
 
+#include "calib/core/input_error.h"
+
 namespace mmcal {
 namespace {
 
@@ -198,6 +200,17 @@ LensMonotonicity CheckMonotonicity(const CameraIntrinsics& c) {
       << out.fold_radius_distorted << ")";
   out.message = msg.str();
   return out;
+}
+
+void RequireMonotonicLens(const CameraIntrinsics& camera,
+                          const std::string& file, const std::string& field) {
+  const LensMonotonicity lens = CheckMonotonicity(camera);
+  if (!lens.monotonic_over_image) {
+    throw InputError(file, field,
+                     "a lens whose distortion is invertible over the whole "
+                     "image (docs/conventions.md, \"Camera model\")",
+                     "a lens that folds back: " + lens.message);
+  }
 }
 
 }  // namespace mmcal

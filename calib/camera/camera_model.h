@@ -108,4 +108,12 @@ struct LensMonotonicity {
 
 LensMonotonicity CheckMonotonicity(const CameraIntrinsics& camera);
 
+// Throws InputError(file, field, "a lens whose distortion is invertible
+// over the whole image ...", "a lens that folds back: ...") unless
+// CheckMonotonicity finds the lens one-to-one over its image: what the
+// readers of a calibration file (stereo.yaml, an OpenCV stereo YAML) apply
+// to each camera, as the rig file's reader does (datasets/rig_config.cc).
+void RequireMonotonicLens(const CameraIntrinsics& camera,
+                          const std::string& file, const std::string& field);
+
 }  // namespace mmcal
