@@ -98,6 +98,26 @@ TEST_F(StereoReportTest, WrongVersionFormatOrMissingKeyNamesTheKey) {
   }
 }
 
+// A lens that folds back inside the image (k1 = -5), which
+// calibrate-stereo itself would refuse to write, is refused by the reader
+// too, naming the camera's intrinsics (found by the hostile-input corpus:
+// colorize used it as given).
+TEST_F(StereoReportTest, LensThatFoldsBackIsRefused) {
+  StereoCalibrationResult folded = result_;
+  folded.rig.right.params[BrownConradyModel::kK1] = -5.0;
+  const std::string path =
+      Write("folded.yaml", StereoCalibrationYaml(folded, {}));
+  try {
+    ReadStereoCalibrationYaml(path);
+    ADD_FAILURE() << "a folding lens read";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(path), std::string::npos) << what;
+    EXPECT_NE(what.find("cameras.right.intrinsics"), std::string::npos) << what;
+    EXPECT_NE(what.find("folds back"), std::string::npos) << what;
+  }
+}
+
 TEST_F(StereoReportTest, PrintedReportHasValuesWithSigmas) {
   const std::string report = FormatStereoReport(result_);
   EXPECT_NE(report.find("omega (rx)"), std::string::npos);

@@ -385,10 +385,20 @@ TEST_F(ReadOpenCvStereoYamlBadInput, DistortionWrongSize) {
 }
 
 TEST_F(ReadOpenCvStereoYamlBadInput, FourCoefficientDistortionIsAccepted) {
-  const StereoRig back =
-      ReadOpenCvStereoYaml(WriteWith({{"D1", cv::Mat::ones(4, 1, CV_64F)}}));
-  EXPECT_EQ(back.left.params[BrownConradyModel::kP2], 1.0);
+  // k1 k2 p1 p2 of a lens invertible over the image (the reader refuses
+  // one that folds back, RequireMonotonicLens).
+  const cv::Mat d = (cv::Mat_<double>(4, 1) << -0.1, 0.01, 0.001, 0.002);
+  const StereoRig back = ReadOpenCvStereoYaml(WriteWith({{"D1", d}}));
+  EXPECT_EQ(back.left.params[BrownConradyModel::kK1], -0.1);
+  EXPECT_EQ(back.left.params[BrownConradyModel::kP2], 0.002);
   EXPECT_EQ(back.left.params[BrownConradyModel::kK3], 0.0);
+}
+
+// k1 = -5: the radial map peaks well inside the image (found by the
+// hostile-input corpus: colorize used such a file as given).
+TEST_F(ReadOpenCvStereoYamlBadInput, LensThatFoldsBack) {
+  const cv::Mat d = (cv::Mat_<double>(1, 5) << -5.0, 0, 0, 0, 0);
+  ExpectError(WriteWith({{"D2", d}}), "D2", "folds back");
 }
 
 TEST_F(ReadOpenCvStereoYamlBadInput, RNotARotation) {
