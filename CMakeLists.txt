@@ -15,6 +15,10 @@ option(MMCAL_BUILD_BENCH "Build the benchmarks in bench/" ON)
 # OFF builds the libraries and their unit tests only (the sanitizer build in
 # CI): no tools/, no tests/ and no test registered with LABEL system.
 option(MMCAL_BUILD_SYSTEM "Build the tool, system tests and benchmarks" ON)
+# With MMCAL_BUILD_SYSTEM=OFF: the tool and the hostile-input corpus
+# (tests/hostile_input_test.cc, LABEL corpus) all the same, so that CI's
+# sanitizer build runs the corpus against an ASan+UBSan mmcal.
+option(MMCAL_BUILD_CORPUS "Build the tool and the corpus test (label corpus)" OFF)
 # OFF leaves out the unit tests (label unit): CI's Release build, whose unit
 # tests run in the sanitizer build instead (docs/testing.md).
 option(MMCAL_BUILD_UNIT_TESTS "Build the unit tests" ON)
@@ -73,11 +77,16 @@ find_package(Threads REQUIRED)
 enable_testing()
 include(GoogleTest)
 
-# mmcal_add_test(NAME SOURCES... LIBS lib...) builds one gtest binary and
-# registers every TEST in it with ctest. LABELS lets CI pick subsets
-# ("unit" runs under the sanitizers, "system" is the heavier end-to-end set).
+# mmcal_add_test(NAME SOURCES... LIBS lib... [LABEL l] [SHARDS n]) builds one
+# gtest binary and registers every TEST in it with ctest. LABELS lets CI pick
+# subsets ("unit" runs under the sanitizers, "system" is the heavier
+# end-to-end set). SHARDS n registers n ctest tests instead, NAME_shard_i,
+# each running its share of the binary's TESTs in one process (gtest's
+# GTEST_TOTAL_SHARDS): for a table of many short cases, where starting the
+# binary once per TEST costs more than the cases (the hostile-input corpus
+# under ASan: 0.5 s a start, docs/testing.md).
 function(mmcal_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL;SHARDS" "SOURCES;LIBS" ${ARGN})
   if(NOT MMCAL_BUILD_SYSTEM AND "${ARG_LABEL}" STREQUAL "system")
     return()
   endif()
@@ -92,6 +101,18 @@ function(mmcal_add_test name)
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()
+  if(ARG_SHARDS)
+    math(EXPR last "${ARG_SHARDS} - 1")
+    foreach(shard RANGE ${last})
+      add_test(NAME ${name}_shard_${shard} COMMAND ${name})
+      # COST: started before the short unit tests, so that a shard does not
+      # run alone at the end of a parallel ctest.
+      set_tests_properties(${name}_shard_${shard} PROPERTIES
+        LABELS ${ARG_LABEL} COST 1000
+        ENVIRONMENT "GTEST_TOTAL_SHARDS=${ARG_SHARDS};GTEST_SHARD_INDEX=${shard}")
+    endforeach()
+    return()
+  endif()
   gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
                        DISCOVERY_TIMEOUT 60)
 endfunction()
@@ -103,7 +124,7 @@ add_subdirectory(residuals)
 add_subdirectory(datasets)
 add_subdirectory(solvers)
 add_subdirectory(pipeline)
-if(MMCAL_BUILD_SYSTEM)
+if(MMCAL_BUILD_SYSTEM OR MMCAL_BUILD_CORPUS)
   add_subdirectory(tools)
   add_subdirectory(tests)
 endif()

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The test command (README; .ci/run calls it): installs what is missing,
 # checks formatting, builds the tool and the system tests in Release and runs
-# them, then builds the unit tests with AddressSanitizer +
-# UndefinedBehaviorSanitizer and runs them (docs/testing.md).
+# them, then builds the unit tests, the tool and the hostile-input corpus
+# with AddressSanitizer + UndefinedBehaviorSanitizer and runs them
+# (docs/testing.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh --tests
@@ -29,16 +30,20 @@ cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BU
   -DMMCAL_BUILD_UNIT_TESTS=OFF > /dev/null
 cmake --build build -j"$JOBS"
 phase "Release tests"
-ctest --test-dir build --output-on-failure -j"$JOBS"
+# The hostile-input corpus (label corpus) runs in the sanitizer build.
+ctest --test-dir build --output-on-failure -j"$JOBS" -LE corpus
 
-phase "ASan+UBSan build of the unit tests"
+phase "ASan+UBSan build of the unit tests, the tool and the corpus"
 # -O1 -g1 (line tables only): the sanitizers' reports keep file and line, and
-# it compiles faster than -O2 -g.
+# it compiles faster than -O2 -g. MMCAL_BUILD_CORPUS: the mmcal tool and the
+# hostile-input corpus too (no other system test).
 cmake_generator_args build-asan
 cmake -S . -B build-asan "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMMCAL_SANITIZE=ON -DMMCAL_BUILD_SYSTEM=OFF \
-  -DMMCAL_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" > /dev/null
+  -DMMCAL_BUILD_CORPUS=ON -DMMCAL_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" > /dev/null
 cmake --build build-asan -j"$JOBS"
-phase "ASan+UBSan unit tests"
+phase "ASan+UBSan unit tests and corpus"
+# The corpus's mmcal runs inherit these options: a sanitizer report aborts
+# the run, which its case reports as a wrong exit code.
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan -L unit --output-on-failure -j"$JOBS"
+  ctest --test-dir build-asan -L "unit|corpus" --output-on-failure -j"$JOBS"
 phase "done"

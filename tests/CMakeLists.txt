@@ -1,5 +1,22 @@
 # Cross-module end-to-end tests ("system" label: Release CI only, too heavy
 # for the sanitizer build).
+
+# The hostile-input corpus: `mmcal` over a table of malformed inputs (symlink
+# loops, over-long names, directories for files, scalars for maps, duplicate
+# keys, NaN numbers, bad rotations, huge counts, every YAML kind, PLY, PCD,
+# XYZ, sweeps, bad flags, degenerate data): the documented exit code, a
+# message naming the file or flag, and nothing written. LABEL corpus: CI
+# runs it in the sanitizer build (MMCAL_BUILD_CORPUS, docs/testing.md), in
+# two shards of one process each (a start of the ASan binary per case would
+# cost more than the case).
+mmcal_add_test(hostile_input_test SOURCES hostile_input_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL corpus SHARDS 2)
+target_compile_definitions(hostile_input_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(hostile_input_test mmcal)
+if(NOT MMCAL_BUILD_SYSTEM)
+  return()  # MMCAL_BUILD_CORPUS alone: the corpus only
+endif()
+
 mmcal_add_test(stereo_calibration_test SOURCES stereo_calibration_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
 
@@ -90,11 +107,3 @@ mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system
 target_compile_definitions(chain_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(chain_test mmcal)
 
-# The hostile-input corpus: `mmcal` over a table of malformed inputs (symlink
-# loops, over-long names, directories for files, scalars for maps, duplicate
-# keys, NaN numbers, bad rotations, huge counts, bad flags): the documented
-# exit code, a message naming the file or flag, and nothing written.
-mmcal_add_test(hostile_input_test SOURCES hostile_input_test.cc
-  LIBS mmcal_solvers mmcal_datasets LABEL system)
-target_compile_definitions(hostile_input_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
-add_dependencies(hostile_input_test mmcal)
