@@ -1471,9 +1471,16 @@ std::vector<Case> OpenCvCases() {
   return {
       OpenCvCase("OpenCvNoK1", replace("K1:", "K9:"), {"'K1'", "no such key"}),
       OpenCvCase("OpenCvK1OfTwoRows", replace("rows: 3", "rows: 2"),
-                 {"'K1'", "an unreadable matrix"}),
+                 {"'K1'", "got 2x3"}),
       OpenCvCase("OpenCvD1OfSevenColumns", replace("cols: 5", "cols: 7"),
-                 {"'D1'", "an unreadable matrix"}),
+                 {"'D1'", "got 1x7"}),
+      // libFuzzer's finding (fuzz_stereo_yaml, oom-9ffead4d): a corrupt
+      // `cols` had cv::read allocate 16 GiB; the declared size is now
+      // checked first.
+      OpenCvCase("OpenCvColsCorrupt", replace("cols: 5", "cols:$5"),
+                 {"'D1'", "no integer rows and cols"}),
+      OpenCvCase("OpenCvColsHuge", replace("cols: 5", "cols: 2000000000"),
+                 {"'D1'", "got 1x2000000000"}),
       OpenCvCase("OpenCvRNotARotation",
                  data("R", "1.5, 0., 0., 0., 1., 0., 0., 0., 1."),
                  {"'R'", "rotation matrix", "det = 1.5"}),

@@ -161,6 +161,23 @@ class OpenCvStereoReader {
       throw InputError(path_, key, expected + " (an opencv-matrix)",
                        "a " + NodeKind(node));
     }
+    // The declared size before cv::read, which allocates rows x cols before
+    // it reads the data: a corrupt size (libFuzzer's "cols:$5" in a 3 KB
+    // file) had it allocate 16 GiB.
+    const cv::FileNode rows = node["rows"], cols = node["cols"];
+    if (!rows.isInt() || !cols.isInt()) {
+      throw InputError(path_, key, expected + " (an opencv-matrix)",
+                       "no integer rows and cols");
+    }
+    bool declared_ok = false;
+    for (const auto& [r, c] : sizes) {
+      declared_ok |= static_cast<int>(rows) == r && static_cast<int>(cols) == c;
+    }
+    if (!declared_ok) {
+      throw InputError(
+          path_, key, expected,
+          SizeText(static_cast<int>(rows), static_cast<int>(cols)));
+    }
     cv::Mat m;
     try {
       node >> m;

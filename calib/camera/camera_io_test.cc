@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 #include <vector>
@@ -435,6 +436,28 @@ TEST_F(ReadOpenCvStereoYamlBadInput, NotYaml) {
     out << "%YAML:1.0\n---\nK1: [1, 2\n  : : }\n";
   }
   EXPECT_THROW(ReadOpenCvStereoYaml(path), InputError);
+}
+
+// The declared rows and cols are checked before cv::read, which allocates
+// rows x cols first: a matrix declared 1 x 2e9 (16 GB of doubles for a
+// 3 KB file, found by fuzz/stereo_yaml_fuzzer.cc) is refused by its size,
+// one without integer sizes as such.
+TEST_F(ReadOpenCvStereoYamlBadInput, DeclaredSizeCheckedBeforeReading) {
+  const std::string path = WriteWith({});
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  const size_t at = text.find("cols: 5");
+  ASSERT_NE(at, std::string::npos);
+  for (const std::string& cols : {"cols: 2000000000", "cols:$5"}) {
+    std::string bad = text;
+    bad.replace(at, 7, cols);
+    const std::string bad_path = Path("bad_cols.yaml");
+    std::ofstream(bad_path) << bad;
+    // WriteWith writes the keys in order (D1 D2 K1 ...): D1's cols first.
+    ExpectError(
+        bad_path, "D1",
+        cols == "cols:$5" ? "no integer rows and cols" : "1x2000000000");
+  }
 }
 
 TEST_F(ReadOpenCvStereoYamlBadInput, MissingImageSize) {
