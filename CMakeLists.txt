@@ -15,9 +15,22 @@ option(MMCAL_BUILD_BENCH "Build the benchmarks in bench/" ON)
 # OFF builds the libraries and their unit tests only (the sanitizer build in
 # CI): no tools/, no tests/ and no test registered with LABEL system.
 option(MMCAL_BUILD_SYSTEM "Build the tool, system tests and benchmarks" ON)
+# With MMCAL_BUILD_SYSTEM=OFF: the tool and the hostile-input corpus
+# (tests/hostile_input_test.cc, LABEL corpus) all the same, so that CI's
+# sanitizer build runs the corpus against an ASan+UBSan mmcal.
+option(MMCAL_BUILD_CORPUS "Build the tool and the corpus test (label corpus)" OFF)
 # OFF leaves out the unit tests (label unit): CI's Release build, whose unit
 # tests run in the sanitizer build instead (docs/testing.md).
 option(MMCAL_BUILD_UNIT_TESTS "Build the unit tests" ON)
+# The libFuzzer targets in fuzz/, one per parser (clang only; implies the
+# sanitizers; scripts/fuzz.sh builds and runs them, docs/testing.md).
+option(MMCAL_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+if(MMCAL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MMCAL_FUZZ needs clang: CC=clang CXX=clang++ cmake ...")
+  endif()
+  set(MMCAL_SANITIZE ON)
+endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # gold (part of binutils) links the ~60 test executables about twice as
@@ -45,6 +58,11 @@ if(MMCAL_SANITIZE)
   # x86_64, so keep Eigen's usual assumption in the sanitizer build.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
+if(MMCAL_FUZZ)
+  # Coverage instrumentation for every library; the fuzz targets alone link
+  # libFuzzer's main (-fsanitize=fuzzer, fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Ceres 2.1 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -59,11 +77,16 @@ find_package(Threads REQUIRED)
 enable_testing()
 include(GoogleTest)
 
-# mmcal_add_test(NAME SOURCES... LIBS lib...) builds one gtest binary and
-# registers every TEST in it with ctest. LABELS lets CI pick subsets
-# ("unit" runs under the sanitizers, "system" is the heavier end-to-end set).
+# mmcal_add_test(NAME SOURCES... LIBS lib... [LABEL l] [SHARDS n]) builds one
+# gtest binary and registers every TEST in it with ctest. LABELS lets CI pick
+# subsets ("unit" runs under the sanitizers, "system" is the heavier
+# end-to-end set). SHARDS n registers n ctest tests instead, NAME_shard_i,
+# each running its share of the binary's TESTs in one process (gtest's
+# GTEST_TOTAL_SHARDS): for a table of many short cases, where starting the
+# binary once per TEST costs more than the cases (the hostile-input corpus
+# under ASan: 0.5 s a start, docs/testing.md).
 function(mmcal_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL;SHARDS" "SOURCES;LIBS" ${ARGN})
   if(NOT MMCAL_BUILD_SYSTEM AND "${ARG_LABEL}" STREQUAL "system")
     return()
   endif()
@@ -78,6 +101,18 @@ function(mmcal_add_test name)
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()
+  if(ARG_SHARDS)
+    math(EXPR last "${ARG_SHARDS} - 1")
+    foreach(shard RANGE ${last})
+      add_test(NAME ${name}_shard_${shard} COMMAND ${name})
+      # COST: started before the short unit tests, so that a shard does not
+      # run alone at the end of a parallel ctest.
+      set_tests_properties(${name}_shard_${shard} PROPERTIES
+        LABELS ${ARG_LABEL} COST 1000
+        ENVIRONMENT "GTEST_TOTAL_SHARDS=${ARG_SHARDS};GTEST_SHARD_INDEX=${shard}")
+    endforeach()
+    return()
+  endif()
   gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
                        DISCOVERY_TIMEOUT 60)
 endfunction()
@@ -89,9 +124,12 @@ add_subdirectory(residuals)
 add_subdirectory(datasets)
 add_subdirectory(solvers)
 add_subdirectory(pipeline)
-if(MMCAL_BUILD_SYSTEM)
+if(MMCAL_BUILD_SYSTEM OR MMCAL_BUILD_CORPUS)
   add_subdirectory(tools)
   add_subdirectory(tests)
+endif()
+if(MMCAL_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(MMCAL_BUILD_SYSTEM AND MMCAL_BUILD_BENCH)
   find_package(benchmark QUIET)

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 #include <vector>
@@ -385,10 +386,20 @@ TEST_F(ReadOpenCvStereoYamlBadInput, DistortionWrongSize) {
 }
 
 TEST_F(ReadOpenCvStereoYamlBadInput, FourCoefficientDistortionIsAccepted) {
-  const StereoRig back =
-      ReadOpenCvStereoYaml(WriteWith({{"D1", cv::Mat::ones(4, 1, CV_64F)}}));
-  EXPECT_EQ(back.left.params[BrownConradyModel::kP2], 1.0);
+  // k1 k2 p1 p2 of a lens invertible over the image (the reader refuses
+  // one that folds back, RequireMonotonicLens).
+  const cv::Mat d = (cv::Mat_<double>(4, 1) << -0.1, 0.01, 0.001, 0.002);
+  const StereoRig back = ReadOpenCvStereoYaml(WriteWith({{"D1", d}}));
+  EXPECT_EQ(back.left.params[BrownConradyModel::kK1], -0.1);
+  EXPECT_EQ(back.left.params[BrownConradyModel::kP2], 0.002);
   EXPECT_EQ(back.left.params[BrownConradyModel::kK3], 0.0);
+}
+
+// k1 = -5: the radial map peaks well inside the image (found by the
+// hostile-input corpus: colorize used such a file as given).
+TEST_F(ReadOpenCvStereoYamlBadInput, LensThatFoldsBack) {
+  const cv::Mat d = (cv::Mat_<double>(1, 5) << -5.0, 0, 0, 0, 0);
+  ExpectError(WriteWith({{"D2", d}}), "D2", "folds back");
 }
 
 TEST_F(ReadOpenCvStereoYamlBadInput, RNotARotation) {
@@ -425,6 +436,28 @@ TEST_F(ReadOpenCvStereoYamlBadInput, NotYaml) {
     out << "%YAML:1.0\n---\nK1: [1, 2\n  : : }\n";
   }
   EXPECT_THROW(ReadOpenCvStereoYaml(path), InputError);
+}
+
+// The declared rows and cols are checked before cv::read, which allocates
+// rows x cols first: a matrix declared 1 x 2e9 (16 GB of doubles for a
+// 3 KB file, found by fuzz/stereo_yaml_fuzzer.cc) is refused by its size,
+// one without integer sizes as such.
+TEST_F(ReadOpenCvStereoYamlBadInput, DeclaredSizeCheckedBeforeReading) {
+  const std::string path = WriteWith({});
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  const size_t at = text.find("cols: 5");
+  ASSERT_NE(at, std::string::npos);
+  for (const std::string& cols : {"cols: 2000000000", "cols:$5"}) {
+    std::string bad = text;
+    bad.replace(at, 7, cols);
+    const std::string bad_path = Path("bad_cols.yaml");
+    std::ofstream(bad_path) << bad;
+    // WriteWith writes the keys in order (D1 D2 K1 ...): D1's cols first.
+    ExpectError(
+        bad_path, "D1",
+        cols == "cols:$5" ? "no integer rows and cols" : "1x2000000000");
+  }
 }
 
 TEST_F(ReadOpenCvStereoYamlBadInput, MissingImageSize) {
