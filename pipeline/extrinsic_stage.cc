@@ -130,14 +130,8 @@ ExtrinsicPipelineOptions ResolvePipelineOptions(
 void CloudPointsAndSigmas(const LidarCloud& cloud,
                           std::vector<Eigen::Vector3d>* points_in_cloud,
                           std::vector<double>* range_sigmas_m) {
-  points_in_cloud->clear();
-  range_sigmas_m->clear();
-  points_in_cloud->reserve(cloud.points.size());
-  range_sigmas_m->reserve(cloud.points.size());
-  for (const CloudPoint& p : cloud.points) {
-    points_in_cloud->push_back(p.p_in_cloud);
-    range_sigmas_m->push_back(p.range_sigma_m);
-  }
+  *points_in_cloud = cloud.Positions();
+  *range_sigmas_m = cloud.RangeSigmas();
 }
 
 ExtrinsicPipelineResult RunExtrinsicStage(

@@ -701,9 +701,7 @@ int ExcludeBalls(const LidarCloud& sub, const Rigid3d& servo_from_lidar,
     segmented[j].plane = planes[j].AsPlane();
     segmented[j].inliers = assignment->members[j];
   }
-  std::vector<double> sigmas;
-  sigmas.reserve(sub.points.size());
-  for (const CloudPoint& q : sub.points) sigmas.push_back(q.range_sigma_m);
+  const std::vector<double> sigmas = sub.RangeSigmas();
   LidarSphereDetectionOptions detection =
       LidarSphereDetectionOptions::BallsOnWalls(options.ball_radius_m);
   detection.noise = options.noise;
@@ -747,9 +745,7 @@ int LeaveOutUneven(const LidarCloud& sub, const std::vector<PlaneBlock>& planes,
                    Assignment* assignment) {
   if (!options.leave_out_uneven) return 0;
   const std::vector<Eigen::Vector3d> positions = sub.Positions();
-  std::vector<double> sigmas;
-  sigmas.reserve(sub.points.size());
-  for (const CloudPoint& q : sub.points) sigmas.push_back(q.range_sigma_m);
+  const std::vector<double> sigmas = sub.RangeSigmas();
   std::vector<char> flat(sub.points.size(), 0);
   int left_out = 0;
   for (size_t j = 0; j < planes.size(); ++j) {

@@ -82,12 +82,8 @@ class LidarBallsLab : public ::testing::Test {
     cloud_options.servo_from_lidar = rig.servo_from_lidar;
     cloud_options.noise = sim.noise;
     const LidarCloud cloud = BuildLidarCloud(sweep, cloud_options);
-    std::vector<Eigen::Vector3d> points;
-    std::vector<double> sigmas;
-    for (const CloudPoint& p : cloud.points) {
-      points.push_back(p.p_in_cloud);
-      sigmas.push_back(p.range_sigma_m);
-    }
+    const std::vector<Eigen::Vector3d> points = cloud.Positions();
+    const std::vector<double> sigmas = cloud.RangeSigmas();
     const LidarSphereFinderOptions options =
         LidarSphereFinderOptions::BallsOnWalls(0.02);
     *result = FindLidarSpheres(points, sigmas, options);

@@ -118,6 +118,13 @@ std::vector<Eigen::Vector3d> LidarCloud::Positions() const {
   return out;
 }
 
+std::vector<double> LidarCloud::RangeSigmas() const {
+  std::vector<double> out;
+  out.reserve(points.size());
+  for (const CloudPoint& p : points) out.push_back(p.range_sigma_m);
+  return out;
+}
+
 void ValidateSweepForCloud(const Sweep& sweep, const std::string& source) {
   if (sweep.scans.empty())
     throw InputError(source, "num_scans", "at least one scan", "0");

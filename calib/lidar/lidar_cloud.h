@@ -106,6 +106,7 @@ struct LidarCloud {
   Rigid3d servo_from_lidar;  // the model the points are in
 
   std::vector<Eigen::Vector3d> Positions() const;
+  std::vector<double> RangeSigmas() const;  // each point's range_sigma_m
 };
 
 // Builds the cloud. Throws InputError (naming `source`) for the inputs

@@ -958,7 +958,8 @@ std::vector<Candidate> FindCandidates(const cv::Mat& bgr,
 // ---------------------------------------------------------------
 
 // Gaussian-derivative gradients of each channel (float) over a region of
-// the image; `origin` is the region's top-left pixel.
+// the image, and with `smoothed` the channels blurred by the same Gaussian
+// (what unmixing samples); `origin` is the region's top-left pixel.
 struct Gradients {
   std::vector<cv::Mat> gx, gy;    // CV_32F, one per channel
   std::vector<cv::Mat> smoothed;  // the channels blurred alike, CV_32F
@@ -967,7 +968,7 @@ struct Gradients {
 };
 
 Gradients ComputeGradients(const cv::Mat& image, const cv::Rect& region,
-                           double sigma, bool colour) {
+                           double sigma, bool colour, bool smoothed) {
   const int half = std::max(1, static_cast<int>(std::ceil(4.0 * sigma)));
   // Filter a margin beyond the region so its border pixels are exact.
   const cv::Rect padded =
@@ -1014,6 +1015,7 @@ Gradients ComputeGradients(const cv::Mat& image, const cv::Rect& region,
                     cv::BORDER_REPLICATE);
     out.gx.push_back(gx);
     out.gy.push_back(gy);
+    if (!smoothed) continue;
     cv::Mat sm;
     cv::sepFilter2D(c, sm, CV_32F, smooth, smooth.t(), cv::Point(-1, -1), 0,
                     cv::BORDER_REPLICATE);
@@ -1022,21 +1024,37 @@ Gradients ComputeGradients(const cv::Mat& image, const cv::Rect& region,
   return out;
 }
 
+// The cell of the gradient region holding a sub-pixel point: its top-left
+// pixel (x, y) and the fractions (a, b) towards the next; false outside.
+struct RegionCell {
+  int x = 0, y = 0;
+  double a = 0.0, b = 0.0;
+  bool Set(const Gradients& g, const Eigen::Vector2d& p) {
+    const double u = p.x() - g.origin.x(), v = p.y() - g.origin.y();
+    if (!(u >= 0.0 && v >= 0.0 && u < g.cols - 1 && v < g.rows - 1))
+      return false;
+    x = static_cast<int>(u);
+    y = static_cast<int>(v);
+    a = u - x;
+    b = v - y;
+    return true;
+  }
+  // Bilinear interpolation of a CV_32F map of the region at the point.
+  double Of(const cv::Mat& m) const {
+    const float* r0 = m.ptr<float>(y);
+    const float* r1 = m.ptr<float>(y + 1);
+    return (1 - b) * ((1 - a) * r0[x] + a * r0[x + 1]) +
+           b * ((1 - a) * r1[x] + a * r1[x + 1]);
+  }
+};
+
 // The smoothed channels at a sub-pixel point, bilinear; false outside the
-// gradient region.
+// gradient region or when it has no smoothed colour channels.
 bool SmoothedColour(const Gradients& g, const Eigen::Vector2d& p,
                     Eigen::Vector3d* out) {
-  if (g.smoothed.size() != 3) return false;
-  const double u = p.x() - g.origin.x(), v = p.y() - g.origin.y();
-  if (!(u >= 0.0 && v >= 0.0 && u < g.cols - 1 && v < g.rows - 1)) return false;
-  const int x = static_cast<int>(u), y = static_cast<int>(v);
-  const double a = u - x, b = v - y;
-  for (int c = 0; c < 3; ++c) {
-    const float* r0 = g.smoothed[c].ptr<float>(y);
-    const float* r1 = g.smoothed[c].ptr<float>(y + 1);
-    (*out)[c] = (1 - b) * ((1 - a) * r0[x] + a * r0[x + 1]) +
-                b * ((1 - a) * r1[x] + a * r1[x + 1]);
-  }
+  RegionCell cell;
+  if (g.smoothed.size() != 3 || !cell.Set(g, p)) return false;
+  for (int c = 0; c < 3; ++c) (*out)[c] = cell.Of(g.smoothed[c]);
   return true;
 }
 
@@ -1044,19 +1062,11 @@ bool SmoothedColour(const Gradients& g, const Eigen::Vector2d& p,
 // bilinear; false outside the image.
 bool DirectionalStrength(const Gradients& g, const Eigen::Vector2d& p,
                          const Eigen::Vector2d& dir, double* strength) {
-  const double u = p.x() - g.origin.x(), v = p.y() - g.origin.y();
-  if (!(u >= 0.0 && v >= 0.0 && u < g.cols - 1 && v < g.rows - 1)) return false;
-  const int x = static_cast<int>(u), y = static_cast<int>(v);
-  const double a = u - x, b = v - y;
+  RegionCell cell;
+  if (!cell.Set(g, p)) return false;
   double s2 = 0.0;
   for (size_t c = 0; c < g.gx.size(); ++c) {
-    auto interp = [&](const cv::Mat& m) {
-      const float* r0 = m.ptr<float>(y);
-      const float* r1 = m.ptr<float>(y + 1);
-      return (1 - b) * ((1 - a) * r0[x] + a * r0[x + 1]) +
-             b * ((1 - a) * r1[x] + a * r1[x + 1]);
-    };
-    const double d = interp(g.gx[c]) * dir.x() + interp(g.gy[c]) * dir.y();
+    const double d = cell.Of(g.gx[c]) * dir.x() + cell.Of(g.gy[c]) * dir.y();
     s2 += d * d;
   }
   *strength = std::sqrt(s2);
@@ -1068,19 +1078,11 @@ bool DirectionalStrength(const Gradients& g, const Eigen::Vector2d& p,
 bool DirectionalDerivatives(const Gradients& g, const Eigen::Vector2d& p,
                             const Eigen::Vector2d& dir,
                             std::vector<double>* out) {
-  const double u = p.x() - g.origin.x(), v = p.y() - g.origin.y();
-  if (!(u >= 0.0 && v >= 0.0 && u < g.cols - 1 && v < g.rows - 1)) return false;
-  const int x = static_cast<int>(u), y = static_cast<int>(v);
-  const double a = u - x, b = v - y;
+  RegionCell cell;
+  if (!cell.Set(g, p)) return false;
   out->resize(g.gx.size());
   for (size_t c = 0; c < g.gx.size(); ++c) {
-    auto interp = [&](const cv::Mat& m) {
-      const float* r0 = m.ptr<float>(y);
-      const float* r1 = m.ptr<float>(y + 1);
-      return (1 - b) * ((1 - a) * r0[x] + a * r0[x + 1]) +
-             b * ((1 - a) * r1[x] + a * r1[x + 1]);
-    };
-    (*out)[c] = interp(g.gx[c]) * dir.x() + interp(g.gy[c]) * dir.y();
+    (*out)[c] = cell.Of(g.gx[c]) * dir.x() + cell.Of(g.gy[c]) * dir.y();
   }
   return true;
 }
@@ -1768,18 +1770,22 @@ SphereDetectionResult DetectSpheres(const cv::Mat& image,
                  static_cast<int>(std::ceil(2 * reach)) + 1) &
         cv::Rect(0, 0, image.cols, image.rows);
     if (region.area() == 0) continue;
-    const Gradients g = ComputeGradients(
-        image, region, options.edge_smoothing_sigma_px, options.colour_edges);
     const std::string label =
         Str("candidate (", c.centre.x(), ", ", c.centre.y(), ") r ", c.radius,
             " px, cue '", options.cues[c.cue].name, "': ");
     // Where the image and the cue have colour: the unmixed edges, then (the
     // fit unusable: the ball and its surroundings too alike in colour to
     // unmix) the colour-checked peaks, then the intensity peaks alone.
+    const bool colour_test = options.edge_colour_check &&
+                             image.channels() == 3 && options.colour_edges &&
+                             CueHasChroma(options.cues[c.cue]);
+    const bool unmix = colour_test && options.edge_unmixing;
+    const Gradients g =
+        ComputeGradients(image, region, options.edge_smoothing_sigma_px,
+                         options.colour_edges, unmix);
     EdgeColourTest colour;
     std::vector<EdgeColourTest> models;
-    if (options.edge_colour_check && image.channels() == 3 &&
-        options.colour_edges && CueHasChroma(options.cues[c.cue])) {
+    if (colour_test) {
       colour.bgr = &bgr;
       colour.cue = &options.cues[c.cue];
       colour.gap_px = std::max(options.edge_colour_gap_px,
@@ -1787,7 +1793,7 @@ SphereDetectionResult DetectSpheres(const cv::Mat& image,
       colour.span_px = options.edge_colour_span_px;
       colour.unmix_min_sin = options.edge_unmixing_min_sin;
       colour.blur_sigma_px = std::sqrt(TotalBlurSq(options));
-      if (options.edge_unmixing) {
+      if (unmix) {
         models.push_back(colour);
         models.back().unmix = true;
       }
