@@ -28,7 +28,8 @@ mmcal_add_test(datasets_lidar_sweep_timing_test SOURCES
 
 # Scene and rig files (scene_config.h, rig_config.h); the tests read the
 # shipped configs/ through MMCAL_SOURCE_DIR.
-target_sources(mmcal_datasets PRIVATE rig_config.cc scene_config.cc)
+target_sources(mmcal_datasets PRIVATE rig_config.cc scene_config.cc
+  board_poses.cc)
 mmcal_add_test(datasets_scene_config_test SOURCES scene_config_test.cc
   LIBS mmcal_datasets)
 mmcal_add_test(datasets_rig_config_test SOURCES rig_config_test.cc

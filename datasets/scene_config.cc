@@ -16,7 +16,7 @@
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "calib/io/yaml_util.h"
-#include "datasets/synthetic_boards.h"
+#include "datasets/board_poses.h"
 
 namespace mmcal {
 namespace {
@@ -35,6 +35,7 @@ constexpr int kMaxBoardPoses = 1000;
 constexpr double kMaxBoardDistanceM = 20.0;
 constexpr double kMaxTiltDeg = 80.0;
 constexpr double kMaxRollDeg = 180.0;
+constexpr double kMaxBoardMarginPx = 100.0;
 // Values ValidateSceneGeometry accepts as unit / orthogonal (the loader
 // normalises, so only scenes built in code can miss these).
 constexpr double kUnitCheckTolerance = 1e-6;
@@ -396,9 +397,10 @@ class SceneReader {
     }
     const YamlMapReader g =
         map.Map("generator",
-                "a map (count, distance_m, max_tilt_deg, max_roll_deg, seed)");
-    g.RejectUnknownKeys(
-        {"count", "distance_m", "max_tilt_deg", "max_roll_deg", "seed"});
+                "a map (count, distance_m, max_tilt_deg, max_roll_deg, "
+                "margin_px, seed)");
+    g.RejectUnknownKeys({"count", "distance_m", "max_tilt_deg", "max_roll_deg",
+                         "margin_px", "seed"});
     BoardPoseGenerator gen;
     const std::string count_expected =
         "an integer number of poses in [1, " + Text(kMaxBoardPoses) + "]";
@@ -430,6 +432,13 @@ class SceneReader {
         read_angle("max_tilt_deg", kMaxTiltDeg, gen.max_tilt_deg);
     gen.max_roll_deg =
         read_angle("max_roll_deg", kMaxRollDeg, gen.max_roll_deg);
+    const std::string margin_expected =
+        "pixels in [0, " + Text(kMaxBoardMarginPx) + "]";
+    gen.margin_px =
+        g.GetOr<double>("margin_px", gen.margin_px, margin_expected);
+    if (!(gen.margin_px >= 0 && gen.margin_px <= kMaxBoardMarginPx)) {
+      g.Fail("margin_px", margin_expected, Text(gen.margin_px));
+    }
     const std::string seed_expected = "a non-negative integer seed";
     const int64_t seed = g.Get<int64_t>("seed", seed_expected);
     if (seed < 0) g.Fail("seed", seed_expected, Text(seed));
@@ -947,24 +956,17 @@ class GeometryChecker {
 // board_renderer prints around it.
 Rectangle BoardOutline(const TargetSpec& target,
                        const Rigid3d& world_from_board) {
-  const std::vector<Eigen::Vector3d> corners = target.CornerPointsInBoard();
-  Eigen::Vector3d lo = corners.front(), hi = corners.front();
-  for (const Eigen::Vector3d& c : corners) {
-    lo = lo.cwiseMin(c);
-    hi = hi.cwiseMax(c);
-  }
-  // Chessboard: one square beyond the inner corners, then one square of
-  // white; AprilGrid: one tag (plus its gap) of white around the tags.
-  const double margin_m = target.type == TargetType::kChessboard
-                              ? 2 * target.square_size_m
-                              : target.tag_size_m * (1 + target.tag_spacing);
+  const BoardPrintedArea area = PrintedAreaOf(target);
+  const Eigen::Vector2d lo = area.min_in_board_m, hi = area.max_in_board_m;
   Rectangle outline;
   const Eigen::Matrix3d r = world_from_board.rotation.toRotationMatrix();
-  outline.centre_in_world = world_from_board * (0.5 * (lo + hi));
+  const Eigen::Vector2d centre = 0.5 * (lo + hi);
+  outline.centre_in_world =
+      world_from_board * Eigen::Vector3d(centre.x(), centre.y(), 0.0);
   outline.u_axis = r.col(0);
   outline.v_axis = r.col(1);
-  outline.half_u_m = 0.5 * (hi.x() - lo.x()) + margin_m;
-  outline.half_v_m = 0.5 * (hi.y() - lo.y()) + margin_m;
+  outline.half_u_m = 0.5 * (hi.x() - lo.x());
+  outline.half_v_m = 0.5 * (hi.y() - lo.y());
   return outline;
 }
 
@@ -1103,6 +1105,7 @@ void SaveScene(const SceneConfig& config, const std::string& path) {
           << YAML::EndSeq;
       out << YAML::Key << "max_tilt_deg" << YAML::Value << g.max_tilt_deg;
       out << YAML::Key << "max_roll_deg" << YAML::Value << g.max_roll_deg;
+      out << YAML::Key << "margin_px" << YAML::Value << g.margin_px;
       out << YAML::Key << "seed" << YAML::Value << g.seed;
       out << YAML::EndMap;
     } else {
@@ -1114,6 +1117,22 @@ void SaveScene(const SceneConfig& config, const std::string& path) {
   }
   out << YAML::EndMap;
   WriteFileAtomically(path, std::string(out.c_str()) + "\n");
+}
+
+bool BoardPoseGenerator::Check(std::string* why) const {
+  std::ostringstream s;
+  if (count < 1)
+    s << "count must be >= 1";
+  else if (!(min_distance_m > 0 && max_distance_m >= min_distance_m))
+    s << "need 0 < min_distance_m <= max_distance_m";
+  else if (!(max_tilt_deg >= 0 && max_tilt_deg <= kMaxTiltDeg))
+    s << "max_tilt_deg must be in [0, " << kMaxTiltDeg << "]";
+  else if (!(max_roll_deg >= 0 && max_roll_deg <= kMaxRollDeg))
+    s << "max_roll_deg must be in [0, " << kMaxRollDeg << "]";
+  else if (!(margin_px >= 0 && margin_px <= kMaxBoardMarginPx))
+    s << "margin_px must be in [0, " << kMaxBoardMarginPx << "]";
+  if (why) *why = s.str();
+  return s.str().empty();
 }
 
 std::vector<std::string> ValidateBoardPoses(
@@ -1169,24 +1188,10 @@ std::vector<Rigid3d> BoardPosesInWorld(const SceneConfig& config,
   if (!config.boards) return {};
   const BoardPoses& boards = *config.boards;
   if (!boards.generator) return boards.world_from_board;
-  const BoardPoseGenerator& g = *boards.generator;
-  SyntheticBoardOptions options;
-  options.num_views = g.count;
-  options.min_distance_m = g.min_distance_m;
-  options.max_distance_m = g.max_distance_m;
-  options.max_tilt_deg = g.max_tilt_deg;
-  options.max_roll_deg = g.max_roll_deg;
-  options.corner_noise_px = 0.0;
-  options.seed = g.seed;
-  const SyntheticBoardData data = MakeSyntheticBoardViews(
-      rig.stereo, boards.target.CornerPointsInBoard(), options);
   const Rigid3d world_from_left =
       config.world_from_cloud * Inverse(rig.left_from_cloud);
-  std::vector<Rigid3d> out;
-  for (const Rigid3d& left_from_board : data.left_from_board) {
-    out.push_back(world_from_left * left_from_board);
-  }
-  return out;
+  return MakeHeldBoardPoses(config.scene, boards.target, rig.stereo,
+                            world_from_left, *boards.generator);
 }
 
 }  // namespace mmcal

@@ -40,20 +40,27 @@
 
 namespace mmcal {
 
-// Seeded board poses in front of the left camera, made by
-// MakeSyntheticBoardViews (datasets/synthetic_boards.h): the board's centre
-// at count distances spread evenly over [min_distance_m, max_distance_m]
-// from the left camera, in a random direction inside its image, tilted by
-// up to max_tilt_deg about the board's x and y axes and rolled by up to
-// max_roll_deg; a pose is kept when the left camera sees every corner and
-// the right one at least half.
+// Seeded board poses a person would hold in front of the rig, made by
+// MakeHeldBoardPoses (datasets/board_poses.h): count poses whose board
+// centres lie min_distance_m to max_distance_m from the left camera (one
+// stratum of that range a pose, moved nearer when a far board does not fit
+// in the room) and are spread over a grid of image cells (the outer cells'
+// boards pushed against the image border, for the lens distortion); each
+// board is tilted up to max_tilt_deg from the line of sight (in both
+// cameras) and rolled by up to max_roll_deg about its normal; a pose is
+// kept only when its printed area lies at least margin_px inside both
+// images and meets nothing of the room (ValidateBoardPoses).
 struct BoardPoseGenerator {
   int count = 25;
   double min_distance_m = 0.6;
   double max_distance_m = 2.0;
   double max_tilt_deg = 40.0;
   double max_roll_deg = 20.0;
+  double margin_px = 4.0;
   uint64_t seed = 1;
+  // count >= 1, 0 < min_distance_m <= max_distance_m, max_tilt_deg in
+  // [0, 80], max_roll_deg in [0, 180], margin_px in [0, 100].
+  bool Check(std::string* why = nullptr) const;
 };
 
 // Where the calibration board is shown: either explicit world_from_board
@@ -63,7 +70,8 @@ struct BoardPoseGenerator {
 // held in front of it, rendered alone on a plain background by
 // board_renderer.h), so the poses are given in the world frame but not checked
 // against the scene's solids; ValidateBoardPoses does that for a renderer that
-// composes them.
+// composes them. The generator's poses are inside the room all the same
+// (a person holds the board there); explicit poses are taken as given.
 struct BoardPoses {
   std::string
       target_path;  // as resolved when loaded (absolute or cwd-relative)
@@ -135,9 +143,9 @@ std::vector<std::string> ValidateSceneGeometry(
 // corner grid plus the white margin board_renderer prints, two squares of a
 // chessboard or one tag pitch of an AprilGrid) meeting a rectangle, box,
 // sphere or cylinder deeper than the tolerance, or its centre outside the
-// room. For a renderer that shows the board inside the room; the loader does
-// not call it, as the board captures are a session of their own (see
-// BoardPoses).
+// room. The generator (BoardPoseGenerator) keeps only poses without
+// findings; the loader does not check explicit poses, as the board captures
+// are a session of their own (see BoardPoses).
 std::vector<std::string> ValidateBoardPoses(
     const Scene& scene, const TargetSpec& target,
     const std::vector<Rigid3d>& world_from_board,
@@ -145,8 +153,9 @@ std::vector<std::string> ValidateBoardPoses(
 
 // The board poses of `config` in the world: the explicit list, or the
 // generator's poses in front of the rig's left camera (world_from_left =
-// world_from_cloud * Inverse(left_from_cloud)). Empty without boards.
-// CHECK-fails when the generator cannot place a pose (MakeSyntheticBoardViews).
+// world_from_cloud * Inverse(left_from_cloud)), inside config.scene. Empty
+// without boards. Throws InputError when the generator cannot place a pose
+// (MakeHeldBoardPoses).
 std::vector<Rigid3d> BoardPosesInWorld(const SceneConfig& config,
                                        const RigConfig& rig);
 

@@ -16,6 +16,8 @@
 #include <gtest/gtest.h>
 
 #include "calib/core/input_error.h"
+#include "datasets/board_poses.h"
+#include "datasets/synthetic_boards.h"
 
 namespace mmcal {
 namespace {
@@ -153,6 +155,8 @@ TEST(SceneConfig, LabStaticLoadsAndIsSound) {
   EXPECT_EQ(lab.boards->target.rows, 6);
   const std::vector<Rigid3d> boards = BoardPosesInWorld(lab, rig);
   EXPECT_THAT(boards, SizeIs(lab.boards->generator->count));
+  EXPECT_THAT(ValidateBoardPoses(lab.scene, lab.boards->target, boards),
+              IsEmpty());
   for (const Rigid3d& world_from_board : boards) {
     const Eigen::Vector3d origin_in_left =
         left_from_world * world_from_board.translation;
@@ -288,6 +292,7 @@ TEST_F(SceneFileTest, SaveThenLoadRoundTrips) {
     if (a.boards->generator) {
       EXPECT_EQ(b.boards->generator->count, a.boards->generator->count);
       EXPECT_EQ(b.boards->generator->seed, a.boards->generator->seed);
+      EXPECT_EQ(b.boards->generator->margin_px, a.boards->generator->margin_px);
     }
   }
 }
@@ -388,6 +393,87 @@ TEST_F(SceneFileTest, BadValues) {
                    "  generator: {count: 3, distance_m: [1, 2], seed: 1}\n"
                    "  world_from_board:\n"),
            {"'boards'", "exactly one of world_from_board"});
+  ErrorFor(Replace(ReadText(kLabPath), "    max_roll_deg: 20\n",
+                   "    max_roll_deg: 20\n    margin_px: -1\n"),
+           {"'boards.generator.margin_px'", "[0, 100]", "-1"});
+}
+
+// The generator's poses (datasets/board_poses.h) of every shipped scene
+// with one: inside the room (ValidateBoardPoses) and whole in both images,
+// at most max_tilt_deg from each camera's line of sight.
+TEST(SceneConfig, GeneratedBoardPosesAreInTheRoomAndWholeInBothImages) {
+  const RigConfig rig = LoadRig(kRigPath);
+  int scenes = 0;
+  for (const char* name : {"lab_static", "lab_near", "lab_wide"}) {
+    const SceneConfig config =
+        LoadSceneConfig(kConfigs + "/scenes/" + name + ".yaml", rig);
+    ASSERT_TRUE(config.boards && config.boards->generator) << name;
+    const BoardPoseGenerator& g = *config.boards->generator;
+    const std::vector<Rigid3d> poses = BoardPosesInWorld(config, rig);
+    ASSERT_THAT(poses, SizeIs(g.count)) << name;
+    EXPECT_THAT(ValidateBoardPoses(config.scene, config.boards->target, poses),
+                IsEmpty())
+        << name;
+    const Rigid3d left_from_world =
+        rig.left_from_cloud * Inverse(config.world_from_cloud);
+    for (size_t i = 0; i < poses.size(); ++i) {
+      const Rigid3d left_from_board = left_from_world * poses[i];
+      EXPECT_EQ(BoardViewProblem(config.boards->target, rig.stereo.left,
+                                 left_from_board, g.margin_px, g.max_tilt_deg),
+                "")
+          << name << " pose " << i << " left";
+      EXPECT_EQ(BoardViewProblem(config.boards->target, rig.stereo.right,
+                                 rig.stereo.right_from_left * left_from_board,
+                                 g.margin_px, g.max_tilt_deg),
+                "")
+          << name << " pose " << i << " right";
+    }
+    ++scenes;
+  }
+  EXPECT_EQ(scenes, 3);
+}
+
+// BoardViewProblem names what keeps a camera from seeing the board whole.
+TEST(BoardViewProblem, NamesTheReason) {
+  const CameraIntrinsics camera = PaperStereoRig().left;
+  TargetSpec chess;
+  chess.rows = 6;
+  chess.cols = 9;
+  chess.square_size_m = 0.04;
+  const Eigen::Vector3d centre_in_board(0.16, 0.1, 0);
+  const auto facing = [&](const Eigen::Vector3d& centre_in_cam,
+                          double tilt_deg) {
+    const Eigen::Quaterniond r(
+        Eigen::AngleAxisd(tilt_deg * M_PI / 180, Eigen::Vector3d::UnitY()));
+    return Rigid3d(r, centre_in_cam - r * centre_in_board);
+  };
+  EXPECT_EQ(BoardViewProblem(chess, camera, facing({0, 0, 1}, 0), 4, 60), "");
+  EXPECT_NEAR(BoardViewAngleDeg(chess, facing({0, 0, 1}, 30)), 30, 1e-9);
+  EXPECT_THAT(BoardViewProblem(chess, camera, facing({0, 0, 1}, 70), 4, 60),
+              HasSubstr("seen at 70.0 deg from the line of sight"));
+  EXPECT_THAT(BoardViewProblem(chess, camera, facing({0, 0, -1}, 0), 4, 60),
+              HasSubstr("behind the camera"));
+  EXPECT_THAT(BoardViewProblem(chess, camera, facing({0.9, 0, 1}, 0), 4, 60),
+              HasSubstr("corners outside the image"));
+  // The corners inside, the printed area's white margin cut by the border.
+  EXPECT_THAT(BoardViewProblem(chess, camera, facing({0, 0, 0.4}, 0), 4, 60),
+              HasSubstr("printed area is cut by the image border"));
+}
+
+// A generator asking for more room than the scene has: an InputError
+// naming the pose, not a crash.
+TEST_F(SceneFileTest, GeneratorThatCannotPlaceAPoseThrows) {
+  const RigConfig rig = LoadRig(kRigPath);
+  const std::string lab = ReadText(kLabPath);
+  const SceneConfig config = LoadSceneConfig(
+      Write(Replace(lab, "distance_m: [0.6, 2.0]", "distance_m: [6, 6]")), rig);
+  try {
+    BoardPosesInWorld(config, rig);
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_THAT(std::string(e.what()),
+                HasSubstr("could not place board pose 0 (6.00 m"));
+  }
 }
 
 TEST_F(SceneFileTest, BallInsideWallIsReported) {

@@ -23,6 +23,7 @@
 #include "calib/core/input_error.h"
 #include "calib/core/parallel.h"
 #include "calib/lidar/sweep.h"
+#include "datasets/board_poses.h"
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
@@ -137,6 +138,28 @@ int64_t DirectoryBytes(const fs::path& dir) {
     if (entry.is_regular_file()) total += entry.file_size();
   }
   return total;
+}
+
+// A line per board image a camera is not expected to find (not whole in
+// the image, or seen beyond kDetectableViewAngleDeg from the line of
+// sight): which image, which camera, why; empty when there is none.
+std::string BoardViewWarnings(const TargetSpec* target, const StereoRig& stereo,
+                              const std::vector<Rigid3d>& left_from_board) {
+  std::string out;
+  for (size_t i = 0; i < left_from_board.size(); ++i) {
+    for (int side = 0; side < 2; ++side) {
+      const std::string problem =
+          BoardViewProblem(*target, side ? stereo.right : stereo.left,
+                           side ? stereo.right_from_left * left_from_board[i]
+                                : left_from_board[i],
+                           0.0, kDetectableViewAngleDeg);
+      if (problem.empty()) continue;
+      out += "\n  " + BoardImageName(static_cast<int>(i)) + ", " +
+             (side ? "right" : "left") +
+             " camera: the detector may not find the board: " + problem;
+    }
+  }
+  return out;
 }
 
 std::string StepLine(int step, const std::string& what, double seconds) {
@@ -292,7 +315,9 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
                     "board pairs: " + std::to_string(pairs) + " views, " +
                         std::to_string(2 * pairs) + " PNG (" +
                         Megabytes(total_board_bytes) + ")",
-                    tm.boards_s));
+                    tm.boards_s) +
+           BoardViewWarnings(config.boards ? &config.boards->target : nullptr,
+                             rig.stereo, left_from_board));
 
     // 2. Scene pair.
     t0 = Clock::now();

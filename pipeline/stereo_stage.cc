@@ -90,6 +90,37 @@ cv::Mat ReadBoardImage(const std::string& path, bool right_camera,
   return image;
 }
 
+// Which images of pair i lack the target and why, as one sentence, or
+// empty when both cameras found it. The detector does not know the truth:
+// it says whether it found no board or found one and dropped every corner.
+std::string NotFoundSentence(const BoardImages& images, const StereoView& view,
+                             const DetectionReport& left,
+                             const DetectionReport& right, size_t i) {
+  const bool no_left = view.left.empty(), no_right = view.right.empty();
+  if (!no_left && !no_right) return "";
+  std::string out;
+  for (int side = 0; side < 2; ++side) {
+    if (!(side ? no_right : no_left)) continue;
+    const DetectionReport& report = side ? right : left;
+    if (!out.empty()) out += "; ";
+    out += (side ? images.right[i] : images.left[i]) + ": the target was not " +
+           "found in the " + (side ? "right" : "left") + " camera's image (" +
+           (report.found ? "found, but the detector's checks dropped every "
+                           "corner"
+                         : std::string("the detector found no ") +
+                               TargetTypeName(images.target.type) + " " +
+                               std::to_string(images.target.rows) + "x" +
+                               std::to_string(images.target.cols) +
+                               ": cut by the image border, too "
+                               "foreshortened, blurred or absent") +
+           ")";
+  }
+  return out + (no_left && no_right
+                    ? "; the pair is not used"
+                    : std::string("; the pair is used by the ") +
+                          (no_left ? "right" : "left") + " camera only");
+}
+
 }  // namespace
 
 StereoStage CalibrateStereoFromImages(const BoardImages& images,
@@ -110,13 +141,15 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
   // Pair i's two images, read and searched; pair 0 first (its left image
   // sets the size every other image must have), then the rest on the
   // solver's threads (the detector keeps one AprilTag detector a thread).
+  std::vector<DetectionReport> reports(2 * n);
   auto detect_pair = [&](int i) {
     StereoView& view = stage.views[i];
     view.name = std::filesystem::path(images.left[i]).filename().string();
     for (int side = 0; side < 2; ++side) {
       const std::string& path = side ? images.right[i] : images.left[i];
       const cv::Mat image = ReadBoardImage(path, side, first_left, &image_size);
-      (side ? view.right : view.left) = DetectTarget(images.target, image);
+      (side ? view.right : view.left) =
+          DetectTarget(images.target, image, {}, &reports[2 * i + side]);
     }
     if (progress) {
       const std::lock_guard<std::mutex> lock(progress_mutex);
@@ -132,6 +165,13 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
   for (const StereoView& view : stage.views) {
     seen_left += !view.left.empty();
     seen_right += !view.right.empty();
+  }
+  for (size_t i = 0; i < n; ++i) {
+    const std::string why = NotFoundSentence(
+        images, stage.views[i], reports[2 * i], reports[2 * i + 1], i);
+    if (why.empty()) continue;
+    std::cerr << "mmcal: " << why << "\n";
+    stage.not_found.push_back(why);
   }
   if (seen_left == 0 && seen_right == 0) {
     const TargetSpec& target = images.target;

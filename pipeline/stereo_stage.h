@@ -38,10 +38,14 @@ struct StereoStage {
   int width = 0, height = 0;      // the one image size of both cameras
   StereoCalibrationResult calibration;
   StereoInputs inputs;  // what stereo.yaml records it was computed from
+  // One sentence per image in which the target was not found (which view,
+  // which camera, why), in the order of the pairs; also printed on stderr.
+  std::vector<std::string> not_found;
 };
 
 // Reads each image, detects the target (a progress line per pair on
-// stderr when `progress`) and calibrates. Throws InputError for an
+// stderr when `progress`; a line per image without the target always) and
+// calibrates. Throws InputError for an
 // unreadable image, an image of another size than the first left one, or a
 // target found in no image. A refused or failed solve comes back with
 // calibration.summary.usable == false.

@@ -26,6 +26,11 @@ target_compile_definitions(cli_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(cli_test mmcal)
 mmcal_add_test(lab_stereo_test SOURCES lab_stereo_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
+# The default lab's board session (datasets/board_poses.h): the generator's
+# 30 poses inside the room, found by both cameras with the detector's
+# defaults, covering both images; a DISABLED_ measurement of every scene.
+mmcal_add_test(lab_boards_test SOURCES lab_boards_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
 # A measurement, DISABLED_ (run by hand): the lab's board captures through
 # the camera realism (datasets/camera_realism.h) and their stereo RMS.
 mmcal_add_test(lab_realism_test SOURCES lab_realism_test.cc
