@@ -166,13 +166,6 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
     seen_left += !view.left.empty();
     seen_right += !view.right.empty();
   }
-  for (size_t i = 0; i < n; ++i) {
-    const std::string why = NotFoundSentence(
-        images, stage.views[i], reports[2 * i], reports[2 * i + 1], i);
-    if (why.empty()) continue;
-    std::cerr << "mmcal: " << why << "\n";
-    stage.not_found.push_back(why);
-  }
   if (seen_left == 0 && seen_right == 0) {
     const TargetSpec& target = images.target;
     throw InputError(
@@ -180,6 +173,13 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
         TargetTypeName(target.type) + " " + std::to_string(target.rows) + "x" +
         std::to_string(target.cols) + ") was found in none of the " +
         std::to_string(n) + " image pairs (check rows/cols and the images)");
+  }
+  for (size_t i = 0; i < n; ++i) {
+    const std::string why = NotFoundSentence(
+        images, stage.views[i], reports[2 * i], reports[2 * i + 1], i);
+    if (why.empty()) continue;
+    std::cerr << "mmcal: " << why << "\n";
+    stage.not_found.push_back(why);
   }
   stage.width = image_size.width;
   stage.height = image_size.height;

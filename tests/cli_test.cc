@@ -323,6 +323,25 @@ TEST_F(CalibrateStereoCli, FewerThanThreeUsableViews) {
   EXPECT_FALSE(Contains(r.output, "nan")) << r.output;
 }
 
+// A pair whose right image shows no board: the image, the camera and the
+// consequence are named on stderr (the detector cannot tell why).
+TEST_F(CalibrateStereoCli, ImageWithoutTheBoardIsNamed) {
+  ASSERT_NO_FATAL_FAILURE(WriteRenderedPairs(4));
+  const CameraIntrinsics camera = CaptureCamera();
+  ASSERT_NO_FATAL_FAILURE(
+      WriteBlank(right_, 1, camera.width, camera.height, /*first=*/1));
+  const RunResult r = Run();
+  EXPECT_TRUE(Contains(r.output, (right_ / Name(1)).string() +
+                                     ": the target was not found in the "
+                                     "right camera's image"))
+      << r.output;
+  EXPECT_TRUE(Contains(r.output, "the detector found no chessboard"))
+      << r.output;
+  EXPECT_TRUE(Contains(r.output, "the pair is used by the left camera only"))
+      << r.output;
+  EXPECT_FALSE(Contains(r.output, Name(0) + ": the target")) << r.output;
+}
+
 TEST_F(CalibrateStereoCli, RenderedCaptureCalibrates) {
   constexpr int kPairs = 8;
   ASSERT_NO_FATAL_FAILURE(WriteRenderedPairs(kPairs));

@@ -4,10 +4,9 @@
 // corners at the true projections (RMS under 0.1 px), and the stereo
 // calibration of those images recovers the truth within the stereo
 // tolerances (docs/stereo-calibration.md). The detector runs with its oblique
-// search on: in 8 of the 60 images (boards 9, 19, 25, 26, 28) the board is seen
-// at 66 to 77 degrees from the line of sight, where findChessboardCornersSB
-// alone finds nothing, and in one more (board 11, right) the board's top row of
-// squares is cut by the image edge (docs/targets.md).
+// search on, as it did for the earlier poses (9 of their 60 images needed it,
+// docs/targets.md); the held poses (datasets/board_poses.h, at most 40 deg
+// from the line of sight, whole in both images) need it for none.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -29,8 +28,8 @@ namespace mmcal {
 namespace {
 
 constexpr double kDetectionRmsTolerancePx = 0.1;
-// Every one of the 60 images shows all the board's inner corners (board 11
-// in the right image within 4 px of the top edge) and is found.
+// Every one of the 60 images shows the board's whole printed area (4 px from
+// the border or more) and is found.
 constexpr int kMaxImagesWithoutBoard = 0;
 // Corners the detector's own checks may drop (DetectionReport): none are
 // on the clean renders; allow 1 %.
@@ -113,10 +112,11 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
     std::printf("  worst view %s: RMS %.3f px\n", worst_views[k].second.c_str(),
                 worst_views[k].first);
   }
-  // Measured 0.017 px (0.134 px with the earlier cornerSubPix refinement,
-  // 9 images without a board); the worst views are the most foreshortened
-  // ones and those whose edges run within ~1 deg of a pixel axis, where the
-  // renderer's regular 4 x 4 sampling quantises edge positions to 1/4 px.
+  // Measured 0.0149 px (0.017 px on the earlier poses; 0.134 px with the
+  // earlier cornerSubPix refinement, 9 images without a board); the worst views
+  // are the most foreshortened ones and those whose edges run within ~1 deg of
+  // a pixel axis, where the renderer's regular 4 x 4 sampling quantises edge
+  // positions to 1/4 px.
   EXPECT_LT(rms_px, kDetectionRmsTolerancePx);
   EXPECT_LE(images_without_board, kMaxImagesWithoutBoard);
   EXPECT_LE(rejected_corners,
