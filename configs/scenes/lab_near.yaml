@@ -136,8 +136,9 @@ rig:
     yaw_deg: 50
     translation_m: [1.95, 1.12, 0.45]
 
-# The chessboard shown to the stereo pair, in 30 seeded poses 0.6 to 2.0 m
-# in front of the left camera.
+# The chessboard shown to the stereo pair, in 30 seeded poses a person would
+# hold 0.6 to 2.0 m in front of the left camera (nearer where the room is in
+# the way), whole in both images, inside the room (datasets/board_poses.h).
 boards:
   target: ../targets/chessboard_9x6_40mm.yaml
   generator:

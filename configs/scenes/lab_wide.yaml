@@ -163,8 +163,9 @@ rig:
     rotation_vector_rad: [-0.500760188195280, 0.134178288028582, 2.576187837218076]
     translation_m: [2.40, 2.15, 1.45]
 
-# The chessboard shown to the stereo pair, in 30 seeded poses 0.6 to 2.0 m
-# in front of the left camera.
+# The chessboard shown to the stereo pair, in 30 seeded poses a person would
+# hold 0.6 to 2.0 m in front of the left camera (nearer where the room is in
+# the way), whole in both images, inside the room (datasets/board_poses.h).
 boards:
   target: ../targets/chessboard_9x6_40mm.yaml
   generator:
