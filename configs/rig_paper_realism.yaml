@@ -1,8 +1,8 @@
 # The paper's rig (configs/rig_paper.yaml, the same fields and values) with
 # camera realism switched on: the setting of the measurement in
 # docs/dataset-format.md, "Camera realism" (tests/lab_realism_test.cc), whose
-# stereo calibration of the default lab gives an RMS of 0.11 px per point
-# (0.0065 px with rig_paper.yaml; 0.15 and 0.0068 px on the board poses
+# stereo calibration of the default lab gives an RMS of 0.12 px per point
+# (0.0063 px with rig_paper.yaml; 0.15 and 0.0068 px on the board poses
 # before datasets/board_poses.h). NOT a default: no test or study uses it.
 # Units: metres, radians, pixels.
 version: 1

@@ -31,6 +31,8 @@ constexpr int kTriesAtOwnDistance = 20;
 constexpr int kTriesMovingNearer = 200;
 // Steps of the search from the cell's anchor towards the image centre.
 constexpr int kAnchorSteps = 16;
+// Bisections of the slide along each image axis towards the anchor.
+constexpr int kSlideBisections = 6;
 
 std::string Fixed(double v, int digits) {
   char text[64];
@@ -191,9 +193,14 @@ class HeldPoseMaker {
           attempt >= kTriesAtOwnDistance + kTriesMovingNearer;
       for (int step = 0; step <= kAnchorSteps; ++step) {
         const double lambda = 1.0 - double(step) / kAnchorSteps;
-        const std::optional<Rigid3d> left_from_board =
-            PoseAt(centre_px + lambda * (anchor - centre_px), d, draw);
+        const Eigen::Vector2d uv = centre_px + lambda * (anchor - centre_px);
+        const std::optional<Rigid3d> left_from_board = PoseAt(uv, d, draw);
         if (!left_from_board || !InView(*left_from_board)) continue;
+        // Slid into the anchor's corner or along its edge when that stays
+        // in view and in the room, else where the line search stopped.
+        const Rigid3d slid =
+            PoseAt(Slide(uv, anchor, d, draw), d, draw).value();
+        if (InRoom(slid)) return world_from_left_ * slid;
         if (InRoom(*left_from_board)) {
           return world_from_left_ * *left_from_board;
         }
@@ -213,6 +220,27 @@ class HeldPoseMaker {
   struct Draw {
     double tilt_rad = 0, tilt_azimuth_rad = 0, roll_rad = 0;
   };
+
+  // uv (whose board both cameras see whole) moved towards the anchor along
+  // u, then along v, as far as both cameras still see the board whole
+  // (bisection to 1/64 of the way): the line search stops at the first
+  // border the board meets, this takes it into the corner.
+  Eigen::Vector2d Slide(Eigen::Vector2d uv, const Eigen::Vector2d& anchor,
+                        double distance_m, const Draw& draw) const {
+    for (int axis = 0; axis < 2; ++axis) {
+      const double gap = anchor[axis] - uv[axis];
+      double lo = 0, hi = 1;
+      for (int k = 0; k < kSlideBisections; ++k) {
+        const double mid = 0.5 * (lo + hi);
+        Eigen::Vector2d moved = uv;
+        moved[axis] += mid * gap;
+        const std::optional<Rigid3d> pose = PoseAt(moved, distance_m, draw);
+        (pose && InView(*pose) ? lo : hi) = mid;
+      }
+      uv[axis] += lo * gap;
+    }
+    return uv;
+  }
 
   // The board centred on the ray of the left pixel uv at distance_m, facing
   // the camera, then tilted and rolled by `draw`.

@@ -10,9 +10,11 @@
 //   (the angle between the board's normal and the ray to its centre), and
 // - the printed area meets nothing of the room (ValidateBoardPoses).
 // The board centres are spread over a grid of image cells (one cell a view,
-// the outer cells pushed to the image border) and the distances over
-// [min_distance_m, max_distance_m] (one stratum a view), so the corners and
-// edges of both images and the whole depth range are covered.
+// the outer cells' boards pushed against the image border, the corner
+// cells' into the corner) and the distances over [min_distance_m,
+// max_distance_m] (one stratum a view, the far ones to the outer cells;
+// moved nearer where the room is in the way), so the corners and edges of
+// both images and the depth range the room allows are covered.
 #pragma once
 
 #include <string>

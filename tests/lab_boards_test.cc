@@ -47,12 +47,12 @@ constexpr int kMinViewsFoundByBoth = 29;
 // area inside both images by its margin and within its tilt.
 constexpr int kMaxPosesWithAViewProblem = 0;
 // Cells of a 4 x 4 and an 8 x 8 grid of each image holding a detected
-// corner: all but one of the 4 x 4 (the table hides the right image's
-// lower right corner from boards clear of it at 0.6 m or more), and 80 %
-// of the 8 x 8 (the printed area's white margin and the margin_px keep the
-// outer corners 2 squares and more from the border).
+// corner (measured: all of the 4 x 4, 94 / 91 % of the 8 x 8 left / right;
+// the printed area's white margin and margin_px keep the outer corners 2
+// squares and more from the border, and the table hides the lower right
+// from far boards): all but one 4 x 4 cell and 85 % of the 8 x 8.
 constexpr double kMinCoverage4x4 = 15.0 / 16;
-constexpr double kMinCoverage8x8 = 0.8;
+constexpr double kMinCoverage8x8 = 0.85;
 constexpr int kThreads = 2;
 
 struct SessionFigures {
@@ -62,8 +62,8 @@ struct SessionFigures {
   std::vector<std::string> room_findings;
   std::vector<std::string> missed;  // "board_19 right: <why>"
   double coverage4[2] = {0, 0}, coverage8[2] = {0, 0};
-  std::string empty4[2];  // the 4 x 4 cells without a corner
-  double min_depth_m = 1e9, max_depth_m = 0;        // detected corners, left z
+  std::string empty4[2], empty8[2];           // the cells without a corner
+  double min_depth_m = 1e9, max_depth_m = 0;  // detected corners, left z
   double min_distance_m = 1e9, max_distance_m = 0;  // board centres
   double max_view_angle_deg = 0;
   std::vector<StereoView> detected;
@@ -191,7 +191,7 @@ SessionFigures MeasureSession(const SceneConfig& config, const RigConfig& rig,
   }
   for (int side = 0; side < 2; ++side) {
     f.coverage4[side] = Coverage(rig.stereo, views, side, 4, &f.empty4[side]);
-    f.coverage8[side] = Coverage(rig.stereo, views, side, 8);
+    f.coverage8[side] = Coverage(rig.stereo, views, side, 8, &f.empty8[side]);
   }
   f.detected = std::move(views);
   f.seconds =
@@ -213,9 +213,14 @@ void Print(const std::string& name, const SessionFigures& f) {
       f.max_depth_m, f.min_distance_m, f.max_distance_m, f.max_view_angle_deg,
       f.seconds);
   for (int side = 0; side < 2; ++side) {
-    if (f.empty4[side].empty()) continue;
-    std::printf("  4x4 cells (col,row) without a corner, %s:%s\n",
-                side ? "right" : "left", f.empty4[side].c_str());
+    if (!f.empty4[side].empty()) {
+      std::printf("  4x4 cells (col,row) without a corner, %s:%s\n",
+                  side ? "right" : "left", f.empty4[side].c_str());
+    }
+    if (!f.empty8[side].empty()) {
+      std::printf("  8x8 cells (col,row) without a corner, %s:%s\n",
+                  side ? "right" : "left", f.empty8[side].c_str());
+    }
   }
   for (const std::string& m : f.missed) std::printf("  missed %s\n", m.c_str());
   std::fflush(stdout);

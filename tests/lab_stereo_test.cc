@@ -112,7 +112,7 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
     std::printf("  worst view %s: RMS %.3f px\n", worst_views[k].second.c_str(),
                 worst_views[k].first);
   }
-  // Measured 0.0149 px (0.017 px on the earlier poses; 0.134 px with the
+  // Measured 0.0160 px (0.017 px on the earlier poses; 0.134 px with the
   // earlier cornerSubPix refinement, 9 images without a board); the worst views
   // are the most foreshortened ones and those whose edges run within ~1 deg of
   // a pixel axis, where the renderer's regular 4 x 4 sampling quantises edge
