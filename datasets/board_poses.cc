@@ -331,8 +331,10 @@ std::string BoardViewProblem(const TargetSpec& target,
   }
   if (outside > 0) {
     return std::to_string(outside) + " of " + std::to_string(corners.size()) +
-           " corners outside the image (or within " + Fixed(margin_px, 1) +
-           " px of its border)";
+           " corners outside the image" +
+           (margin_px > 0
+                ? " (or within " + Fixed(margin_px, 1) + " px of its border)"
+                : std::string());
   }
   double worst_px = 0;
   for (const Eigen::Vector3d& p : OutlinePointsInBoard(target)) {
@@ -343,8 +345,10 @@ std::string BoardViewProblem(const TargetSpec& target,
   }
   if (worst_px > 0) {
     return "the printed area is cut by the image border (" +
-           Fixed(worst_px, 1) + " px beyond " + Fixed(margin_px, 1) +
-           " px from it)";
+           Fixed(worst_px, 1) + " px " +
+           (margin_px > 0 ? "beyond " + Fixed(margin_px, 1) + " px from it"
+                          : std::string("outside")) +
+           ")";
   }
   const double angle_deg = BoardViewAngleDeg(target, cam_from_board);
   if (angle_deg > max_view_angle_deg) {

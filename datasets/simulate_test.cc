@@ -160,6 +160,15 @@ TEST_F(SimulateTest, LayoutAndProgress) {
         (*progress_lines_)[i],
         AllOf(HasSubstr("[" + std::to_string(i + 1) + "/7]"), HasSubstr(" s")));
   }
+  // test_small's explicit poses: the board images the detector may miss,
+  // each named with its camera and why (BoardViewProblem).
+  EXPECT_THAT((*progress_lines_)[0],
+              AllOf(HasSubstr("\n  board_000.png, left camera: the detector "
+                              "may not find the board: 33 of 54 corners "
+                              "outside the image"),
+                    HasSubstr("\n  board_001.png, left camera: the detector "
+                              "may not find the board: seen at 76.9 deg from "
+                              "the line of sight")));
   EXPECT_TRUE(Siblings(*root_, "a.tmp.").empty());
 }
 
