@@ -267,7 +267,7 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
     // 1. Board pairs.
     t0 = Clock::now();
     std::vector<Rigid3d> left_from_board;
-    if (config.boards) {
+    if (config.boards && options.max_board_views != 0) {
       const std::vector<Rigid3d> world_from_board =
           BoardPosesInWorld(config, rig);
       int n = static_cast<int>(world_from_board.size());
