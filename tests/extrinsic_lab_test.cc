@@ -258,8 +258,11 @@ ExtrinsicPipelineResult RunOnCloud(const Lab& lab, const LidarCloud& cloud,
   CloudPointsAndSigmas(cloud, &points, &sigmas);
   std::optional<CloudAxis> cloud_axis;
   if (axis != nullptr) cloud_axis = CloudAxisOf(cloud, *axis);
-  const ExtrinsicPipelineOptions options =
+  ExtrinsicPipelineOptions options =
       ExtrinsicPipelineOptions::PingPongBalls(lab.truth.ball_radius_m);
+  // Studies only (docs/testing.md): the stereo planes' variance factor.
+  if (const char* v = std::getenv("MMCAL_STUDY_CAMERA_PLANE_FACTOR"))
+    options.camera_plane_variance_factor = std::atof(v);
   return RunExtrinsicPipeline(points, sigmas, lab.left, lab.right,
                               lab.truth.rig.stereo, &lab.tape, options,
                               cloud_axis ? &*cloud_axis : nullptr);

@@ -24,11 +24,14 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <random>
 #include <string>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "calib/camera/stereo_planes.h"
 #include "calib/core/eigen_solvers.h"
@@ -76,12 +79,13 @@ double Since(std::chrono::steady_clock::time_point t0) {
 }
 
 // The lab scene pair with the given sensor-noise seeds.
-Lab RenderLab(uint32_t left_seed, uint32_t right_seed) {
+Lab RenderLab(uint32_t left_seed, uint32_t right_seed,
+              const std::string& scene = "lab_static") {
   namespace fs = std::filesystem;
   Lab out;
   const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
   out.rig = LoadRig((configs / "rig_paper.yaml").string());
-  out.scene = LoadSceneConfig((configs / "scenes" / "lab_static.yaml").string(),
+  out.scene = LoadSceneConfig((configs / "scenes" / (scene + ".yaml")).string(),
                               out.rig);
   out.left_from_world =
       out.rig.left_from_cloud * Inverse(out.scene.world_from_cloud);
@@ -430,6 +434,175 @@ TEST(StereoPlanesLab, CovarianceIsHonestOverNoiseDraws) {
         kMeanNeesHigh, sgbm_nees_sum[k] / kNoiseDraws);
     EXPECT_GT(mean, kMeanNeesLow) << k;
     EXPECT_LT(mean, kMeanNeesHigh) << k;
+  }
+}
+
+// The left pixels whose ray meets the scene's rectangle `rect` first and
+// whose point there the right camera sees, eroded by 2 px (CV_8UC1).
+cv::Mat TruthVisibleWallMask(const Lab& lab, int rect) {
+  const Rigid3d world_from_left = Inverse(lab.left_from_world);
+  const Rigid3d world_from_right =
+      Inverse(lab.rig.stereo.right_from_left * lab.left_from_world);
+  const Scene& scene = lab.scene.scene;
+  const CameraIntrinsics& left = lab.rig.stereo.left;
+  cv::Mat good(left.height, left.width, CV_8UC1, cv::Scalar(0));
+  for (int v = 0; v < good.rows; ++v) {
+    for (int u = 0; u < good.cols; ++u) {
+      const auto xy = left.Unproject(Eigen::Vector2d(u, v));
+      if (!xy) continue;
+      const Eigen::Vector3d dir =
+          world_from_left.rotation *
+          Eigen::Vector3d(xy->x(), xy->y(), 1.0).normalized();
+      const auto hit = Intersect(scene, world_from_left.translation, dir, 1e-6);
+      if (!hit || hit->kind != PrimitiveKind::kRectangle || hit->index != rect)
+        continue;
+      const Eigen::Vector3d to = hit->point_in_world;
+      const Eigen::Vector3d from = world_from_right.translation;
+      const double dist = (to - from).norm();
+      if (Intersect(scene, from, (to - from) / dist, 1e-6, dist - 1e-4))
+        continue;
+      good.at<uint8_t>(v, u) = 255;
+    }
+  }
+  cv::Mat eroded;
+  cv::erode(good, eroded,
+            cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  return eroded;
+}
+
+// A study, not run by CI (docs/testing.md, "Studies"): the photometric
+// walls' error over MMCAL_STUDY_TEXTURES texture realisations (default 20;
+// the whole scene and the rig shifted by a random vector, so the procedural
+// textures change and the geometry does not), sensor noise of
+// MMCAL_STUDY_NOISE grey levels (default the lab's 1.5), each wall fitted
+// three ways on the same images: on its SGBM region as it is ("before":
+// no hole filling, no split at the crease), as MeasureStereoPlanes fits it
+// ("now"), and on the pixels the truth says both cameras see ("truth
+// mask"). Printed: each fit's normal error along the true normal's tangent
+// basis (deg) and offset error (mm), their means with standard errors, and
+// the paired differences to "before".
+TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
+  const char* env_textures = std::getenv("MMCAL_STUDY_TEXTURES");
+  const char* env_noise = std::getenv("MMCAL_STUDY_NOISE");
+  const int textures = env_textures ? std::atoi(env_textures) : 20;
+  ASSERT_GE(textures, 2);
+  const char* env_scene = std::getenv("MMCAL_STUDY_SCENE");
+  const Lab base =
+      RenderLab(kLeftSeed, kRightSeed, env_scene ? env_scene : "lab_static");
+  const char* kVariant[3] = {"before", "now", "truth mask"};
+  // errors[variant][wall]: a1, a2 (deg), offset (mm), sigma (deg)
+  std::vector<std::vector<Eigen::Vector4d>> errors[3];
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> shift(-50.0, 50.0);
+  for (int k = 0; k < textures; ++k) {
+    const Eigen::Vector3d t(shift(rng), shift(rng), shift(rng));
+    Lab lab = base;
+    Scene& scene = lab.scene.scene;
+    for (Rectangle& r : scene.rectangles) r.centre_in_world += t;
+    for (Box& b : scene.boxes) b.world_from_box.translation += t;
+    for (Sphere& s : scene.spheres) s.centre_in_world += t;
+    for (Cylinder& c : scene.cylinders) c.base_in_world += t;
+    lab.left_from_world =
+        base.left_from_world * Rigid3d(Eigen::Quaterniond::Identity(), -t);
+    SceneRenderOptions render;  // simulate.cc's defaults
+    if (env_noise) render.noise_sigma = std::atof(env_noise);
+    render.seed = 100 + 2 * k;
+    lab.left = RenderSceneImage(scene, lab.rig.stereo.left, lab.left_from_world,
+                                render);
+    render.seed = 101 + 2 * k;
+    lab.right = RenderSceneImage(
+        scene, lab.rig.stereo.right,
+        lab.rig.stereo.right_from_left * lab.left_from_world, render);
+    // The walls: the rectangles with at least kMinVisiblePx pixels both
+    // cameras see; priors off by the corner test's 1 deg and 3 cm.
+    std::vector<int> rects;
+    std::vector<cv::Mat> truth_masks;
+    std::vector<Plane> truth_in_left;
+    std::vector<PlanePrior> priors;
+    const Rigid3d perturbation = Rigid3d::FromAngleAxis(
+        Eigen::Vector3d(1, 2, -1).normalized() * kPriorRotationDeg * M_PI / 180,
+        Eigen::Vector3d(1, -1, 1).normalized() * kPriorTranslationM);
+    for (size_t r = 0; r < scene.rectangles.size(); ++r) {
+      constexpr int kMinVisiblePx = 20000;
+      cv::Mat mask = TruthVisibleWallMask(lab, static_cast<int>(r));
+      if (cv::countNonZero(mask) < kMinVisiblePx) continue;
+      const Rectangle& q = scene.rectangles[r];
+      const Plane in_world{q.Normal(), -q.Normal().dot(q.centre_in_world)};
+      const Plane in_left = Transform(lab.left_from_world, in_world);
+      const Plane prior = Transform(perturbation, in_left);
+      PlanePrior p;
+      p.name = "rectangles[" + std::to_string(r) + "]";
+      p.normal_in_left = prior.normal;
+      p.offset_m = prior.offset_m;
+      priors.push_back(p);
+      rects.push_back(static_cast<int>(r));
+      truth_masks.push_back(mask);
+      truth_in_left.push_back(in_left);
+    }
+    if (k == 0) {
+      for (size_t w = 0; w < rects.size(); ++w)
+        std::printf("wall %zu: %s, %d px seen by both cameras\n", w,
+                    priors[w].name.c_str(), cv::countNonZero(truth_masks[w]));
+      for (auto& e : errors) e.resize(rects.size());
+    }
+    const StereoPlanesOptions options;
+    const StereoPlanesResult result = MeasureStereoPlanes(
+        lab.rig.stereo, lab.left, lab.right, priors, BallDiscs(lab), options);
+    ASSERT_EQ(result.planes.size(), rects.size());
+    for (size_t w = 0; w < rects.size(); ++w) {
+      const PlaneMeasurement& sgbm = result.stereo_planes[w];
+      PhotometricPlaneOptions before = options.photometric;
+      before.fill_holes = false;
+      const PlaneMeasurement fits[3] = {
+          RefinePlanePhotometric(lab.rig.stereo, lab.left, lab.right, sgbm,
+                                 sgbm.inlier_mask_left, BallDiscs(lab), before),
+          result.planes[w],
+          RefinePlanePhotometric(lab.rig.stereo, lab.left, lab.right, sgbm,
+                                 truth_masks[w], BallDiscs(lab),
+                                 options.photometric)};
+      const Eigen::Vector3d& truth_normal = truth_in_left[w].normal;
+      Eigen::Vector3d t1, t2;
+      PlaneTangentBasis(truth_normal, &t1, &t2);
+      for (int variant = 0; variant < 3; ++variant) {
+        const PlaneMeasurement& m = fits[variant];
+        ASSERT_TRUE(m.ok) << m.message;
+        const Eigen::Vector4d e(t1.dot(m.normal_in_left) * 180 / M_PI,
+                                t2.dot(m.normal_in_left) * 180 / M_PI,
+                                1e3 * (truth_normal.dot(m.centroid_in_left) +
+                                       truth_in_left[w].offset_m),
+                                m.angle_sigma_rad * 180 / M_PI);
+        std::printf(
+            "texture %d %s %s: a1 %+.4f a2 %+.4f deg, offset %+.3f mm "
+            "(sigma %.4f deg, %d px)\n",
+            k, m.name.c_str(), kVariant[variant], e(0), e(1), e(2), e(3),
+            m.num_inliers);
+        errors[variant][w].push_back(e);
+      }
+    }
+  }
+  const auto report = [](const std::string& what,
+                         const std::vector<Eigen::Vector4d>& v) {
+    Eigen::Vector4d mean = Eigen::Vector4d::Zero(), m2 = mean;
+    for (const auto& e : v) mean += e;
+    mean /= v.size();
+    for (const auto& e : v) m2 += (e - mean).cwiseAbs2();
+    const Eigen::Vector4d se = (m2 / (v.size() - 1) / v.size()).cwiseSqrt();
+    std::printf(
+        "%s: mean a1 %+.4f (s.e. %.4f), a2 %+.4f (%.4f) deg, offset %+.4f "
+        "(%.4f) mm, sigma %.4f deg, over %zu textures\n",
+        what.c_str(), mean(0), se(0), mean(1), se(1), mean(2), se(2), mean(3),
+        v.size());
+  };
+  for (size_t w = 0; w < errors[0].size(); ++w) {
+    const std::string name = "wall " + std::to_string(w);
+    for (int variant = 0; variant < 3; ++variant) {
+      report(name + " " + kVariant[variant], errors[variant][w]);
+      if (variant == 0) continue;
+      std::vector<Eigen::Vector4d> diff;
+      for (size_t i = 0; i < errors[0][w].size(); ++i)
+        diff.push_back(errors[variant][w][i] - errors[0][w][i]);
+      report(name + " " + kVariant[variant] + " - before", diff);
+    }
   }
 }
 

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <glog/logging.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -1001,6 +1002,7 @@ struct WallPixel {
   Eigen::Vector2d left_gradient;  // of the smoothed left image, grey / px
   float left_ring_mean;           // mean of the 8 neighbours, grey
   Eigen::Matrix<double, 3, 2> ray_per_px;  // d ray / d (u, v)
+  int tile = -1;  // PhotometricImages::tiles index, -1: the whole image
 };
 
 }  // namespace
@@ -1008,9 +1010,10 @@ struct WallPixel {
 bool PhotometricPlaneOptions::Check(std::string* why) const {
   std::ostringstream s;
   if (max_iterations < 1 || pixel_stride < 1 || erode_px < 0 ||
-      min_pixels < 10 || correlation_radius_px < 0) {
+      min_pixels < 10 || correlation_radius_px < 0 || footprint_tile_px < 0) {
     s << "max_iterations >= 1, pixel_stride >= 1, erode_px >= 0, "
-         "correlation_radius_px >= 0 and min_pixels >= 10";
+         "correlation_radius_px >= 0, footprint_tile_px >= 0 and min_pixels "
+         ">= 10";
   } else if (!(huber_k > 0) || !(inlier_sigmas > 0)) {
     s << "huber_k and inlier_sigmas must be positive";
   } else if (!(correlation_patch_px >= 0) || !(convergence_px > 0) ||
@@ -1045,13 +1048,31 @@ bool StereoPlanesOptions::Check(std::string* why) const {
 
 namespace {
 
+// A part of the right image low-passed with one tile's footprint kernel:
+// right pixel (x, y) is image(y - origin.y, x - origin.x).
+struct RightTile {
+  cv::Mat image;  // empty: the tile uses the whole (isotropic) right image
+  cv::Point origin;
+};
+
 // The images the photometric fit compares (grey, float, given the same
 // presmoothing so they stay comparable), the wall mask eroded by erode_px,
-// and the left image smoothed for the left-side Jacobian.
+// and the left image smoothed for the left-side Jacobian. With
+// match_footprints the right image seen by left pixel (u, v) is that of
+// tile TileOf(u, v) when its image is set; else `right`.
 struct PhotometricImages {
   cv::Mat left, right;
   cv::Mat mask;    // never the caller's mask eroded in place
   cv::Mat smooth;  // a new buffer when smoothed: left itself stays as it is
+  std::vector<RightTile> tiles;
+  int tile_px = 0;  // 0: one tile (index 0) when tiles is not empty
+  int tiles_per_row = 1;
+  int TileOf(int u, int v) const {
+    if (tiles.empty()) return -1;
+    if (tile_px == 0) return tiles[0].image.empty() ? -1 : 0;
+    const int k = (v / tile_px) * tiles_per_row + u / tile_px;
+    return tiles[k].image.empty() ? -1 : k;
+  }
 };
 
 // The right pixel that sees the point of the plane n . p + d = 0 (left
@@ -1068,36 +1089,55 @@ std::optional<Eigen::Vector2d> RightPixelOnPlane(
   return rig.right.Project(rig.right_from_left * ((-d / n.dot(ray)) * ray));
 }
 
-// The left-to-right warp of `plane` (right px per left px) at the left
-// pixel of its centroid, by central differences; nullopt where a ray
+// The left-to-right warp of the plane n . p + d = 0 (right px per left px)
+// at left pixel `left_px`, by central differences; nullopt where a ray
 // misses the plane or a camera.
-std::optional<Eigen::Matrix2d> WarpJacobianAtCentroid(
-    const StereoRig& rig, const PlaneMeasurement& plane) {
-  const std::optional<Eigen::Vector2d> centre =
-      rig.left.Project(plane.centroid_in_left);
-  if (!centre) return std::nullopt;
-  const Eigen::Vector3d n = plane.normal_in_left.normalized();
-  const double d = -n.dot(plane.centroid_in_left);
-  const double fold = FoldRadius(rig.left);
+std::optional<Eigen::Matrix2d> WarpJacobianAt(const StereoRig& rig, double fold,
+                                              const Eigen::Vector3d& n,
+                                              double d,
+                                              const Eigen::Vector2d& left_px) {
   Eigen::Matrix2d a;
   constexpr double kStepPx = 0.5;
   for (int k = 0; k < 2; ++k) {
     const Eigen::Vector2d step = kStepPx * Eigen::Vector2d::Unit(k);
     const std::optional<Eigen::Vector2d> plus =
-        RightPixelOnPlane(rig, fold, n, d, *centre + step);
+        RightPixelOnPlane(rig, fold, n, d, left_px + step);
     const std::optional<Eigen::Vector2d> minus =
-        RightPixelOnPlane(rig, fold, n, d, *centre - step);
+        RightPixelOnPlane(rig, fold, n, d, left_px - step);
     if (!plus || !minus) return std::nullopt;
     a.col(k) = (*plus - *minus) / (2 * kStepPx);
   }
   return a;
 }
 
-// The right image low-passed by the Gaussian of covariance `c` (px^2).
-void AnisotropicBlur(const Eigen::Matrix2d& c, cv::Mat* image) {
+// The right image's footprint kernel for warp Jacobian `a`: the covariance
+// A (native^2 + presmooth^2) A^T - native^2 I (px^2), symmetrised; nullopt
+// when it is not positive definite.
+std::optional<Eigen::Matrix2d> FootprintBlur(
+    const Eigen::Matrix2d& a, const PhotometricPlaneOptions& options) {
+  const double native2 = std::pow(options.native_blur_sigma_px, 2);
+  const Eigen::Matrix2d c =
+      (native2 + std::pow(options.presmooth_sigma_px, 2)) * a * a.transpose() -
+      native2 * Eigen::Matrix2d::Identity();
+  if (!(c.allFinite() && c.determinant() > 0 && c.trace() > 0)) {
+    return std::nullopt;
+  }
+  return Eigen::Matrix2d(0.5 * (c + c.transpose()));
+}
+
+// The half width (px) of AnisotropicBlur's kernel for covariance `c`.
+int BlurHalfWidth(const Eigen::Matrix2d& c) {
+  return std::max(
+      1, static_cast<int>(std::ceil(3.0 * std::sqrt(c.diagonal().maxCoeff()))));
+}
+
+// `source` low-passed by the Gaussian of covariance `c` (px^2) into
+// *out. `source` may be a region of a larger image, whose pixels around
+// it then enter the filter (BORDER_REFLECT only at the image's border).
+void AnisotropicBlur(const Eigen::Matrix2d& c, const cv::Mat& source,
+                     cv::Mat* out) {
   const Eigen::Matrix2d information = c.inverse();
-  const double sigma_max = std::sqrt(c.diagonal().maxCoeff());
-  const int half = std::max(1, static_cast<int>(std::ceil(3.0 * sigma_max)));
+  const int half = BlurHalfWidth(c);
   cv::Mat kernel(2 * half + 1, 2 * half + 1, CV_32F);
   double sum = 0.0;
   for (int dv = -half; dv <= half; ++dv) {
@@ -1109,8 +1149,97 @@ void AnisotropicBlur(const Eigen::Matrix2d& c, cv::Mat* image) {
     }
   }
   kernel /= sum;
-  cv::filter2D(*image, *image, -1, kernel, cv::Point(-1, -1), 0,
+  cv::filter2D(source, *out, -1, kernel, cv::Point(-1, -1), 0,
                cv::BORDER_REFLECT);
+}
+
+// The bounding box (right px) of the right pixels that see the left
+// region [x0, x1) x [y0, y1) on the plane n . p + d = 0, grown by
+// `margin_px` and clipped to size; empty when a corner has no right pixel.
+cv::Rect RightRegionOfLeftTile(const StereoRig& rig, double fold,
+                               const Eigen::Vector3d& n, double d, int x0,
+                               int y0, int x1, int y1, int margin_px,
+                               const cv::Size& size) {
+  Eigen::AlignedBox2d box;
+  for (const Eigen::Vector2d& corner :
+       {Eigen::Vector2d(x0, y0), Eigen::Vector2d(x1, y0),
+        Eigen::Vector2d(x0, y1), Eigen::Vector2d(x1, y1)}) {
+    const std::optional<Eigen::Vector2d> uv =
+        RightPixelOnPlane(rig, fold, n, d, corner);
+    if (!uv || !uv->allFinite()) return {};
+    box.extend(*uv);
+  }
+  const cv::Rect grown(
+      static_cast<int>(std::floor(box.min().x())) - margin_px,
+      static_cast<int>(std::floor(box.min().y())) - margin_px,
+      static_cast<int>(std::ceil(box.max().x() - box.min().x())) +
+          2 * margin_px + 1,
+      static_cast<int>(std::ceil(box.max().y() - box.min().y())) +
+          2 * margin_px + 1);
+  return grown & cv::Rect(0, 0, size.width, size.height);
+}
+
+// How far (px) a tile's right region reaches beyond the initial plane's
+// warp of its corners: the plane's moves during the fit and the bicubic
+// support.
+constexpr int kTileSlackPx = 16;
+
+// Per tile of the left image (PhotometricImages::tiles) that holds a mask
+// pixel: A at the tile's centre on the initial plane, and the region of
+// the right image its pixels see, blurred with that tile's footprint
+// kernel from `right` (presmoothed nowhere). A tile whose A or kernel
+// cannot be had keeps an empty image (the isotropic right image).
+void PrepareFootprintTiles(const StereoRig& rig, const cv::Mat& right,
+                           const PlaneMeasurement& initial,
+                           const PhotometricPlaneOptions& options,
+                           PhotometricImages* images) {
+  const Eigen::Vector3d n = initial.normal_in_left.normalized();
+  const double d = -n.dot(initial.centroid_in_left);
+  const double fold = FoldRadius(rig.left);
+  const cv::Size size = images->left.size();
+  if (options.footprint_tile_px == 0) {
+    // One A, at the centroid, for the whole image.
+    images->tile_px = 0;
+    images->tiles.assign(1, RightTile{});
+    const std::optional<Eigen::Vector2d> centre =
+        rig.left.Project(initial.centroid_in_left);
+    if (!centre) return;
+    const std::optional<Eigen::Matrix2d> a =
+        WarpJacobianAt(rig, fold, n, d, *centre);
+    if (!a) return;
+    if (const std::optional<Eigen::Matrix2d> c = FootprintBlur(*a, options)) {
+      AnisotropicBlur(*c, right, &images->tiles[0].image);
+    }
+    return;
+  }
+  const int t = options.footprint_tile_px;
+  images->tile_px = t;
+  images->tiles_per_row = (size.width + t - 1) / t;
+  const int rows = (size.height + t - 1) / t;
+  images->tiles.assign(images->tiles_per_row * rows, RightTile{});
+  for (int ty = 0; ty < rows; ++ty) {
+    for (int tx = 0; tx < images->tiles_per_row; ++tx) {
+      const int x0 = tx * t, y0 = ty * t;
+      const int x1 = std::min(x0 + t, size.width);
+      const int y1 = std::min(y0 + t, size.height);
+      if (cv::countNonZero(images->mask(cv::Rect(x0, y0, x1 - x0, y1 - y0))) ==
+          0) {
+        continue;
+      }
+      const std::optional<Eigen::Matrix2d> a = WarpJacobianAt(
+          rig, fold, n, d, Eigen::Vector2d(0.5 * (x0 + x1), 0.5 * (y0 + y1)));
+      if (!a) continue;
+      const std::optional<Eigen::Matrix2d> c = FootprintBlur(*a, options);
+      if (!c) continue;
+      const cv::Rect region =
+          RightRegionOfLeftTile(rig, fold, n, d, x0, y0, x1, y1,
+                                BlurHalfWidth(*c) + kTileSlackPx, size);
+      if (region.empty()) continue;
+      RightTile& tile = images->tiles[ty * images->tiles_per_row + tx];
+      AnisotropicBlur(*c, right(region), &tile.image);
+      tile.origin = region.tl();
+    }
+  }
 }
 
 PhotometricImages PreparePhotometricImages(
@@ -1125,35 +1254,25 @@ PhotometricImages PreparePhotometricImages(
   if (options.presmooth_sigma_px > 0) {
     cv::GaussianBlur(images.left, images.left, cv::Size(),
                      options.presmooth_sigma_px);
-    // The right image: the left footprint mapped through the warp, less
-    // the right pixel's own native blur.
-    std::optional<Eigen::Matrix2d> right_blur;
-    if (options.match_footprints) {
-      if (const std::optional<Eigen::Matrix2d> a =
-              WarpJacobianAtCentroid(rig, initial)) {
-        const double native2 = std::pow(options.native_blur_sigma_px, 2);
-        const Eigen::Matrix2d c =
-            (native2 + std::pow(options.presmooth_sigma_px, 2)) * *a *
-                a->transpose() -
-            native2 * Eigen::Matrix2d::Identity();
-        if (c.allFinite() && c.determinant() > 0 && c.trace() > 0) {
-          right_blur = 0.5 * (c + c.transpose());
-        }
-      }
-    }
-    if (right_blur) {
-      AnisotropicBlur(*right_blur, &images.right);
-    } else {
-      cv::GaussianBlur(images.right, images.right, cv::Size(),
-                       options.presmooth_sigma_px);
-    }
   }
+  const cv::Mat filled =
+      options.fill_holes ? FillMaskHoles(pixel_mask) : pixel_mask;
   if (options.erode_px > 0) {
     const int k = 2 * options.erode_px + 1;
-    cv::erode(pixel_mask, images.mask,
+    cv::erode(filled, images.mask,
               cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
   } else {
-    images.mask = pixel_mask;
+    images.mask = filled;
+  }
+  if (options.presmooth_sigma_px > 0) {
+    // The right image: the left footprint mapped through the warp, less
+    // the right pixel's own native blur, per tile; isotropic where that
+    // cannot be had.
+    if (options.match_footprints) {
+      PrepareFootprintTiles(rig, images.right, initial, options, &images);
+    }
+    cv::GaussianBlur(images.right, images.right, cv::Size(),
+                     options.presmooth_sigma_px);
   }
   if (options.jacobian_from_left && options.jacobian_smoothing_px > 0) {
     cv::GaussianBlur(images.left, images.smooth, cv::Size(),
@@ -1220,6 +1339,7 @@ std::vector<WallPixel> CollectWallPixels(
           rig.left.Unproject(Eigen::Vector2d(u, v), fold);
       if (!xy) continue;
       pixels.push_back(MakeWallPixel(rig, images, u, v, *xy));
+      pixels.back().tile = images.TileOf(u, v);
     }
   }
   return pixels;
@@ -1233,11 +1353,13 @@ std::vector<WallPixel> CollectWallPixels(
 // about PlaneTangentBasis(n).
 struct PhotometricFit {
   PhotometricFit(const StereoRig& rig, const cv::Mat& right,
+                 const std::vector<RightTile>& tiles,
                  const std::vector<WallPixel>& pixels,
                  const PlaneMeasurement& initial,
                  const PhotometricPlaneOptions& options)
       : rig(rig),
         right(right),
+        tiles(tiles),
         pixels(pixels),
         options(options),
         rotation_rl(rig.right_from_left.rotation.toRotationMatrix()),
@@ -1269,7 +1391,8 @@ struct PhotometricFit {
   double MaxShiftPx(const Eigen::VectorXd& step) const;
 
   const StereoRig& rig;
-  const cv::Mat& right;
+  const cv::Mat& right;  // where a pixel has no tile
+  const std::vector<RightTile>& tiles;
   const std::vector<WallPixel>& pixels;
   const PhotometricPlaneOptions& options;
   const Eigen::Matrix3d rotation_rl;
@@ -1312,7 +1435,12 @@ void PhotometricFit::Evaluate() {
       continue;
     }
     double ir, gx, gy;
-    if (!Bicubic(right, uv.x(), uv.y(), &ir, &gx, &gy)) continue;
+    const int tile = pixels[i].tile;
+    if (tile < 0 ? !Bicubic(right, uv.x(), uv.y(), &ir, &gx, &gy)
+                 : !Bicubic(tiles[tile].image, uv.x() - tiles[tile].origin.x,
+                            uv.y() - tiles[tile].origin.y, &ir, &gx, &gy)) {
+      continue;
+    }
     const Eigen::Vector2d duv_dlambda = dproj * (rotation_rl * ray);
     // lambda = (n(a).c - s) / (n(a).r): d lambda / d a_k = t_k.(c - X) /
     // (n.r), d lambda / d s = -1 / (n.r).
@@ -1665,7 +1793,7 @@ PlaneMeasurement RefinePlanePhotometric(
     return Failed(initial.name, "only " + std::to_string(n_pixels) +
                                     " wall pixels for the photometric fit");
   }
-  PhotometricFit fit(rig, images.right, pixels, initial, options);
+  PhotometricFit fit(rig, images.right, images.tiles, pixels, initial, options);
   bool converged = false;
   const int iterations = IteratePhotometric(&fit, &converged);
 
@@ -1813,6 +1941,75 @@ Eigen::MatrixXd JointPlaneCovariance(
   return out;
 }
 
+cv::Mat FillMaskHoles(const cv::Mat& mask) {
+  cv::Mat background = mask == 0, labels, stats, centroids;
+  const int count =
+      cv::connectedComponentsWithStats(background, labels, stats, centroids, 4);
+  std::vector<uint8_t> fill(count, 0);
+  for (int k = 1; k < count; ++k) {
+    const int x = stats.at<int>(k, cv::CC_STAT_LEFT);
+    const int y = stats.at<int>(k, cv::CC_STAT_TOP);
+    const int w = stats.at<int>(k, cv::CC_STAT_WIDTH);
+    const int h = stats.at<int>(k, cv::CC_STAT_HEIGHT);
+    const bool on_border =
+        x == 0 || y == 0 || x + w == mask.cols || y + h == mask.rows;
+    fill[k] = !on_border;
+  }
+  cv::Mat out = mask.clone();
+  for (int v = 0; v < out.rows; ++v) {
+    const int* row = labels.ptr<int>(v);
+    uint8_t* o = out.ptr<uint8_t>(v);
+    for (int u = 0; u < out.cols; ++u) {
+      if (fill[row[u]]) o[u] = 255;
+    }
+  }
+  return out;
+}
+
+cv::Mat SplitAtCreases(const StereoRig& rig,
+                       const std::vector<PlaneMeasurement>& planes, int k) {
+  const PlaneMeasurement& own = planes[k];
+  cv::Mat mask = own.inlier_mask_left.clone();
+  std::vector<cv::Point> pixels;
+  cv::findNonZero(mask, pixels);
+  if (pixels.empty()) return mask;
+  const double fold = FoldRadius(rig.left);
+  std::vector<Eigen::Vector3d> rays(pixels.size());
+  std::vector<uint8_t> has_ray(pixels.size(), 0);
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    const std::optional<Eigen::Vector2d> xy =
+        rig.left.Unproject(Eigen::Vector2d(pixels[i].x, pixels[i].y), fold);
+    if (!xy) continue;
+    rays[i] = Eigen::Vector3d(xy->x(), xy->y(), 1.0);
+    has_ray[i] = 1;
+  }
+  const Eigen::Vector3d n_k = own.normal_in_left.normalized();
+  const double d_k = own.offset_m / own.normal_in_left.norm();
+  for (size_t j = 0; j < planes.size(); ++j) {
+    if (static_cast<int>(j) == k || !planes[j].ok) continue;
+    const Eigen::Vector3d n_j = planes[j].normal_in_left.normalized();
+    const double d_j = planes[j].offset_m / planes[j].normal_in_left.norm();
+    // +1: the ray meets k first, -1: j first, 0: no conflict.
+    std::vector<int8_t> order(pixels.size(), 0);
+    int first = 0, last = 0;
+    for (size_t i = 0; i < pixels.size(); ++i) {
+      if (!has_ray[i]) continue;
+      const double depth_k = -d_k / n_k.dot(rays[i]);
+      const double depth_j = -d_j / n_j.dot(rays[i]);
+      if (!(depth_k > 0) || !(depth_j > 0)) continue;
+      order[i] = depth_k < depth_j ? 1 : -1;
+      (order[i] > 0 ? first : last) += 1;
+    }
+    const int8_t keep = first >= last ? 1 : -1;
+    for (size_t i = 0; i < pixels.size(); ++i) {
+      if (order[i] != 0 && order[i] != keep) {
+        mask.at<uint8_t>(pixels[i]) = 0;
+      }
+    }
+  }
+  return mask;
+}
+
 StereoPlanesResult MeasureStereoPlanes(const StereoRig& rig,
                                        const cv::Mat& left_image,
                                        const cv::Mat& right_image,
@@ -1826,14 +2023,18 @@ StereoPlanesResult MeasureStereoPlanes(const StereoRig& rig,
       ComputeStereoPoints(rig, left_image, right_image, options.dense);
   result.stereo_planes =
       MeasurePlanes(result.cloud, priors, excluded, options.fit);
-  for (const PlaneMeasurement& m : result.stereo_planes) {
+  for (size_t k = 0; k < result.stereo_planes.size(); ++k) {
+    const PlaneMeasurement& m = result.stereo_planes[k];
     if (!options.refine || !m.ok) {
       result.planes.push_back(m);
       continue;
     }
+    const cv::Mat mask =
+        options.split_at_creases
+            ? SplitAtCreases(rig, result.stereo_planes, static_cast<int>(k))
+            : m.inlier_mask_left;
     result.planes.push_back(RefinePlanePhotometric(
-        rig, left_image, right_image, m, m.inlier_mask_left, excluded,
-        options.photometric));
+        rig, left_image, right_image, m, mask, excluded, options.photometric));
   }
   return result;
 }

@@ -317,6 +317,20 @@ struct PhotometricPlaneOptions {
   // known.
   bool match_footprints = true;
   double native_blur_sigma_px = 0.28867513459481287;
+  // A changes across a wall (the incidence and the distance do), so it is
+  // taken per square tile of the left image this many px wide, at the
+  // tile's centre, and each tile's pixels are matched against the right
+  // image blurred with that tile's kernel. 0: one A, at the initial
+  // plane's centroid, for the whole wall.
+  int footprint_tile_px = 64;
+  // Fill the pixel mask's holes (the regions it encloses that do not reach
+  // the image's border) before the erosion. The SGBM points that the
+  // matcher invalidates or the plane fit rejects for their noise leave
+  // such holes, and pixels chosen by the noise of the very images the fit
+  // compares bias it (measured: docs/stereo-planes.md, "The pixels'
+  // selection"). A foreign object the fill takes in has residuals the
+  // robust weights drop; the balls' discs stay excluded.
+  bool fill_holes = true;
   // The pixel mask is eroded by this much (px) so that pixels near the
   // wall's outline (SGBM fattening, other surfaces) are not used.
   int erode_px = 3;
@@ -400,6 +414,13 @@ struct StereoPlanesOptions {
   StereoDenseOptions dense;
   PlaneFitOptions fit;
   bool refine = true;
+  // The photometric fit of a plane leaves out the pixels of its SGBM region
+  // whose ray meets another measured plane on the other side: at a room's
+  // corner the visible wall is the one a ray meets first (at an outside
+  // edge, last; which of the two is read from the region's own pixels).
+  // SGBM's smoothing carries a wall's region a few pixels across the
+  // crease, where the other wall's residuals are small enough to pass.
+  bool split_at_creases = true;
   PhotometricPlaneOptions photometric;
   bool Check(std::string* why) const;
 };
@@ -409,6 +430,19 @@ struct StereoPlanesResult {
   std::vector<PlaneMeasurement> stereo_planes;  // SGBM points
   std::vector<PlaneMeasurement> planes;         // final
 };
+
+// `mask` (CV_8UC1) with its holes set to 255: the 4-connected zero regions
+// that do not reach the image's border (PhotometricPlaneOptions::fill_holes).
+cv::Mat FillMaskHoles(const cv::Mat& mask);
+
+// planes[k].inlier_mask_left less the pixels on the other side of its
+// crease with each other ok plane (StereoPlanesOptions::split_at_creases):
+// along a left pixel's ray a plane n . p + d = 0 lies at depth
+// -d / (n . ray); plane k's pixels mostly meet k before j (a room's corner)
+// or mostly after (an outside edge), and the minority is dropped. Pixels
+// whose ray meets j behind the camera, or not at all, stay.
+cv::Mat SplitAtCreases(const StereoRig& rig,
+                       const std::vector<PlaneMeasurement>& planes, int k);
 
 StereoPlanesResult MeasureStereoPlanes(
     const StereoRig& rig, const cv::Mat& left_image, const cv::Mat& right_image,

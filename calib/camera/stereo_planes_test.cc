@@ -563,5 +563,85 @@ TEST(PlaneSensitivityToStereoCalibration, BaselineScaleMovesOnlyTheOffset) {
   EXPECT_NEAR(joint(2, 2), 1e-8 + gx.z() * gx.z() * 1e-8, 1e-18);
 }
 
+// The holes a region encloses are filled; a bay open to the outside, the
+// outside itself and a gap reaching the image's border are not.
+TEST(FillMaskHoles, FillsEnclosedHolesOnly) {
+  cv::Mat mask(80, 100, CV_8UC1, cv::Scalar(0));
+  mask(cv::Rect(10, 0, 70, 60)).setTo(255);  // touches the top border
+  mask(cv::Rect(30, 20, 10, 10)).setTo(0);   // an enclosed hole
+  mask(cv::Rect(60, 40, 5, 20)).setTo(0);    // a bay open at the bottom
+  mask(cv::Rect(45, 0, 4, 8)).setTo(0);      // a gap open at the top border
+  const cv::Mat filled = FillMaskHoles(mask);
+  EXPECT_EQ(cv::countNonZero(filled(cv::Rect(30, 20, 10, 10))), 100);
+  EXPECT_EQ(cv::countNonZero(filled(cv::Rect(60, 40, 5, 20))), 0);
+  EXPECT_EQ(cv::countNonZero(filled(cv::Rect(45, 0, 4, 8))), 0);
+  EXPECT_EQ(cv::countNonZero(filled(cv::Rect(0, 0, 10, 80))), 0);
+  EXPECT_EQ(cv::countNonZero(filled) - cv::countNonZero(mask), 100);
+}
+
+// Two planes meeting at a crease that projects onto column u_crease; each
+// region runs kSpillPx past it. After the split each keeps only its side,
+// whether the crease is a room's corner (the visible plane is the one a
+// ray meets first) or an outside edge (the one it meets last).
+TEST(SplitAtCreases, EachPlaneKeepsItsSideOfTheCrease) {
+  constexpr int kSpillPx = 15;
+  StereoRig rig = SmallRig();
+  for (CameraIntrinsics* cam : {&rig.left, &rig.right}) {
+    cam->params = {300, 300, 160, 120, 0,
+                   0,   0,   0,   0};  // rays x = (u - 160) / 300
+  }
+  struct Case {
+    const char* name;
+    Eigen::Vector3d normal[2];
+    double offset_m[2];
+    double crease_x;   // the crease's ray slope x / z
+    bool first_below;  // plane 0 holds the columns below the crease
+  };
+  const double r = 1 / std::sqrt(2.0);
+  const Case cases[2] = {
+      // A room's corner: front wall z = 2, right wall x = 0.5 (x / z = 0.25).
+      {"corner",
+       {Eigen::Vector3d(0, 0, -1), Eigen::Vector3d(-1, 0, 0)},
+       {2.0, 0.5},
+       0.25,
+       true},
+      // An outside edge pointing at the camera: z = 2 + x (x > 0) and
+      // z = 2 - x (x < 0), the edge at x = 0.
+      {"edge",
+       {Eigen::Vector3d(r, 0, -r), Eigen::Vector3d(-r, 0, -r)},
+       {2 * r, 2 * r},
+       0.0,
+       false},
+  };
+  for (const Case& c : cases) {
+    const int u_crease = static_cast<int>(std::lround(160 + 300 * c.crease_x));
+    std::vector<PlaneMeasurement> planes(2);
+    for (int k = 0; k < 2; ++k) {
+      planes[k].ok = true;
+      planes[k].normal_in_left = c.normal[k];
+      planes[k].offset_m = c.offset_m[k];
+      planes[k].inlier_mask_left = cv::Mat(240, 320, CV_8UC1, cv::Scalar(0));
+      const bool below = (k == 0) == c.first_below;
+      const int u0 = below ? 0 : u_crease - kSpillPx;
+      const int u1 = below ? u_crease + kSpillPx : 320;
+      planes[k].inlier_mask_left(cv::Rect(u0, 0, u1 - u0, 240)).setTo(255);
+    }
+    for (int k = 0; k < 2; ++k) {
+      const cv::Mat split = SplitAtCreases(rig, planes, k);
+      const bool below = (k == 0) == c.first_below;
+      // Columns more than a pixel from the crease: all kept on the own
+      // side, none on the other.
+      const cv::Rect own = below
+                               ? cv::Rect(0, 0, u_crease - 1, 240)
+                               : cv::Rect(u_crease + 2, 0, 318 - u_crease, 240);
+      const cv::Rect other =
+          below ? cv::Rect(u_crease + 2, 0, kSpillPx - 2, 240)
+                : cv::Rect(u_crease - kSpillPx, 0, kSpillPx - 1, 240);
+      EXPECT_EQ(cv::countNonZero(split(own)), own.area()) << c.name << k;
+      EXPECT_EQ(cv::countNonZero(split(other)), 0) << c.name << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace mmcal
