@@ -437,43 +437,49 @@ TEST(StereoPlanesLab, CovarianceIsHonestOverNoiseDraws) {
   }
 }
 
-// The left pixels whose ray meets the scene's rectangle `rect` first and
-// whose point there the right camera sees, eroded by 2 px (CV_8UC1).
-cv::Mat TruthVisibleWallMask(const Lab& lab, int rect) {
+// Per left pixel (CV_32S), the index of the scene's rectangle its ray meets
+// first when the right camera sees that point too; -1 elsewhere.
+cv::Mat RectangleSeenByBothCameras(const Lab& lab) {
   const Rigid3d world_from_left = Inverse(lab.left_from_world);
   const Rigid3d world_from_right =
       Inverse(lab.rig.stereo.right_from_left * lab.left_from_world);
   const Scene& scene = lab.scene.scene;
   const CameraIntrinsics& left = lab.rig.stereo.left;
-  cv::Mat good(left.height, left.width, CV_8UC1, cv::Scalar(0));
-  for (int v = 0; v < good.rows; ++v) {
-    for (int u = 0; u < good.cols; ++u) {
+  cv::Mat labels(left.height, left.width, CV_32S, cv::Scalar(-1));
+  for (int v = 0; v < labels.rows; ++v) {
+    for (int u = 0; u < labels.cols; ++u) {
       const auto xy = left.Unproject(Eigen::Vector2d(u, v));
       if (!xy) continue;
       const Eigen::Vector3d dir =
           world_from_left.rotation *
           Eigen::Vector3d(xy->x(), xy->y(), 1.0).normalized();
       const auto hit = Intersect(scene, world_from_left.translation, dir, 1e-6);
-      if (!hit || hit->kind != PrimitiveKind::kRectangle || hit->index != rect)
-        continue;
+      if (!hit || hit->kind != PrimitiveKind::kRectangle) continue;
       const Eigen::Vector3d to = hit->point_in_world;
       const Eigen::Vector3d from = world_from_right.translation;
       const double dist = (to - from).norm();
       if (Intersect(scene, from, (to - from) / dist, 1e-6, dist - 1e-4))
         continue;
-      good.at<uint8_t>(v, u) = 255;
+      labels.at<int>(v, u) = hit->index;
     }
   }
+  return labels;
+}
+
+// The pixels of `labels` (RectangleSeenByBothCameras) that are rectangle
+// `rect`, eroded by 2 px (CV_8UC1).
+cv::Mat TruthVisibleWallMask(const cv::Mat& labels, int rect) {
   cv::Mat eroded;
-  cv::erode(good, eroded,
+  cv::erode(labels == rect, eroded,
             cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
   return eroded;
 }
 
-// A study, not run by CI (docs/testing.md, "Studies"): the photometric
-// walls' error over MMCAL_STUDY_TEXTURES texture realisations (default 20;
-// the whole scene and the rig shifted by a random vector, so the procedural
-// textures change and the geometry does not), sensor noise of
+// A study, not run by CI (docs/testing.md, "The stereo walls' pixel
+// selection"): the photometric walls' error over MMCAL_STUDY_TEXTURES
+// texture realisations (default 20; the whole scene and the rig shifted by
+// a random vector, so the procedural textures change and the geometry does
+// not), sensor noise of
 // MMCAL_STUDY_NOISE grey levels (default the lab's 1.5), each wall fitted
 // three ways on the same images: on its SGBM region as it is ("before":
 // no hole filling, no split at the crease), as MeasureStereoPlanes fits it
@@ -522,9 +528,10 @@ TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
     const Rigid3d perturbation = Rigid3d::FromAngleAxis(
         Eigen::Vector3d(1, 2, -1).normalized() * kPriorRotationDeg * M_PI / 180,
         Eigen::Vector3d(1, -1, 1).normalized() * kPriorTranslationM);
+    const cv::Mat labels = RectangleSeenByBothCameras(lab);
     for (size_t r = 0; r < scene.rectangles.size(); ++r) {
       constexpr int kMinVisiblePx = 20000;
-      cv::Mat mask = TruthVisibleWallMask(lab, static_cast<int>(r));
+      cv::Mat mask = TruthVisibleWallMask(labels, static_cast<int>(r));
       if (cv::countNonZero(mask) < kMinVisiblePx) continue;
       const Rectangle& q = scene.rectangles[r];
       const Plane in_world{q.Normal(), -q.Normal().dot(q.centre_in_world)};
