@@ -33,6 +33,7 @@
 #include "datasets/scene_config.h"
 #include "datasets/synthetic_boards.h"
 #include "solvers/stereo_calibration.h"
+#include "tests/lab_board_view.h"
 
 namespace mmcal {
 namespace {
@@ -144,15 +145,11 @@ SessionFigures MeasureSession(const SceneConfig& config, const RigConfig& rig,
     const Rigid3d left_from_board = left_from_world * world_from_board[i];
     views[i].name = "board_" + std::to_string(i);
     for (int side = 0; side < 2; ++side) {
-      const Rigid3d cam_from_board =
-          side ? rig.stereo.right_from_left * left_from_board : left_from_board;
-      BoardRenderOptions render;
-      render.seed = static_cast<uint32_t>(2 * i + side + 1);
-      render.realism = rig.camera_realism;
-      render.print = rig.board_print;
-      const cv::Mat image =
-          RenderBoardImage(target, lenses[side], cam_from_board, render);
-      CornerObservations obs = DetectTarget(target, image, detector);
+      LabBoardView view = RenderLabBoardView(
+          target, lenses[side], rig.stereo, left_from_board, i, side,
+          rig.camera_realism, rig.board_print, detector);
+      const Rigid3d& cam_from_board = view.cam_from_board;
+      CornerObservations& obs = view.corners;
       if (obs.size() != corners.size()) {
         const std::string problem = BoardViewProblem(
             target, lenses[side].camera(), cam_from_board, 0.0, 90.0);

@@ -31,6 +31,7 @@
 #include "datasets/scene_renderer.h"
 #include "solvers/stereo_calibration.h"
 #include "tests/default_lab.h"
+#include "tests/lab_board_view.h"
 
 namespace mmcal {
 namespace {
@@ -113,16 +114,11 @@ TEST(LabRealism, DISABLED_StereoRmsPerPointOfRealisticCaptures) {
       const Rigid3d left_from_board = left_from_world * world_from_board[i];
       views[i].name = "board_" + std::to_string(i);
       for (int side = 0; side < 2; ++side) {
-        const Rigid3d cam_from_board =
-            side ? rig.stereo.right_from_left * left_from_board
-                 : left_from_board;
-        BoardRenderOptions render;
-        render.seed = static_cast<uint32_t>(2 * i + side + 1);
-        render.realism = setting.realism;
-        render.print = setting.print;
-        const cv::Mat image =
-            RenderBoardImage(target, lenses[side], cam_from_board, render);
-        CornerObservations obs = DetectTarget(target, image, detector);
+        LabBoardView view = RenderLabBoardView(
+            target, lenses[side], rig.stereo, left_from_board, i, side,
+            setting.realism, setting.print, detector);
+        const Rigid3d& cam_from_board = view.cam_from_board;
+        CornerObservations& obs = view.corners;
         missing[i] += obs.empty();
         const CameraIntrinsics& camera = lenses[side].camera();
         for (size_t k = 0; k < obs.size(); ++k) {

@@ -1,0 +1,44 @@
+// A board view as the system tests that render the board session
+// themselves render it (tests/lab_boards_test.cc, tests/lab_realism_test.cc):
+// view i's image in camera `side` (0 left, 1 right), noise seed 2 i + side +
+// 1, and the target detected in it.
+#pragma once
+
+#include <cstdint>
+
+#include "calib/camera/stereo_rig.h"
+#include "calib/camera/target_detector.h"
+#include "calib/core/rigid.h"
+#include "datasets/board_renderer.h"
+#include "datasets/lens_rays.h"
+
+namespace mmcal {
+
+struct LabBoardView {
+  Rigid3d cam_from_board;
+  CornerObservations corners;
+};
+
+// The board at left_from_board seen by camera `side` of `stereo` through
+// `lens` (that camera's rays), with the given camera realism and print.
+inline LabBoardView RenderLabBoardView(const TargetSpec& target,
+                                       const LensRays& lens,
+                                       const StereoRig& stereo,
+                                       const Rigid3d& left_from_board, int view,
+                                       int side, const CameraRealism& realism,
+                                       const BoardPrint& print,
+                                       const DetectorOptions& detector) {
+  LabBoardView out;
+  out.cam_from_board =
+      side ? stereo.right_from_left * left_from_board : left_from_board;
+  BoardRenderOptions render;
+  render.seed = static_cast<uint32_t>(2 * view + side + 1);
+  render.realism = realism;
+  render.print = print;
+  out.corners = DetectTarget(
+      target, RenderBoardImage(target, lens, out.cam_from_board, render),
+      detector);
+  return out;
+}
+
+}  // namespace mmcal
