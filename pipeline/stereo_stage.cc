@@ -34,7 +34,9 @@ void WriteStereoOutputs(const StereoCalibrationResult& result,
        {in_out("opencv_stereo.yaml"), OpenCvStereoYaml(result.rig)},
        {in_out("camchain.yaml"), KalibrCamchainYaml(result.rig)},
        {in_out("left.yaml"), std::move(ros_left)},
-       {in_out("right.yaml"), std::move(ros_right)}});
+       {in_out("right.yaml"), std::move(ros_right)},
+       {in_out("corner_residuals.csv"),
+        StereoCornerResidualsCsv(result, inputs)}});
 }
 
 BoardImages ListBoardImages(const std::string& target_file,
@@ -218,7 +220,7 @@ int RunStereoJob(const StereoJobOptions& options,
     WriteStereoOutputs(result, stage.inputs, options.out);
     std::cout << "\nwrote " << options.out
               << "/{stereo.yaml, opencv_stereo.yaml, camchain.yaml, left.yaml, "
-                 "right.yaml}\n";
+                 "right.yaml, corner_residuals.csv}\n";
     if (result_out) *result_out = std::move(result);
     return 0;
   } catch (const InputError& e) {

@@ -13,6 +13,7 @@
 
 #include "calib/camera/camera_io.h"
 #include "calib/camera/camera_model.h"
+#include "calib/camera/target.h"
 #include "calib/camera/zhang.h"
 #include "calib/core/stats.h"
 #include "residuals/board_reprojection.h"
@@ -49,6 +50,20 @@ std::vector<int> FreeIntrinsics(const StereoCalibrationConfig& c) {
   return free;
 }
 
+constexpr const char* kBoardWarpNames[2] = {"board_warp_x", "board_warp_y"};
+
+// Each corner's warp basis (calib/camera/target.h), by corner id.
+std::vector<Eigen::Vector2d> BoardWarpBases(
+    const std::vector<Eigen::Vector3d>& corners_in_board) {
+  std::vector<Eigen::Vector2d> bases;
+  if (corners_in_board.empty()) return bases;
+  const BoardWarpShape shape(corners_in_board);
+  for (const Eigen::Vector3d& p : corners_in_board) {
+    bases.push_back(shape.Basis(p.x(), p.y()));
+  }
+  return bases;
+}
+
 // One corner observation and where it lives.
 struct CornerRef {
   int view = 0;
@@ -65,6 +80,7 @@ struct StereoState {
   std::array<double, 7> right_from_left{};
   std::vector<std::array<double, 7>> left_from_board;
   std::vector<bool> pose_valid;
+  std::array<double, 2> board_warp{};  // w_x, w_y (m); 0 unless estimated
 };
 
 void SetIntrinsicsManifold(ceres::Problem* problem, double* block,
@@ -78,6 +94,7 @@ void SetIntrinsicsManifold(ceres::Problem* problem, double* block,
 
 // Mono bundle adjustment of one camera over the views it saw (initialiser).
 void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
+                const std::vector<Eigen::Vector2d>& warp_bases,
                 const std::vector<const CornerObservations*>& obs,
                 const StereoCalibrationConfig& config,
                 const StereoCalibrationOptions& options,
@@ -85,15 +102,21 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
                 double* intrinsics,
                 std::vector<std::array<double, 7>>* cam_from_board) {
   ceres::Problem problem;
+  std::array<double, 2> flat_board{};  // the initialiser takes it flat
   for (size_t v = 0; v < obs.size(); ++v) {
     double* pose = (*cam_from_board)[v].data();
     for (size_t k = 0; k < obs[v]->size(); ++k) {
+      const int id = obs[v]->corner_ids[k];
       problem.AddResidualBlock(
           BoardReprojectionError<Model>::Create(
-              obs[v]->pixels[k], corners_in_board[obs[v]->corner_ids[k]]),
-          MakeLoss(loss_name, options.loss_scale_px), intrinsics, pose);
+              obs[v]->pixels[k], corners_in_board[id], warp_bases[id]),
+          MakeLoss(loss_name, options.loss_scale_px), intrinsics, pose,
+          flat_board.data());
     }
     problem.SetManifold(pose, new PoseManifold);
+  }
+  if (problem.HasParameterBlock(flat_board.data())) {
+    problem.SetParameterBlockConstant(flat_board.data());
   }
   SetIntrinsicsManifold(&problem, intrinsics, config);
   ceres::Solver::Options solver_options;
@@ -109,6 +132,7 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
 
 // Closed-form + PnP + mono BA for one camera. Returns false with a reason.
 bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
+                      const std::vector<Eigen::Vector2d>& warp_bases,
                       const std::vector<const CornerObservations*>& obs,
                       int width, int height,
                       const StereoCalibrationConfig& config,
@@ -154,7 +178,7 @@ bool InitialiseCamera(const std::vector<Eigen::Vector3d>& corners_in_board,
       }
       (*cam_from_board)[v] = pose->ToParams();
     }
-    RefineMono(corners_in_board, obs, config, options, "trivial",
+    RefineMono(corners_in_board, warp_bases, obs, config, options, "trivial",
                pass == 0 ? kFirstPassIterations : options.max_iterations,
                intrinsics, cam_from_board);
   }
@@ -259,6 +283,7 @@ void InitialiseRigPoses(const UsableViews& usable, size_t num_views,
 // Steps 1-3 of docs/stereo-calibration.md: each camera by Zhang, PnP and a
 // mono bundle adjustment, then the rig. Returns false with a reason.
 bool InitialiseRig(const std::vector<Eigen::Vector3d>& corners_in_board,
+                   const std::vector<Eigen::Vector2d>& warp_bases,
                    const std::vector<StereoView>& views,
                    const UsableViews& usable, int left_width, int left_height,
                    int right_width, int right_height,
@@ -270,15 +295,15 @@ bool InitialiseRig(const std::vector<Eigen::Vector3d>& corners_in_board,
   for (int v : usable.right) right_obs.push_back(&views[v].right);
   std::vector<std::array<double, 7>> left_poses, right_poses;
   std::string camera_why;
-  if (!InitialiseCamera(corners_in_board, left_obs, left_width, left_height,
-                        config, options, state->left.data(), &left_poses,
-                        &camera_why)) {
+  if (!InitialiseCamera(corners_in_board, warp_bases, left_obs, left_width,
+                        left_height, config, options, state->left.data(),
+                        &left_poses, &camera_why)) {
     *why = "left camera: " + camera_why;
     return false;
   }
-  if (!InitialiseCamera(corners_in_board, right_obs, right_width, right_height,
-                        config, options, state->right.data(), &right_poses,
-                        &camera_why)) {
+  if (!InitialiseCamera(corners_in_board, warp_bases, right_obs, right_width,
+                        right_height, config, options, state->right.data(),
+                        &right_poses, &camera_why)) {
     *why = "right camera: " + camera_why;
     return false;
   }
@@ -308,10 +333,12 @@ std::vector<CornerRef> CollectCorners(const std::vector<StereoView>& views,
 class StereoAdjuster {
  public:
   StereoAdjuster(const std::vector<Eigen::Vector3d>& corners_in_board,
+                 const std::vector<Eigen::Vector2d>& warp_bases,
                  const std::vector<StereoView>& views,
                  const StereoCalibrationConfig& config,
                  const StereoCalibrationOptions& options, StereoState* state)
       : corners_in_board_(corners_in_board),
+        warp_bases_(warp_bases),
         views_(views),
         config_(config),
         options_(options),
@@ -336,27 +363,33 @@ class StereoAdjuster {
             << ceres_summary_.linear_solver_time_in_seconds << " s)";
   }
 
-  // The corner's pixel and its board point.
-  std::pair<Eigen::Vector2d, Eigen::Vector3d> Observation(
-      const CornerRef& c) const {
+  // The corner's pixel, its nominal board point and its warp basis.
+  struct CornerObservation {
+    Eigen::Vector2d pixel;
+    Eigen::Vector3d in_board;
+    Eigen::Vector2d warp_basis;
+  };
+  CornerObservation Observation(const CornerRef& c) const {
     const CornerObservations& o =
         c.right ? views_[c.view].right : views_[c.view].left;
-    return {o.pixels[c.index], corners_in_board_[o.corner_ids[c.index]]};
+    const int id = o.corner_ids[c.index];
+    return {o.pixels[c.index], corners_in_board_[id], warp_bases_[id]};
   }
 
   // Residual of one corner at the current parameters (pixels).
   Eigen::Vector2d Residual(const CornerRef& c) const {
-    const auto [uv, x] = Observation(c);
+    const CornerObservation o = Observation(c);
+    const double* warp = state_->board_warp.data();
     Eigen::Vector2d r;
     if (c.right) {
-      ChainedBoardReprojectionError<Model> f(uv, x);
+      ChainedBoardReprojectionError<Model> f(o.pixel, o.in_board, o.warp_basis);
       if (!f(state_->right.data(), state_->right_from_left.data(),
-             state_->left_from_board[c.view].data(), r.data())) {
+             state_->left_from_board[c.view].data(), warp, r.data())) {
         r.setConstant(1e6);
       }
     } else {
-      BoardReprojectionError<Model> f(uv, x);
-      if (!f(state_->left.data(), state_->left_from_board[c.view].data(),
+      BoardReprojectionError<Model> f(o.pixel, o.in_board, o.warp_basis);
+      if (!f(state_->left.data(), state_->left_from_board[c.view].data(), warp,
              r.data())) {
         r.setConstant(1e6);
       }
@@ -388,17 +421,20 @@ class StereoAdjuster {
                          const std::string& loss) {
     for (const CornerRef& c : corners) {
       if (!c.inlier) continue;
-      const auto [uv, x] = Observation(c);
+      const CornerObservation o = Observation(c);
       double* pose = state_->left_from_board[c.view].data();
+      double* warp = state_->board_warp.data();
       if (c.right) {
-        problem_->AddResidualBlock(
-            ChainedBoardReprojectionError<Model>::Create(uv, x),
-            MakeLoss(loss, options_.loss_scale_px), state_->right.data(),
-            state_->right_from_left.data(), pose);
-      } else {
-        problem_->AddResidualBlock(BoardReprojectionError<Model>::Create(uv, x),
+        problem_->AddResidualBlock(ChainedBoardReprojectionError<Model>::Create(
+                                       o.pixel, o.in_board, o.warp_basis),
                                    MakeLoss(loss, options_.loss_scale_px),
-                                   state_->left.data(), pose);
+                                   state_->right.data(),
+                                   state_->right_from_left.data(), pose, warp);
+      } else {
+        problem_->AddResidualBlock(BoardReprojectionError<Model>::Create(
+                                       o.pixel, o.in_board, o.warp_basis),
+                                   MakeLoss(loss, options_.loss_scale_px),
+                                   state_->left.data(), pose, warp);
       }
     }
   }
@@ -413,9 +449,14 @@ class StereoAdjuster {
     problem_->SetManifold(state_->right_from_left.data(), new PoseManifold);
     SetIntrinsicsManifold(problem_.get(), state_->left.data(), config_);
     SetIntrinsicsManifold(problem_.get(), state_->right.data(), config_);
+    if (!config_.estimate_board_warp &&
+        problem_->HasParameterBlock(state_->board_warp.data())) {
+      problem_->SetParameterBlockConstant(state_->board_warp.data());
+    }
   }
 
   const std::vector<Eigen::Vector3d>& corners_in_board_;
+  const std::vector<Eigen::Vector2d>& warp_bases_;
   const std::vector<StereoView>& views_;
   const StereoCalibrationConfig& config_;
   const StereoCalibrationOptions& options_;
@@ -501,17 +542,19 @@ void SummariseResiduals(const StereoAdjuster& adjuster,
     vs.name = views[c.view].name;
     vs.camera = c.right ? "right" : "left";
     ++vs.num_corners;
+    const CornerObservations& o =
+        c.right ? views[c.view].right : views[c.view].left;
+    const Eigen::Vector2d r = adjuster.Residual(c);
+    summary->corner_residuals.push_back({c.view, c.right, o.corner_ids[c.index],
+                                         o.pixels[c.index], r, c.inlier});
     if (!c.inlier) {
       ++vs.num_rejected;
       ++summary->num_corners_rejected;
-      const CornerObservations& o =
-          c.right ? views[c.view].right : views[c.view].left;
-      summary->rejected.push_back({c.view, c.right, c.index,
-                                   o.corner_ids[c.index],
-                                   adjuster.Residual(c).norm()});
+      summary->rejected.push_back(
+          {c.view, c.right, c.index, o.corner_ids[c.index], r.norm()});
       continue;
     }
-    const double r2 = adjuster.Residual(c).squaredNorm();
+    const double r2 = r.squaredNorm();
     vs.rms_reproj_px += r2;  // sum for now
     sum_sq += r2;
     (c.right ? sum_sq_right : sum_sq_left) += r2;
@@ -545,6 +588,8 @@ void CopyEstimate(const StereoState& state, StereoCalibrationResult* result) {
             result->rig.right.params.begin());
   result->rig.right_from_left =
       Rigid3d::FromParams(state.right_from_left.data());
+  result->board_warp_m =
+      Eigen::Vector2d(state.board_warp[0], state.board_warp[1]);
   for (size_t v = 0; v < state.pose_valid.size(); ++v) {
     result->left_from_board_valid[v] = state.pose_valid[v];
     if (state.pose_valid[v]) {
@@ -622,8 +667,9 @@ namespace {
 // board poses marginalised), scaled by the variance factor.
 CovarianceReport RigCovariance(ceres::Problem* problem,
                                const StereoState& state,
-                               const std::vector<int>& free_intrinsics,
+                               const StereoCalibrationConfig& config,
                                double variance_factor, int num_threads) {
+  const std::vector<int> free_intrinsics = FreeIntrinsics(config);
   std::vector<CovarianceBlock> blocks;
   for (auto [prefix, block] :
        {std::pair<const char*, const double*>{"left_", state.left.data()},
@@ -642,6 +688,14 @@ CovarianceReport RigCovariance(ceres::Problem* problem,
   rig.is_pose = true;
   rig.pose_prefix = "right_from_left_";
   blocks.push_back(rig);
+  if (config.estimate_board_warp) {
+    CovarianceBlock warp;
+    warp.block = state.board_warp.data();
+    warp.names = {kBoardWarpNames[0], kBoardWarpNames[1]};
+    warp.units = {"m", "m"};
+    warp.free_indices = {0, 1};
+    blocks.push_back(warp);
+  }
   return ComputeCovarianceReport(problem, blocks, variance_factor, num_threads);
 }
 
@@ -676,6 +730,10 @@ std::vector<std::string> StereoParameterNames(
   for (const char* n : {"rx", "ry", "rz", "tx", "ty", "tz"}) {
     names.push_back(std::string("right_from_left_") + n);
   }
+  if (c.estimate_board_warp) {
+    names.insert(names.end(), std::begin(kBoardWarpNames),
+                 std::end(kBoardWarpNames));
+  }
   return names;
 }
 
@@ -707,11 +765,13 @@ StereoCalibrationResult CalibrateStereo(
   const std::string refusal = ViewsRefusal(summary, options);
   if (!refusal.empty()) return refuse(refusal);
 
-  // Per-camera initialisation, then the rig.
+  // Per-camera initialisation (a flat board), then the rig.
+  const std::vector<Eigen::Vector2d> warp_bases =
+      BoardWarpBases(corners_in_board);
   StereoState state;
-  if (!InitialiseRig(corners_in_board, views, usable, left_width, left_height,
-                     right_width, right_height, config, options, &state,
-                     &why)) {
+  if (!InitialiseRig(corners_in_board, warp_bases, views, usable, left_width,
+                     left_height, right_width, right_height, config, options,
+                     &state, &why)) {
     return refuse(why);
   }
   VLOG(1) << "initialisation of both cameras and the rig: "
@@ -722,10 +782,12 @@ StereoCalibrationResult CalibrateStereo(
   int num_views_with_pose = 0;
   for (bool b : state.pose_valid) num_views_with_pose += b;
   const int num_free_params = 2 * static_cast<int>(free_intrinsics.size()) + 6 +
-                              6 * num_views_with_pose;
+                              6 * num_views_with_pose +
+                              (config.estimate_board_warp ? 2 : 0);
 
   // Robust first solve, then k-sigma rejection and least-squares re-solves.
-  StereoAdjuster adjuster(corners_in_board, views, config, options, &state);
+  StereoAdjuster adjuster(corners_in_board, warp_bases, views, config, options,
+                          &state);
   adjuster.Solve(corners, options.loss, &summary);
   summary.outlier_rounds =
       RejectOutliers(num_free_params, options, &adjuster, &corners, &summary);
@@ -739,7 +801,7 @@ StereoCalibrationResult CalibrateStereo(
   SetSolveStatus(adjuster.ceres_summary(), &result);
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
     summary.covariance =
-        RigCovariance(adjuster.problem(), state, free_intrinsics,
+        RigCovariance(adjuster.problem(), state, config,
                       summary.variance_factor, options.num_threads);
     if (!summary.covariance.ok) {
       summary.usable = false;

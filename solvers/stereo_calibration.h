@@ -36,6 +36,11 @@ namespace mmcal {
 struct StereoCalibrationConfig {
   bool estimate_k3 = false;         // sixth-order radial term (both cameras)
   bool estimate_tangential = true;  // p1, p2
+  // The board's warp out of its plane, one (w_x, w_y) for every view
+  // (residuals/board_reprojection.h, calib/camera/target.h BoardWarpShape;
+  // mrcal's calobject_warp; on by default, as in mrcal). Off: the board is
+  // the flat nominal target.
+  bool estimate_board_warp = true;
   bool Check(std::string* why) const;
 };
 
@@ -74,6 +79,17 @@ struct RejectedCorner {
   double residual_px = 0.0;  // |r| at the final estimate
 };
 
+// Every corner observation of the used views at the final estimate.
+struct CornerResidual {
+  int view = 0;        // index into the input views
+  bool right = false;  // camera
+  int corner_id = 0;   // target corner id
+  Eigen::Vector2d observed_px = Eigen::Vector2d::Zero();
+  Eigen::Vector2d residual_px =
+      Eigen::Vector2d::Zero();  // predicted - observed
+  bool inlier = true;           // false: dropped by the k-sigma rejection
+};
+
 // What happened. From SolveSummary (solvers/solve_summary.h): usable (false:
 // see message; rig holds the best estimate), message, termination (of the
 // final solve), iterations (summed over all solves), solve_time_s (the
@@ -98,11 +114,17 @@ struct StereoCalibrationSummary : SolveSummary {
   double rms_reproj_px_per_point_right = 0.0;
   std::vector<ViewStatistics> views;
   std::vector<RejectedCorner> rejected;
-  CovarianceReport covariance;  // rig parameters only (not the board poses)
+  std::vector<CornerResidual> corner_residuals;  // left views, then right
+  // The rig's parameters (StereoParameterNames' order; not the board poses).
+  CovarianceReport covariance;
 };
 
 struct StereoCalibrationResult {
   StereoRig rig;
+  // The board's warp (w_x, w_y), metres: the board's centre lies
+  // w_x + w_y off its plane along board +z. Zero unless
+  // StereoCalibrationConfig::estimate_board_warp.
+  Eigen::Vector2d board_warp_m = Eigen::Vector2d::Zero();
   // Per input view; meaningful where left_from_board_valid is true.
   std::vector<Rigid3d> left_from_board;
   std::vector<bool> left_from_board_valid;
@@ -129,7 +151,8 @@ std::string StereoBaselineDegeneracy(const StereoCalibrationResult& result);
 
 // Names of the rig parameters in the order of the covariance report:
 // left fx fy cx cy k1 k2 p1 p2 [k3], right likewise, then right_from_left as
-// rx ry rz (rad, left full-angle rotation vector) tx ty tz (m).
+// rx ry rz (rad, left full-angle rotation vector) tx ty tz (m), then, with
+// estimate_board_warp, board_warp_x board_warp_y (m).
 std::vector<std::string> StereoParameterNames(const StereoCalibrationConfig& c);
 
 }  // namespace mmcal

@@ -109,6 +109,17 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   EmitPoseKeys(out, r, PoseKeys{/*quaternion=*/true});
   out << YAML::Key << "baseline_m" << YAML::Value << r.translation.norm();
   out << YAML::EndMap;
+  if (cov.IndexOf("board_warp_x") >= 0 ||
+      result.board_warp_m != Eigen::Vector2d::Zero()) {
+    // Estimated only (StereoCalibrationConfig::estimate_board_warp); the
+    // readers of stereo.yaml do not need it.
+    out << YAML::Key << "board_warp" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "warp_x_m" << YAML::Value << result.board_warp_m.x();
+    out << YAML::Key << "warp_y_m" << YAML::Value << result.board_warp_m.y();
+    out << YAML::Key << "centre_deflection_m" << YAML::Value
+        << result.board_warp_m.sum();
+    out << YAML::EndMap;
+  }
 
   out << YAML::Key << "uncertainty" << YAML::Value;
   EmitCovarianceReport(
@@ -207,6 +218,22 @@ StereoRig ReadStereoCalibrationYaml(const std::string& path) {
   return rig;
 }
 
+std::string StereoCornerResidualsCsv(const StereoCalibrationResult& result,
+                                     const StereoInputs& inputs) {
+  std::ostringstream o;
+  o << "view,camera,corner_id,u_px,v_px,du_px,dv_px,inlier\n";
+  for (const CornerResidual& c : result.summary.corner_residuals) {
+    const std::string view = c.view < static_cast<int>(inputs.view_names.size())
+                                 ? inputs.view_names[c.view]
+                                 : std::to_string(c.view);
+    o << view << "," << (c.right ? "right" : "left") << "," << c.corner_id
+      << Sprintf(",%.6f,%.6f,%.6f,%.6f,%d\n", c.observed_px.x(),
+                 c.observed_px.y(), c.residual_px.x(), c.residual_px.y(),
+                 c.inlier ? 1 : 0);
+  }
+  return o.str();
+}
+
 std::string FormatStereoReport(const StereoCalibrationResult& result) {
   const StereoCalibrationSummary& s = result.summary;
   const CovarianceReport& cov = s.covariance;
@@ -262,6 +289,15 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   }
   o << Sprintf("  baseline          %12.4f mm\n",
                1e3 * result.rig.right_from_left.translation.norm());
+  const int w0 = cov.IndexOf("board_warp_x");
+  if (w0 >= 0) {
+    o << "\n  board warp (board +z at the grid's centre = warp_x + warp_y)\n";
+    for (int k = 0; k < 2; ++k) {
+      const double sw = cov.ok ? sig(w0 + k) : std::nan("");
+      o << Sprintf("  warp_%c            %12.4f +- %-9.4f mm\n", "xy"[k],
+                   1e3 * result.board_warp_m(k), 1e3 * sw);
+    }
+  }
   if (cov.ok) {
     // The strongest correlations: the pairs the data barely tell apart.
     const Eigen::MatrixXd corr = cov.Correlation();

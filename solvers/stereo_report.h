@@ -51,6 +51,17 @@ bool IsOpenCvStereoYaml(const std::string& path);  // the test it uses
 std::optional<CovarianceReport> ReadStereoUncertainty(const std::string& path,
                                                       std::string* why);
 
+// corner_residuals.csv: one line per corner observation of the used views
+// at the final estimate (StereoCalibrationSummary::corner_residuals), with
+// the header
+//   view,camera,corner_id,u_px,v_px,du_px,dv_px,inlier
+// view = the image name of inputs.view_names (the left image's), camera =
+// left or right, (u, v) the detected corner (pixel centres at integers),
+// (du, dv) = predicted - observed, inlier = 1 or 0 (k-sigma rejection). For
+// plotting the residuals' pattern over the image or the board.
+std::string StereoCornerResidualsCsv(const StereoCalibrationResult& result,
+                                     const StereoInputs& inputs);
+
 // The printed summary: parameters with 1-sigma (tables 3 and 4 of the paper),
 // the rotation also in degrees and the translation in mm, RMS per point and
 // per coordinate, rejected corners, and the worst views.

@@ -59,9 +59,17 @@ TEST_F(StereoReportTest, YamlRoundTripsTheRig) {
   // The covariance is there, with one name and sigma per free parameter.
   const YAML::Node root = YAML::LoadFile(path);
   const size_t n = root["uncertainty"]["names"].size();
-  EXPECT_EQ(n, 22u);  // 8 + 8 intrinsics, 6 for right_from_left
+  // 8 + 8 intrinsics, 6 for right_from_left, 2 for the board warp (the
+  // default estimates it).
+  EXPECT_EQ(n, 24u);
+  EXPECT_EQ(root["uncertainty"]["names"][22].as<std::string>(), "board_warp_x");
+  EXPECT_EQ(root["uncertainty"]["names"][23].as<std::string>(), "board_warp_y");
   EXPECT_EQ(root["uncertainty"]["sigma"].size(), n);
   EXPECT_EQ(root["uncertainty"]["covariance_row_major"].size(), n * n);
+  EXPECT_EQ(root["board_warp"]["warp_x_m"].as<double>(),
+            result_.board_warp_m.x());
+  EXPECT_EQ(root["board_warp"]["centre_deflection_m"].as<double>(),
+            result_.board_warp_m.sum());
 }
 
 TEST_F(StereoReportTest, WrongVersionFormatOrMissingKeyNamesTheKey) {

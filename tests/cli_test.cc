@@ -21,6 +21,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/camera/camera_model.h"
 #include "calib/camera/target.h"
@@ -349,15 +350,29 @@ TEST_F(CalibrateStereoCli, RenderedCaptureCalibrates) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_TRUE(Contains(r.output, "[8/8]")) << r.output;
 
-  const std::vector<std::string> expected = {"camchain.yaml", "left.yaml",
-                                             "opencv_stereo.yaml", "right.yaml",
-                                             "stereo.yaml"};
+  const std::vector<std::string> expected = {
+      "camchain.yaml",      "corner_residuals.csv", "left.yaml",
+      "opencv_stereo.yaml", "right.yaml",           "stereo.yaml"};
   std::vector<std::string> written;
   for (const auto& entry : fs::directory_iterator(out_)) {
     written.push_back(entry.path().filename().string());
   }
   std::sort(written.begin(), written.end());
   EXPECT_EQ(written, expected);  // and no temporaries left behind
+  // corner_residuals.csv: the header, then one line per corner of the
+  // solve, used or rejected.
+  {
+    std::ifstream csv(out_ / "corner_residuals.csv");
+    std::string line;
+    ASSERT_TRUE(std::getline(csv, line));
+    EXPECT_EQ(line, "view,camera,corner_id,u_px,v_px,du_px,dv_px,inlier");
+    int lines = 0;
+    while (std::getline(csv, line)) ++lines;
+    const YAML::Node solve =
+        YAML::LoadFile((out_ / "stereo.yaml").string())["solve"];
+    EXPECT_EQ(lines, solve["num_corners_used"].as<int>() +
+                         solve["num_corners_rejected"].as<int>());
+  }
 
   cv::FileStorage storage((out_ / "opencv_stereo.yaml").string(),
                           cv::FileStorage::READ);

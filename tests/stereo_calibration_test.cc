@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "calib/camera/camera_io.h"
+#include "calib/camera/target.h"
 #include "datasets/synthetic_boards.h"
 #include "tests/chi_square.h"
 
@@ -149,6 +150,76 @@ TEST(StereoCalibration, RejectsGrossOutliersAndStillRecoversTheRig) {
   RecordProperty("outliers_planted", static_cast<int>(planted.size()));
   RecordProperty("outliers_caught", caught);
   RecordProperty("false_rejections", false_rejections);
+}
+
+// The board of Board() warped as a print on a board sags (mrcal's board
+// deformation, calib/camera/target.h BoardWarpShape): w = (0.75, 0.75) mm,
+// 1.5 mm at the centre.
+constexpr double kWarpXM = 0.75e-3, kWarpYM = 0.75e-3;
+std::vector<Eigen::Vector3d> WarpedBoard() {
+  std::vector<Eigen::Vector3d> corners = Board();
+  const BoardWarpShape shape(corners);
+  for (Eigen::Vector3d& p : corners) {
+    const Eigen::Vector2d b = shape.Basis(p.x(), p.y());
+    p.z() = kWarpXM * b.x() + kWarpYM * b.y();
+  }
+  return corners;
+}
+// The warp's estimate within 3 of its sigmas (each component), and the
+// focal lengths within kFocalTolerancePx of the truth, which the flat
+// model misses by several px.
+constexpr double kWarpSigmas = 3.0;
+constexpr double kMinFlatModelFocalBiasPx = 2.0;
+
+// Corners of a warped board, calibrated with the flat nominal board: with
+// estimate_board_warp the warp is recovered and the intrinsics are
+// unbiased; without it fx is off by px and the RMS grows.
+TEST(StereoCalibration, EstimatesTheBoardWarpAndRemovesItsBias) {
+  const StereoRig truth = PaperStereoRig();
+  SyntheticBoardOptions options;
+  options.num_views = 25;
+  options.min_distance_m = 0.5;
+  options.max_distance_m = 2.5;
+  options.corner_noise_px = 0.3;
+  options.seed = 21;
+  const SyntheticBoardData data =
+      MakeSyntheticBoardViews(truth, WarpedBoard(), options);
+  StereoCalibrationConfig flat, warped;
+  flat.estimate_board_warp = false;
+  warped.estimate_board_warp = true;
+  const StereoCalibrationResult f =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, flat, {});
+  const StereoCalibrationResult w =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, warped, {});
+  ASSERT_TRUE(f.summary.usable) << f.summary.message;
+  ASSERT_TRUE(w.summary.usable) << w.summary.message;
+  const CovarianceReport& cov = w.summary.covariance;
+  const int i0 = cov.IndexOf("board_warp_x");
+  ASSERT_GE(i0, 0);
+  EXPECT_EQ(cov.IndexOf("board_warp_y"), i0 + 1);
+  const Eigen::Vector2d sigma(std::sqrt(cov.covariance(i0, i0)),
+                              std::sqrt(cov.covariance(i0 + 1, i0 + 1)));
+  EXPECT_NEAR(w.board_warp_m.x(), kWarpXM, kWarpSigmas * sigma.x());
+  EXPECT_NEAR(w.board_warp_m.y(), kWarpYM, kWarpSigmas * sigma.y());
+  EXPECT_EQ(f.board_warp_m, Eigen::Vector2d::Zero());
+  EXPECT_LT(f.summary.covariance.IndexOf("board_warp_x"), 0);
+  EXPECT_EQ(StereoParameterNames(warped).size(),
+            StereoParameterNames(flat).size() + 2);
+  for (auto [est, tru] : {std::pair{&w.rig.left, &truth.left},
+                          std::pair{&w.rig.right, &truth.right}}) {
+    EXPECT_NEAR(est->fx(), tru->fx(), kFocalTolerancePx);
+    EXPECT_NEAR(est->fy(), tru->fy(), kFocalTolerancePx);
+  }
+  EXPECT_GT(std::abs(f.rig.left.fx() - truth.left.fx()),
+            kMinFlatModelFocalBiasPx);
+  std::printf(
+      "warp estimate (%.4f, %.4f) mm (sigma %.4f, %.4f; truth %.2f, %.2f); "
+      "left fx error flat %.3f px, warped %.3f px; RMS per point flat %.4f, "
+      "warped %.4f px\n",
+      1e3 * w.board_warp_m.x(), 1e3 * w.board_warp_m.y(), 1e3 * sigma.x(),
+      1e3 * sigma.y(), 1e3 * kWarpXM, 1e3 * kWarpYM,
+      f.rig.left.fx() - truth.left.fx(), w.rig.left.fx() - truth.left.fx(),
+      f.summary.rms_reproj_px_per_point, w.summary.rms_reproj_px_per_point);
 }
 
 }  // namespace

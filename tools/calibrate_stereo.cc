@@ -39,6 +39,9 @@ int RunCalibrateStereo(int argc, char** argv) {
             "estimate the sixth-order radial term k3");
   flags.Add("estimate_tangential", &o.config.estimate_tangential,
             "estimate p1, p2");
+  flags.Add("estimate_board_warp", &o.config.estimate_board_warp,
+            "estimate the board's warp out of its plane (two parabolic "
+            "factors, mrcal's board deformation; docs/stereo-calibration.md)");
   flags.Add("threads", &o.solver.num_threads, "Ceres threads",
             FlagRange::Between(1, kMaxFlagThreads));
   flags.Add("progress", &o.progress,

@@ -157,6 +157,26 @@ std::vector<Eigen::Vector3d> TargetSpec::CornerPointsInBoard() const {
   return points;
 }
 
+BoardWarpShape::BoardWarpShape(
+    const std::vector<Eigen::Vector3d>& corners_in_board) {
+  CHECK(!corners_in_board.empty());
+  Eigen::Vector2d lo = corners_in_board[0].head<2>(), hi = lo;
+  for (const Eigen::Vector3d& p : corners_in_board) {
+    lo = lo.cwiseMin(p.head<2>());
+    hi = hi.cwiseMax(p.head<2>());
+  }
+  x0_ = 0.5 * (lo.x() + hi.x());
+  y0_ = 0.5 * (lo.y() + hi.y());
+  half_x_ = std::max(0.5 * (hi.x() - lo.x()), 1e-9);
+  half_y_ = std::max(0.5 * (hi.y() - lo.y()), 1e-9);
+}
+
+Eigen::Vector2d BoardWarpShape::Basis(double x_m, double y_m) const {
+  const double xr = (x_m - x0_) / half_x_;
+  const double yr = (y_m - y0_) / half_y_;
+  return Eigen::Vector2d(1 - xr * xr, 1 - yr * yr);
+}
+
 bool TargetSpec::Check(std::string* why) const {
   const std::optional<FieldProblem> problem = FindProblem(*this);
   if (why != nullptr) {

@@ -92,6 +92,27 @@ struct TargetSpec {
 // range.
 TargetSpec LoadTargetSpec(const std::string& path);
 
+// The shape of a printed board's deflection out of its plane (mrcal's board
+// warp, `calobject_warp`): over the bounding box of the board's corners
+// (CornerPointsInBoard), whose centre is (x0, y0) and half-sides (hx, hy),
+// the point of nominal coordinates (x, y) lies off the plane, along board
+// +z, by warp_x (1 - xr^2) + warp_y (1 - yr^2) with xr = (x - x0) / hx,
+// yr = (y - y0) / hy: no deflection at the grid's edges, warp_x + warp_y at
+// its centre. The renderer's printed board (datasets/camera_realism.h) and
+// the stereo calibration's estimate of the warp
+// (solvers/stereo_calibration.h) share it.
+class BoardWarpShape {
+ public:
+  // CHECK-fails on an empty corner list.
+  explicit BoardWarpShape(const std::vector<Eigen::Vector3d>& corners_in_board);
+  // (1 - xr^2, 1 - yr^2) at the nominal point (x, y), metres: the
+  // deflection per metre of warp_x and of warp_y.
+  Eigen::Vector2d Basis(double x_m, double y_m) const;
+
+ private:
+  double x0_ = 0, y0_ = 0, half_x_ = 1, half_y_ = 1;
+};
+
 // Writes `target` in the format LoadTargetSpec reads. Throws InputError when
 // the file cannot be written; CHECK-fails on a target that fails Check().
 void SaveTargetSpec(const TargetSpec& target, const std::string& path);
