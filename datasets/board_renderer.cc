@@ -175,6 +175,7 @@ cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
   // albedo is read where it always was.
   const BoardWarp warp(target, options.print);
   const bool warped = options.print.Warped();
+  const bool jittered = options.print.Jittered();
   const double inv_scale = 1.0 / (1.0 + options.print.scale_error);
   const Eigen::Matrix3d board_from_cam_r = R.transpose();
   const Eigen::Vector3d origin_in_board =
@@ -194,6 +195,11 @@ cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
         x = origin_in_board.x() + t * d.x();
         y = origin_in_board.y() + t * d.y();
       }
+    }
+    if (jittered) {
+      const Eigen::Vector2d q =
+          warp.NominalOfPrinted(x * inv_scale, y * inv_scale);
+      return albedo(q.x(), q.y());
     }
     return albedo(x * inv_scale, y * inv_scale);
   };

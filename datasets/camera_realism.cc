@@ -312,35 +312,67 @@ bool BoardPrint::Check(std::string* why) const {
     s << "warp_x_m and warp_y_m must be in [-0.05, 0.05] m";
   } else if (!InRange(scale_error, -0.05, 0.05)) {
     s << "scale_error must be in [-0.05, 0.05], got " << scale_error;
+  } else if (!InRange(position_jitter_m, 0.0, 0.002)) {
+    s << "position_jitter_m must be in [0, 0.002] m, got " << position_jitter_m;
   }
   if (why) *why = s.str();
   return s.str().empty();
 }
 
 BoardWarp::BoardWarp(const TargetSpec& target, const BoardPrint& print)
-    : print_(print) {
-  const std::vector<Eigen::Vector3d> corners = target.CornerPointsInBoard();
-  CHECK(!corners.empty());
-  Eigen::Vector2d lo = corners[0].head<2>(), hi = lo;
-  for (const Eigen::Vector3d& p : corners) {
-    lo = lo.cwiseMin(p.head<2>());
-    hi = hi.cwiseMax(p.head<2>());
-  }
-  x0_ = 0.5 * (lo.x() + hi.x());
-  y0_ = 0.5 * (lo.y() + hi.y());
-  half_x_ = std::max(0.5 * (hi.x() - lo.x()), 1e-9);
-  half_y_ = std::max(0.5 * (hi.y() - lo.y()), 1e-9);
+    : print_(print),
+      shape_(target.CornerPointsInBoard()),
+      pitch_m_(target.type == TargetType::kChessboard
+                   ? target.square_size_m
+                   : target.tag_size_m * (1.0 + target.tag_spacing)) {}
+
+Eigen::Vector2d BoardWarp::NodeJitterM(int64_t i, int64_t j) const {
+  // Two standard normals by Box-Muller from a hash of (seed, i, j).
+  uint64_t h =
+      SplitMix64(print_.jitter_seed ^
+                 SplitMix64(static_cast<uint64_t>(i) * 0x9E3779B97F4A7C15ull ^
+                            SplitMix64(static_cast<uint64_t>(j))));
+  const double u1 = (static_cast<double>(h >> 11) + 0.5) * 0x1.0p-53;
+  h = SplitMix64(h);
+  const double u2 = static_cast<double>(h >> 11) * 0x1.0p-53;
+  const double r = print_.position_jitter_m * std::sqrt(-2.0 * std::log(u1));
+  return Eigen::Vector2d(r * std::cos(2 * M_PI * u2),
+                         r * std::sin(2 * M_PI * u2));
+}
+
+Eigen::Vector2d BoardWarp::JitterM(double x, double y) const {
+  if (!print_.Jittered()) return Eigen::Vector2d::Zero();
+  const double gx = x / pitch_m_, gy = y / pitch_m_;
+  const double fx = std::floor(gx), fy = std::floor(gy);
+  const double ax = gx - fx, ay = gy - fy;
+  const int64_t i = static_cast<int64_t>(fx), j = static_cast<int64_t>(fy);
+  return (1 - ax) * (1 - ay) * NodeJitterM(i, j) +
+         ax * (1 - ay) * NodeJitterM(i + 1, j) +
+         (1 - ax) * ay * NodeJitterM(i, j + 1) +
+         ax * ay * NodeJitterM(i + 1, j + 1);
+}
+
+Eigen::Vector2d BoardWarp::NominalOfPrinted(double x, double y) const {
+  const Eigen::Vector2d p(x, y);
+  if (!print_.Jittered()) return p;
+  // Each step shrinks the error by d's slope, at most ~4 sigma / pitch
+  // (< 0.3 for the largest jitter over a 25 mm square): 6 steps < 1e-3 of
+  // the jitter.
+  constexpr int kSteps = 6;
+  Eigen::Vector2d q = p;
+  for (int k = 0; k < kSteps; ++k) q = p - JitterM(q.x(), q.y());
+  return q;
 }
 
 double BoardWarp::ZInBoardM(double x, double y) const {
-  const double xr = (x - x0_) / half_x_;
-  const double yr = (y - y0_) / half_y_;
-  return print_.warp_x_m * (1 - xr * xr) + print_.warp_y_m * (1 - yr * yr);
+  const Eigen::Vector2d basis = shape_.Basis(x, y);
+  return print_.warp_x_m * basis.x() + print_.warp_y_m * basis.y();
 }
 
 Eigen::Vector3d BoardWarp::PointInBoard(double x, double y) const {
   const double k = 1.0 + print_.scale_error;
-  return Eigen::Vector3d(k * x, k * y, ZInBoardM(x, y));
+  const Eigen::Vector2d d = JitterM(x, y);
+  return Eigen::Vector3d(k * (x + d.x()), k * (y + d.y()), ZInBoardM(x, y));
 }
 
 std::vector<Eigen::Vector3d> PrintedCornerPointsInBoard(

@@ -139,16 +139,31 @@ cv::Mat FinishImage(const IdealImage& ideal, const CameraIntrinsics& camera,
 // board's centre is deflected by warp_x_m + warp_y_m along board +z and
 // its inner-corner edges by 0. The in-plane coordinates are those of the
 // flat print (mrcal's model; the arc length the sag adds is second order).
+//
+// The print's local position error (position_jitter_m): the pattern's point
+// of nominal coordinates q is printed at q + d(q), d bilinear between the
+// nodes of a square lattice of pitch target.square_size_m (chessboard) or
+// the tag pitch (AprilGrid) from the board origin, so a chessboard's corners
+// are nodes; at each node both components of d are independent N(0,
+// position_jitter_m^2), drawn from (jitter_seed, node) alone: the same board
+// in every view and every dataset of one jitter_seed. No model of the
+// calibration absorbs it (the board warp, the scale error and the lens
+// model are smooth); it stands for a printer's dot placement and the
+// paper's local stretch.
 struct BoardPrint {
-  double warp_x_m = 0.0;     // [-0.05, 0.05] m
-  double warp_y_m = 0.0;     // [-0.05, 0.05] m
-  double scale_error = 0.0;  // printed / nominal size - 1, [-0.05, 0.05]
+  double warp_x_m = 0.0;           // [-0.05, 0.05] m
+  double warp_y_m = 0.0;           // [-0.05, 0.05] m
+  double scale_error = 0.0;        // printed / nominal size - 1, [-0.05, 0.05]
+  double position_jitter_m = 0.0;  // per-axis sigma at the nodes, [0, 0.002] m
+  uint32_t jitter_seed = 1;
 
   bool Check(std::string* why) const;
   bool IsDefault() const {
-    return warp_x_m == 0.0 && warp_y_m == 0.0 && scale_error == 0.0;
+    return warp_x_m == 0.0 && warp_y_m == 0.0 && scale_error == 0.0 &&
+           position_jitter_m == 0.0 && jitter_seed == 1;
   }
   bool Warped() const { return warp_x_m != 0.0 || warp_y_m != 0.0; }
+  bool Jittered() const { return position_jitter_m != 0.0; }
 };
 
 // The deflection of `print` over `target`'s board: z_in_board(x, y) of the
@@ -157,12 +172,21 @@ class BoardWarp {
  public:
   BoardWarp(const TargetSpec& target, const BoardPrint& print);
   double ZInBoardM(double x_nominal_m, double y_nominal_m) const;
+  // The print's in-plane position error d at the nominal point, metres.
+  Eigen::Vector2d JitterM(double x_nominal_m, double y_nominal_m) const;
+  // The nominal point q printed at the unscaled in-plane point p: q + d(q)
+  // = p, by fixed-point steps (d's slope is position_jitter_m / pitch).
+  Eigen::Vector2d NominalOfPrinted(double x_m, double y_m) const;
   // Where the printed point of nominal coordinates (x, y) really is.
   Eigen::Vector3d PointInBoard(double x_nominal_m, double y_nominal_m) const;
 
  private:
+  // Node (i, j)'s jitter.
+  Eigen::Vector2d NodeJitterM(int64_t i, int64_t j) const;
+
   BoardPrint print_;
-  double x0_ = 0, y0_ = 0, half_x_ = 1, half_y_ = 1;  // grid centre, halves
+  BoardWarpShape shape_;
+  double pitch_m_ = 1.0;  // the jitter lattice's
 };
 
 // The true positions of the target's inner corners (CornerPointsInBoard's

@@ -596,6 +596,80 @@ TEST(BoardPrint, DetectedCornersMoveByThePrintsPrediction) {
   EXPECT_LT(std::sqrt(move2 / n), kCornerRmsTolerancePx);
 }
 
+// The print's position jitter: each node's offset is N(0, sigma^2) per
+// axis (over the 7 x 9 board's 63 corners, 126 draws: the sample sigma
+// within 30 % of sigma, 3.4 standard errors of a sample variance), the same
+// for the same jitter_seed, the inverse of the printing map exact, and the
+// detector's corners on the render follow the printed truth (the same
+// 0.05 px as for the warp) while the nominal board is 0.15 px off. The
+// edges kink at a jittered corner and the X-junction fit assumes straight
+// ones, so the detector follows less closely as the jitter grows (measured:
+// 0.027 px at 0.1 mm, 0.049 px at 0.2 mm, 0.176 px at 0.8 mm).
+TEST(BoardPrint, PositionJitterMovesEachCornerAndTheDetectorFollows) {
+  CameraIntrinsics camera;
+  camera.width = 1280;
+  camera.height = 720;
+  camera.params = {755.7, 749.4,  671.3,   279.4, -0.25,
+                   0.05,  0.0008, -0.0011, 0.0};
+  const TargetSpec target = TargetSpec::Chessboard(7, 9, 0.04);
+  BoardPrint print;
+  print.position_jitter_m = 0.0001;
+  print.jitter_seed = 7;
+  constexpr double kSampleSigmaTolerance = 0.3;
+  constexpr double kInverseToleranceM = 1e-9;
+  constexpr double kCornerRmsTolerancePx = 0.05;
+  constexpr double kMinPredictedShiftRmsPx = 0.1;
+  const std::vector<Eigen::Vector3d> nominal = target.CornerPointsInBoard();
+  const std::vector<Eigen::Vector3d> printed =
+      PrintedCornerPointsInBoard(target, print);
+  double d2 = 0;
+  for (size_t i = 0; i < nominal.size(); ++i) {
+    d2 += (printed[i] - nominal[i]).head<2>().squaredNorm();
+    EXPECT_EQ(printed[i].z(), 0.0);
+  }
+  const double sample_sigma = std::sqrt(d2 / (2.0 * nominal.size()));
+  EXPECT_NEAR(sample_sigma, print.position_jitter_m,
+              kSampleSigmaTolerance * print.position_jitter_m);
+  EXPECT_EQ(PrintedCornerPointsInBoard(target, print), printed);
+  BoardPrint other = print;
+  other.jitter_seed = 8;
+  EXPECT_NE(PrintedCornerPointsInBoard(target, other), printed);
+  const BoardWarp warp(target, print);
+  for (const Eigen::Vector2d q :
+       {Eigen::Vector2d(0.013, 0.021), Eigen::Vector2d(0.17, 0.09),
+        Eigen::Vector2d(-0.02, 0.25)}) {
+    const Eigen::Vector3d p = warp.PointInBoard(q.x(), q.y());
+    EXPECT_LT((warp.NominalOfPrinted(p.x(), p.y()) - q).norm(),
+              kInverseToleranceM);
+  }
+
+  const Eigen::Quaterniond rotation(Eigen::AngleAxisd(
+      30.0 * M_PI / 180.0, Eigen::Vector3d(1.0, 1.0, 0.0).normalized()));
+  const Eigen::Vector3d centre_in_board(0.16, 0.12, 0.0);
+  const Rigid3d pose(
+      rotation, Eigen::Vector3d(0.0, -0.05, 0.6) - rotation * centre_in_board);
+  BoardRenderOptions o;
+  o.print = print;
+  const CornerObservations obs =
+      DetectTarget(target, RenderBoardImage(target, camera, pose, o));
+  ASSERT_EQ(static_cast<int>(obs.size()), target.NumCorners());
+  double shift2 = 0, truth2 = 0;
+  for (size_t k = 0; k < obs.size(); ++k) {
+    const int id = obs.corner_ids[k];
+    const Eigen::Vector2d uv_true = *camera.Project(pose * printed[id]);
+    shift2 += (uv_true - *camera.Project(pose * nominal[id])).squaredNorm();
+    truth2 += (obs.pixels[k] - uv_true).squaredNorm();
+  }
+  const double n = obs.size();
+  std::printf(
+      "print jitter %.2f mm: sample sigma %.3f mm; corner shift RMS %.3f px; "
+      "detected against the printed truth %.4f px\n",
+      1e3 * print.position_jitter_m, 1e3 * sample_sigma, std::sqrt(shift2 / n),
+      std::sqrt(truth2 / n));
+  EXPECT_GT(std::sqrt(shift2 / n), kMinPredictedShiftRmsPx);
+  EXPECT_LT(std::sqrt(truth2 / n), kCornerRmsTolerancePx);
+}
+
 TEST(CameraRealism, Check) {
   std::string why;
   EXPECT_TRUE(CameraRealism().Check(&why)) << why;

@@ -260,7 +260,8 @@ CameraRealism ReadCameraRealism(const YamlMapReader& map) {
 }
 
 BoardPrint ReadBoardPrint(const YamlMapReader& m) {
-  m.RejectUnknownKeys({"warp_x_m", "warp_y_m", "scale_error"});
+  m.RejectUnknownKeys({"warp_x_m", "warp_y_m", "scale_error",
+                       "position_jitter_m", "jitter_seed"});
   BoardPrint p;
   p.warp_x_m =
       ReadInRange(m, "warp_x_m", 0.0, -0.05, 0.05, "a deflection in metres");
@@ -268,6 +269,14 @@ BoardPrint ReadBoardPrint(const YamlMapReader& m) {
       ReadInRange(m, "warp_y_m", 0.0, -0.05, 0.05, "a deflection in metres");
   p.scale_error = ReadInRange(m, "scale_error", 0.0, -0.05, 0.05,
                               "a relative print scale error");
+  p.position_jitter_m = ReadInRange(m, "position_jitter_m", 0.0, 0.0, 0.002,
+                                    "a print position sigma in metres");
+  const std::string seed_expected = "an integer seed in [0, 4294967295]";
+  const int64_t seed = m.GetOr<int64_t>("jitter_seed", 1, seed_expected);
+  if (seed < 0 || seed > 4294967295LL) {
+    m.Fail("jitter_seed", seed_expected, Text(seed));
+  }
+  p.jitter_seed = static_cast<uint32_t>(seed);
   return p;
 }
 
@@ -446,6 +455,10 @@ void EmitRig(YAML::Emitter& out, const RigConfig& rig) {
     out << YAML::Key << "warp_y_m" << YAML::Value << rig.board_print.warp_y_m;
     out << YAML::Key << "scale_error" << YAML::Value
         << rig.board_print.scale_error;
+    out << YAML::Key << "position_jitter_m" << YAML::Value
+        << rig.board_print.position_jitter_m;
+    out << YAML::Key << "jitter_seed" << YAML::Value
+        << rig.board_print.jitter_seed;
     out << YAML::EndMap;
   }
   out << YAML::EndMap;
