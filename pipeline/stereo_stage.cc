@@ -90,35 +90,87 @@ cv::Mat ReadBoardImage(const std::string& path, bool right_camera,
   return image;
 }
 
-// Which images of pair i lack the target and why, as one sentence, or
-// empty when both cameras found it. The detector does not know the truth:
-// it says whether it found no board or found one and dropped every corner.
-std::string NotFoundSentence(const BoardImages& images, const StereoView& view,
-                             const DetectionReport& left,
-                             const DetectionReport& right, size_t i) {
-  const bool no_left = view.left.empty(), no_right = view.right.empty();
-  if (!no_left && !no_right) return "";
+// The corners the detector's checks dropped in one image, by reason:
+// "3 too uncertain, 1 of the wrong shape" (DetectionReport).
+std::string DropReasons(const DetectionReport& report) {
+  const std::pair<int, const char*> reasons[] = {
+      {report.rejected_window, "with too few pixels in the window"},
+      {report.rejected_not_converged, "whose fit did not converge"},
+      {report.rejected_shape, "of the wrong shape"},
+      {report.rejected_residual, "with too large a fit residual"},
+      {report.rejected_uncertain, "too uncertain"}};
   std::string out;
-  for (int side = 0; side < 2; ++side) {
-    if (!(side ? no_right : no_left)) continue;
-    const DetectionReport& report = side ? right : left;
-    if (!out.empty()) out += "; ";
-    out += (side ? images.right[i] : images.left[i]) + ": the target was not " +
-           "found in the " + (side ? "right" : "left") + " camera's image (" +
-           (report.found ? "found, but the detector's checks dropped every "
-                           "corner"
-                         : std::string("the detector found no ") +
-                               TargetTypeName(images.target.type) + " " +
-                               std::to_string(images.target.rows) + "x" +
-                               std::to_string(images.target.cols) +
-                               ": cut by the image border, too "
-                               "foreshortened, blurred or absent") +
+  for (const auto& [count, why] : reasons) {
+    if (count == 0) continue;
+    if (!out.empty()) out += ", ";
+    out += std::to_string(count) + " " + why;
+  }
+  return out;
+}
+
+// What one image gave the calibration, as a clause naming the file first,
+// or empty when the target was found and every corner kept. *used: whether
+// CalibrateStereo uses the image (at least min_corners corners).
+std::string ImageClause(const TargetSpec& target, const std::string& path,
+                        const char* camera, int corners,
+                        const DetectionReport& report, int min_corners,
+                        bool* used) {
+  *used = corners >= min_corners;
+  const int dropped = report.RejectedCorners();
+  const std::string image = std::string(camera) + " camera's image";
+  const std::string of_total = std::to_string(dropped) + " of " +
+                               std::to_string(corners + dropped) + " corners";
+  if (corners == 0) {
+    return path + ": the target was not found in the " + image + " (" +
+           (report.found
+                ? "found, but the detector's checks dropped every corner: " +
+                      of_total + ", " + DropReasons(report)
+                : std::string("the detector found no ") +
+                      TargetTypeName(target.type) + " " +
+                      std::to_string(target.rows) + "x" +
+                      std::to_string(target.cols) +
+                      ": cut by the image border, too foreshortened, blurred "
+                      "or absent") +
            ")";
   }
-  return out + (no_left && no_right
+  if (dropped == 0 && *used) return "";
+  std::string out = path + ": ";
+  out += dropped > 0 ? "the detector's checks dropped " + of_total +
+                           " in the " + image + " (" + DropReasons(report) +
+                           "), " + std::to_string(corners) + " left"
+                     : std::to_string(corners) + " corners of the target " +
+                           "found in the " + image;
+  if (*used) return out + "; the image is used";
+  return out + ", fewer than the " + std::to_string(min_corners) +
+         " a view needs (min_corners_per_view): the image is not used";
+}
+
+// Pair i's detection as one line, or empty when both images kept every
+// corner: a clause per image that lacks the target, lost corners to the
+// detector's checks or has too few to be used, then whether the pair is
+// used. *not_used: whether an image of the pair is not used.
+std::string DetectionLine(const BoardImages& images, const StereoView& view,
+                          const DetectionReport& left,
+                          const DetectionReport& right, size_t i,
+                          int min_corners, bool* not_used) {
+  bool used[2] = {true, true};
+  std::string out;
+  for (int side = 0; side < 2; ++side) {
+    const std::string clause =
+        ImageClause(images.target, side ? images.right[i] : images.left[i],
+                    side ? "right" : "left",
+                    static_cast<int>((side ? view.right : view.left).size()),
+                    side ? right : left, min_corners, &used[side]);
+    if (clause.empty()) continue;
+    if (!out.empty()) out += "; ";
+    out += clause;
+  }
+  *not_used = !used[0] || !used[1];
+  if (out.empty() || !*not_used) return out;
+  return out + (!used[0] && !used[1]
                     ? "; the pair is not used"
                     : std::string("; the pair is used by the ") +
-                          (no_left ? "right" : "left") + " camera only");
+                          (used[0] ? "left" : "right") + " camera only");
 }
 
 }  // namespace
@@ -175,11 +227,13 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
         std::to_string(n) + " image pairs (check rows/cols and the images)");
   }
   for (size_t i = 0; i < n; ++i) {
-    const std::string why = NotFoundSentence(
-        images, stage.views[i], reports[2 * i], reports[2 * i + 1], i);
-    if (why.empty()) continue;
-    std::cerr << "mmcal: " << why << "\n";
-    stage.not_found.push_back(why);
+    bool not_used = false;
+    const std::string line = DetectionLine(
+        images, stage.views[i], reports[2 * i], reports[2 * i + 1], i,
+        solver.min_corners_per_view, &not_used);
+    if (line.empty()) continue;
+    std::cerr << "mmcal: " << line << "\n";
+    (not_used ? stage.not_found : stage.corners_dropped).push_back(line);
   }
   stage.width = image_size.width;
   stage.height = image_size.height;

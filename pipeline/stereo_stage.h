@@ -38,14 +38,21 @@ struct StereoStage {
   int width = 0, height = 0;      // the one image size of both cameras
   StereoCalibrationResult calibration;
   StereoInputs inputs;  // what stereo.yaml records it was computed from
-  // One sentence per image in which the target was not found (which view,
-  // which camera, why), in the order of the pairs; also printed on stderr.
+  // One line per image pair with an image the calibration does not use:
+  // the target not found, every corner dropped by the detector's checks,
+  // or fewer than min_corners_per_view corners left (which image, which
+  // camera, why: how many corners of how many were dropped and the reasons
+  // of DetectionReport), then whether the pair is used by one camera or
+  // not at all; in the order of the pairs; also printed on stderr.
   std::vector<std::string> not_found;
+  // Likewise, one line per pair whose images are both used but lost
+  // corners to the detector's checks (how many of how many, the reasons).
+  std::vector<std::string> corners_dropped;
 };
 
 // Reads each image, detects the target (a progress line per pair on
-// stderr when `progress`; a line per image without the target always) and
-// calibrates. Throws InputError for an
+// stderr when `progress`; a line per pair in not_found or corners_dropped
+// always) and calibrates. Throws InputError for an
 // unreadable image, an image of another size than the first left one, or a
 // target found in no image. A refused or failed solve comes back with
 // calibration.summary.usable == false.

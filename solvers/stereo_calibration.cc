@@ -455,8 +455,10 @@ double RejectionSigma2(const StereoAdjuster& adjuster,
   return sigma2;
 }
 
-// Step 5: k-sigma rejection (mrcal's scheme) and least-squares re-solves
-// until the inlier set is stable or max_outlier_rounds. Returns the rounds.
+// Step 5: k-sigma rejection (mrcal's scheme) with a floor (a corner is an
+// outlier when |r| > max(k sigma, outlier_floor_px)) and least-squares
+// re-solves until the inlier set is stable or max_outlier_rounds. Returns
+// the rounds.
 int RejectOutliers(int num_free_params, const StereoCalibrationOptions& options,
                    StereoAdjuster* adjuster, std::vector<CornerRef>* corners,
                    StereoCalibrationSummary* summary) {
@@ -465,8 +467,11 @@ int RejectOutliers(int num_free_params, const StereoCalibrationOptions& options,
     int n_inliers = 0;
     const double sigma2 = RejectionSigma2(*adjuster, *corners, round,
                                           num_free_params, &n_inliers);
+    // max(k sigma, floor), squared: a floor under the k-sigma threshold so
+    // that the tiny sigma of clean data does not reject clean corners.
     const double threshold2 =
-        options.outlier_k_sigma * options.outlier_k_sigma * sigma2;
+        std::max(options.outlier_k_sigma * options.outlier_k_sigma * sigma2,
+                 options.outlier_floor_px * options.outlier_floor_px);
     bool changed = false;
     for (CornerRef& c : *corners) {
       const bool keep = adjuster->Residual(c).squaredNorm() <= threshold2;
@@ -474,8 +479,9 @@ int RejectOutliers(int num_free_params, const StereoCalibrationOptions& options,
       c.inlier = keep;
     }
     VLOG(1) << "outlier round " << round << ": sigma " << std::sqrt(sigma2)
-            << " px, inliers " << n_inliers << ", cost "
-            << adjuster->ceres_summary().final_cost << ", "
+            << " px, threshold " << std::sqrt(threshold2) << " px, inliers "
+            << n_inliers << ", cost " << adjuster->ceres_summary().final_cost
+            << ", "
             << ceres::TerminationTypeToString(
                    adjuster->ceres_summary().termination_type);
     if (!changed && round > 0) break;
@@ -657,6 +663,9 @@ bool StereoCalibrationOptions::Check(std::string* why) const {
     s << "loss_scale_px must be positive";
   } else if (!(outlier_k_sigma > 1)) {
     s << "outlier_k_sigma must exceed 1";
+  } else if (!(std::isfinite(outlier_floor_px) && outlier_floor_px >= 0)) {
+    s << "outlier_floor_px must be finite and >= 0 (px), got "
+      << outlier_floor_px;
   } else if (max_outlier_rounds < 0 || max_iterations < 1 || num_threads < 1) {
     s << "max_outlier_rounds >= 0, max_iterations >= 1, num_threads >= 1";
   } else if (min_corners_per_view < 4 || min_views_per_camera < 3) {

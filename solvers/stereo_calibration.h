@@ -10,8 +10,9 @@
 // view, a mono bundle adjustment per camera, the stereo pose from the views
 // both cameras saw, then the joint solve with a robust loss, then k-sigma
 // outlier rejection (as mrcal does: a corner whose reprojection error exceeds k
-// times the per-coordinate sigma is dropped) and re-solves with the trivial
-// loss until the inlier set is stable. The covariance (solvers/covariance.h) is
+// times the per-coordinate sigma is dropped; mmcal adds a floor under that
+// threshold, outlier_floor_px) and re-solves with the trivial loss until the
+// inlier set is stable. The covariance (solvers/covariance.h) is
 // that of the final least-squares solve, scaled by the a-posteriori
 // variance factor.
 //
@@ -45,10 +46,22 @@ struct StereoCalibrationOptions {
       "huber";  // robust loss of the first solve: trivial|huber|cauchy
   double loss_scale_px = 1.0;  // where the robust loss departs from quadratic
   double outlier_k_sigma =
-      4.0;                     // reject |r| > k * sigma (sigma per coordinate)
-  int max_outlier_rounds = 6;  // re-solves after rejection, at most
-  int max_iterations = 200;    // Levenberg-Marquardt iterations per solve
-  int num_threads = 2;         // Ceres threads (this machine has 2 cores)
+      4.0;  // reject |r| > max(k * sigma, floor) (sigma per coordinate)
+  // The floor of the rejection threshold, px (|r| per point; 0: none, the
+  // plain k-sigma rule). Without it the threshold follows sigma0 down to
+  // clean data's 0.005 px and rejects clean corners (131 of the clean lab's
+  // 3240). The model that sets 1 px (docs/stereo-calibration.md, "Rejection
+  // floor"): clean corners of a real capture have per-coordinate noise
+  // sigma_real = 0.17 px per point / sqrt(2) = 0.12 px, so P(|r| > 1 px) =
+  // exp(-(1 / sigma_real)^2 / 2) = 1e-15, and 1 px is k sigma (k = 4) of a
+  // capture twice as noisy; a wrong corner (another junction, an occluder
+  // the detector's checks let through) is off by a good fraction of a
+  // square, and squares are 5 px and more where the detector finds a board:
+  // 2 px and more, twice the floor.
+  double outlier_floor_px = 1.0;
+  int max_outlier_rounds = 6;    // re-solves after rejection, at most
+  int max_iterations = 200;      // Levenberg-Marquardt iterations per solve
+  int num_threads = 2;           // Ceres threads (this machine has 2 cores)
   int min_corners_per_view = 8;  // fewer corners: the view is not used
   int min_views_per_camera = 3;  // fewer usable views: the solve is refused
   bool compute_covariance = true;

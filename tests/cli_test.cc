@@ -21,6 +21,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "calib/camera/camera_model.h"
 #include "calib/camera/target.h"
@@ -340,6 +341,61 @@ TEST_F(CalibrateStereoCli, ImageWithoutTheBoardIsNamed) {
   EXPECT_TRUE(Contains(r.output, "the pair is used by the left camera only"))
       << r.output;
   EXPECT_FALSE(Contains(r.output, Name(0) + ": the target")) << r.output;
+}
+
+// A white blot next to a corner of pair 0's right image (a glint, a
+// finger; as in calib/camera/target_detector_test.cc): the detector finds
+// the board and its checks drop the blotted corner. The stage names the
+// image, how many corners of how many it lost and why; with
+// --min_corners_per_view 54 (every corner of the 6 x 9 board) the image is
+// then not used, and the line says so and what becomes of the pair.
+TEST_F(CalibrateStereoCli, ImageThinnedByTheDetectorsChecksIsNamed) {
+  constexpr int kPairs = 4;
+  ASSERT_NO_FATAL_FAILURE(WriteRenderedPairs(kPairs));
+  const TargetSpec target = CaptureTarget();
+  const CameraIntrinsics camera = CaptureCamera();
+  const Rigid3d right_from_board =
+      TrueRightFromLeft() * LeftFromBoard(target, 0);
+  constexpr int kBlotted = 22;
+  const std::vector<Eigen::Vector3d> points = target.CornerPointsInBoard();
+  const auto a = camera.Project(right_from_board * points[kBlotted]);
+  const auto b = camera.Project(right_from_board * points[kBlotted + 1]);
+  ASSERT_TRUE(a && b);
+  const fs::path blotted = right_ / Name(0);
+  cv::Mat image = cv::imread(blotted.string(), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(image.empty());
+  const Eigen::Vector2d centre = *a + 0.2 * (*b - *a);
+  cv::circle(image, cv::Point(int(centre.x()), int(centre.y())),
+             int(0.3 * (*b - *a).norm()), cv::Scalar(215), cv::FILLED,
+             cv::LINE_AA);
+  WriteImage(blotted, image);
+
+  RunResult r = Run();
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  const std::string named =
+      blotted.string() + ": the detector's checks dropped ";
+  EXPECT_TRUE(Contains(r.output, named)) << r.output;
+  EXPECT_TRUE(Contains(r.output, " of 54 corners in the right camera's image"))
+      << r.output;
+  EXPECT_TRUE(Contains(r.output, "the image is used")) << r.output;
+  EXPECT_FALSE(Contains(r.output, "not used")) << r.output;
+  for (int i = 1; i < kPairs; ++i) {
+    EXPECT_FALSE(Contains(r.output, (right_ / Name(i)).string() + ":"))
+        << r.output;
+  }
+  EXPECT_FALSE(Contains(r.output, left_.string() + "/")) << r.output;
+
+  fs::remove_all(out_);
+  r = RunCalibrateStereo({"--left", left_.string(), "--right", right_.string(),
+                          "--target", target_yaml_.string(), "--out",
+                          out_.string(), "--min_corners_per_view", "54"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Contains(r.output, named)) << r.output;
+  EXPECT_TRUE(Contains(r.output,
+                       "fewer than the 54 a view needs (min_corners_per_view): "
+                       "the image is not used; the pair is used by the left "
+                       "camera only"))
+      << r.output;
 }
 
 TEST_F(CalibrateStereoCli, RenderedCaptureCalibrates) {

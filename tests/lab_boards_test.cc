@@ -6,6 +6,11 @@
 // it prints the image coverage (cells of a 4 x 4 and an 8 x 8 grid with a
 // detected corner, per camera) and the depth range of the detected corners.
 //
+// It checks every image's corners against the truth (kMaxImageDetectionRmsPx)
+// with configs/rig_paper.yaml, and the most foreshortened images rendered
+// with configs/rig_paper_realism.yaml; MMCAL_REALISM_IMAGES=60 checks all of
+// them (a measurement: 60 realistic renders).
+//
 // DISABLED_ measurement (run by hand): every shipped scene with boards, with
 // configs/rig_paper.yaml and configs/rig_paper_realism.yaml, its counts, its
 // coverage and the stereo calibration of its detected views (RMS per point,
@@ -29,6 +34,7 @@
 #include "calib/core/parallel.h"
 #include "datasets/board_poses.h"
 #include "datasets/board_renderer.h"
+#include "datasets/camera_realism.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/synthetic_boards.h"
@@ -56,6 +62,71 @@ constexpr double kMinCoverage4x4 = 15.0 / 16;
 constexpr double kMinCoverage8x8 = 0.85;
 constexpr int kThreads = 2;
 
+// Corner accuracy at the lab's noise: every image's detected corners
+// against the true projections of the printed corners
+// (PrintedCornerPointsInBoard through the true lens), RMS per point under
+// this, for every view and camera of the default lab with
+// configs/rig_paper.yaml, and for the kRealismViewsChecked most
+// foreshortened images with configs/rig_paper_realism.yaml's realism and
+// print (measured: docs/targets.md, "Accuracy per view at the lab's
+// noise").
+constexpr double kMaxImageDetectionRmsPx = 0.1;
+constexpr int kRealismViewsChecked = 8;
+
+// One image's detected corners against the truth.
+struct ImageAccuracy {
+  std::string image;          // "board_7 left"
+  double view_angle_deg = 0;  // BoardViewAngleDeg: 0 faces the camera
+  int corners = 0;
+  double rms_px = 0, max_px = 0;
+};
+
+ImageAccuracy MeasureImage(const std::string& image,
+                           const std::vector<Eigen::Vector3d>& printed,
+                           const TargetSpec& target,
+                           const CameraIntrinsics& camera,
+                           const LabBoardView& view) {
+  ImageAccuracy a;
+  a.image = image;
+  a.view_angle_deg = BoardViewAngleDeg(target, view.cam_from_board);
+  double sum_sq = 0;
+  for (size_t k = 0; k < view.corners.size(); ++k) {
+    const auto uv = camera.Project(view.cam_from_board *
+                                   printed[view.corners.corner_ids[k]]);
+    if (!uv) continue;
+    const double e = (view.corners.pixels[k] - *uv).norm();
+    sum_sq += e * e;
+    a.max_px = std::max(a.max_px, e);
+    ++a.corners;
+  }
+  a.rms_px = a.corners > 0 ? std::sqrt(sum_sq / a.corners) : 0.0;
+  return a;
+}
+
+// The worst images by RMS and the most foreshortened ones, a line each.
+void PrintAccuracy(std::vector<ImageAccuracy> images, size_t count) {
+  auto line = [](const ImageAccuracy& a) {
+    std::printf(
+        "    %s: %.1f deg from the line of sight, %d corners, RMS "
+        "%.4f px, max %.4f px\n",
+        a.image.c_str(), a.view_angle_deg, a.corners, a.rms_px, a.max_px);
+  };
+  count = std::min(count, images.size());
+  std::sort(images.begin(), images.end(),
+            [](const ImageAccuracy& a, const ImageAccuracy& b) {
+              return a.rms_px > b.rms_px;
+            });
+  std::printf("  detection against the printed truth, worst images:\n");
+  for (size_t k = 0; k < count; ++k) line(images[k]);
+  std::sort(images.begin(), images.end(),
+            [](const ImageAccuracy& a, const ImageAccuracy& b) {
+              return a.view_angle_deg > b.view_angle_deg;
+            });
+  std::printf("  most foreshortened images:\n");
+  for (size_t k = 0; k < count; ++k) line(images[k]);
+  std::fflush(stdout);
+}
+
 struct SessionFigures {
   int views = 0;
   int found_left = 0, found_right = 0, found_both = 0;
@@ -68,6 +139,7 @@ struct SessionFigures {
   double min_distance_m = 1e9, max_distance_m = 0;  // board centres
   double max_view_angle_deg = 0;
   std::vector<StereoView> detected;
+  std::vector<ImageAccuracy> accuracy;  // per image: view i, side at 2 i + side
   double seconds = 0;
 };
 
@@ -139,8 +211,11 @@ SessionFigures MeasureSession(const SceneConfig& config, const RigConfig& rig,
   const std::vector<LensRays> lenses = {
       LensRays::WithCornerGrid(rig.stereo.left, kThreads),
       LensRays::WithCornerGrid(rig.stereo.right, kThreads)};
+  const std::vector<Eigen::Vector3d> printed =
+      PrintedCornerPointsInBoard(target, rig.board_print);
   std::vector<StereoView> views(f.views);
   std::vector<std::string> why(2 * f.views);
+  f.accuracy.resize(2 * f.views);
   ParallelFor(f.views, kThreads, [&](int i) {
     const Rigid3d left_from_board = left_from_world * world_from_board[i];
     views[i].name = "board_" + std::to_string(i);
@@ -149,6 +224,9 @@ SessionFigures MeasureSession(const SceneConfig& config, const RigConfig& rig,
           target, lenses[side], rig.stereo, left_from_board, i, side,
           rig.camera_realism, rig.board_print, detector);
       const Rigid3d& cam_from_board = view.cam_from_board;
+      f.accuracy[2 * i + side] =
+          MeasureImage(views[i].name + (side ? " right" : " left"), printed,
+                       target, lenses[side].camera(), view);
       CornerObservations& obs = view.corners;
       if (obs.size() != corners.size()) {
         const std::string problem = BoardViewProblem(
@@ -220,7 +298,7 @@ void Print(const std::string& name, const SessionFigures& f) {
     }
   }
   for (const std::string& m : f.missed) std::printf("  missed %s\n", m.c_str());
-  std::fflush(stdout);
+  PrintAccuracy(f.accuracy, 3);
 }
 
 TEST(LabBoards, DefaultLabPosesInsideTheRoomAndFoundByBothCameras) {
@@ -260,7 +338,83 @@ TEST(LabBoards, DefaultLabPosesInsideTheRoomAndFoundByBothCameras) {
     EXPECT_GE(f.coverage4[side], kMinCoverage4x4) << (side ? "right" : "left");
     EXPECT_GE(f.coverage8[side], kMinCoverage8x8) << (side ? "right" : "left");
   }
+  double worst_rms_px = 0;
+  for (const ImageAccuracy& a : f.accuracy) {
+    EXPECT_LT(a.rms_px, kMaxImageDetectionRmsPx) << a.image;
+    worst_rms_px = std::max(worst_rms_px, a.rms_px);
+  }
   RecordProperty("views_found_by_both", f.found_both);
+  RecordProperty("worst_image_detection_rms_px", std::to_string(worst_rms_px));
+}
+
+// The camera realism and print of configs/rig_paper_realism.yaml (blur,
+// defocus, photon noise, vignetting, gamma, JPEG, a sagging board) on the
+// default lab's kRealismViewsChecked most foreshortened images (by the
+// truth's view angle, both cameras; rendering all 60 would double this
+// file's CI time): each image's detected corners within
+// kMaxImageDetectionRmsPx of the printed corners' true projections.
+TEST(LabBoards, RealismRigMostForeshortenedImagesDetectedWithinTolerance) {
+  const RigConfig rig = LoadRig((kConfigs / "rig_paper_realism.yaml").string());
+  ASSERT_TRUE(rig.camera_realism.Active());
+  const SceneConfig scene =
+      LoadSceneConfig((kConfigs / "scenes" / "lab_static.yaml").string(), rig);
+  ASSERT_TRUE(scene.boards && scene.boards->generator);
+  const TargetSpec& target = scene.boards->target;
+  const std::vector<Rigid3d> world_from_board = BoardPosesInWorld(scene, rig);
+  const Rigid3d left_from_world =
+      rig.left_from_cloud * Inverse(scene.world_from_cloud);
+  struct Image {
+    int view, side;
+    double angle_deg;
+  };
+  std::vector<Image> images;
+  for (size_t i = 0; i < world_from_board.size(); ++i) {
+    const Rigid3d left_from_board = left_from_world * world_from_board[i];
+    for (int side = 0; side < 2; ++side) {
+      images.push_back(
+          {static_cast<int>(i), side,
+           BoardViewAngleDeg(target,
+                             side ? rig.stereo.right_from_left * left_from_board
+                                  : left_from_board)});
+    }
+  }
+  std::sort(images.begin(), images.end(), [](const Image& a, const Image& b) {
+    return a.angle_deg > b.angle_deg;
+  });
+  int checked = kRealismViewsChecked;
+  if (const char* n = std::getenv("MMCAL_REALISM_IMAGES"))
+    checked = std::atoi(n);
+  ASSERT_GE(checked, 1);
+  images.resize(std::min(images.size(), static_cast<size_t>(checked)));
+  const std::vector<LensRays> lenses = {
+      LensRays::WithCornerGrid(rig.stereo.left, kThreads),
+      LensRays::WithCornerGrid(rig.stereo.right, kThreads)};
+  const std::vector<Eigen::Vector3d> printed =
+      PrintedCornerPointsInBoard(target, rig.board_print);
+  std::vector<ImageAccuracy> accuracy(images.size());
+  ParallelFor(static_cast<int>(images.size()), kThreads, [&](int k) {
+    const Image& im = images[k];
+    const LabBoardView view = RenderLabBoardView(
+        target, lenses[im.side], rig.stereo,
+        left_from_world * world_from_board[im.view], im.view, im.side,
+        rig.camera_realism, rig.board_print, DetectorOptions());
+    accuracy[k] = MeasureImage(
+        "board_" + std::to_string(im.view) + (im.side ? " right" : " left"),
+        printed, target, lenses[im.side].camera(), view);
+  });
+  std::printf(
+      "lab_static + rig_paper_realism, the %zu most foreshortened "
+      "images:\n",
+      images.size());
+  PrintAccuracy(accuracy, accuracy.size());
+  double worst_rms_px = 0;
+  for (const ImageAccuracy& a : accuracy) {
+    EXPECT_EQ(a.corners, target.NumCorners()) << a.image;
+    EXPECT_LT(a.rms_px, kMaxImageDetectionRmsPx) << a.image;
+    worst_rms_px = std::max(worst_rms_px, a.rms_px);
+  }
+  RecordProperty("worst_realism_image_detection_rms_px",
+                 std::to_string(worst_rms_px));
 }
 
 void PrintCalibration(const StereoRig& truth,

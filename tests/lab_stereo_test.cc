@@ -11,7 +11,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -38,6 +40,14 @@ constexpr double kFocalTolerancePx = 0.5;
 constexpr double kPrincipalPointTolerancePx = 1.0;
 constexpr double kBaselineToleranceM = 0.2e-3;
 constexpr double kRotationToleranceDeg = 0.02;
+// The rejection on clean renders (outlier_floor_px, docs/stereo-calibration.md,
+// "Rejection floor"): no corner rejected (131 of 3240 without the floor,
+// whose sigma0 of 0.0045 px per coordinate puts the k-sigma threshold at
+// 0.018 px); a corner moved by kGrossOutlierPx in each of kMovedCorners
+// images is rejected, and nothing else.
+constexpr int kMaxCleanCornersRejected = 0;
+constexpr double kGrossOutlierPx = 3.0;
+constexpr int kMovedCorners = 4;
 
 TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
   const DefaultLab lab = LoadDefaultLab();
@@ -130,6 +140,8 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
       corners, views, rig.stereo.left.width, rig.stereo.left.height,
       rig.stereo.right.width, rig.stereo.right.height, {}, {});
   ASSERT_TRUE(result.summary.usable) << result.summary.message;
+  EXPECT_LE(result.summary.num_corners_rejected, kMaxCleanCornersRejected);
+  RecordProperty("clean_corners_rejected", result.summary.num_corners_rejected);
   const StereoRig& truth = rig.stereo;
   for (auto [est, tru] : {std::pair{&result.rig.left, &truth.left},
                           std::pair{&result.rig.right, &truth.right}}) {
@@ -161,6 +173,37 @@ TEST(LabStereo, RenderedBoardCapturesCalibrateTheTrueRig) {
       result.rig.left.cy() - truth.left.cy(),
       result.rig.right.cy() - truth.right.cy(), 1e3 * baseline_error_m,
       rotation_error_deg, result.summary.rms_reproj_px_per_point);
+
+  // Gross outliers among the clean corners: one corner of kMovedCorners
+  // images (left and right alternately, spread over the views and the
+  // board) moved by kGrossOutlierPx along a diagonal.
+  std::vector<StereoView> moved_views = views;
+  std::set<std::tuple<int, bool, int>> moved;
+  for (int m = 0; m < kMovedCorners; ++m) {
+    const int v = (7 * m + 3) % static_cast<int>(views.size());
+    const bool right = m % 2 == 1;
+    CornerObservations& obs =
+        right ? moved_views[v].right : moved_views[v].left;
+    ASSERT_FALSE(obs.empty());
+    const int k = (13 * m + 5) % static_cast<int>(obs.size());
+    obs.pixels[k] += kGrossOutlierPx * Eigen::Vector2d(1, -1).normalized();
+    moved.insert({v, right, k});
+  }
+  StereoCalibrationOptions solver;
+  solver.compute_covariance = false;
+  const StereoCalibrationResult with_outliers = CalibrateStereo(
+      corners, moved_views, rig.stereo.left.width, rig.stereo.left.height,
+      rig.stereo.right.width, rig.stereo.right.height, {}, solver);
+  ASSERT_TRUE(with_outliers.summary.usable) << with_outliers.summary.message;
+  std::set<std::tuple<int, bool, int>> rejected;
+  for (const RejectedCorner& r : with_outliers.summary.rejected)
+    rejected.insert({r.view, r.right, r.index});
+  EXPECT_EQ(rejected, moved);
+  std::printf("%zu corners moved by %.0f px: %zu rejected, %zu of them moved\n",
+              moved.size(), kGrossOutlierPx, rejected.size(),
+              static_cast<size_t>(std::count_if(
+                  rejected.begin(), rejected.end(),
+                  [&](const auto& r) { return moved.count(r) > 0; })));
 }
 
 }  // namespace

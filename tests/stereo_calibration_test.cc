@@ -6,7 +6,9 @@
 #include "solvers/stereo_calibration.h"
 
 #include <cmath>
+#include <random>
 #include <set>
+#include <string>
 #include <tuple>
 
 #include <gtest/gtest.h>
@@ -149,6 +151,101 @@ TEST(StereoCalibration, RejectsGrossOutliersAndStillRecoversTheRig) {
   RecordProperty("outliers_planted", static_cast<int>(planted.size()));
   RecordProperty("outliers_caught", caught);
   RecordProperty("false_rejections", false_rejections);
+}
+
+// The rejection's floor (outlier_floor_px, docs/stereo-calibration.md,
+// "Rejection floor"). Clean corners: 0.005 px Gaussian noise per coordinate
+// (sigma0 of the lab's clean renders is 0.0045 px, docs/targets.md), every
+// kWideEvery-th observation 0.05 px instead (a corner with a small misfit,
+// far inside any real capture's noise); gross outliers: kOutlierFraction
+// of the corners moved by exactly 3 px. With the default floor (1 px) the
+// rejection drops exactly the moved corners; with the floor at 0 (mrcal's
+// plain k-sigma rule) its threshold follows sigma0 (about 0.011 px here, so
+// 4 sigma0 = 0.045 px) and rejects most of the wider clean corners
+// (exp(-0.045^2 / (2 0.05^2)) = 67 % of them in the first round alone).
+constexpr double kCleanNoisePx = 0.005;
+constexpr double kWideCleanNoisePx = 0.05;
+constexpr int kWideEvery = 25;
+constexpr double kOutlierFraction = 0.003;
+constexpr double kGrossOutlierPx = 3.0;
+constexpr double kMinWideRejectedWithoutFloor = 0.5;
+
+TEST(StereoCalibration, RejectionFloorKeepsCleanCornersAndRejectsGrossOnes) {
+  SyntheticBoardOptions options;
+  options.num_views = 25;
+  options.corner_noise_px = 0.0;
+  options.outlier_fraction = kOutlierFraction;
+  options.outlier_min_px = options.outlier_max_px = kGrossOutlierPx;
+  options.seed = 17;
+  SyntheticBoardData data =
+      MakeSyntheticBoardViews(PaperStereoRig(), Board(), options);
+  std::set<std::tuple<int, bool, int>> planted;
+  for (const auto& o : data.outliers)
+    planted.insert({o.view, o.right, o.index});
+  ASSERT_GE(planted.size(), 10u);
+  std::mt19937 rng(23);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::set<std::tuple<int, bool, int>> wide;
+  int n = 0;
+  for (size_t v = 0; v < data.views.size(); ++v) {
+    for (const bool right : {false, true}) {
+      CornerObservations& obs =
+          right ? data.views[v].right : data.views[v].left;
+      for (size_t k = 0; k < obs.size(); ++k) {
+        const std::tuple<int, bool, int> key{int(v), right, int(k)};
+        if (planted.count(key)) continue;
+        const bool is_wide = ++n % kWideEvery == 0;
+        if (is_wide) wide.insert(key);
+        const double sigma = is_wide ? kWideCleanNoisePx : kCleanNoisePx;
+        obs.pixels[k] += sigma * Eigen::Vector2d(normal(rng), normal(rng));
+      }
+    }
+  }
+  auto rejected_by = [&](double floor_px, int* caught, int* wide_rejected) {
+    StereoCalibrationOptions solver;
+    solver.outlier_floor_px = floor_px;
+    solver.compute_covariance = false;
+    const StereoCalibrationResult result =
+        CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {}, solver);
+    EXPECT_TRUE(result.summary.usable) << result.summary.message;
+    *caught = *wide_rejected = 0;
+    for (const auto& r : result.summary.rejected) {
+      *caught += planted.count({r.view, r.right, r.index});
+      *wide_rejected += wide.count({r.view, r.right, r.index});
+    }
+    std::printf(
+        "floor %.1f px: %d rejected of %d corners, %d of %zu planted %.0f px "
+        "outliers, %d of %zu wider clean corners; RMS %.4f px per point\n",
+        floor_px, result.summary.num_corners_rejected,
+        result.summary.num_corners_used + result.summary.num_corners_rejected,
+        *caught, planted.size(), kGrossOutlierPx, *wide_rejected, wide.size(),
+        result.summary.rms_reproj_px_per_point);
+    return result.summary.num_corners_rejected;
+  };
+  int caught = 0, wide_rejected = 0;
+  const int rejected = rejected_by(StereoCalibrationOptions().outlier_floor_px,
+                                   &caught, &wide_rejected);
+  EXPECT_EQ(caught, static_cast<int>(planted.size()));
+  EXPECT_EQ(rejected, caught);  // no clean corner rejected
+  EXPECT_EQ(wide_rejected, 0);
+  // The plain k-sigma rule on the same corners: it catches the outliers too
+  // and rejects the wider clean corners with them.
+  rejected_by(0.0, &caught, &wide_rejected);
+  EXPECT_EQ(caught, static_cast<int>(planted.size()));
+  EXPECT_GE(wide_rejected, kMinWideRejectedWithoutFloor * wide.size());
+}
+
+TEST(StereoCalibration, RejectionFloorIsChecked) {
+  StereoCalibrationOptions options;
+  std::string why;
+  EXPECT_TRUE(options.Check(&why)) << why;
+  options.outlier_floor_px = 0.0;  // the plain k-sigma rule
+  EXPECT_TRUE(options.Check(&why)) << why;
+  for (const double bad : {-0.5, std::nan(""), HUGE_VAL}) {
+    options.outlier_floor_px = bad;
+    EXPECT_FALSE(options.Check(&why)) << bad;
+    EXPECT_NE(why.find("outlier_floor_px"), std::string::npos) << why;
+  }
 }
 
 }  // namespace

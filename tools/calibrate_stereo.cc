@@ -33,8 +33,19 @@ int RunCalibrateStereo(int argc, char** argv) {
             "scale of the robust loss, pixels", FlagRange::Positive());
   flags.Add(
       "outlier_k_sigma", &o.solver.outlier_k_sigma,
-      "reject corners whose error exceeds k times the per-coordinate sigma",
+      "reject corners whose error exceeds k times the per-coordinate sigma "
+      "and the floor",
       FlagRange::Above(1));
+  flags.Add("outlier_floor_px", &o.solver.outlier_floor_px,
+            "floor of the rejection threshold, pixels: a corner is rejected "
+            "only beyond max(k sigma, floor), so that the small sigma of a "
+            "precise capture does not reject clean corners (0: the plain "
+            "k-sigma rule; docs/stereo-calibration.md)",
+            FlagRange::Between(0, 1000));
+  flags.Add("min_corners_per_view", &o.solver.min_corners_per_view,
+            "an image with fewer corners (after the detector's checks) is "
+            "not used",
+            FlagRange::Between(4, 100000));
   flags.Add("estimate_k3", &o.config.estimate_k3,
             "estimate the sixth-order radial term k3");
   flags.Add("estimate_tangential", &o.config.estimate_tangential,
