@@ -91,7 +91,7 @@ cv::Mat ReadBoardImage(const std::string& path, bool right_camera,
 }
 
 // The corners the detector's checks dropped in one image, by reason:
-// "3 too uncertain, 1 of the wrong shape" (DetectionReport).
+// "1 of the wrong shape, 3 too uncertain" (DetectionReport).
 std::string DropReasons(const DetectionReport& report) {
   const std::pair<int, const char*> reasons[] = {
       {report.rejected_window, "with too few pixels in the window"},
@@ -121,16 +121,20 @@ std::string ImageClause(const TargetSpec& target, const std::string& path,
   const std::string of_total = std::to_string(dropped) + " of " +
                                std::to_string(corners + dropped) + " corners";
   if (corners == 0) {
-    return path + ": the target was not found in the " + image + " (" +
-           (report.found
-                ? "found, but the detector's checks dropped every corner: " +
-                      of_total + ", " + DropReasons(report)
-                : std::string("the detector found no ") +
-                      TargetTypeName(target.type) + " " +
-                      std::to_string(target.rows) + "x" +
-                      std::to_string(target.cols) +
-                      ": cut by the image border, too foreshortened, blurred "
-                      "or absent") +
+    std::string why;
+    if (!report.found) {
+      why = "the detector found no " +
+            std::string(TargetTypeName(target.type)) + " " +
+            std::to_string(target.rows) + "x" + std::to_string(target.cols) +
+            ": cut by the image border, too foreshortened, blurred or absent";
+    } else if (dropped > 0) {
+      why =
+          "found, but the detector's checks dropped every corner: " + of_total +
+          ", " + DropReasons(report);
+    } else {
+      why = "found, but no corner was kept";
+    }
+    return path + ": the target was not found in the " + image + " (" + why +
            ")";
   }
   if (dropped == 0 && *used) return "";
