@@ -312,6 +312,10 @@ bool BoardPrint::Check(std::string* why) const {
     s << "warp_x_m and warp_y_m must be in [-0.05, 0.05] m";
   } else if (!InRange(scale_error, -0.05, 0.05)) {
     s << "scale_error must be in [-0.05, 0.05], got " << scale_error;
+  } else if (!InRange(twist_m, -0.05, 0.05)) {
+    s << "twist_m must be in [-0.05, 0.05] m, got " << twist_m;
+  } else if (!InRange(flex_sigma_m, 0.0, 0.01)) {
+    s << "flex_sigma_m must be in [0, 0.01] m, got " << flex_sigma_m;
   } else if (!InRange(position_jitter_m, 0.0, 0.002)) {
     s << "position_jitter_m must be in [0, 0.002] m, got " << position_jitter_m;
   }
@@ -366,7 +370,21 @@ Eigen::Vector2d BoardWarp::NominalOfPrinted(double x, double y) const {
 
 double BoardWarp::ZInBoardM(double x, double y) const {
   const Eigen::Vector2d basis = shape_.Basis(x, y);
-  return print_.warp_x_m * basis.x() + print_.warp_y_m * basis.y();
+  const double z = print_.warp_x_m * basis.x() + print_.warp_y_m * basis.y();
+  return print_.twist_m == 0.0 ? z : z + print_.twist_m * shape_.Twist(x, y);
+}
+
+BoardPrint ViewBoardPrint(const BoardPrint& board, uint64_t seed, int view) {
+  BoardPrint print = board;
+  print.flex_sigma_m = 0.0;
+  if (board.flex_sigma_m == 0.0) return print;
+  std::mt19937_64 rng(
+      SplitMix64(SplitMix64(seed) ^ SplitMix64(static_cast<uint64_t>(view))));
+  std::normal_distribution<double> flex(0.0, board.flex_sigma_m);
+  print.warp_x_m += flex(rng);
+  print.warp_y_m += flex(rng);
+  print.twist_m += flex(rng);
+  return print;
 }
 
 Eigen::Vector3d BoardWarp::PointInBoard(double x, double y) const {

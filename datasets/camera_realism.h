@@ -156,13 +156,24 @@ struct BoardPrint {
   double scale_error = 0.0;        // printed / nominal size - 1, [-0.05, 0.05]
   double position_jitter_m = 0.0;  // per-axis sigma at the nodes, [0, 0.002] m
   uint32_t jitter_seed = 1;
+  // A twist: + twist_m xr yr along board +z ([-0.05, 0.05] m), 0 at the
+  // grid's centre lines.
+  double twist_m = 0.0;
+  // A hand-held board flexes between views: each view's print adds
+  // N(0, flex_sigma_m^2) to warp_x_m, warp_y_m and twist_m
+  // (ViewBoardPrint); [0, 0.01] m. The calibration's board warp is one for
+  // all views, so the flex stays in the residuals.
+  double flex_sigma_m = 0.0;
 
   bool Check(std::string* why) const;
   bool IsDefault() const {
     return warp_x_m == 0.0 && warp_y_m == 0.0 && scale_error == 0.0 &&
-           position_jitter_m == 0.0 && jitter_seed == 1;
+           position_jitter_m == 0.0 && jitter_seed == 1 && twist_m == 0.0 &&
+           flex_sigma_m == 0.0;
   }
-  bool Warped() const { return warp_x_m != 0.0 || warp_y_m != 0.0; }
+  bool Warped() const {
+    return warp_x_m != 0.0 || warp_y_m != 0.0 || twist_m != 0.0;
+  }
   bool Jittered() const { return position_jitter_m != 0.0; }
 };
 
@@ -188,6 +199,12 @@ class BoardWarp {
   BoardWarpShape shape_;
   double pitch_m_ = 1.0;  // the jitter lattice's
 };
+
+// The print of board view `view` of a dataset of random seed `seed`: `board`
+// with its flex drawn (flex_sigma_m > 0: N(0, flex_sigma_m^2) added to
+// warp_x_m, warp_y_m and twist_m from (seed, view) alone, the same print for
+// both cameras of the view) and flex_sigma_m 0; `board` itself without flex.
+BoardPrint ViewBoardPrint(const BoardPrint& board, uint64_t seed, int view);
 
 // The true positions of the target's inner corners (CornerPointsInBoard's
 // order) on the printed board: what the detector's corners are to be

@@ -670,6 +670,46 @@ TEST(BoardPrint, PositionJitterMovesEachCornerAndTheDetectorFollows) {
   EXPECT_LT(std::sqrt(truth2 / n), kCornerRmsTolerancePx);
 }
 
+// A hand-held board's flex: each view's print draws its own warp and twist
+// offsets from (seed, view), N(0, flex_sigma_m^2) each (over 2000 views the
+// sample sigma within 5 %, 3.2 standard errors), the same for the same seed
+// and view, none without flex; a twist deflects the grid's corners by
+// +-twist_m and its centre lines not at all.
+TEST(BoardPrint, FlexDrawsEachViewsWarpAndTwist) {
+  constexpr int kViews = 2000;
+  constexpr double kSampleSigmaTolerance = 0.05;
+  BoardPrint board;
+  board.warp_x_m = 0.001;
+  EXPECT_EQ(ViewBoardPrint(board, 3, 7).warp_x_m, 0.001);
+  EXPECT_EQ(ViewBoardPrint(board, 3, 7).twist_m, 0.0);
+  board.flex_sigma_m = 0.0005;
+  double sx = 0, sy = 0, st = 0;
+  for (int v = 0; v < kViews; ++v) {
+    const BoardPrint p = ViewBoardPrint(board, 3, v);
+    EXPECT_EQ(p.flex_sigma_m, 0.0);
+    sx += std::pow(p.warp_x_m - board.warp_x_m, 2);
+    sy += std::pow(p.warp_y_m, 2);
+    st += std::pow(p.twist_m, 2);
+  }
+  for (double s2 : {sx, sy, st}) {
+    EXPECT_NEAR(std::sqrt(s2 / kViews), board.flex_sigma_m,
+                kSampleSigmaTolerance * board.flex_sigma_m);
+  }
+  EXPECT_EQ(ViewBoardPrint(board, 3, 5).twist_m,
+            ViewBoardPrint(board, 3, 5).twist_m);
+  EXPECT_NE(ViewBoardPrint(board, 3, 5).twist_m,
+            ViewBoardPrint(board, 4, 5).twist_m);
+  const TargetSpec target = TargetSpec::Chessboard(7, 9, 0.04);
+  BoardPrint twisted;
+  twisted.twist_m = 0.002;
+  const std::vector<Eigen::Vector3d> corners =
+      PrintedCornerPointsInBoard(target, twisted);
+  EXPECT_NEAR(corners[0].z(), 0.002, 1e-15);        // xr = yr = -1
+  EXPECT_NEAR(corners[8].z(), -0.002, 1e-15);       // xr = 1, yr = -1
+  EXPECT_NEAR(corners[3 * 9 + 4].z(), 0.0, 1e-15);  // the centre
+  EXPECT_NEAR(corners[3 * 9].z(), 0.0, 1e-15);      // yr = 0
+}
+
 TEST(CameraRealism, Check) {
   std::string why;
   EXPECT_TRUE(CameraRealism().Check(&why)) << why;

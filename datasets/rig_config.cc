@@ -261,7 +261,8 @@ CameraRealism ReadCameraRealism(const YamlMapReader& map) {
 
 BoardPrint ReadBoardPrint(const YamlMapReader& m) {
   m.RejectUnknownKeys({"warp_x_m", "warp_y_m", "scale_error",
-                       "position_jitter_m", "jitter_seed"});
+                       "position_jitter_m", "jitter_seed", "twist_m",
+                       "flex_sigma_m"});
   BoardPrint p;
   p.warp_x_m =
       ReadInRange(m, "warp_x_m", 0.0, -0.05, 0.05, "a deflection in metres");
@@ -269,6 +270,10 @@ BoardPrint ReadBoardPrint(const YamlMapReader& m) {
       ReadInRange(m, "warp_y_m", 0.0, -0.05, 0.05, "a deflection in metres");
   p.scale_error = ReadInRange(m, "scale_error", 0.0, -0.05, 0.05,
                               "a relative print scale error");
+  p.twist_m =
+      ReadInRange(m, "twist_m", 0.0, -0.05, 0.05, "a deflection in metres");
+  p.flex_sigma_m = ReadInRange(m, "flex_sigma_m", 0.0, 0.0, 0.01,
+                               "a per-view deflection sigma in metres");
   p.position_jitter_m = ReadInRange(m, "position_jitter_m", 0.0, 0.0, 0.002,
                                     "a print position sigma in metres");
   const std::string seed_expected = "an integer seed in [0, 4294967295]";
@@ -459,6 +464,9 @@ void EmitRig(YAML::Emitter& out, const RigConfig& rig) {
         << rig.board_print.position_jitter_m;
     out << YAML::Key << "jitter_seed" << YAML::Value
         << rig.board_print.jitter_seed;
+    out << YAML::Key << "twist_m" << YAML::Value << rig.board_print.twist_m;
+    out << YAML::Key << "flex_sigma_m" << YAML::Value
+        << rig.board_print.flex_sigma_m;
     out << YAML::EndMap;
   }
   out << YAML::EndMap;

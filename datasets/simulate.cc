@@ -42,6 +42,7 @@ enum Stream : uint64_t {
   kLidarStream = 3,
   kReferenceStream = 4,
   kTapeStream = 5,
+  kBoardFlexStream = 6,
 };
 
 uint64_t StreamSeed(uint64_t seed, Stream stream, uint64_t index = 0) {
@@ -294,7 +295,9 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
         BoardRenderOptions o = options.board_render;
         o.seed = StreamSeed32(options.seed, kBoardStream, 2 * i + side);
         o.realism = rig.camera_realism;
-        o.print = rig.board_print;
+        // One print for both cameras of the view (a hand-held board's flex).
+        o.print = ViewBoardPrint(rig.board_print,
+                                 StreamSeed(options.seed, kBoardFlexStream), i);
         const Rigid3d cam_from_board =
             side == 0 ? left_from_board[i]
                       : rig.stereo.right_from_left * left_from_board[i];

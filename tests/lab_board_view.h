@@ -1,7 +1,9 @@
 // A board view as the system tests that render the board session
 // themselves render it (tests/lab_boards_test.cc, tests/lab_realism_test.cc):
 // view i's image in camera `side` (0 left, 1 right), noise seed 2 i + side +
-// 1, and the target detected in it.
+// 1, the view's print (ViewBoardPrint of the rig's print with the seed
+// kLabBoardFlexSeed: a hand-held board's flex, the same for both cameras),
+// its true corners, and the target detected in it.
 #pragma once
 
 #include <cstdint>
@@ -14,8 +16,11 @@
 
 namespace mmcal {
 
+constexpr uint64_t kLabBoardFlexSeed = 1;
+
 struct LabBoardView {
   Rigid3d cam_from_board;
+  std::vector<Eigen::Vector3d> printed_in_board;  // the view's true corners
   CornerObservations corners;
 };
 
@@ -34,7 +39,8 @@ inline LabBoardView RenderLabBoardView(const TargetSpec& target,
   BoardRenderOptions render;
   render.seed = static_cast<uint32_t>(2 * view + side + 1);
   render.realism = realism;
-  render.print = print;
+  render.print = ViewBoardPrint(print, kLabBoardFlexSeed, view);
+  out.printed_in_board = PrintedCornerPointsInBoard(target, render.print);
   out.corners = DetectTarget(
       target, RenderBoardImage(target, lens, out.cam_from_board, render),
       detector);

@@ -211,8 +211,6 @@ SessionFigures MeasureSession(const SceneConfig& config, const RigConfig& rig,
   const std::vector<LensRays> lenses = {
       LensRays::WithCornerGrid(rig.stereo.left, kThreads),
       LensRays::WithCornerGrid(rig.stereo.right, kThreads)};
-  const std::vector<Eigen::Vector3d> printed =
-      PrintedCornerPointsInBoard(target, rig.board_print);
   std::vector<StereoView> views(f.views);
   std::vector<std::string> why(2 * f.views);
   f.accuracy.resize(2 * f.views);
@@ -224,9 +222,9 @@ SessionFigures MeasureSession(const SceneConfig& config, const RigConfig& rig,
           target, lenses[side], rig.stereo, left_from_board, i, side,
           rig.camera_realism, rig.board_print, detector);
       const Rigid3d& cam_from_board = view.cam_from_board;
-      f.accuracy[2 * i + side] =
-          MeasureImage(views[i].name + (side ? " right" : " left"), printed,
-                       target, lenses[side].camera(), view);
+      f.accuracy[2 * i + side] = MeasureImage(
+          views[i].name + (side ? " right" : " left"), view.printed_in_board,
+          target, lenses[side].camera(), view);
       CornerObservations& obs = view.corners;
       if (obs.size() != corners.size()) {
         const std::string problem = BoardViewProblem(
@@ -389,8 +387,6 @@ TEST(LabBoards, RealismRigMostForeshortenedImagesDetectedWithinTolerance) {
   const std::vector<LensRays> lenses = {
       LensRays::WithCornerGrid(rig.stereo.left, kThreads),
       LensRays::WithCornerGrid(rig.stereo.right, kThreads)};
-  const std::vector<Eigen::Vector3d> printed =
-      PrintedCornerPointsInBoard(target, rig.board_print);
   std::vector<ImageAccuracy> accuracy(images.size());
   ParallelFor(static_cast<int>(images.size()), kThreads, [&](int k) {
     const Image& im = images[k];
@@ -400,7 +396,7 @@ TEST(LabBoards, RealismRigMostForeshortenedImagesDetectedWithinTolerance) {
         rig.camera_realism, rig.board_print, DetectorOptions());
     accuracy[k] = MeasureImage(
         "board_" + std::to_string(im.view) + (im.side ? " right" : " left"),
-        printed, target, lenses[im.side].camera(), view);
+        view.printed_in_board, target, lenses[im.side].camera(), view);
   });
   std::printf(
       "lab_static + rig_paper_realism, the %zu most foreshortened "

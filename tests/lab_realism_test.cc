@@ -105,8 +105,6 @@ TEST(LabRealism, DISABLED_StereoRmsPerPointOfRealisticCaptures) {
 
   for (const Setting& setting : Settings()) {
     const std::vector<Eigen::Vector3d> nominal = target.CornerPointsInBoard();
-    const std::vector<Eigen::Vector3d> printed =
-        PrintedCornerPointsInBoard(target, setting.print);
     std::vector<StereoView> views(pairs);
     std::vector<double> sum_sq(pairs, 0.0);
     std::vector<int> corners(pairs, 0), missing(pairs, 0);
@@ -122,8 +120,8 @@ TEST(LabRealism, DISABLED_StereoRmsPerPointOfRealisticCaptures) {
         missing[i] += obs.empty();
         const CameraIntrinsics& camera = lenses[side].camera();
         for (size_t k = 0; k < obs.size(); ++k) {
-          const auto uv =
-              camera.Project(cam_from_board * printed[obs.corner_ids[k]]);
+          const auto uv = camera.Project(
+              cam_from_board * view.printed_in_board[obs.corner_ids[k]]);
           if (!uv) continue;
           sum_sq[i] += (obs.pixels[k] - *uv).squaredNorm();
           ++corners[i];

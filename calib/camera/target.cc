@@ -177,6 +177,10 @@ Eigen::Vector2d BoardWarpShape::Basis(double x_m, double y_m) const {
   return Eigen::Vector2d(1 - xr * xr, 1 - yr * yr);
 }
 
+double BoardWarpShape::Twist(double x_m, double y_m) const {
+  return (x_m - x0_) / half_x_ * ((y_m - y0_) / half_y_);
+}
+
 bool TargetSpec::Check(std::string* why) const {
   const std::optional<FieldProblem> problem = FindProblem(*this);
   if (why != nullptr) {

@@ -108,6 +108,9 @@ class BoardWarpShape {
   // (1 - xr^2, 1 - yr^2) at the nominal point (x, y), metres: the
   // deflection per metre of warp_x and of warp_y.
   Eigen::Vector2d Basis(double x_m, double y_m) const;
+  // xr yr: a twist of the board about its centre lines (the renderer's
+  // flexed print; the calibration does not estimate it).
+  double Twist(double x_m, double y_m) const;
 
  private:
   double x0_ = 0, y0_ = 0, half_x_ = 1, half_y_ = 1;
