@@ -166,46 +166,43 @@ bool CovarianceReport::SubCovariance(const std::vector<std::string>& wanted,
   return true;
 }
 
-CovarianceReport ComputeCovarianceReport(
-    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
-    double variance_factor, int num_threads, CovarianceAlgorithm algorithm) {
-  CovarianceReport report;
-  report.variance_factor = variance_factor;
-  // Names, units and values in tangent order.
+namespace {
+
+// The report's names, units and values in tangent order, and each block's
+// offset; CHECKs that the blocks match the problem's layout.
+int ReportLayout(ceres::Problem* problem,
+                 const std::vector<CovarianceBlock>& blocks,
+                 CovarianceReport* report, std::vector<int>* offsets) {
   int n = 0;
   for (const CovarianceBlock& b : blocks) n += TangentSize(b);
-  report.values.resize(n);
-  std::vector<int> offsets;
+  report->values.resize(n);
   int offset = 0;
   for (const CovarianceBlock& b : blocks) {
-    offsets.push_back(offset);
+    offsets->push_back(offset);
     if (b.is_pose) {
       const Rigid3d pose = Rigid3d::FromParams(b.block);
       const Eigen::Vector3d w = QuaternionToRotationVector(pose.rotation);
       const char* axes[3] = {"x", "y", "z"};
       for (int k = 0; k < 3; ++k) {
-        report.names.push_back(b.pose_prefix + "r" + axes[k]);
-        report.units.push_back("rad");
-        report.values(offset + k) = w(k);
+        report->names.push_back(b.pose_prefix + "r" + axes[k]);
+        report->units.push_back("rad");
+        report->values(offset + k) = w(k);
       }
       for (int k = 0; k < 3; ++k) {
-        report.names.push_back(b.pose_prefix + "t" + axes[k]);
-        report.units.push_back("m");
-        report.values(offset + 3 + k) = pose.translation(k);
+        report->names.push_back(b.pose_prefix + "t" + axes[k]);
+        report->units.push_back("m");
+        report->values(offset + 3 + k) = pose.translation(k);
       }
     } else {
       CHECK_EQ(b.names.size(), b.free_indices.size());
       for (size_t k = 0; k < b.free_indices.size(); ++k) {
-        report.names.push_back(b.names[k]);
-        report.units.push_back(k < b.units.size() ? b.units[k] : "");
-        report.values(offset + k) = b.block[b.free_indices[k]];
+        report->names.push_back(b.names[k]);
+        report->units.push_back(k < b.units.size() ? b.units[k] : "");
+        report->values(offset + k) = b.block[b.free_indices[k]];
       }
     }
     offset += TangentSize(b);
   }
-
-  std::vector<const double*> block_ptrs;
-  for (const CovarianceBlock& b : blocks) block_ptrs.push_back(b.block);
   for (const CovarianceBlock& b : blocks) {
     const int tangent =
         problem->ParameterBlockTangentSize(const_cast<double*>(b.block));
@@ -213,45 +210,109 @@ CovarianceReport ComputeCovarianceReport(
     CHECK(!problem->IsParameterBlockConstant(const_cast<double*>(b.block)))
         << "a constant block has no covariance; leave it out of the report";
   }
+  return n;
+}
+
+// The report of a rank-deficient information matrix.
+CovarianceReport RankDeficient(CovarianceReport report,
+                               const NormalEquations& normal) {
+  const int n = static_cast<int>(report.names.size());
+  report.ok = false;
+  report.unobservable = FindUnobservable(normal, report.names);
+  std::ostringstream msg;
+  msg << "the information matrix is rank deficient; unobservable: ";
+  for (size_t k = 0; k < report.unobservable.size(); ++k) {
+    msg << (k ? "; " : "") << report.unobservable[k];
+  }
+  report.message = msg.str();
+  report.covariance = Eigen::MatrixXd::Constant(n, n, std::nan(""));
+  return report;
+}
+
+// The tangent-space covariance `cov` times `factor` into the report, the
+// half-angle quaternion tangent converted to the full-angle rotation vector.
+CovarianceReport Finish(CovarianceReport report, const Eigen::MatrixXd& cov,
+                        double factor,
+                        const std::vector<CovarianceBlock>& blocks,
+                        const std::vector<int>& offsets) {
+  Eigen::VectorXd jacobian_diag = Eigen::VectorXd::Ones(cov.rows());
+  for (size_t k = 0; k < blocks.size(); ++k) {
+    if (blocks[k].is_pose)
+      jacobian_diag.segment<3>(offsets[k]).setConstant(2.0);
+  }
+  report.covariance =
+      factor * (jacobian_diag.asDiagonal() * cov * jacobian_diag.asDiagonal());
+  report.ok = true;
+  report.message = "ok";
+  return report;
+}
+
+// The free parameter blocks with the report blocks first.
+std::vector<double*> OrderedFreeBlocks(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks) {
+  std::vector<double*> all_blocks, ordered;
+  problem->GetParameterBlocks(&all_blocks);
+  for (const CovarianceBlock& b : blocks) {
+    double* p = const_cast<double*>(b.block);
+    if (!problem->IsParameterBlockConstant(p)) ordered.push_back(p);
+  }
+  for (double* p : all_blocks) {
+    if (std::find(ordered.begin(), ordered.end(), p) != ordered.end()) continue;
+    if (!problem->IsParameterBlockConstant(p)) ordered.push_back(p);
+  }
+  return ordered;
+}
+
+// Columns 0..n-1 of the inverse of jtj (Jacobi-scaled Cholesky); false on
+// rank deficiency.
+bool ReportColumnsOfInverse(const Eigen::MatrixXd& jtj, int n,
+                            Eigen::MatrixXd* columns) {
+  const Eigen::VectorXd scale = JacobiScale(jtj);
+  const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() * jtj *
+                                 scale.cwiseInverse().asDiagonal();
+  const Eigen::LLT<Eigen::MatrixXd> llt(scaled);
+  if (llt.info() != Eigen::Success || !(llt.rcond() > kRankTolerance))
+    return false;
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(scaled.rows(), n);
+  rhs.topRows(n).setIdentity();
+  // inverse(jtj) = S^-1 inverse(scaled) S^-1; its first n columns.
+  *columns = scale.cwiseInverse().asDiagonal() * llt.solve(rhs) *
+             scale.head(n).cwiseInverse().asDiagonal();
+  return true;
+}
+
+int TotalTangentSize(ceres::Problem* problem) {
+  std::vector<double*> all;
+  problem->GetParameterBlocks(&all);
+  int total = 0;
+  for (double* p : all) {
+    if (!problem->IsParameterBlockConstant(p))
+      total += problem->ParameterBlockTangentSize(p);
+  }
+  return total;
+}
+
+}  // namespace
+
+CovarianceReport ComputeCovarianceReport(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
+    double variance_factor, int num_threads, CovarianceAlgorithm algorithm) {
+  CovarianceReport report;
+  report.variance_factor = variance_factor;
+  std::vector<int> offsets;
+  const int n = ReportLayout(problem, blocks, &report, &offsets);
+  std::vector<const double*> block_ptrs;
+  for (const CovarianceBlock& b : blocks) block_ptrs.push_back(b.block);
 
   Eigen::MatrixXd cov;
-  auto fail = [&](const NormalEquations& normal) {
-    report.ok = false;
-    report.unobservable = FindUnobservable(normal, report.names);
-    std::ostringstream msg;
-    msg << "the information matrix is rank deficient; unobservable: ";
-    for (size_t k = 0; k < report.unobservable.size(); ++k) {
-      msg << (k ? "; " : "") << report.unobservable[k];
-    }
-    report.message = msg.str();
-    report.covariance = Eigen::MatrixXd::Constant(n, n, std::nan(""));
-    return report;
-  };
-  int total_tangent = 0;
-  {
-    std::vector<double*> all;
-    problem->GetParameterBlocks(&all);
-    for (double* p : all) {
-      if (!problem->IsParameterBlockConstant(p))
-        total_tangent += problem->ParameterBlockTangentSize(p);
-    }
-  }
   if (algorithm == CovarianceAlgorithm::kDenseNormal &&
-      total_tangent <= kMaxDenseTangentSize) {
+      TotalTangentSize(problem) <= kMaxDenseTangentSize) {
     const NormalEquations normal = BuildNormalEquations(problem, blocks);
-    if (!normal.ok) return fail(normal);
-    const Eigen::VectorXd scale = JacobiScale(normal.jtj);
-    const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() *
-                                   normal.jtj *
-                                   scale.cwiseInverse().asDiagonal();
-    const Eigen::LLT<Eigen::MatrixXd> llt(scaled);
-    if (llt.info() != Eigen::Success || !(llt.rcond() > kRankTolerance))
-      return fail(normal);
-    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(scaled.rows(), n);
-    rhs.topRows(n).setIdentity();
-    const Eigen::MatrixXd inv_cols = llt.solve(rhs);
-    const Eigen::VectorXd s_r = scale.head(n).cwiseInverse();
-    cov = s_r.asDiagonal() * inv_cols.topRows(n) * s_r.asDiagonal();
+    if (!normal.ok) return RankDeficient(report, normal);
+    Eigen::MatrixXd columns;
+    if (!ReportColumnsOfInverse(normal.jtj, n, &columns))
+      return RankDeficient(report, normal);
+    cov = columns.topRows(n);
   } else {
     ceres::Covariance::Options options;
     options.num_threads = num_threads;
@@ -265,23 +326,51 @@ CovarianceReport ComputeCovarianceReport(
       }
     }
     if (!covariance.Compute(pairs, problem))
-      return fail(BuildNormalEquations(problem, blocks));
+      return RankDeficient(report, BuildNormalEquations(problem, blocks));
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> c(n,
                                                                              n);
     CHECK(covariance.GetCovarianceMatrixInTangentSpace(block_ptrs, c.data()));
     cov = c;
   }
-  // Half-angle quaternion tangent -> full-angle rotation vector.
-  Eigen::VectorXd jacobian_diag = Eigen::VectorXd::Ones(n);
-  for (size_t k = 0; k < blocks.size(); ++k) {
-    if (blocks[k].is_pose)
-      jacobian_diag.segment<3>(offsets[k]).setConstant(2.0);
+  return Finish(report, cov, variance_factor, blocks, offsets);
+}
+
+CovarianceReport ComputeClusterRobustCovarianceReport(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
+    const std::vector<std::vector<ceres::ResidualBlockId>>& clusters,
+    double variance_factor) {
+  CHECK_GE(clusters.size(), 2u);
+  CHECK_LE(TotalTangentSize(problem), kMaxDenseTangentSize);
+  CovarianceReport report;
+  report.variance_factor = variance_factor;
+  std::vector<int> offsets;
+  const int n = ReportLayout(problem, blocks, &report, &offsets);
+  const NormalEquations normal = BuildNormalEquations(problem, blocks);
+  if (!normal.ok) return RankDeficient(report, normal);
+  Eigen::MatrixXd columns;
+  if (!ReportColumnsOfInverse(normal.jtj, n, &columns))
+    return RankDeficient(report, normal);
+  // Each cluster's gradient g_c = J_c^T r_c over the same ordered blocks;
+  // only its projection onto the report columns is needed: columns^T g_c.
+  ceres::Problem::EvaluateOptions eval;
+  eval.parameter_blocks = OrderedFreeBlocks(problem, blocks);
+  eval.apply_loss_function = false;
+  Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(n, n);
+  for (const std::vector<ceres::ResidualBlockId>& cluster : clusters) {
+    if (cluster.empty()) continue;
+    eval.residual_blocks = cluster;
+    std::vector<double> gradient;
+    double cost = 0.0;
+    if (!problem->Evaluate(eval, &cost, nullptr, &gradient, nullptr))
+      return RankDeficient(report, normal);
+    CHECK_EQ(static_cast<int>(gradient.size()), columns.rows());
+    const Eigen::VectorXd projected =
+        columns.transpose() *
+        Eigen::Map<const Eigen::VectorXd>(gradient.data(), gradient.size());
+    meat += projected * projected.transpose();
   }
-  report.covariance = variance_factor * (jacobian_diag.asDiagonal() * cov *
-                                         jacobian_diag.asDiagonal());
-  report.ok = true;
-  report.message = "ok";
-  return report;
+  const double g = static_cast<double>(clusters.size());
+  return Finish(report, meat, g / (g - 1.0), blocks, offsets);
 }
 
 }  // namespace mmcal

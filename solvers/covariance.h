@@ -15,10 +15,7 @@
 #include <vector>
 
 #include <Eigen/Core>
-
-namespace ceres {
-class Problem;
-}
+#include <ceres/problem.h>
 
 namespace mmcal {
 
@@ -75,5 +72,26 @@ CovarianceReport ComputeCovarianceReport(
     ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
     double variance_factor, int num_threads,
     CovarianceAlgorithm algorithm = CovarianceAlgorithm::kDenseNormal);
+
+// Residual blocks in clusters: errors may be correlated within a cluster
+// (the corners of one board view share a board that bends as it is held,
+// docs/stereo-calibration.md, "Residuals of real photographs") and are
+// independent between clusters. The cluster-robust (sandwich) covariance
+// of the report blocks, dense normal equations only:
+//   C = G / (G - 1) B^-1 M B^-1,  B = J^T J,  M = sum_c g_c g_c^T,
+//   g_c = J_c^T r_c (cluster c's gradient at the estimate), G clusters,
+// over every free parameter (the nuisance ones marginalised through B^-1).
+// It needs no variance factor (recorded in the report, not applied): where
+// the corners are independent with one variance it agrees with the
+// variance_factor-scaled covariance to within its own sampling noise
+// (relative sd about sqrt(2 / G) per variance); where they are not, it is
+// the honest one. Residual blocks in no cluster enter B but not M (give
+// every block a cluster). Fails like ComputeCovarianceReport on rank
+// deficiency; CHECK-fails with fewer than 2 clusters or above
+// kMaxDenseTangentSize.
+CovarianceReport ComputeClusterRobustCovarianceReport(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
+    const std::vector<std::vector<ceres::ResidualBlockId>>& clusters,
+    double variance_factor);
 
 }  // namespace mmcal

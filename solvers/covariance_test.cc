@@ -53,6 +53,79 @@ TEST(Covariance, LineFitSlopeMatchesTheTextbookFormula) {
   }
 }
 
+// Clustered errors: G clusters of 10 points at x = 0..9 of y = a x + b +
+// d_g x + e, d_g ~ N(0, tau^2) common to cluster g, e ~ N(0, sigma^2). The
+// slope's true variance is tau^2 / G + sigma^2 / (G Sxx); over kTrials
+// seeded fits the mean cluster-robust variance (ComputeClusterRobust-
+// CovarianceReport) matches it and the mean plain one (the variance factor
+// times (J^T J)^-1) is 2-3 times too small. Without the common term both
+// match. Measured (seed 17): true 6.553e-05, cluster-robust 6.676e-05,
+// plain 2.468e-05; without clusters 3.03e-06, 3.053e-06, 3.045e-06.
+// Tolerances: 12 % on a mean of 300 variance estimates of relative sd
+// about sqrt(2 / G) = 0.22 (s.e. of the mean 1.3 %; the G / (G - 1) factor
+// leaves a small-sample bias of a few % with the intercept fitted).
+TEST(Covariance, ClusterRobustMatchesTheTrueVarianceOfClusteredErrors) {
+  constexpr int kClusters = 40, kPerCluster = 10, kTrials = 300;
+  constexpr double kSigma = 0.1, kTau = 0.05;
+  constexpr double kMeanTolerance = 0.12;
+  // true / plain with clusters: the setup must make the plain one clearly
+  // too small (measured 2.65).
+  constexpr double kMinPlainShortfall = 2.0;
+  const double sxx = 82.5;  // sum (x - 4.5)^2 for x = 0..9
+  for (const double tau : {kTau, 0.0}) {
+    std::mt19937_64 rng(17);
+    std::normal_distribution<double> noise(0.0, kSigma), common(0.0, tau);
+    double robust = 0, plain = 0;
+    for (int trial = 0; trial < kTrials; ++trial) {
+      double a = 0.0, b = 0.0;
+      ceres::Problem problem;
+      std::vector<std::vector<ceres::ResidualBlockId>> clusters(kClusters);
+      for (int g = 0; g < kClusters; ++g) {
+        const double d = tau > 0 ? common(rng) : 0.0;
+        for (int k = 0; k < kPerCluster; ++k) {
+          const double x = k;
+          clusters[g].push_back(problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<LineResidual, 1, 1, 1>(
+                  new LineResidual(x, (2.0 + d) * x + 1.0 + noise(rng))),
+              nullptr, &a, &b));
+        }
+      }
+      ceres::Solver::Options options;
+      options.linear_solver_type = ceres::DENSE_QR;
+      ceres::Solver::Summary summary;
+      ceres::Solve(options, &problem, &summary);
+      double cost = 0.0;
+      problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr,
+                       nullptr, nullptr);
+      const double sigma0_2 = 2 * cost / (kClusters * kPerCluster - 2);
+      CovarianceBlock slope;
+      slope.block = &a;
+      slope.names = {"a"};
+      slope.units = {""};
+      slope.free_indices = {0};
+      const CovarianceReport r = ComputeClusterRobustCovarianceReport(
+          &problem, {slope}, clusters, sigma0_2);
+      const CovarianceReport p =
+          ComputeCovarianceReport(&problem, {slope}, sigma0_2, 1);
+      ASSERT_TRUE(r.ok && p.ok) << r.message << p.message;
+      robust += r.covariance(0, 0) / kTrials;
+      plain += p.covariance(0, 0) / kTrials;
+    }
+    const double truth =
+        tau * tau / kClusters + kSigma * kSigma / (kClusters * sxx);
+    std::printf(
+        "tau %.3f: slope variance true %.4g, mean cluster-robust %.4g, mean "
+        "plain %.4g\n",
+        tau, truth, robust, plain);
+    EXPECT_NEAR(robust / truth, 1.0, kMeanTolerance);
+    if (tau > 0) {
+      EXPECT_GT(truth / plain, kMinPlainShortfall);
+    } else {
+      EXPECT_NEAR(plain / truth, 1.0, kMeanTolerance);
+    }
+  }
+}
+
 // Both parameters enter only as a + b: the report names them.
 struct SumResidual {
   template <typename T>

@@ -398,6 +398,15 @@ class StereoAdjuster {
   }
 
   ceres::Problem* problem() { return problem_.get(); }
+  // The last problem's residual blocks, by view (both cameras), the views
+  // without a block left out: the clusters of the view-robust covariance.
+  std::vector<std::vector<ceres::ResidualBlockId>> ViewClusters() const {
+    std::vector<std::vector<ceres::ResidualBlockId>> clusters;
+    for (const auto& blocks : view_blocks_) {
+      if (!blocks.empty()) clusters.push_back(blocks);
+    }
+    return clusters;
+  }
   // Of the last solve.
   const ceres::Solver::Summary& ceres_summary() const { return ceres_summary_; }
 
@@ -419,23 +428,26 @@ class StereoAdjuster {
 
   void AddResidualBlocks(const std::vector<CornerRef>& corners,
                          const std::string& loss) {
+    view_blocks_.assign(views_.size(), {});
     for (const CornerRef& c : corners) {
       if (!c.inlier) continue;
       const CornerObservation o = Observation(c);
       double* pose = state_->left_from_board[c.view].data();
       double* warp = state_->board_warp.data();
+      ceres::ResidualBlockId id;
       if (c.right) {
-        problem_->AddResidualBlock(ChainedBoardReprojectionError<Model>::Create(
-                                       o.pixel, o.in_board, o.warp_basis),
-                                   MakeLoss(loss, options_.loss_scale_px),
-                                   state_->right.data(),
-                                   state_->right_from_left.data(), pose, warp);
+        id = problem_->AddResidualBlock(
+            ChainedBoardReprojectionError<Model>::Create(o.pixel, o.in_board,
+                                                         o.warp_basis),
+            MakeLoss(loss, options_.loss_scale_px), state_->right.data(),
+            state_->right_from_left.data(), pose, warp);
       } else {
-        problem_->AddResidualBlock(BoardReprojectionError<Model>::Create(
-                                       o.pixel, o.in_board, o.warp_basis),
-                                   MakeLoss(loss, options_.loss_scale_px),
-                                   state_->left.data(), pose, warp);
+        id = problem_->AddResidualBlock(BoardReprojectionError<Model>::Create(
+                                            o.pixel, o.in_board, o.warp_basis),
+                                        MakeLoss(loss, options_.loss_scale_px),
+                                        state_->left.data(), pose, warp);
       }
+      view_blocks_[c.view].push_back(id);
     }
   }
 
@@ -464,6 +476,7 @@ class StereoAdjuster {
   const ceres::Solver::Options solver_options_;
   std::unique_ptr<ceres::Problem> problem_;
   ceres::Solver::Summary ceres_summary_;
+  std::vector<std::vector<ceres::ResidualBlockId>> view_blocks_;
 };
 
 // The per-coordinate residual variance of rejection round `round`: the
@@ -669,12 +682,10 @@ std::string StereoBaselineDegeneracy(const StereoCalibrationResult& result) {
 
 namespace {
 
-// The covariance of both cameras' free intrinsics and right_from_left (the
-// board poses marginalised), scaled by the variance factor.
-CovarianceReport RigCovariance(ceres::Problem* problem,
-                               const StereoState& state,
-                               const StereoCalibrationConfig& config,
-                               double variance_factor, int num_threads) {
+// The report blocks: both cameras' free intrinsics, right_from_left and,
+// when estimated, the board warp (the board poses are marginalised).
+std::vector<CovarianceBlock> RigCovarianceBlocks(
+    const StereoState& state, const StereoCalibrationConfig& config) {
   const std::vector<int> free_intrinsics = FreeIntrinsics(config);
   std::vector<CovarianceBlock> blocks;
   for (auto [prefix, block] :
@@ -702,7 +713,36 @@ CovarianceReport RigCovariance(ceres::Problem* problem,
     warp.free_indices = {0, 1};
     blocks.push_back(warp);
   }
-  return ComputeCovarianceReport(problem, blocks, variance_factor, num_threads);
+  return blocks;
+}
+
+// The rig's covariance (solvers/stereo_calibration.h,
+// view_robust_covariance): the variance-factor-scaled one of independent
+// corners, times the views' coherence factor when asked and possible.
+void RigCovariance(const StereoAdjuster& adjuster, ceres::Problem* problem,
+                   const StereoState& state,
+                   const StereoCalibrationConfig& config,
+                   const StereoCalibrationOptions& options,
+                   StereoCalibrationSummary* summary) {
+  const std::vector<CovarianceBlock> blocks =
+      RigCovarianceBlocks(state, config);
+  summary->covariance = ComputeCovarianceReport(
+      problem, blocks, summary->variance_factor, options.num_threads);
+  summary->view_coherence_factor = 1.0;
+  const auto clusters = adjuster.ViewClusters();
+  if (!options.view_robust_covariance || !summary->covariance.ok ||
+      clusters.size() < 2) {
+    return;
+  }
+  const CovarianceReport robust = ComputeClusterRobustCovarianceReport(
+      problem, blocks, clusters, summary->variance_factor);
+  if (!robust.ok) return;
+  const Eigen::MatrixXd& plain = summary->covariance.covariance;
+  const double d = static_cast<double>(plain.rows());
+  const double factor = plain.ldlt().solve(robust.covariance).trace() / d;
+  if (!std::isfinite(factor)) return;
+  summary->view_coherence_factor = std::max(1.0, factor);
+  summary->covariance.covariance *= summary->view_coherence_factor;
 }
 
 }  // namespace
@@ -809,9 +849,8 @@ StereoCalibrationResult CalibrateStereo(
   CopyEstimate(state, &result);
   SetSolveStatus(adjuster.ceres_summary(), &result);
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
-    summary.covariance =
-        RigCovariance(adjuster.problem(), state, config,
-                      summary.variance_factor, options.num_threads);
+    RigCovariance(adjuster, adjuster.problem(), state, config, options,
+                  &summary);
     if (!summary.covariance.ok) {
       summary.usable = false;
       summary.message = summary.covariance.message;

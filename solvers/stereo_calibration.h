@@ -70,6 +70,17 @@ struct StereoCalibrationOptions {
   int min_corners_per_view = 8;  // fewer corners: the view is not used
   int min_views_per_camera = 3;  // fewer usable views: the solve is refused
   bool compute_covariance = true;
+  // Residuals that the corners of one view share (a board that bends as it
+  // is held; docs/stereo-calibration.md, "Residuals of real photographs")
+  // make the covariance of independent corners too small. With this on,
+  // the covariance is scaled by the views' coherence factor
+  //   max(1, trace(C_indep^-1 C_views) / d),
+  // C_views the cluster-robust covariance with each view (both cameras) a
+  // cluster (solvers/covariance.h, ComputeClusterRobustCovarianceReport), d
+  // the report's dimension: the mean ratio of the two, a scalar so that the
+  // result keeps C_indep's full rank with few views. 1 when the corners are
+  // independent (up to the robust estimate's noise, floored at 1).
+  bool view_robust_covariance = true;
   bool verbose = false;  // Ceres progress to the log
   bool Check(std::string* why) const;
 };
@@ -110,6 +121,9 @@ struct CornerResidual {
 // final cost / (residuals - free parameters), px^2) and degrees_of_freedom.
 struct StereoCalibrationSummary : SolveSummary {
   double covariance_time_s = 0.0;
+  // The factor the covariance was scaled by for the views' coherence
+  // (StereoCalibrationOptions::view_robust_covariance); 1 when off.
+  double view_coherence_factor = 1.0;
   int num_views_total = 0;
   int num_views_left = 0;  // views used by the left camera
   int num_views_right = 0;

@@ -133,6 +133,8 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
   EmitSolveSummary(out, s);
   out << YAML::Key << "covariance_time_s" << YAML::Value << s.covariance_time_s;
+  out << YAML::Key << "view_coherence_factor" << YAML::Value
+      << s.view_coherence_factor;
   out << YAML::Key << "num_views" << YAML::Value << s.num_views_total;
   out << YAML::Key << "num_views_left" << YAML::Value << s.num_views_left;
   out << YAML::Key << "num_views_right" << YAML::Value << s.num_views_right;
@@ -252,7 +254,10 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
   o << "  solve "
     << Sprintf("%.3f s, covariance %.3f s", s.solve_time_s, s.covariance_time_s)
     << ", " << s.iterations << " iterations, " << s.termination
-    << Sprintf(", sigma0 %.4f px\n", std::sqrt(s.variance_factor));
+    << Sprintf(", sigma0 %.4f px\n", std::sqrt(s.variance_factor))
+    << Sprintf("  covariance x %.3f: the views' coherence (residuals that a "
+               "view's corners share; 1 = independent corners)\n",
+               s.view_coherence_factor);
   o << "\n  Intrinsics (value +- 1-sigma)      left                        "
        "right\n";
   for (int i = 0; i < 9; ++i) {

@@ -35,6 +35,10 @@ mmcal_add_test(lab_boards_test SOURCES lab_boards_test.cc
 # the camera realism (datasets/camera_realism.h) and their stereo RMS.
 mmcal_add_test(lab_realism_test SOURCES lab_realism_test.cc
   LIBS mmcal_solvers mmcal_datasets LABEL system)
+# A measurement, DISABLED_ (run by hand): the stereo calibration's NEES
+# over seeded captures of the lab's board session.
+mmcal_add_test(lab_stereo_study_test SOURCES lab_stereo_study_test.cc
+  LIBS mmcal_solvers mmcal_datasets LABEL system)
 
 # stereowall: the lab's corner walls measured by dense stereo in the left
 # camera frame against truth (docs/stereo-planes.md).

@@ -10,6 +10,7 @@
 
 #include "calib/camera/stereo_rig.h"
 #include "calib/camera/target_detector.h"
+#include "calib/core/parallel.h"
 #include "calib/core/rigid.h"
 #include "datasets/board_renderer.h"
 #include "datasets/lens_rays.h"
@@ -26,20 +27,25 @@ struct LabBoardView {
 
 // The board at left_from_board seen by camera `side` of `stereo` through
 // `lens` (that camera's rays), with the given camera realism and print.
-inline LabBoardView RenderLabBoardView(const TargetSpec& target,
-                                       const LensRays& lens,
-                                       const StereoRig& stereo,
-                                       const Rigid3d& left_from_board, int view,
-                                       int side, const CameraRealism& realism,
-                                       const BoardPrint& print,
-                                       const DetectorOptions& detector) {
+// session != 0 draws another capture: the noise seed and the flex from
+// (session, view, side) instead of the fixed ones.
+inline LabBoardView RenderLabBoardView(
+    const TargetSpec& target, const LensRays& lens, const StereoRig& stereo,
+    const Rigid3d& left_from_board, int view, int side,
+    const CameraRealism& realism, const BoardPrint& print,
+    const DetectorOptions& detector, uint64_t session = 0) {
   LabBoardView out;
   out.cam_from_board =
       side ? stereo.right_from_left * left_from_board : left_from_board;
   BoardRenderOptions render;
-  render.seed = static_cast<uint32_t>(2 * view + side + 1);
+  const uint64_t image = static_cast<uint64_t>(2 * view + side + 1);
+  render.seed = session == 0
+                    ? static_cast<uint32_t>(image)
+                    : static_cast<uint32_t>(
+                          SplitMix64(session ^ SplitMix64(image)) >> 32);
   render.realism = realism;
-  render.print = ViewBoardPrint(print, kLabBoardFlexSeed, view);
+  render.print = ViewBoardPrint(
+      print, session == 0 ? kLabBoardFlexSeed : SplitMix64(session), view);
   out.printed_in_board = PrintedCornerPointsInBoard(target, render.print);
   out.corners = DetectTarget(
       target, RenderBoardImage(target, lens, out.cam_from_board, render),
