@@ -243,9 +243,11 @@ StereoStage CalibrateStereoFromImages(const BoardImages& images,
   }
   stage.width = image_size.width;
   stage.height = image_size.height;
+  StereoCalibrationConfig with_print = config;
+  with_print.board_scale_sigma = images.target.scale_sigma;
   stage.calibration = CalibrateStereo(
       images.target.CornerPointsInBoard(), stage.views, stage.width,
-      stage.height, stage.width, stage.height, config, solver);
+      stage.height, stage.width, stage.height, with_print, solver);
   stage.inputs = {
       images.left_source, images.right_source, images.target_file, {}};
   for (const StereoView& v : stage.views) {

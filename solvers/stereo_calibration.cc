@@ -745,9 +745,25 @@ void RigCovariance(const StereoAdjuster& adjuster, ceres::Problem* problem,
   summary->covariance.covariance *= summary->view_coherence_factor;
 }
 
+// The print's scale error scales right_from_left's translation t by
+// (1 + e), e ~ N(0, s^2): s^2 t t^T more on the translation's covariance.
+void AddPrintScaleShare(const StereoState& state, double scale_sigma,
+                        CovarianceReport* covariance) {
+  const int t0 = covariance->IndexOf("right_from_left_tx");
+  if (!covariance->ok || t0 < 0 || scale_sigma == 0.0) return;
+  const Eigen::Vector3d t(state.right_from_left[4], state.right_from_left[5],
+                          state.right_from_left[6]);
+  covariance->covariance.block<3, 3>(t0, t0) +=
+      scale_sigma * scale_sigma * t * t.transpose();
+}
+
 }  // namespace
 
-bool StereoCalibrationConfig::Check(std::string* why) const { return true; }
+bool StereoCalibrationConfig::Check(std::string* why) const {
+  const bool ok = board_scale_sigma >= 0 && board_scale_sigma <= 0.05;
+  if (why) *why = ok ? "" : "board_scale_sigma must be in [0, 0.05]";
+  return ok;
+}
 
 bool StereoCalibrationOptions::Check(std::string* why) const {
   std::ostringstream s;
@@ -793,6 +809,7 @@ StereoCalibrationResult CalibrateStereo(
     const StereoCalibrationOptions& options) {
   std::string why;
   CHECK(options.Check(&why)) << why;
+  CHECK(config.Check(&why)) << why;
   const SteadyTime start = Now();
   StereoCalibrationResult result;
   StereoCalibrationSummary& summary = result.summary;
@@ -851,6 +868,7 @@ StereoCalibrationResult CalibrateStereo(
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
     RigCovariance(adjuster, adjuster.problem(), state, config, options,
                   &summary);
+    AddPrintScaleShare(state, config.board_scale_sigma, &summary.covariance);
     if (!summary.covariance.ok) {
       summary.usable = false;
       summary.message = summary.covariance.message;

@@ -42,6 +42,10 @@ struct StereoCalibrationConfig {
   // mrcal's calobject_warp; on by default, as in mrcal). Off: the board is
   // the flat nominal target.
   bool estimate_board_warp = true;
+  // The print's scale 1-sigma (TargetSpec::scale_sigma, relative): its
+  // share s^2 t t^T is added to right_from_left's translation covariance.
+  // 0 here (the board is exact); the stereo stage passes the target's.
+  double board_scale_sigma = 0.0;
   bool Check(std::string* why) const;
 };
 

@@ -176,6 +176,44 @@ constexpr double kMinFlatModelFocalBiasPx = 2.0;
 // Corners of a warped board, calibrated with the flat nominal board: with
 // estimate_board_warp the warp is recovered and the intrinsics are
 // unbiased; without it fx is off by px and the RMS grows.
+// The print's scale share (docs/targets.md, "The print's scale"): with
+// board_scale_sigma s the translation block of right_from_left's covariance
+// grows by exactly s^2 t t^T and nothing else changes.
+TEST(StereoCalibration, PrintScaleSigmaAddsItsShareToTheTranslation) {
+  constexpr double kScaleSigma = 0.002;
+  // Relative: the share against its prediction (1e-3: the translation's own
+  // covariance is ~1e-9 m^2 beside a share of ~6e-8 m^2, and the two solves
+  // differ in their last digits), the rest against the largest entry.
+  constexpr double kShareTolerance = 1e-3;
+  constexpr double kOtherTolerance = 1e-9;
+  const SyntheticBoardData data = MakeData(5, 0.0);
+  StereoCalibrationConfig exact, printed;
+  printed.board_scale_sigma = kScaleSigma;
+  const StereoCalibrationResult a =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, exact, {});
+  const StereoCalibrationResult b =
+      CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, printed, {});
+  ASSERT_TRUE(a.summary.usable && b.summary.usable);
+  const int t0 = a.summary.covariance.IndexOf("right_from_left_tx");
+  ASSERT_GE(t0, 0);
+  // The two solves are the same up to the threads' summation order.
+  const Eigen::MatrixXd& ca = a.summary.covariance.covariance;
+  const Eigen::MatrixXd& cb = b.summary.covariance.covariance;
+  const Eigen::Vector3d t = a.rig.right_from_left.translation;
+  const Eigen::Matrix3d share = kScaleSigma * kScaleSigma * t * t.transpose();
+  const Eigen::Matrix3d added = cb.block<3, 3>(t0, t0) - ca.block<3, 3>(t0, t0);
+  EXPECT_LT((added - share).norm(), kShareTolerance * share.norm());
+  Eigen::MatrixXd rest = cb - ca;
+  rest.block<3, 3>(t0, t0).setZero();
+  EXPECT_LT(rest.cwiseAbs().maxCoeff(),
+            kOtherTolerance * ca.cwiseAbs().maxCoeff());
+  StereoCalibrationConfig bad;
+  bad.board_scale_sigma = -0.1;
+  std::string why;
+  EXPECT_FALSE(bad.Check(&why));
+  EXPECT_NE(why.find("board_scale_sigma"), std::string::npos);
+}
+
 TEST(StereoCalibration, EstimatesTheBoardWarpAndRemovesItsBias) {
   const StereoRig truth = PaperStereoRig();
   SyntheticBoardOptions options;

@@ -196,7 +196,8 @@ TargetSpec LoadTargetSpec(const std::string& path) {
   const YamlMapReader reader(path, root, "",
                              "a map of target fields (type, rows, ...)");
   reader.RejectUnknownKeys({"type", "rows", "cols", "square_size_m",
-                            "tag_size_m", "tag_spacing", "tag_family"});
+                            "tag_size_m", "tag_spacing", "tag_family",
+                            "scale_sigma"});
 
   TargetSpec target;
   const std::string type_expected = "chessboard or aprilgrid";
@@ -246,6 +247,15 @@ TargetSpec LoadTargetSpec(const std::string& path) {
     }
   }
 
+  if (reader.Has("scale_sigma")) {
+    const std::string expected =
+        "a relative 1-sigma of the print's size in [0, 0.05]";
+    target.scale_sigma = reader.Get<double>("scale_sigma", expected);
+    if (!(target.scale_sigma >= 0 && target.scale_sigma <= 0.05)) {
+      reader.Fail("scale_sigma", expected, root["scale_sigma"].Scalar());
+    }
+  }
+
   // Only cross-field limits are left (more tags than tag36h11 has codes).
   if (const auto problem = FindProblem(target)) {
     throw InputError(path, problem->field, problem->expected, problem->got);
@@ -269,6 +279,7 @@ void SaveTargetSpec(const TargetSpec& target, const std::string& path) {
     out << YAML::Key << "tag_spacing" << YAML::Value << target.tag_spacing;
     out << YAML::Key << "tag_family" << YAML::Value << target.tag_family;
   }
+  out << YAML::Key << "scale_sigma" << YAML::Value << target.scale_sigma;
   out << YAML::EndMap;
   WriteFileAtomically(path, std::string(out.c_str()) + "\n");
 }

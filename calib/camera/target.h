@@ -53,6 +53,14 @@ struct TargetSpec {
   double tag_size_m = 0.0;     // aprilgrid: black tag edge
   double tag_spacing = 0.0;    // aprilgrid: gap between tags / tag_size
   std::string tag_family = "tag36h11";  // aprilgrid: only tag36h11
+  // The 1-sigma of the printed size over the nominal one (relative, in
+  // [0, 0.05]): the calibration cannot see a print's scale error (a board
+  // 0.1 % large at a 0.1 % larger distance looks the same), which scales the
+  // baseline, so its uncertainty is added to the baseline's
+  // (docs/targets.md, "The print's scale"). 0.002 by default: a print at
+  // 100 % on an office printer, unmeasured; measure the printed grid with a
+  // steel rule and give what the reading supports.
+  double scale_sigma = 0.002;
 
   // A chessboard of rows x cols inner corners and an AprilGrid of rows x cols
   // tags, as built in code (tests, simulators); files use LoadTargetSpec.

@@ -163,6 +163,12 @@ TEST_F(TargetFileTest, LoadsChessboard) {
   EXPECT_EQ(t.rows, 6);
   EXPECT_EQ(t.cols, 9);
   EXPECT_DOUBLE_EQ(t.square_size_m, 0.04);
+  EXPECT_EQ(t.scale_sigma, 0.002);  // the default: an unmeasured print
+  const TargetSpec measured = LoadTargetSpec(
+      Write("measured.yaml",
+            "type: chessboard\nrows: 6\ncols: 9\nsquare_size_m: 0.04\n"
+            "scale_sigma: 0.0005\n"));
+  EXPECT_EQ(measured.scale_sigma, 0.0005);
 }
 
 TEST_F(TargetFileTest, LoadsAprilGrid) {
@@ -223,6 +229,7 @@ TEST_F(TargetFileTest, SaveThenLoadRoundTrips) {
     EXPECT_EQ(u.tag_size_m, t.tag_size_m);
     EXPECT_EQ(u.tag_spacing, t.tag_spacing);
     EXPECT_EQ(u.tag_family, t.tag_family);
+    EXPECT_EQ(u.scale_sigma, t.scale_sigma);
   }
 }
 
@@ -269,6 +276,12 @@ TEST_F(TargetFileTest, OutOfRange) {
   EXPECT_THAT(m, HasSubstr("expected a positive edge length in metres"));
   EXPECT_THAT(m, HasSubstr("-0.04"));
   ErrorFor("type: chessboard\nrows: 1\ncols: 9\nsquare_size_m: 0.04\n", "rows");
+  for (const char* bad : {"-0.001", "0.06", "huge"}) {
+    ErrorFor(std::string("type: chessboard\nrows: 6\ncols: 9\n"
+                         "square_size_m: 0.04\nscale_sigma: ") +
+                 bad + "\n",
+             "scale_sigma");
+  }
   ErrorFor("type: chessboard\nrows: 6\ncols: 9\nsquare_size_m: 40\n",
            "square_size_m");
   ErrorFor(
