@@ -1,9 +1,11 @@
 # The paper's rig (configs/rig_paper.yaml, the same fields and values) with
 # camera realism switched on: the setting of the measurement in
-# docs/dataset-format.md, "Camera realism" (tests/lab_realism_test.cc), whose
-# stereo calibration of the default lab gives an RMS of 0.12 px per point
-# (0.0063 px with rig_paper.yaml; 0.15 and 0.0068 px on the board poses
-# before datasets/board_poses.h). NOT a default: no test or study uses it.
+# docs/dataset-format.md, "Camera realism" (tests/lab_realism_test.cc). The
+# stereo calibration of the default lab gives an RMS of 0.0148 px per point
+# now that it estimates the board's warp (0.131 px with a flat board model:
+# the 1.5 mm sag; 0.0125 px with rig_paper.yaml); docs/stereo-calibration.md,
+# "Residuals of real photographs". NOT a default; tests/lab_boards_test.cc
+# checks the detector's accuracy on its most foreshortened images.
 # Units: metres, radians, pixels.
 version: 1
 
