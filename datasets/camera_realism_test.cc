@@ -539,19 +539,30 @@ TEST(BoardPrint, CornersCarryTheWarpAndTheScale) {
   }
 }
 
-TEST(BoardPrint, DetectedCornersMoveByThePrintsPrediction) {
-  // The paper's left camera and lens (docs/method.md), the board 0.6 m
-  // away tilted 30 deg, printed 0.5 % large and sagging 8 mm at its centre.
+// The paper's left camera and lens (docs/method.md).
+CameraIntrinsics PaperLeftCamera() {
   CameraIntrinsics camera;
   camera.width = 1280;
   camera.height = 720;
   camera.params = {755.7, 749.4,  671.3,   279.4, -0.25,
                    0.05,  0.0008, -0.0011, 0.0};
-  const TargetSpec target = TargetSpec::Chessboard(7, 9, 0.04);
+  return camera;
+}
+
+// The 7 x 9 board of 40 mm with its centre 0.6 m ahead, tilted 30 deg.
+Rigid3d TiltedBoardPose() {
   const Eigen::Quaterniond q(Eigen::AngleAxisd(
       30.0 * M_PI / 180.0, Eigen::Vector3d(1.0, 1.0, 0.0).normalized()));
   const Eigen::Vector3d centre_in_board(0.16, 0.12, 0.0);
-  const Rigid3d pose(q, Eigen::Vector3d(0.0, -0.05, 0.6) - q * centre_in_board);
+  return Rigid3d(q, Eigen::Vector3d(0.0, -0.05, 0.6) - q * centre_in_board);
+}
+
+TEST(BoardPrint, DetectedCornersMoveByThePrintsPrediction) {
+  // The paper's left camera and lens (docs/method.md), the board 0.6 m
+  // away tilted 30 deg, printed 0.5 % large and sagging 8 mm at its centre.
+  const CameraIntrinsics camera = PaperLeftCamera();
+  const TargetSpec target = TargetSpec::Chessboard(7, 9, 0.04);
+  const Rigid3d pose = TiltedBoardPose();
   BoardRenderOptions flat;
   BoardRenderOptions printed = flat;
   printed.print.warp_x_m = 0.004;
@@ -606,11 +617,7 @@ TEST(BoardPrint, DetectedCornersMoveByThePrintsPrediction) {
 // ones, so the detector follows less closely as the jitter grows (measured:
 // 0.027 px at 0.1 mm, 0.049 px at 0.2 mm, 0.176 px at 0.8 mm).
 TEST(BoardPrint, PositionJitterMovesEachCornerAndTheDetectorFollows) {
-  CameraIntrinsics camera;
-  camera.width = 1280;
-  camera.height = 720;
-  camera.params = {755.7, 749.4,  671.3,   279.4, -0.25,
-                   0.05,  0.0008, -0.0011, 0.0};
+  const CameraIntrinsics camera = PaperLeftCamera();
   const TargetSpec target = TargetSpec::Chessboard(7, 9, 0.04);
   BoardPrint print;
   print.position_jitter_m = 0.0001;
@@ -643,11 +650,7 @@ TEST(BoardPrint, PositionJitterMovesEachCornerAndTheDetectorFollows) {
               kInverseToleranceM);
   }
 
-  const Eigen::Quaterniond rotation(Eigen::AngleAxisd(
-      30.0 * M_PI / 180.0, Eigen::Vector3d(1.0, 1.0, 0.0).normalized()));
-  const Eigen::Vector3d centre_in_board(0.16, 0.12, 0.0);
-  const Rigid3d pose(
-      rotation, Eigen::Vector3d(0.0, -0.05, 0.6) - rotation * centre_in_board);
+  const Rigid3d pose = TiltedBoardPose();
   BoardRenderOptions o;
   o.print = print;
   const CornerObservations obs =

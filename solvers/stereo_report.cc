@@ -255,9 +255,10 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
     << Sprintf("%.3f s, covariance %.3f s", s.solve_time_s, s.covariance_time_s)
     << ", " << s.iterations << " iterations, " << s.termination
     << Sprintf(", sigma0 %.4f px\n", std::sqrt(s.variance_factor))
-    << Sprintf("  covariance x %.3f: the views' coherence (residuals that a "
-               "view's corners share; 1 = independent corners)\n",
-               s.view_coherence_factor);
+    << Sprintf(
+           "  covariance x %.3f: the views' coherence (residuals that a "
+           "view's corners share; 1 = independent corners)\n",
+           s.view_coherence_factor);
   o << "\n  Intrinsics (value +- 1-sigma)      left                        "
        "right\n";
   for (int i = 0; i < 9; ++i) {
