@@ -78,6 +78,11 @@ mmcal_add_test(extrinsic_lab_test SOURCES extrinsic_lab_test.cc
 mmcal_add_test(sphere_image_lab_test SOURCES sphere_image_lab_test.cc
   LIBS mmcal_spheres mmcal_datasets LABEL system)
 
+# The lab's balls found in scene images through camera realism (blur,
+# defocus, photon noise, vignetting, gamma, JPEG).
+mmcal_add_test(sphere_image_realism_test SOURCES sphere_image_realism_test.cc
+  LIBS mmcal_spheres mmcal_datasets LABEL system)
+
 # singlecam: single-camera extrinsics on the real SphereCalib example3
 # captures, leave-one-scene-out (docs/single-camera-extrinsic.md).
 mmcal_add_test(spherecalib_example3_extrinsic_test

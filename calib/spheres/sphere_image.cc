@@ -1543,6 +1543,9 @@ const char* SphereEdgeModelName(SphereEdgeModel model) {
 SphereImageOptions PingPongBallOptions(double radius_m) {
   SphereImageOptions o;
   o.cues = PingPongBallCues();
+  // Linear light (the lab without camera realism) or a camera's sRGB-like
+  // output (docs/sphere-detection-image.md, "Camera realism").
+  o.image_gammas = {1.0, 2.2};
   o.radius_m = radius_m;
   o.min_radius_px = 4.0;
   o.max_radius_px = 60.0;
@@ -1552,6 +1555,11 @@ SphereImageOptions PingPongBallOptions(double radius_m) {
 
 bool SphereImageOptions::Check(std::string* why) const {
   if (cues.empty()) return Fail(why, "cues: at least one cue");
+  if (image_gammas.empty()) return Fail(why, "image_gammas: at least one");
+  for (double g : image_gammas) {
+    if (!(std::isfinite(g) && g >= 0.2 && g <= 5.0))
+      return Fail(why, "image_gammas must lie in [0.2, 5]");
+  }
   for (const SphereCue& c : cues) {
     if (!c.Check(why)) return false;
   }
@@ -1741,18 +1749,24 @@ SphereImageFit FitFromEdges(const Gradients& g, const CameraIntrinsics& camera,
   return fit;
 }
 
-}  // namespace
+// The image in linear levels: 255 (v / 255)^gamma of each 8-bit value v,
+// rounded (the image itself for gamma 1).
+cv::Mat LinearisedImage(const cv::Mat& image, double gamma) {
+  if (gamma == 1.0) return image;
+  cv::Mat lut(1, 256, CV_8U);
+  for (int v = 0; v < 256; ++v) {
+    lut.at<uint8_t>(v) = cv::saturate_cast<uint8_t>(
+        std::lround(255.0 * std::pow(v / 255.0, gamma)));
+  }
+  cv::Mat linear;
+  cv::LUT(image, lut, linear);
+  return linear;
+}
 
-SphereDetectionResult DetectSpheres(const cv::Mat& image,
-                                    const CameraIntrinsics& camera,
-                                    const SphereImageOptions& options) {
-  std::string why;
-  CHECK(options.Check(&why)) << why;
-  CHECK(image.type() == CV_8UC3 || image.type() == CV_8UC1)
-      << "DetectSpheres: 8-bit BGR or grey image expected";
-  CHECK(image.cols == camera.width && image.rows == camera.height)
-      << "DetectSpheres: image " << image.cols << " x " << image.rows
-      << " but camera " << camera.width << " x " << camera.height;
+// DetectSpheres on an image in linear levels.
+SphereDetectionResult DetectSpheresInLinearImage(
+    const cv::Mat& image, const CameraIntrinsics& camera,
+    const SphereImageOptions& options) {
   SphereDetectionResult result;
   const cv::Mat bgr = ToBgr(image);
   const std::vector<Candidate> candidates = FindCandidates(bgr, options);
@@ -1853,6 +1867,31 @@ SphereDetectionResult DetectSpheres(const cv::Mat& image,
                      return a.fit.centre_px.x() < b.fit.centre_px.x();
                    });
   return result;
+}
+
+}  // namespace
+
+SphereDetectionResult DetectSpheres(const cv::Mat& image,
+                                    const CameraIntrinsics& camera,
+                                    const SphereImageOptions& options) {
+  std::string why;
+  CHECK(options.Check(&why)) << why;
+  CHECK(image.type() == CV_8UC3 || image.type() == CV_8UC1)
+      << "DetectSpheres: 8-bit BGR or grey image expected";
+  CHECK(image.cols == camera.width && image.rows == camera.height)
+      << "DetectSpheres: image " << image.cols << " x " << image.rows
+      << " but camera " << camera.width << " x " << camera.height;
+  SphereDetectionResult best;
+  for (size_t k = 0; k < options.image_gammas.size(); ++k) {
+    const double gamma = options.image_gammas[k];
+    SphereDetectionResult r = DetectSpheresInLinearImage(
+        LinearisedImage(image, gamma), camera, options);
+    r.image_gamma = gamma;
+    if (k == 0 || r.detections.size() > best.detections.size()) {
+      best = std::move(r);
+    }
+  }
+  return best;
 }
 
 Eigen::Vector3d SphereConeW(const Eigen::Vector3d& centre_in_cam,

@@ -94,6 +94,16 @@ struct SphereImageOptions {
   // Cues tried one after the other (each detection names its cue); a sphere
   // found by two cues is reported once, by the better fit.
   std::vector<SphereCue> cues = {SphereCue{}};
+  // The tone curves the image may carry: a gamma g says the file holds
+  // 255 (x / 255)^(1 / g) of the linear level x (1: linear light, the lab's
+  // renderer without camera realism; 2.2: the sRGB-like encoding of a
+  // camera's output, datasets/camera_realism.h). The cues' boxes (surface
+  // chromaticities), the edge models (a blurred edge mixes linear light) and
+  // min_edge_strength are in linear levels, so the image is linearised
+  // first (an 8-bit look-up table, 255 (v / 255)^g). With several, the image
+  // is detected under each and the encoding giving the most detections is
+  // kept (ties: the earlier), SphereDetectionResult::image_gamma.
+  std::vector<double> image_gammas = {1.0};
   double min_radius_px = 4.0;    // apparent radius bounds of a sphere, px
   double max_radius_px = 400.0;  // (the ellipse's semi-axes)
   // Known sphere radius, metres (0: unknown; then only the direction and the
@@ -208,7 +218,8 @@ struct SphereImageOptions {
 };
 
 // Options for ping-pong balls of `radius_m` 0.25 to 4 m from a ~750 px
-// camera: PingPongBallCues(), apparent radii 4-60 px, and a centre floor of
+// camera: PingPongBallCues(), the image linear or encoded with gamma 2.2
+// (image_gammas {1, 2.2}), apparent radii 4-60 px, and a centre floor of
 // 0.03 px (the model error left on the synthetic lab's 9 px balls after the
 // shading correction, docs/sphere-detection-image.md).
 SphereImageOptions PingPongBallOptions(double radius_m = 0.02);
@@ -297,6 +308,9 @@ struct SphereDetectionResult {
   // One line per candidate that did not become a detection, with the reason.
   std::vector<std::string> rejected;
   int num_candidates = 0;
+  // The entry of SphereImageOptions::image_gammas the image was linearised
+  // with.
+  double image_gamma = 1.0;
 };
 
 // --- Functions ---------------------------------------------------------------

@@ -1,0 +1,326 @@
+// The balls of configs/scenes/lab_static.yaml found in scene images rendered
+// with camera realism (datasets/camera_realism.h; docs/dataset-format.md,
+// "Camera realism"): lens blur, defocus, photon noise at 4x gain,
+// vignetting, the tone curve and JPEG, the MYNT EYE D1000 values of that
+// page. The balls are detected with PingPongBallOptions() and the scene's
+// known radius and compared with the truth as in
+// tests/sphere_image_lab_test.cc: each scene sphere's centre mapped into the
+// left camera by left_from_cloud * Inverse(world_from_cloud), into the right
+// by right_from_left, and projected through the true lenses of
+// configs/rig_paper.yaml. Figures: docs/sphere-detection-image.md,
+// "Camera realism".
+//
+// In CI: every effect together (one pair, ~2 s to render). By hand
+// (--gtest_also_run_disabled_tests): each effect on its own, a table.
+//
+// Frames: left, right (camera frames of the rig); units: px, metres.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "calib/spheres/sphere_image.h"
+#include "datasets/rig_config.h"
+#include "datasets/scene_config.h"
+#include "datasets/scene_renderer.h"
+
+namespace mmcal {
+namespace {
+
+constexpr uint32_t kLeftSeed = 11, kRightSeed = 12;  // sensor noise
+// A detection belongs to a ball when its centre image point lies within
+// this of the ball's true projection (tests/sphere_image_lab_test.cc).
+constexpr double kMatchRadiusPx = 3.0;
+// The centre image point's error, each ball and image, on the realistic
+// images: the clean lab's tolerance (tests/sphere_image_lab_test.cc:
+// 0.3 px, the target of docs/method.md, "Targets"). The realistic images'
+// largest error is given in docs/sphere-detection-image.md, "Camera
+// realism".
+constexpr double kRealisticCentreTolerancePx = 0.3;
+
+// The MYNT EYE D1000 values of docs/dataset-format.md, "Camera realism".
+CameraRealism D1000Realism() {
+  CameraRealism r;
+  r.blur_sigma_centre_px = 0.7;
+  r.blur_sigma_corner_px = 1.2;
+  r.defocus = true;
+  r.focus_distance_m = 1.5;
+  r.f_number = 2.0;
+  r.pixel_pitch_um = 3.75;
+  r.sensor_noise = SensorNoiseModel::kPhoton;
+  r.full_well_e = 24500.0;
+  r.gain_dn_per_e = 0.0416;
+  r.read_noise_e = 5.0;
+  r.vignetting = VignettingModel::kPolynomial;
+  r.vignetting_coefficients = {-0.3, 0.0, 0.0};
+  r.gamma = 2.2;
+  r.jpeg_quality = 90;
+  return r;
+}
+
+void AddEffect(const std::string& name, const CameraRealism& all,
+               CameraRealism* out) {
+  CameraRealism& r = *out;
+  if (name == "lens_blur") {
+    r.blur_sigma_centre_px = all.blur_sigma_centre_px;
+    r.blur_sigma_corner_px = all.blur_sigma_corner_px;
+  } else if (name == "defocus") {
+    r.defocus = true;
+    r.focus_distance_m = all.focus_distance_m;
+    r.f_number = all.f_number;
+    r.pixel_pitch_um = all.pixel_pitch_um;
+  } else if (name == "photon") {
+    r.sensor_noise = all.sensor_noise;
+    r.gain_dn_per_e = all.gain_dn_per_e;
+  } else if (name == "vignetting") {
+    r.vignetting = all.vignetting;
+    r.vignetting_coefficients = all.vignetting_coefficients;
+  } else if (name == "gamma") {
+    r.gamma = all.gamma;
+  } else if (name == "jpeg") {
+    r.jpeg_quality = all.jpeg_quality;
+  } else if (name == "all") {
+    r = all;
+  }
+}
+
+// The effects of D1000Realism() named in `names` ("+"-separated: "none"
+// every effect off, "all" every one).
+CameraRealism Effects(const std::string& names) {
+  const CameraRealism all = D1000Realism();
+  CameraRealism r;
+  std::stringstream list(names);
+  for (std::string name; std::getline(list, name, '+');) {
+    AddEffect(name, all, &r);
+  }
+  return r;
+}
+
+struct RealisticLab {
+  RigConfig rig;
+  SceneConfig scene;
+  double ball_radius_m = 0.0;
+  std::vector<Eigen::Vector3d> balls_in_left;
+  cv::Mat left, right;
+};
+
+RealisticLab MakeRealisticLab(const CameraRealism& realism) {
+  namespace fs = std::filesystem;
+  RealisticLab lab;
+  const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
+  lab.rig = LoadRig((configs / "rig_paper.yaml").string());
+  lab.scene = LoadSceneConfig((configs / "scenes" / "lab_static.yaml").string(),
+                              lab.rig);
+  lab.ball_radius_m = lab.scene.scene.spheres.at(0).radius_m;
+  const Rigid3d left_from_world =
+      lab.rig.left_from_cloud * Inverse(lab.scene.world_from_cloud);
+  const Rigid3d right_from_world =
+      lab.rig.stereo.right_from_left * left_from_world;
+  for (const Sphere& s : lab.scene.scene.spheres) {
+    lab.balls_in_left.push_back(left_from_world * s.centre_in_world);
+  }
+  SceneRenderOptions render;  // simulate.cc's defaults
+  render.num_threads = 2;
+  render.realism = realism;
+  render.seed = kLeftSeed;
+  lab.left = RenderSceneImage(lab.scene.scene, lab.rig.stereo.left,
+                              left_from_world, render);
+  render.seed = kRightSeed;
+  lab.right = RenderSceneImage(lab.scene.scene, lab.rig.stereo.right,
+                               right_from_world, render);
+  return lab;
+}
+
+// Each ball's centre error in one image (px; NaN: missed), and the
+// detector's rejections.
+struct BallErrors {
+  std::vector<double> error_px;
+  int found = 0;
+  int false_positives = 0;
+  std::vector<std::string> rejected;
+  double image_gamma = 1.0;
+};
+
+BallErrors ErrorsInImage(const cv::Mat& image, const CameraIntrinsics& camera,
+                         const Rigid3d& cam_from_left,
+                         const std::vector<Eigen::Vector3d>& balls_in_left,
+                         const SphereImageOptions& options) {
+  const SphereDetectionResult r = DetectSpheres(image, camera, options);
+  BallErrors out;
+  out.rejected = r.rejected;
+  out.image_gamma = r.image_gamma;
+  std::vector<bool> used(r.detections.size(), false);
+  for (const Eigen::Vector3d& b : balls_in_left) {
+    const Eigen::Vector2d truth_px = *camera.Project(cam_from_left * b);
+    double best = kMatchRadiusPx;
+    int match = -1;
+    for (size_t d = 0; d < r.detections.size(); ++d) {
+      const double e = (r.detections[d].fit.centre_px - truth_px).norm();
+      if (e < best) {
+        best = e;
+        match = static_cast<int>(d);
+      }
+    }
+    out.error_px.push_back(match < 0 ? std::nan("") : best);
+    if (match >= 0 && std::getenv("MMCAL_PRINT_BALLS") != nullptr) {
+      const SphereImageFit& fit = r.detections[match].fit;
+      const Eigen::Vector2d e = fit.centre_px - truth_px;
+      std::printf(
+          "    (%6.1f, %5.1f) %-6s %-14s err %+.3f %+.3f  rms %.3f  "
+          "inl %d/%zu\n",
+          truth_px.x(), truth_px.y(), r.detections[match].cue_name.c_str(),
+          SphereEdgeModelName(fit.edge_model), e.x(), e.y(), fit.cone_rms_px,
+          fit.num_inliers, fit.edge_points_px.size());
+    }
+    if (match >= 0) {
+      used[match] = true;
+      ++out.found;
+    }
+  }
+  for (bool u : used) out.false_positives += u ? 0 : 1;
+  return out;
+}
+
+struct PairErrors {
+  BallErrors left, right;
+  double rms_px = 0.0, max_px = 0.0;
+};
+
+PairErrors ErrorsInPair(const RealisticLab& lab,
+                        const SphereImageOptions& options) {
+  PairErrors p;
+  p.left = ErrorsInImage(lab.left, lab.rig.stereo.left, Rigid3d(),
+                         lab.balls_in_left, options);
+  p.right =
+      ErrorsInImage(lab.right, lab.rig.stereo.right,
+                    lab.rig.stereo.right_from_left, lab.balls_in_left, options);
+  double sq = 0.0;
+  int n = 0;
+  for (const BallErrors* b : {&p.left, &p.right}) {
+    for (double e : b->error_px) {
+      if (std::isnan(e)) continue;
+      sq += e * e;
+      p.max_px = std::max(p.max_px, e);
+      ++n;
+    }
+  }
+  p.rms_px = n > 0 ? std::sqrt(sq / n) : std::nan("");
+  return p;
+}
+
+void PrintPair(const std::string& name, const PairErrors& p) {
+  std::printf(
+      "%-16s left %d/%zu right %d/%zu  false %d+%d  RMS %.3f px  "
+      "max %.3f px  gamma %.1f/%.1f  rejected %zu/%zu\n",
+      name.c_str(), p.left.found, p.left.error_px.size(), p.right.found,
+      p.right.error_px.size(), p.left.false_positives, p.right.false_positives,
+      p.rms_px, p.max_px, p.left.image_gamma, p.right.image_gamma,
+      p.left.rejected.size(), p.right.rejected.size());
+  if (std::getenv("MMCAL_PRINT_REJECTED") == nullptr) return;
+  for (const BallErrors* b : {&p.left, &p.right}) {
+    for (const std::string& why : b->rejected) {
+      std::printf("    rejected: %s\n", why.c_str());
+    }
+  }
+}
+
+// Diagnostic: the HSV (image blurred by 1.5 px, as the cues see it) at
+// each ball's centre and the median over a ring at 1.6 radii in the left
+// image.
+void PrintBallColours(const RealisticLab& lab) {
+  cv::Mat blurred, hsv;
+  cv::GaussianBlur(lab.left, blurred, cv::Size(), 1.5, 1.5,
+                   cv::BORDER_REPLICATE);
+  cv::cvtColor(blurred, hsv, cv::COLOR_BGR2HSV_FULL);
+  const CameraIntrinsics& cam = lab.rig.stereo.left;
+  for (const Eigen::Vector3d& b : lab.balls_in_left) {
+    const Eigen::Vector2d c = *cam.Project(b);
+    const double r_px = cam.fx() * lab.ball_radius_m / b.z();
+    auto at = [&](double u, double v) {
+      const cv::Vec3b x = hsv.at<cv::Vec3b>(static_cast<int>(std::lround(v)),
+                                            static_cast<int>(std::lround(u)));
+      return Eigen::Vector3d(x[0] * 360.0 / 256.0, x[1] / 255.0, x[2] / 255.0);
+    };
+    const Eigen::Vector3d in = at(c.x(), c.y());
+    std::vector<double> hs, ss, vs;
+    for (int k = 0; k < 16; ++k) {
+      const double a = 2 * M_PI * k / 16;
+      const Eigen::Vector3d o = at(c.x() + 1.6 * r_px * std::cos(a),
+                                   c.y() + 1.6 * r_px * std::sin(a));
+      hs.push_back(o.x());
+      ss.push_back(o.y());
+      vs.push_back(o.z());
+    }
+    std::sort(ss.begin(), ss.end());
+    std::sort(vs.begin(), vs.end());
+    std::printf(
+        "    ball (%6.1f, %5.1f) r %.1f: in H %5.1f S %.3f V %.3f; "
+        "ring S %.3f-%.3f V %.3f-%.3f\n",
+        c.x(), c.y(), r_px, in.x(), in.y(), in.z(), ss.front(), ss.back(),
+        vs.front(), vs.back());
+  }
+}
+
+TEST(SphereImageRealism, EveryBallFoundThroughTheD1000Realism) {
+  const RealisticLab lab = MakeRealisticLab(D1000Realism());
+  const PairErrors p =
+      ErrorsInPair(lab, PingPongBallOptions(lab.ball_radius_m));
+  PrintPair("all", p);
+  const char* names[2] = {"left", "right"};
+  const BallErrors* images[2] = {&p.left, &p.right};
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(images[k]->false_positives, 0) << names[k];
+    for (size_t b = 0; b < images[k]->error_px.size(); ++b) {
+      const double e = images[k]->error_px[b];
+      EXPECT_FALSE(std::isnan(e)) << names[k] << " ball " << b << " missed";
+      if (!std::isnan(e)) {
+        EXPECT_LT(e, kRealisticCentreTolerancePx) << names[k] << " ball " << b;
+      }
+    }
+  }
+}
+
+// By hand: each effect alone, the table of docs/sphere-detection-image.md.
+TEST(SphereImageRealism, DISABLED_EachEffectAlone) {
+  std::vector<std::string> names = {"none",   "lens_blur",  "defocus",
+                                    "photon", "vignetting", "gamma",
+                                    "jpeg",   "all"};
+  if (const char* only = std::getenv("MMCAL_EFFECTS")) {
+    names.clear();
+    std::stringstream list(only);
+    for (std::string n; std::getline(list, n, ',');) names.push_back(n);
+  }
+  for (const std::string& name : names) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const RealisticLab lab = MakeRealisticLab(Effects(name));
+    const double render_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
+            .count();
+    for (const std::vector<double>& gammas :
+         std::vector<std::vector<double>>{{1.0}, {2.2}, {1.0, 2.2}}) {
+      SphereImageOptions options = PingPongBallOptions(lab.ball_radius_m);
+      options.image_gammas = gammas;
+      if (const char* v = std::getenv("MMCAL_VARIANT")) {
+        const std::string variant = v;
+        if (variant == "no_unmix") options.edge_unmixing = false;
+        if (variant == "grey") options.colour_edges = false;
+      }
+      PrintPair(name + " g" + std::to_string(gammas.front()).substr(0, 3) +
+                    (gammas.size() > 1 ? "+" : ""),
+                ErrorsInPair(lab, options));
+    }
+    if (std::getenv("MMCAL_PRINT_COLOURS")) PrintBallColours(lab);
+    std::printf("    render %.2f s\n", render_s);
+  }
+}
+
+}  // namespace
+}  // namespace mmcal
