@@ -25,6 +25,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "calib/spheres/sphere_image.h"
@@ -288,6 +289,67 @@ TEST(SphereImageRealism, EveryBallFoundThroughTheD1000Realism) {
   }
 }
 
+// By hand: the chroma detail ratio of image files (MMCAL_RATIO_FILES, a
+// comma-separated list).
+TEST(SphereImageRealism, DISABLED_ChromaDetailOfFiles) {
+  const char* files = std::getenv("MMCAL_RATIO_FILES");
+  if (files == nullptr) GTEST_SKIP() << "MMCAL_RATIO_FILES not set";
+  std::stringstream list(files);
+  for (std::string f; std::getline(list, f, ',');) {
+    const cv::Mat image = cv::imread(f, cv::IMREAD_COLOR);
+    if (image.empty()) continue;
+    std::printf("%s: chroma detail ratio %.3f\n", f.c_str(),
+                ChromaDetailRatio(image));
+  }
+}
+
+// By hand: where JPEG 90 (OpenCV) puts a blurred chroma edge (equal luma
+// on both sides) and a luma edge: the 50 % crossing of each channel along
+// u and along v, for edge positions at quarter pixels.
+TEST(SphereImageRealism, DISABLED_JpegEdgePositions) {
+  for (int axis = 0; axis < 2; ++axis) {
+    for (double edge = 32.0; edge < 34.0; edge += 0.25) {
+      cv::Mat img(64, 64, CV_8UC3);
+      const double sigma = 1.0;
+      for (int v = 0; v < 64; ++v) {
+        for (int u = 0; u < 64; ++u) {
+          const double x = (axis == 0 ? u : v) - edge;
+          const double t = 0.5 * std::erfc(-x / (sigma * std::sqrt(2.0)));
+          // Orange (B 20, G 110, R 230) to beige of about the same luma.
+          const cv::Vec3d a(20, 110, 230), b(150, 140, 145);
+          const cv::Vec3d c = a * (1 - t) + b * t;
+          img.at<cv::Vec3b>(v, u) = cv::Vec3b(cv::saturate_cast<uint8_t>(c[0]),
+                                              cv::saturate_cast<uint8_t>(c[1]),
+                                              cv::saturate_cast<uint8_t>(c[2]));
+        }
+      }
+      std::vector<uint8_t> buf;
+      cv::imencode(".jpg", img, buf, {cv::IMWRITE_JPEG_QUALITY, 90});
+      const cv::Mat dec = cv::imdecode(buf, cv::IMREAD_COLOR);
+      std::printf("axis %s edge %.2f: crossings B G R", axis == 0 ? "u" : "v",
+                  edge);
+      for (int c = 0; c < 3; ++c) {
+        const double lo = img.at<cv::Vec3b>(20, 20)[c];
+        const double hi = img.at<cv::Vec3b>(44, 44)[c];
+        const double half = 0.5 * (lo + hi);
+        double cross = std::nan("");
+        for (int k = 20; k < 44; ++k) {
+          const double p0 = axis == 0 ? dec.at<cv::Vec3b>(32, k)[c]
+                                      : dec.at<cv::Vec3b>(k, 32)[c];
+          const double p1 = axis == 0 ? dec.at<cv::Vec3b>(32, k + 1)[c]
+                                      : dec.at<cv::Vec3b>(k + 1, 32)[c];
+          if ((p0 - half) * (p1 - half) <= 0 && p0 != p1) {
+            cross = k + (half - p0) / (p1 - p0);
+            break;
+          }
+        }
+        std::printf(" %+.3f", cross - edge);
+      }
+      std::printf("\n");
+    }
+  }
+}
+
 // By hand: each effect alone, the table of docs/sphere-detection-image.md.
 TEST(SphereImageRealism, DISABLED_EachEffectAlone) {
   std::vector<std::string> names = {"none",   "lens_blur",  "defocus",
@@ -312,12 +374,17 @@ TEST(SphereImageRealism, DISABLED_EachEffectAlone) {
         const std::string variant = v;
         if (variant == "no_unmix") options.edge_unmixing = false;
         if (variant == "grey") options.colour_edges = false;
+        if (variant.rfind("optics=", 0) == 0) {
+          options.optics_blur_sigma_px = std::stod(variant.substr(7));
+        }
       }
       PrintPair(name + " g" + std::to_string(gammas.front()).substr(0, 3) +
                     (gammas.size() > 1 ? "+" : ""),
                 ErrorsInPair(lab, options));
     }
     if (std::getenv("MMCAL_PRINT_COLOURS")) PrintBallColours(lab);
+    std::printf("    chroma detail ratio %.3f left, %.3f right\n",
+                ChromaDetailRatio(lab.left), ChromaDetailRatio(lab.right));
     std::printf("    render %.2f s\n", render_s);
   }
 }

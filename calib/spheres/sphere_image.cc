@@ -1534,6 +1534,8 @@ const char* SphereEdgeModelName(SphereEdgeModel model) {
       return "unmixed";
     case SphereEdgeModel::kColourChecked:
       return "colour-checked";
+    case SphereEdgeModel::kGreyColourChecked:
+      return "grey-colour-checked";
     case SphereEdgeModel::kIntensity:
       break;
   }
@@ -1556,6 +1558,8 @@ SphereImageOptions PingPongBallOptions(double radius_m) {
 bool SphereImageOptions::Check(std::string* why) const {
   if (cues.empty()) return Fail(why, "cues: at least one cue");
   if (image_gammas.empty()) return Fail(why, "image_gammas: at least one");
+  if (!(coarse_chroma_ratio >= 0.0 && coarse_chroma_ratio <= 1.0))
+    return Fail(why, "coarse_chroma_ratio must lie in [0, 1]");
   for (double g : image_gammas) {
     if (!(std::isfinite(g) && g >= 0.2 && g <= 5.0))
       return Fail(why, "image_gammas must lie in [0.2, 5]");
@@ -1694,6 +1698,31 @@ cv::Mat SphereCueMask(const cv::Mat& image, const SphereCue& cue,
   return mask;
 }
 
+double ChromaDetailRatio(const cv::Mat& image) {
+  CHECK(image.type() == CV_8UC3 || image.type() == CV_8UC1)
+      << "ChromaDetailRatio: 8-bit BGR or grey image expected";
+  if (image.channels() != 3 || image.cols < 3 || image.rows < 3) return 1.0;
+  cv::Mat bgr, ycrcb;
+  image.convertTo(bgr, CV_32FC3);
+  cv::cvtColor(bgr, ycrcb, cv::COLOR_BGR2YCrCb);
+  double detail[3] = {0.0, 0.0, 0.0};
+  for (int v = 1; v + 1 < ycrcb.rows; ++v) {
+    const cv::Vec3f* up = ycrcb.ptr<cv::Vec3f>(v - 1);
+    const cv::Vec3f* row = ycrcb.ptr<cv::Vec3f>(v);
+    const cv::Vec3f* down = ycrcb.ptr<cv::Vec3f>(v + 1);
+    for (int u = 1; u + 1 < ycrcb.cols; ++u) {
+      for (int c = 0; c < 3; ++c) {
+        detail[c] +=
+            std::abs(row[u][c] - 0.5 * (row[u - 1][c] + row[u + 1][c]));
+        detail[c] += std::abs(row[u][c] - 0.5 * (up[u][c] + down[u][c]));
+      }
+    }
+  }
+  const double chroma = 0.5 * (detail[1] + detail[2]);
+  if (!(detail[0] > 0.0) || !(chroma > 0.0)) return 1.0;
+  return chroma / detail[0];
+}
+
 SphereImageFit FitSphereImage(const std::vector<Eigen::Vector2d>& points_px,
                               const CameraIntrinsics& camera,
                               const SphereImageOptions& options) {
@@ -1763,11 +1792,14 @@ cv::Mat LinearisedImage(const cv::Mat& image, double gamma) {
   return linear;
 }
 
-// DetectSpheres on an image in linear levels.
+// DetectSpheres on an image in linear levels; coarse_chroma: the edges on
+// the grey image's gradient, without unmixing
+// (SphereImageOptions::coarse_chroma_ratio).
 SphereDetectionResult DetectSpheresInLinearImage(
     const cv::Mat& image, const CameraIntrinsics& camera,
-    const SphereImageOptions& options) {
+    const SphereImageOptions& options, bool coarse_chroma) {
   SphereDetectionResult result;
+  result.coarse_chroma = coarse_chroma;
   const cv::Mat bgr = ToBgr(image);
   const std::vector<Candidate> candidates = FindCandidates(bgr, options);
   result.num_candidates = static_cast<int>(candidates.size());
@@ -1789,14 +1821,22 @@ SphereDetectionResult DetectSpheresInLinearImage(
             " px, cue '", options.cues[c.cue].name, "': ");
     // Where the image and the cue have colour: the unmixed edges, then (the
     // fit unusable: the ball and its surroundings too alike in colour to
-    // unmix) the colour-checked peaks, then the intensity peaks alone.
+    // unmix) the colour-checked peaks, then the intensity peaks alone. On
+    // coarse chroma: the colour-checked peaks of the grey image's gradient
+    // first, no unmixing.
     const bool colour_test = options.edge_colour_check &&
                              image.channels() == 3 && options.colour_edges &&
                              CueHasChroma(options.cues[c.cue]);
-    const bool unmix = colour_test && options.edge_unmixing;
+    const bool unmix = colour_test && options.edge_unmixing && !coarse_chroma;
     const Gradients g =
         ComputeGradients(image, region, options.edge_smoothing_sigma_px,
                          options.colour_edges, unmix);
+    const bool grey_first = colour_test && coarse_chroma;
+    const Gradients g_grey =
+        grey_first
+            ? ComputeGradients(image, region, options.edge_smoothing_sigma_px,
+                               false, false)
+            : Gradients{};
     EdgeColourTest colour;
     std::vector<EdgeColourTest> models;
     if (colour_test) {
@@ -1807,6 +1847,7 @@ SphereDetectionResult DetectSpheresInLinearImage(
       colour.span_px = options.edge_colour_span_px;
       colour.unmix_min_sin = options.edge_unmixing_min_sin;
       colour.blur_sigma_px = std::sqrt(TotalBlurSq(options));
+      if (grey_first) models.push_back(colour);  // on g_grey
       if (unmix) {
         models.push_back(colour);
         models.back().unmix = true;
@@ -1815,8 +1856,11 @@ SphereDetectionResult DetectSpheresInLinearImage(
     }
     models.push_back(EdgeColourTest{});
     SphereImageFit fit;
-    for (const EdgeColourTest& model : models) {
-      SphereImageFit next = FitFromEdges(g, camera, c, options, model);
+    for (size_t m = 0; m < models.size(); ++m) {
+      const bool grey = grey_first && m == 0;
+      SphereImageFit next =
+          FitFromEdges(grey ? g_grey : g, camera, c, options, models[m]);
+      if (grey) next.edge_model = SphereEdgeModel::kGreyColourChecked;
       const bool better = next.usable || next.num_inliers > fit.num_inliers;
       if (better) fit = std::move(next);
       if (fit.usable) break;
@@ -1881,12 +1925,15 @@ SphereDetectionResult DetectSpheres(const cv::Mat& image,
   CHECK(image.cols == camera.width && image.rows == camera.height)
       << "DetectSpheres: image " << image.cols << " x " << image.rows
       << " but camera " << camera.width << " x " << camera.height;
+  const double chroma_ratio = ChromaDetailRatio(image);
+  const bool coarse_chroma = chroma_ratio < options.coarse_chroma_ratio;
   SphereDetectionResult best;
   for (size_t k = 0; k < options.image_gammas.size(); ++k) {
     const double gamma = options.image_gammas[k];
     SphereDetectionResult r = DetectSpheresInLinearImage(
-        LinearisedImage(image, gamma), camera, options);
+        LinearisedImage(image, gamma), camera, options, coarse_chroma);
     r.image_gamma = gamma;
+    r.chroma_detail_ratio = chroma_ratio;
     if (k == 0 || r.detections.size() > best.detections.size()) {
       best = std::move(r);
     }

@@ -141,6 +141,15 @@ struct SphereImageOptions {
   int max_rays = 2048;             // ... and at most
   double min_edge_strength = 4.0;  // grey levels / px; weaker peaks dropped
   bool colour_edges = true;        // false: the gradient of the grey image only
+  // A colour image whose chroma is coarser than its luma (ChromaDetailRatio
+  // below coarse_chroma_ratio: a JPEG's 4:2:0 chroma) has its edges
+  // located on the gradient of the grey image, the colour test kept and no
+  // unmixing (both would place the edge by the chroma's coarse, block-
+  // phased profile: 0.66 px centre errors at JPEG 90 on the lab, docs/
+  // sphere-detection-image.md, "Camera realism"). 1/3: a third of what
+  // independent noise per channel gives (0.93), 2.6 times what 4:2:0 keeps
+  // (~0.12); 0: never.
+  double coarse_chroma_ratio = 1.0 / 3.0;
   // Colour test of each edge point: the mean colour over
   // [gap, gap + span] px inside the point along the ray must have the
   // cue's chromaticity (its hue and saturation boxes, any value) and the
@@ -238,8 +247,15 @@ struct Ellipse2d {
   Eigen::Matrix3d Conic() const;
 };
 
-// How a fit's edge points were placed (SphereImageFit::edge_model).
-enum class SphereEdgeModel { kIntensity, kColourChecked, kUnmixed };
+// How a fit's edge points were placed (SphereImageFit::edge_model):
+// kGreyColourChecked, the colour-checked peaks of the grey image's gradient
+// (an image of coarse chroma, SphereImageOptions::coarse_chroma_ratio).
+enum class SphereEdgeModel {
+  kIntensity,
+  kColourChecked,
+  kUnmixed,
+  kGreyColourChecked
+};
 const char* SphereEdgeModelName(SphereEdgeModel model);
 
 // The fit of one sphere's outline (FitSphereImage).
@@ -311,6 +327,10 @@ struct SphereDetectionResult {
   // The entry of SphereImageOptions::image_gammas the image was linearised
   // with.
   double image_gamma = 1.0;
+  // The image's ChromaDetailRatio, and whether its edges were located on
+  // the grey image for it (SphereImageOptions::coarse_chroma_ratio).
+  double chroma_detail_ratio = 1.0;
+  bool coarse_chroma = false;
 };
 
 // --- Functions ---------------------------------------------------------------
@@ -320,6 +340,15 @@ struct SphereDetectionResult {
 // a cue failing Check(). max_radius_px sets the default contrast window.
 cv::Mat SphereCueMask(const cv::Mat& image, const SphereCue& cue,
                       double max_radius_px);
+
+// How much pixel-scale detail the chroma of a BGR (CV_8UC3) image carries
+// against its luma: the mean |X(u) - (X(u - 1) + X(u + 1)) / 2| over rows
+// and columns of Cb and Cr (averaged) over that of Y (ITU-R BT.601 YCbCr).
+// Sensor noise independent per channel gives sqrt(0.388 / 0.447) = 0.93;
+// chroma subsampled 2x2 and upsampled (a JPEG's 4:2:0, as libjpeg decodes
+// it) keeps ~1/8 of it (docs/sphere-detection-image.md, "Camera
+// realism"). 1 for a grey image or a colour image without chroma.
+double ChromaDetailRatio(const cv::Mat& image);
 
 // Fits a sphere's image to edge points (image px, with outliers): RANSAC
 // over 5-point conic fits in undistorted pixels, least-squares ellipse,
