@@ -10,8 +10,14 @@
 // configs/rig_paper.yaml. Figures: docs/sphere-detection-image.md,
 // "Camera realism".
 //
-// In CI: every effect together (one pair, ~2 s to render). By hand
-// (--gtest_also_run_disabled_tests): each effect on its own, a table.
+// In CI: every effect together (one pair; 7 s with its detection on two
+// busy cores). By hand
+// (--gtest_also_run_disabled_tests): each effect on its own, a table
+// (MMCAL_EFFECTS=jpeg,gamma+jpeg chooses the effects; MMCAL_PRINT_BALLS,
+// MMCAL_PRINT_REJECTED, MMCAL_PRINT_COLOURS print each ball's error, the
+// rejections, the HSV the cues see; MMCAL_VARIANT=no_unmix, grey or
+// optics=SIGMA changes the options), where JPEG puts a chroma edge, and
+// the ChromaDetailRatio of image files (MMCAL_RATIO_FILES=a.png,b.png).
 //
 // Frames: left, right (camera frames of the rig); units: px, metres.
 #include <algorithm>
@@ -42,9 +48,10 @@ constexpr uint32_t kLeftSeed = 11, kRightSeed = 12;  // sensor noise
 constexpr double kMatchRadiusPx = 3.0;
 // The centre image point's error, each ball and image, on the realistic
 // images: the clean lab's tolerance (tests/sphere_image_lab_test.cc:
-// 0.3 px, the target of docs/method.md, "Targets"). The realistic images'
-// largest error is given in docs/sphere-detection-image.md, "Camera
-// realism".
+// 0.3 px, the target of docs/method.md, "Targets"), not set on these
+// images. Measured: 0.258 px at most, RMS 0.149 px (clean: 0.111 px,
+// 0.059 px); before the tone curve was modelled no ball was found
+// (docs/sphere-detection-image.md, "Camera realism").
 constexpr double kRealisticCentreTolerancePx = 0.3;
 
 // The MYNT EYE D1000 values of docs/dataset-format.md, "Camera realism".
