@@ -155,6 +155,7 @@ struct BallErrors {
   int false_positives = 0;
   std::vector<std::string> rejected;
   double image_gamma = 1.0;
+  double nees_sum = 0.0;  // of the found balls' centre image points, 2 dof
 };
 
 BallErrors ErrorsInImage(const cv::Mat& image, const CameraIntrinsics& camera,
@@ -178,6 +179,11 @@ BallErrors ErrorsInImage(const cv::Mat& image, const CameraIntrinsics& camera,
       }
     }
     out.error_px.push_back(match < 0 ? std::nan("") : best);
+    if (match >= 0) {
+      const SphereImageFit& fit = r.detections[match].fit;
+      const Eigen::Vector2d e = fit.centre_px - truth_px;
+      out.nees_sum += e.dot(fit.centre_covariance_px2.inverse() * e);
+    }
     if (match >= 0 && std::getenv("MMCAL_PRINT_BALLS") != nullptr) {
       const SphereImageFit& fit = r.detections[match].fit;
       const Eigen::Vector2d e = fit.centre_px - truth_px;
@@ -282,6 +288,13 @@ TEST(SphereImageRealism, EveryBallFoundThroughTheD1000Realism) {
   const PairErrors p =
       ErrorsInPair(lab, PingPongBallOptions(lab.ball_radius_m));
   PrintPair("all", p);
+  // Printed, not asserted: the 0.03 px floor of PingPongBallOptions() was
+  // measured on clean images (docs/sphere-detection-image.md).
+  const int found = p.left.found + p.right.found;
+  if (found > 0) {
+    std::printf("mean NEES of the centre image points %.2f over %d (2 dof)\n",
+                (p.left.nees_sum + p.right.nees_sum) / found, found);
+  }
   const char* names[2] = {"left", "right"};
   const BallErrors* images[2] = {&p.left, &p.right};
   for (int k = 0; k < 2; ++k) {
