@@ -54,24 +54,14 @@ constexpr double kMatchRadiusPx = 3.0;
 // (docs/sphere-detection-image.md, "Camera realism").
 constexpr double kRealisticCentreTolerancePx = 0.3;
 
-// The MYNT EYE D1000 values of docs/dataset-format.md, "Camera realism".
+// The MYNT EYE D1000 values of docs/dataset-format.md, "Camera realism":
+// the camera_realism block of configs/rig_paper_realism.yaml, the one
+// place they are written.
 CameraRealism D1000Realism() {
-  CameraRealism r;
-  r.blur_sigma_centre_px = 0.7;
-  r.blur_sigma_corner_px = 1.2;
-  r.defocus = true;
-  r.focus_distance_m = 1.5;
-  r.f_number = 2.0;
-  r.pixel_pitch_um = 3.75;
-  r.sensor_noise = SensorNoiseModel::kPhoton;
-  r.full_well_e = 24500.0;
-  r.gain_dn_per_e = 0.0416;
-  r.read_noise_e = 5.0;
-  r.vignetting = VignettingModel::kPolynomial;
-  r.vignetting_coefficients = {-0.3, 0.0, 0.0};
-  r.gamma = 2.2;
-  r.jpeg_quality = 90;
-  return r;
+  return LoadRig((std::filesystem::path(MMCAL_SOURCE_DIR) / "configs" /
+                  "rig_paper_realism.yaml")
+                     .string())
+      .camera_realism;
 }
 
 void AddEffect(const std::string& name, const CameraRealism& all,
