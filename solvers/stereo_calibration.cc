@@ -719,17 +719,17 @@ std::vector<CovarianceBlock> RigCovarianceBlocks(
 // The rig's covariance (solvers/stereo_calibration.h,
 // view_robust_covariance): the variance-factor-scaled one of independent
 // corners, times the views' coherence factor when asked and possible.
-void RigCovariance(const StereoAdjuster& adjuster, ceres::Problem* problem,
-                   const StereoState& state,
+void RigCovariance(StereoAdjuster* adjuster, const StereoState& state,
                    const StereoCalibrationConfig& config,
                    const StereoCalibrationOptions& options,
                    StereoCalibrationSummary* summary) {
   const std::vector<CovarianceBlock> blocks =
       RigCovarianceBlocks(state, config);
+  ceres::Problem* problem = adjuster->problem();
   summary->covariance = ComputeCovarianceReport(
       problem, blocks, summary->variance_factor, options.num_threads);
   summary->view_coherence_factor = 1.0;
-  const auto clusters = adjuster.ViewClusters();
+  const auto clusters = adjuster->ViewClusters();
   if (!options.view_robust_covariance || !summary->covariance.ok ||
       clusters.size() < 2) {
     return;
@@ -866,8 +866,7 @@ StereoCalibrationResult CalibrateStereo(
   CopyEstimate(state, &result);
   SetSolveStatus(adjuster.ceres_summary(), &result);
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
-    RigCovariance(adjuster, adjuster.problem(), state, config, options,
-                  &summary);
+    RigCovariance(&adjuster, state, config, options, &summary);
     AddPrintScaleShare(state, config.board_scale_sigma, &summary.covariance);
     if (!summary.covariance.ok) {
       summary.usable = false;
