@@ -104,6 +104,14 @@ BoardAlbedo::BoardAlbedo(const TargetSpec& target,
   tag36h11_destroy(family);
 }
 
+double BoardAlbedo::MinPieceM() const {
+  const TargetSpec& t = target_;
+  if (t.type == TargetType::kChessboard) return t.square_size_m;
+  const double cell = t.tag_size_m / cells_per_tag_;
+  const double gap = t.tag_size_m * t.tag_spacing;
+  return gap > 0.0 ? std::min(cell, gap) : cell;
+}
+
 double BoardAlbedo::operator()(double x, double y) const {
   const TargetSpec& t = target_;
   if (t.type == TargetType::kChessboard) {
@@ -144,6 +152,38 @@ double BoardAlbedo::operator()(double x, double y) const {
   return tag_cells_[(tag * n + cy) * n + cx] ? white_ : black_;
 }
 
+PrintedAlbedo::PrintedAlbedo(const TargetSpec& target,
+                             const BoardRenderOptions& options)
+    : albedo_(target, options),
+      warp_(target, options.print),
+      inv_scale_(1.0 / (1.0 + options.print.scale_error)),
+      jittered_(options.print.Jittered()),
+      jitter_bound_m_(options.print.JitterBoundM()),
+      box_test_(2.0 * jitter_bound_m_ < albedo_.MinPieceM()) {}
+
+double PrintedAlbedo::operator()(double x, double y) const {
+  x *= inv_scale_;
+  y *= inv_scale_;
+  if (!jittered_) return albedo_(x, y);
+  // The nominal point q of the printed p = (x, y) is within the bound b of
+  // p per axis: where the box p +- b reads one grey, so does q
+  // (BoardAlbedo::MinPieceM); only near the pattern's edges is q found.
+  const double b = jitter_bound_m_;
+  const double a = albedo_(x - b, y - b);
+  if (box_test_ && albedo_(x + b, y - b) == a && albedo_(x - b, y + b) == a &&
+      albedo_(x + b, y + b) == a) {
+    return a;
+  }
+  const Eigen::Vector2d q = warp_.NominalOfPrinted(x, y);
+  return albedo_(q.x(), q.y());
+}
+
+double PrintedAlbedo::ByInversion(double x, double y) const {
+  const Eigen::Vector2d q =
+      warp_.NominalOfPrinted(x * inv_scale_, y * inv_scale_);
+  return albedo_(q.x(), q.y());
+}
+
 cv::Mat RenderBoardImage(const TargetSpec& target,
                          const CameraIntrinsics& camera,
                          const Rigid3d& cam_from_board,
@@ -156,7 +196,7 @@ cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
                          const Rigid3d& cam_from_board,
                          const BoardRenderOptions& options) {
   const CameraIntrinsics& camera = lens.camera();
-  const BoardAlbedo albedo(target, options);  // checks target and options
+  const PrintedAlbedo albedo(target, options);  // checks target and options
   const int width = camera.width, height = camera.height;
   const int n = options.supersampling;
   const double background = options.background;
@@ -175,7 +215,6 @@ cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
   // albedo is read where it always was.
   const BoardWarp warp(target, options.print);
   const bool warped = options.print.Warped();
-  const bool jittered = options.print.Jittered();
   const double inv_scale = 1.0 / (1.0 + options.print.scale_error);
   const Eigen::Matrix3d board_from_cam_r = R.transpose();
   const Eigen::Vector3d origin_in_board =
@@ -196,12 +235,7 @@ cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
         y = origin_in_board.y() + t * d.y();
       }
     }
-    if (jittered) {
-      const Eigen::Vector2d q =
-          warp.NominalOfPrinted(x * inv_scale, y * inv_scale);
-      return albedo(q.x(), q.y());
-    }
-    return albedo(x * inv_scale, y * inv_scale);
+    return albedo(x, y);
   };
   // Camera z of the board plane along a ray (+inf where it misses), for
   // the defocus.

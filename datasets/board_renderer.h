@@ -83,12 +83,39 @@ class BoardAlbedo {
   // CHECK-fails on a target or options that fail Check().
   BoardAlbedo(const TargetSpec& target, const BoardRenderOptions& options);
   double operator()(double x_in_board_m, double y_in_board_m) const;
+  // The print is a tiling of axis-aligned rectangles of one grey each, no
+  // side shorter than this (metres): a chessboard's squares, an AprilGrid's
+  // cells and gaps. A box of side below it whose 4 corners read one grey is
+  // that grey throughout (each rectangle meeting it holds one of its
+  // corners).
+  double MinPieceM() const;
 
  private:
   TargetSpec target_;
   double black_, white_, background_;
   int cells_per_tag_ = 0;        // aprilgrid: cells along a tag's side
   std::vector<bool> tag_cells_;  // [tag][printed row][col], true = white
+};
+
+// The grey of the print at a point of the board plane (metres, the board
+// frame's x, y, as the print lies: scaled by 1 + scale_error and moved by
+// the print's jitter, camera_realism.h). Away from the pattern's edges,
+// further than the jitter's bound, it reads the albedo once per box corner
+// instead of inverting the jitter; the same grey either way.
+class PrintedAlbedo {
+ public:
+  PrintedAlbedo(const TargetSpec& target, const BoardRenderOptions& options);
+  double operator()(double x_in_board_m, double y_in_board_m) const;
+  // The same by inverting the jitter at every point (for tests).
+  double ByInversion(double x_in_board_m, double y_in_board_m) const;
+
+ private:
+  BoardAlbedo albedo_;
+  BoardWarp warp_;
+  double inv_scale_;
+  bool jittered_;
+  double jitter_bound_m_;
+  bool box_test_;  // the bound's box is smaller than any piece of the print
 };
 
 // Renders `target` seen by `camera` at cam_from_board: an 8-bit grey image

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <set>
 #include <string>
 
@@ -212,6 +213,42 @@ TEST(BoardRenderOptions, Check) {
   o = BoardRenderOptions{};
   o.first_tag_id = 587;
   EXPECT_FALSE(o.Check(nullptr));
+}
+
+// The print's jitter skipped away from the pattern's edges: at points drawn
+// over the board and its surround (1 in 4 within 2 bounds of a lattice
+// line, where the box test must fall through), the grey is the one the
+// inversion of the jitter gives, for a chessboard and an AprilGrid, at the
+// lab's 0.05 mm and at 0.5 mm.
+TEST(PrintedAlbedo, SkippingTheInversionGivesTheSameGrey) {
+  constexpr int kPoints = 200000;
+  for (const TargetSpec& target : {TargetSpec::Chessboard(7, 9, 0.04),
+                                   TargetSpec::AprilGrid(6, 6, 0.088, 0.3)}) {
+    for (const double jitter_m : {0.00005, 0.0005}) {
+      BoardRenderOptions options;
+      options.print.position_jitter_m = jitter_m;
+      options.print.scale_error = 0.001;
+      options.print.jitter_seed = 3;
+      const PrintedAlbedo albedo(target, options);
+      const double pitch = target.type == TargetType::kChessboard
+                               ? target.square_size_m
+                               : target.tag_size_m / 8.0;
+      std::mt19937 rng(11);
+      std::uniform_real_distribution<double> over(-0.1, 0.7);
+      std::uniform_int_distribution<int> line(-4, 90);
+      std::uniform_real_distribution<double> near(-2.0, 2.0);
+      int differ = 0;
+      const double b = options.print.JitterBoundM();
+      for (int k = 0; k < kPoints; ++k) {
+        double x = over(rng), y = over(rng);
+        if (k % 4 == 0) x = line(rng) * pitch + near(rng) * b;
+        const double grey = albedo(x, y);
+        differ += grey != albedo.ByInversion(x, y);
+      }
+      EXPECT_EQ(differ, 0) << TargetTypeName(target.type) << " jitter "
+                           << jitter_m;
+    }
+  }
 }
 
 }  // namespace

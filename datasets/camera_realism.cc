@@ -340,8 +340,10 @@ Eigen::Vector2d BoardWarp::NodeJitterM(int64_t i, int64_t j) const {
   h = SplitMix64(h);
   const double u2 = static_cast<double>(h >> 11) * 0x1.0p-53;
   const double r = print_.position_jitter_m * std::sqrt(-2.0 * std::log(u1));
-  return Eigen::Vector2d(r * std::cos(2 * M_PI * u2),
-                         r * std::sin(2 * M_PI * u2));
+  const double bound = print_.JitterBoundM();
+  return Eigen::Vector2d(
+      std::clamp(r * std::cos(2 * M_PI * u2), -bound, bound),
+      std::clamp(r * std::sin(2 * M_PI * u2), -bound, bound));
 }
 
 Eigen::Vector2d BoardWarp::JitterM(double x, double y) const {

@@ -145,11 +145,16 @@ cv::Mat FinishImage(const IdealImage& ideal, const CameraIntrinsics& camera,
 // nodes of a square lattice of pitch target.square_size_m (chessboard) or
 // the tag pitch (AprilGrid) from the board origin, so a chessboard's corners
 // are nodes; at each node both components of d are independent N(0,
-// position_jitter_m^2), drawn from (jitter_seed, node) alone: the same board
+// position_jitter_m^2) clamped at +-kPrintJitterClampSigmas sigma (which
+// moves sigma by < 0.1 % and bounds |d| per axis, a bound the renderer uses
+// to skip the inversion away from the pattern's edges), drawn from
+// (jitter_seed, node) alone: the same board
 // in every view and every dataset of one jitter_seed. No model of the
 // calibration absorbs it (the board warp, the scale error and the lens
 // model are smooth); it stands for a printer's dot placement and the
 // paper's local stretch.
+inline constexpr double kPrintJitterClampSigmas = 4.0;
+
 struct BoardPrint {
   double warp_x_m = 0.0;           // [-0.05, 0.05] m
   double warp_y_m = 0.0;           // [-0.05, 0.05] m
@@ -175,6 +180,10 @@ struct BoardPrint {
     return warp_x_m != 0.0 || warp_y_m != 0.0 || twist_m != 0.0;
   }
   bool Jittered() const { return position_jitter_m != 0.0; }
+  // No component of the jitter d exceeds this anywhere, metres.
+  double JitterBoundM() const {
+    return kPrintJitterClampSigmas * position_jitter_m;
+  }
 };
 
 // The deflection of `print` over `target`'s board: z_in_board(x, y) of the

@@ -9,7 +9,7 @@
 // its sigma. It prints every seed and the means beside the chi-square 95 %
 // band of a mean over that many seeds.
 //
-//   MMCAL_STUDY_SEEDS=30 MMCAL_STUDY_RIG=configs/rig_paper.yaml \
+//   MMCAL_STUDY_SEEDS=30 MMCAL_STUDY_RIG=configs/rig_paper.yaml
 //     build/tests/lab_stereo_study_test --gtest_also_run_disabled_tests
 //
 // MMCAL_STUDY_VIEW_ROBUST=0 turns StereoCalibrationOptions::
