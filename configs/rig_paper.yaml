@@ -1,7 +1,14 @@
 # The true rig of the paper (docs/method.md, Table 1), the sensors the
 # synthetic lab is rendered and scanned with and the truth calibrations are
-# scored against. Format and frames: docs/dataset-format.md, "Rig file".
-# Units: metres, radians, pixels.
+# scored against, with the camera of a real capture: lens blur, defocus,
+# photon and read noise, vignetting, a tone curve, JPEG, and a board that
+# sags, flexes between views and is printed with a local position error.
+# The default of `mmcal simulate` and `mmcal demo`. Its board images give a
+# stereo RMS of about 0.14 px per point, as real photographs do (OpenCV's
+# samples 0.159 px); docs/dataset-format.md, "A lab as hard as a real
+# capture". configs/rig_paper_clean.yaml is the same rig with the clean
+# camera (the renderer's exactness tests). Format and frames:
+# docs/dataset-format.md, "Rig file". Units: metres, radians, pixels.
 version: 1
 
 # MYNT EYE D1000-50/Color, 1280 x 720. The paper's own k1 = -0.4739,
@@ -75,3 +82,25 @@ left_from_cloud:
     - [-0.004008959288, -0.002987969561, -0.999987500064]
     - [0.999974000132, -0.006005938970, -0.003990959379]
   translation_m: [0.059877271234, 0.100298296959, -0.029239767728]
+
+# What both cameras do between the lens and the file (datasets/camera_realism.h;
+# the values and their sources: docs/dataset-format.md, "Camera realism").
+camera_realism:
+  lens_blur: {sigma_centre_px: 0.7, sigma_corner_px: 1.2}  # assumed
+  # D1000-50 datasheet: 3.75 um pixels; f/2.0 and the focus assumed.
+  defocus: {enabled: true, focus_distance_m: 1.5, f_number: 2.0,
+            pixel_pitch_um: 3.75}
+  # Full well from the AR0132AT's SNRmax (3.75 um pixels); 4x analog gain.
+  sensor: {model: photon, full_well_e: 24500, gain_dn_per_e: 0.0416,
+           read_noise_e: 5}
+  vignetting: {model: polynomial, coefficients: [-0.3]}  # 0.7 in the corners
+  tone: {gamma: 2.2}   # sRGB-like encoding of the YUYV stream
+  jpeg: {quality: 90}  # the D1000's MJPG output
+# The print (docs/dataset-format.md, "Camera realism"): mrcal's board
+# deformation, 1.5 mm of sag at the centre, printed 0.1 % large (assumed);
+# a hand-held board's flex of 0.6 mm a view and a print jitter of 0.05 mm,
+# set so that the parts of the lab's corner residuals common to a view and
+# to a corner id have the size of OpenCV's sample photographs'
+# (docs/stereo-calibration.md, "Residuals of real photographs").
+board_print: {warp_x_m: 0.00075, warp_y_m: 0.00075, scale_error: 0.001,
+              flex_sigma_m: 0.0006, position_jitter_m: 0.00005}

@@ -24,6 +24,10 @@ using ::testing::HasSubstr;
 
 const std::string kRigPath =
     std::string(MMCAL_SOURCE_DIR) + "/configs/rig_paper.yaml";
+// The same rig with the clean camera: no camera_realism or board_print
+// block, the base the edits below add to.
+const std::string kCleanRigPath =
+    std::string(MMCAL_SOURCE_DIR) + "/configs/rig_paper_clean.yaml";
 
 std::string ReadText(const std::string& path) {
   std::ifstream in(path);
@@ -102,7 +106,7 @@ class RigFileTest : public ::testing::Test {
         std::filesystem::temp_directory_path() /
         ("mmcal_rig_test_" + std::to_string(::getpid()) + "_" + info->name());
     std::filesystem::create_directories(dir_);
-    paper_ = ReadText(kRigPath);
+    paper_ = ReadText(kCleanRigPath);
     ASSERT_FALSE(paper_.empty());
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
@@ -113,7 +117,7 @@ class RigFileTest : public ::testing::Test {
     return path;
   }
 
-  // rig_paper.yaml with the first match of `pattern` replaced.
+  // rig_paper_clean.yaml with the first match of `pattern` replaced.
   std::string Edited(const std::string& pattern, const std::string& with) {
     const std::string out =
         std::regex_replace(paper_, std::regex(pattern), with,
@@ -174,7 +178,7 @@ TEST_F(RigFileTest, WrongTypeOrRange) {
       ErrorFor(Edited(R"(fx: 755.7)", "fx: big"), "stereo.left.fx");
   EXPECT_THAT(m, HasSubstr("expected a positive focal length"));
   EXPECT_THAT(m, HasSubstr("'big'"));
-  EXPECT_THAT(m, HasSubstr("line 17"));
+  EXPECT_THAT(m, HasSubstr("line 20"));  // fx of rig_paper_clean.yaml
   ErrorFor(Edited(R"(num_beams: 683)", "num_beams: 683.5"), "lidar.num_beams");
   ErrorFor(Edited(R"(range_min_m: 0.02)", "range_min_m: -1"),
            "lidar.range_min_m");
@@ -220,7 +224,7 @@ board_print: {warp_x_m: 0.001, warp_y_m: 0.0015, scale_error: -0.002}
 
 TEST_F(RigFileTest, RealismBlocksReadAndRoundTrip) {
   // Without the blocks: every effect off, and a save writes neither.
-  const RigConfig paper = LoadRig(kRigPath);
+  const RigConfig paper = LoadRig(kCleanRigPath);
   EXPECT_TRUE(paper.camera_realism.IsDefault());
   EXPECT_TRUE(paper.board_print.IsDefault());
   const std::string saved = (dir_ / "saved.yaml").string();
@@ -260,19 +264,25 @@ TEST_F(RigFileTest, RealismBlocksReadAndRoundTrip) {
   EXPECT_TRUE(back.camera_realism.Active());
 }
 
-TEST(RigConfig, RealisticRigIsThePapersWithTheRealismOn) {
-  const RigConfig paper = LoadRig(kRigPath);
-  const RigConfig realistic = LoadRig(std::string(MMCAL_SOURCE_DIR) +
-                                      "/configs/rig_paper_realism.yaml");
-  ExpectSameCamera(realistic.stereo.left, paper.stereo.left);
-  ExpectSameCamera(realistic.stereo.right, paper.stereo.right);
-  ExpectSamePose(realistic.left_from_cloud, paper.left_from_cloud, 1e-15);
-  ExpectSamePose(realistic.servo_from_lidar, paper.servo_from_lidar, 1e-15);
+// The default rig (configs/rig_paper.yaml) is the clean rig
+// (configs/rig_paper_clean.yaml) with the camera realism and the print on:
+// the same sensors and calibrations.
+TEST(RigConfig, DefaultRigIsTheCleanRigWithTheRealismOn) {
+  const RigConfig realistic = LoadRig(kRigPath);
+  const RigConfig clean = LoadRig(kCleanRigPath);
+  ExpectSameCamera(realistic.stereo.left, clean.stereo.left);
+  ExpectSameCamera(realistic.stereo.right, clean.stereo.right);
+  ExpectSamePose(realistic.left_from_cloud, clean.left_from_cloud, 1e-15);
+  ExpectSamePose(realistic.servo_from_lidar, clean.servo_from_lidar, 1e-15);
+  EXPECT_FALSE(clean.camera_realism.Active());
+  EXPECT_TRUE(clean.board_print.IsDefault());
   EXPECT_TRUE(realistic.camera_realism.Active());
   EXPECT_EQ(realistic.camera_realism.pixel_pitch_um, 3.75);  // datasheet
   EXPECT_EQ(realistic.camera_realism.full_well_e, 24500);
   EXPECT_EQ(realistic.board_print.warp_x_m + realistic.board_print.warp_y_m,
             0.0015);
+  EXPECT_EQ(realistic.board_print.flex_sigma_m, 0.0006);
+  EXPECT_EQ(realistic.board_print.position_jitter_m, 0.00005);
 }
 
 TEST_F(RigFileTest, RealismFieldsOutOfRange) {

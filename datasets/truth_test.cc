@@ -25,7 +25,7 @@ const std::string kConfigs = std::string(MMCAL_SOURCE_DIR) + "/configs";
 DatasetTruth ExampleTruth() {
   DatasetTruth t;
   t.seed = 1234567890123ULL;
-  t.rig = LoadRig(kConfigs + "/rig_paper.yaml");
+  t.rig = LoadRig(kConfigs + "/rig_paper_clean.yaml");  // no print, no realism
   t.world_from_cloud = Rigid3d::FromAngleAxis(Eigen::Vector3d(0, 0, M_PI / 4),
                                               Eigen::Vector3d(2.6, 1.6, 1.05));
   t.ref_from_cloud =

@@ -1753,7 +1753,7 @@ Case RigCase(const std::string& name, const std::string& find,
           }};
 }
 
-// The same on configs/rig_paper_realism.yaml (its camera_realism and
+// The same on configs/rig_paper.yaml (its camera_realism and
 // board_print blocks).
 Case RealismRigCase(const std::string& name, const std::string& find,
                     const std::string& with, std::vector<std::string> parts) {
@@ -1764,7 +1764,7 @@ Case RealismRigCase(const std::string& name, const std::string& find,
           kExitBadInput,
           parts,
           [find, with](const fs::path& d) {
-            CopyAndReplace(d, "configs/rig_paper_realism.yaml", "rig.yaml",
+            CopyAndReplace(d, "configs/rig_paper.yaml", "rig.yaml",
                            find, with);
           }};
 }

@@ -7,12 +7,11 @@
 // detected corner, per camera) and the depth range of the detected corners.
 //
 // It checks every image's corners against the truth (kMaxImageDetectionRmsPx)
-// with configs/rig_paper.yaml, and the most foreshortened images rendered
-// with configs/rig_paper_realism.yaml; MMCAL_REALISM_IMAGES=60 checks all of
-// them (a measurement: 60 realistic renders).
+// with the default rig, camera realism and print included
+// (configs/rig_paper.yaml).
 //
 // DISABLED_ measurement (run by hand): every shipped scene with boards, with
-// configs/rig_paper.yaml and configs/rig_paper_realism.yaml, its counts, its
+// configs/rig_paper_clean.yaml and configs/rig_paper.yaml, its counts, its
 // coverage and the stereo calibration of its detected views (RMS per point,
 // per-parameter sigmas, error against the truth); MMCAL_OLD_BOARD_POSES=1
 // measures the poses of the generator before board_poses.h
@@ -66,12 +65,9 @@ constexpr int kThreads = 2;
 // against the true projections of the printed corners
 // (PrintedCornerPointsInBoard through the true lens), RMS per point under
 // this, for every view and camera of the default lab with
-// configs/rig_paper.yaml, and for the kRealismViewsChecked most
-// foreshortened images with configs/rig_paper_realism.yaml's realism and
-// print (measured: docs/targets.md, "Accuracy per view at the lab's
-// noise").
+// configs/rig_paper.yaml (measured: docs/targets.md, "Accuracy per view at
+// the lab's noise").
 constexpr double kMaxImageDetectionRmsPx = 0.1;
-constexpr int kRealismViewsChecked = 8;
 
 // One image's detected corners against the truth.
 struct ImageAccuracy {
@@ -345,74 +341,6 @@ TEST(LabBoards, DefaultLabPosesInsideTheRoomAndFoundByBothCameras) {
   RecordProperty("worst_image_detection_rms_px", std::to_string(worst_rms_px));
 }
 
-// The camera realism and print of configs/rig_paper_realism.yaml (blur,
-// defocus, photon noise, vignetting, gamma, JPEG, a sagging board) on the
-// default lab's kRealismViewsChecked most foreshortened images (by the
-// truth's view angle, both cameras; rendering all 60 would double this
-// file's CI time): each image's detected corners within
-// kMaxImageDetectionRmsPx of the printed corners' true projections.
-TEST(LabBoards, RealismRigMostForeshortenedImagesDetectedWithinTolerance) {
-  const RigConfig rig = LoadRig((kConfigs / "rig_paper_realism.yaml").string());
-  ASSERT_TRUE(rig.camera_realism.Active());
-  const SceneConfig scene =
-      LoadSceneConfig((kConfigs / "scenes" / "lab_static.yaml").string(), rig);
-  ASSERT_TRUE(scene.boards && scene.boards->generator);
-  const TargetSpec& target = scene.boards->target;
-  const std::vector<Rigid3d> world_from_board = BoardPosesInWorld(scene, rig);
-  const Rigid3d left_from_world =
-      rig.left_from_cloud * Inverse(scene.world_from_cloud);
-  struct Image {
-    int view, side;
-    double angle_deg;
-  };
-  std::vector<Image> images;
-  for (size_t i = 0; i < world_from_board.size(); ++i) {
-    const Rigid3d left_from_board = left_from_world * world_from_board[i];
-    for (int side = 0; side < 2; ++side) {
-      images.push_back(
-          {static_cast<int>(i), side,
-           BoardViewAngleDeg(target,
-                             side ? rig.stereo.right_from_left * left_from_board
-                                  : left_from_board)});
-    }
-  }
-  std::sort(images.begin(), images.end(), [](const Image& a, const Image& b) {
-    return a.angle_deg > b.angle_deg;
-  });
-  int checked = kRealismViewsChecked;
-  if (const char* n = std::getenv("MMCAL_REALISM_IMAGES"))
-    checked = std::atoi(n);
-  ASSERT_GE(checked, 1);
-  images.resize(std::min(images.size(), static_cast<size_t>(checked)));
-  const std::vector<LensRays> lenses = {
-      LensRays::WithCornerGrid(rig.stereo.left, kThreads),
-      LensRays::WithCornerGrid(rig.stereo.right, kThreads)};
-  std::vector<ImageAccuracy> accuracy(images.size());
-  ParallelFor(static_cast<int>(images.size()), kThreads, [&](int k) {
-    const Image& im = images[k];
-    const LabBoardView view = RenderLabBoardView(
-        target, lenses[im.side], rig.stereo,
-        left_from_world * world_from_board[im.view], im.view, im.side,
-        rig.camera_realism, rig.board_print, DetectorOptions());
-    accuracy[k] = MeasureImage(
-        "board_" + std::to_string(im.view) + (im.side ? " right" : " left"),
-        view.printed_in_board, target, lenses[im.side].camera(), view);
-  });
-  std::printf(
-      "lab_static + rig_paper_realism, the %zu most foreshortened "
-      "images:\n",
-      images.size());
-  PrintAccuracy(accuracy, accuracy.size());
-  double worst_rms_px = 0;
-  for (const ImageAccuracy& a : accuracy) {
-    EXPECT_EQ(a.corners, target.NumCorners()) << a.image;
-    EXPECT_LT(a.rms_px, kMaxImageDetectionRmsPx) << a.image;
-    worst_rms_px = std::max(worst_rms_px, a.rms_px);
-  }
-  RecordProperty("worst_realism_image_detection_rms_px",
-                 std::to_string(worst_rms_px));
-}
-
 void PrintCalibration(const StereoRig& truth,
                       const std::vector<Eigen::Vector3d>& corners,
                       const std::vector<StereoView>& views) {
@@ -452,7 +380,7 @@ void PrintCalibration(const StereoRig& truth,
 
 TEST(LabBoards, DISABLED_EveryScene) {
   const bool old = std::getenv("MMCAL_OLD_BOARD_POSES") != nullptr;
-  for (const char* rig_name : {"rig_paper.yaml", "rig_paper_realism.yaml"}) {
+  for (const char* rig_name : {"rig_paper_clean.yaml", "rig_paper.yaml"}) {
     const RigConfig rig = LoadRig((kConfigs / rig_name).string());
     for (const auto& entry :
          std::filesystem::directory_iterator(kConfigs / "scenes")) {

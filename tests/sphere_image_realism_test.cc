@@ -55,11 +55,11 @@ constexpr double kMatchRadiusPx = 3.0;
 constexpr double kRealisticCentreTolerancePx = 0.3;
 
 // The MYNT EYE D1000 values of docs/dataset-format.md, "Camera realism":
-// the camera_realism block of configs/rig_paper_realism.yaml, the one
+// the camera_realism block of configs/rig_paper.yaml, the one
 // place they are written.
 CameraRealism D1000Realism() {
   return LoadRig((std::filesystem::path(MMCAL_SOURCE_DIR) / "configs" /
-                  "rig_paper_realism.yaml")
+                  "rig_paper.yaml")
                      .string())
       .camera_realism;
 }

@@ -1,12 +1,10 @@
-# The paper's rig (configs/rig_paper.yaml, the same fields and values) with
-# camera realism switched on: the setting of the measurement in
-# docs/dataset-format.md, "Camera realism" (tests/lab_realism_test.cc). The
-# stereo calibration of the default lab gives an RMS of 0.0148 px per point
-# now that it estimates the board's warp (0.131 px with a flat board model:
-# the 1.5 mm sag; 0.0125 px with rig_paper.yaml); docs/stereo-calibration.md,
-# "Residuals of real photographs". NOT a default; tests/lab_boards_test.cc
-# checks the detector's accuracy on its most foreshortened images.
-# Units: metres, radians, pixels.
+# The true rig of the paper (configs/rig_paper.yaml, the same sensors and
+# calibrations) with the clean camera: area anti-aliasing and Gaussian noise
+# of 1.5-2 grey levels, a flat board printed to size. Its board images give
+# a stereo RMS of about 0.013 px per point, ten times below a real
+# capture's, so it is not the default; the tests whose tolerance is the
+# renderer's or the method's own exactness use it. Format and frames:
+# docs/dataset-format.md, "Rig file". Units: metres, radians, pixels.
 version: 1
 
 # MYNT EYE D1000-50/Color, 1280 x 720. The paper's own k1 = -0.4739,
@@ -80,19 +78,3 @@ left_from_cloud:
     - [-0.004008959288, -0.002987969561, -0.999987500064]
     - [0.999974000132, -0.006005938970, -0.003990959379]
   translation_m: [0.059877271234, 0.100298296959, -0.029239767728]
-
-# What both cameras do between the lens and the file (datasets/camera_realism.h;
-# the values and their sources: docs/dataset-format.md, "Camera realism").
-camera_realism:
-  lens_blur: {sigma_centre_px: 0.7, sigma_corner_px: 1.2}  # assumed
-  # D1000-50 datasheet: 3.75 um pixels; f/2.0 and the focus assumed.
-  defocus: {enabled: true, focus_distance_m: 1.5, f_number: 2.0,
-            pixel_pitch_um: 3.75}
-  # Full well from the AR0132AT's SNRmax (3.75 um pixels); 4x analog gain.
-  sensor: {model: photon, full_well_e: 24500, gain_dn_per_e: 0.0416,
-           read_noise_e: 5}
-  vignetting: {model: polynomial, coefficients: [-0.3]}  # 0.7 in the corners
-  tone: {gamma: 2.2}   # sRGB-like encoding of the YUYV stream
-  jpeg: {quality: 90}  # the D1000's MJPG output
-# mrcal's board deformation: 1.5 mm of sag at the centre; printed 0.1 % large.
-board_print: {warp_x_m: 0.00075, warp_y_m: 0.00075, scale_error: 0.001}
