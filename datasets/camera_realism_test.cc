@@ -642,7 +642,7 @@ TEST(BoardPrint, PositionJitterMovesEachCornerAndTheDetectorFollows) {
   other.jitter_seed = 8;
   EXPECT_NE(PrintedCornerPointsInBoard(target, other), printed);
   const BoardWarp warp(target, print);
-  for (const Eigen::Vector2d q :
+  for (const Eigen::Vector2d& q :
        {Eigen::Vector2d(0.013, 0.021), Eigen::Vector2d(0.17, 0.09),
         Eigen::Vector2d(-0.02, 0.25)}) {
     const Eigen::Vector3d p = warp.PointInBoard(q.x(), q.y());

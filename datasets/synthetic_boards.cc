@@ -6,6 +6,8 @@
 
 #include <glog/logging.h>
 
+#include "calib/camera/target.h"
+
 namespace mmcal {
 
 bool SyntheticBoardOptions::Check(std::string* why) const {
@@ -18,6 +20,8 @@ bool SyntheticBoardOptions::Check(std::string* why) const {
     s << "corner_noise_px must be >= 0";
   else if (!(outlier_fraction >= 0 && outlier_fraction <= 1))
     s << "outlier_fraction must be in [0, 1]";
+  else if (!(board_flex_m >= 0 && board_flex_m <= 0.01))
+    s << "board_flex_m must be in [0, 0.01] m";
   if (why) *why = s.str();
   return s.str().empty();
 }
@@ -72,6 +76,7 @@ SyntheticBoardData MakeSyntheticBoardViews(
            uv->y() <= cam.height - 1 - m;
   };
 
+  const BoardWarpShape flex_shape(corners_in_board);
   SyntheticBoardData data;
   constexpr int kMaxTriesPerView = 10000;
   for (int v = 0; v < options.num_views; ++v) {
@@ -103,13 +108,26 @@ SyntheticBoardData MakeSyntheticBoardViews(
       const Eigen::Quaterniond rotation(facing);
       const Rigid3d left_from_board(rotation,
                                     centre_in_left - rotation * board_centre);
+      // The view's flexed board (the flex draws do not touch rng).
+      std::vector<Eigen::Vector3d> flexed = corners_in_board;
+      if (options.board_flex_m > 0.0) {
+        std::mt19937_64 flex_rng(options.seed ^
+                                 (0x9E3779B97F4A7C15ull * (v + 1)));
+        std::normal_distribution<double> flex(0.0, options.board_flex_m);
+        const double fx = flex(flex_rng), fy = flex(flex_rng);
+        const double ft = flex(flex_rng);
+        for (Eigen::Vector3d& p : flexed) {
+          const Eigen::Vector2d b = flex_shape.Basis(p.x(), p.y());
+          p.z() +=
+              fx * b.x() + fy * b.y() + ft * flex_shape.Twist(p.x(), p.y());
+        }
+      }
       StereoView view;
       view.name = "view_" + std::to_string(v);
       int left_seen = 0;
       int right_seen = 0;
       for (size_t id = 0; id < corners_in_board.size(); ++id) {
-        const Eigen::Vector3d p_in_left =
-            left_from_board * corners_in_board[id];
+        const Eigen::Vector3d p_in_left = left_from_board * flexed[id];
         const Eigen::Vector3d p_in_right = truth.right_from_left * p_in_left;
         Eigen::Vector2d uv;
         if (inside(truth.left, p_in_left, &uv)) {

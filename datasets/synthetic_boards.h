@@ -31,6 +31,14 @@ struct SyntheticBoardOptions {
   // Share of corners the left camera must see; 1 = whole boards only (a
   // chessboard detector needs them), less = partial views (AprilGrids).
   double min_left_visible = 1.0;
+  // A hand-held board that flexes between views: each view's corners move
+  // along the board's normal by fx (1 - xr^2) + fy (1 - yr^2) + ft xr yr
+  // (BoardWarpShape, calib/camera/target.h; xr, yr in [-1, 1] over the
+  // corners), fx, fy, ft ~ N(0, board_flex_m^2) drawn per view from a
+  // generator of its own (the other draws are those of board_flex_m = 0):
+  // errors common to the neighbouring corners of a view, as a real
+  // capture's (docs/stereo-calibration.md, "Residuals of real photographs").
+  double board_flex_m = 0.0;
   uint64_t seed = 1;
   bool Check(std::string* why) const;
 };

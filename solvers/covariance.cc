@@ -6,6 +6,8 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <Eigen/SparseCore>
 #include <ceres/covariance.h>
 #include <ceres/crs_matrix.h>
 #include <ceres/problem.h>
@@ -263,22 +265,27 @@ std::vector<double*> OrderedFreeBlocks(
   return ordered;
 }
 
-// Columns 0..n-1 of the inverse of jtj (Jacobi-scaled Cholesky); false on
-// rank deficiency.
-bool ReportColumnsOfInverse(const Eigen::MatrixXd& jtj, int n,
-                            Eigen::MatrixXd* columns) {
+// jtj^-1 rhs (Jacobi-scaled Cholesky); false on rank deficiency.
+bool SolveNormal(const Eigen::MatrixXd& jtj, const Eigen::MatrixXd& rhs,
+                 Eigen::MatrixXd* solution) {
   const Eigen::VectorXd scale = JacobiScale(jtj);
   const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() * jtj *
                                  scale.cwiseInverse().asDiagonal();
   const Eigen::LLT<Eigen::MatrixXd> llt(scaled);
   if (llt.info() != Eigen::Success || !(llt.rcond() > kRankTolerance))
     return false;
-  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(scaled.rows(), n);
-  rhs.topRows(n).setIdentity();
-  // inverse(jtj) = S^-1 inverse(scaled) S^-1; its first n columns.
-  *columns = scale.cwiseInverse().asDiagonal() * llt.solve(rhs) *
-             scale.head(n).cwiseInverse().asDiagonal();
+  // jtj^-1 = S^-1 scaled^-1 S^-1.
+  *solution = scale.cwiseInverse().asDiagonal() *
+              llt.solve(scale.cwiseInverse().asDiagonal() * rhs);
   return true;
+}
+
+// Columns 0..n-1 of the inverse of jtj; false on rank deficiency.
+bool ReportColumnsOfInverse(const Eigen::MatrixXd& jtj, int n,
+                            Eigen::MatrixXd* columns) {
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(jtj.rows(), n);
+  rhs.topRows(n).setIdentity();
+  return SolveNormal(jtj, rhs, columns);
 }
 
 int TotalTangentSize(ceres::Problem* problem) {
@@ -371,6 +378,244 @@ CovarianceReport ComputeClusterRobustCovarianceReport(
   }
   const double g = static_cast<double>(clusters.size());
   return Finish(report, meat, g / (g - 1.0), blocks, offsets);
+}
+
+namespace {
+
+// The variances of the moment equations a v = b (ComputeModalCovariance-
+// Report): least squares, and while one comes out negative the most
+// negative is set to 0 and the rest re-solved.
+Eigen::VectorXd NonNegativeMoments(const Eigen::MatrixXd& a,
+                                   const Eigen::VectorXd& b) {
+  const int n = static_cast<int>(a.cols());
+  std::vector<bool> free(n, true);
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(n);
+  for (int round = 0; round < n; ++round) {
+    std::vector<int> cols;
+    for (int j = 0; j < n; ++j) {
+      if (free[j]) cols.push_back(j);
+    }
+    if (cols.empty()) break;
+    Eigen::MatrixXd sub(a.rows(), cols.size());
+    for (size_t j = 0; j < cols.size(); ++j) sub.col(j) = a.col(cols[j]);
+    const Eigen::VectorXd x = sub.colPivHouseholderQr().solve(b);
+    v.setZero();
+    int worst = -1;
+    for (size_t j = 0; j < cols.size(); ++j) {
+      v(cols[j]) = x(j);
+      if (x(j) < 0.0 && (worst < 0 || x(j) < v(worst))) worst = cols[j];
+    }
+    if (worst < 0) break;
+    free[worst] = false;
+    v(worst) = 0.0;
+  }
+  return v.cwiseMax(0.0);
+}
+
+}  // namespace
+
+namespace {
+
+// Every family's modes that touch a residual, side by side in *phi;
+// family k's columns begin at (*begin)[k].
+void StackFamilies(const std::vector<ErrorFamily>& families, int num_residuals,
+                   Eigen::SparseMatrix<double>* phi, std::vector<int>* begin) {
+  const int k_families = static_cast<int>(families.size());
+  begin->assign(k_families + 1, 0);
+  std::vector<Eigen::Triplet<double>> entries;
+  for (int k = 0; k < k_families; ++k) {
+    const Eigen::SparseMatrix<double>& m = families[k].modes;
+    CHECK_EQ(static_cast<int>(m.rows()), num_residuals) << families[k].name;
+    int kept = 0;
+    for (int j = 0; j < m.outerSize(); ++j) {
+      bool any = false;
+      for (Eigen::SparseMatrix<double>::InnerIterator it(m, j); it; ++it) {
+        if (it.value() == 0.0) continue;
+        entries.emplace_back(it.row(), (*begin)[k] + kept, it.value());
+        any = true;
+      }
+      kept += any;
+    }
+    (*begin)[k + 1] = (*begin)[k] + kept;
+  }
+  phi->resize(num_residuals, begin->back());
+  phi->setFromTriplets(entries.begin(), entries.end());
+}
+
+// The linear system a v = b of the moments (see covariance.h): row 0 the
+// residual off every mode, row 1 + k family k's amplitudes; unknowns v_0,
+// v_1..v_K.
+struct MomentEquations {
+  Eigen::MatrixXd a;
+  Eigen::VectorXd b;
+};
+MomentEquations BuildMomentEquations(const Eigen::VectorXd& r,
+                                     const Eigen::VectorXd& phi_r,
+                                     const Eigen::MatrixXd& g,
+                                     const Eigen::MatrixXd& q,
+                                     const std::vector<int>& begin, int p) {
+  const int k_families = static_cast<int>(begin.size()) - 1;
+  const int num_residuals = static_cast<int>(r.size());
+  const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> g_inv(g);
+  const Eigen::MatrixXd g_inv_q = g_inv.solve(q);
+  MomentEquations m;
+  Eigen::MatrixXd& a = m.a;
+  Eigen::VectorXd& b = m.b;
+  a = Eigen::MatrixXd::Zero(k_families + 1, k_families + 1);
+  b = Eigen::VectorXd::Zero(k_families + 1);
+  b(0) = r.squaredNorm() - phi_r.dot(g_inv.solve(phi_r));
+  a(0, 0) = (num_residuals - p) - g_inv_q.trace();
+  for (int l = 0; l < k_families; ++l) {
+    const int bl = begin[l], ml = begin[l + 1] - begin[l];
+    const Eigen::MatrixXd q_all_l = q.middleCols(bl, ml);
+    a(0, 1 + l) = q.block(bl, bl, ml, ml).trace() -
+                  (q_all_l.transpose() * g_inv.solve(q_all_l)).trace();
+  }
+  for (int k = 0; k < k_families; ++k) {
+    const int bk = begin[k], mk = begin[k + 1] - begin[k];
+    if (mk == 0) continue;
+    const Eigen::LDLT<Eigen::MatrixXd> d_k(g.block(bk, bk, mk, mk));
+    const Eigen::VectorXd amplitudes = d_k.solve(phi_r.segment(bk, mk));
+    b(1 + k) = amplitudes.squaredNorm();
+    const Eigen::MatrixXd dq_kk = d_k.solve(q.block(bk, bk, mk, mk));
+    a(1 + k, 0) = d_k.solve(dq_kk.transpose()).trace();
+    for (int l = 0; l < k_families; ++l) {
+      const int bl = begin[l], ml = begin[l + 1] - begin[l];
+      a(1 + k, 1 + l) = d_k.solve(q.block(bk, bl, mk, ml)).squaredNorm();
+    }
+  }
+  return m;
+}
+
+// The variances of the moment equations, the families the residuals do
+// not show left out:
+// A family enters only when the residuals show it: its amplitudes'
+// |A_k|^2 exceeds what the other errors alone give by kFamilySigmas
+// standard deviations (a Gaussian quadratic form's: E = tr C_k, var = 2
+// |C_k|_F^2, C_k = D_k^-1 (v_0 Q_kk + sum_l v_l Q_kl Q_lk) D_k^-1 over the
+// other families l); the weakest family that does not is dropped and the
+// rest re-estimated. Without the test a family the residuals do not
+// show still comes out at its estimate's noise, and its share of the
+// covariance has the wrong shape.
+Eigen::VectorXd GatedVariances(const MomentEquations& m,
+                               const Eigen::MatrixXd& g,
+                               const Eigen::MatrixXd& q,
+                               const std::vector<int>& begin) {
+  const Eigen::MatrixXd& a = m.a;
+  const Eigen::VectorXd& b = m.b;
+  const int k_families = static_cast<int>(begin.size()) - 1;
+  constexpr double kFamilySigmas = 3.0;
+  std::vector<bool> active(k_families, true);
+  Eigen::VectorXd v;
+  for (;;) {
+    std::vector<int> unknowns = {0};
+    for (int k = 0; k < k_families; ++k) {
+      if (active[k] && begin[k + 1] > begin[k]) unknowns.push_back(1 + k);
+    }
+    Eigen::MatrixXd sub_a(unknowns.size(), unknowns.size());
+    Eigen::VectorXd sub_b(unknowns.size());
+    for (size_t i = 0; i < unknowns.size(); ++i) {
+      sub_b(i) = b(unknowns[i]);
+      for (size_t j = 0; j < unknowns.size(); ++j) {
+        sub_a(i, j) = a(unknowns[i], unknowns[j]);
+      }
+    }
+    const Eigen::VectorXd sub_v = NonNegativeMoments(sub_a, sub_b);
+    v = Eigen::VectorXd::Zero(k_families + 1);
+    for (size_t i = 0; i < unknowns.size(); ++i) v(unknowns[i]) = sub_v(i);
+    int weakest = -1;
+    double weakest_z = kFamilySigmas;
+    for (size_t i = 1; i < unknowns.size(); ++i) {
+      const int k = unknowns[i] - 1;
+      const int bk = begin[k], mk = begin[k + 1] - begin[k];
+      Eigen::MatrixXd cov_a = v(0) * q.block(bk, bk, mk, mk);
+      for (size_t j = 1; j < unknowns.size(); ++j) {
+        const int l = unknowns[j] - 1;
+        if (l == k) continue;
+        const Eigen::MatrixXd q_kl =
+            q.block(bk, begin[l], mk, begin[l + 1] - begin[l]);
+        cov_a += v(1 + l) * q_kl * q_kl.transpose();
+      }
+      const Eigen::LDLT<Eigen::MatrixXd> d_k(g.block(bk, bk, mk, mk));
+      cov_a = d_k.solve(d_k.solve(cov_a).transpose());
+      const double z =
+          (b(1 + k) - cov_a.trace()) / std::sqrt(2.0 * cov_a.squaredNorm());
+      if (!(z >= weakest_z)) {
+        weakest_z = z;
+        weakest = k;
+      }
+    }
+    if (weakest < 0) break;
+    active[weakest] = false;
+  }
+  return v;
+}
+
+}  // namespace
+
+CovarianceReport ComputeModalCovarianceReport(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
+    const std::vector<ceres::ResidualBlockId>& residual_blocks,
+    const std::vector<ErrorFamily>& families, std::vector<double>* variances) {
+  CHECK_LE(TotalTangentSize(problem), kMaxDenseTangentSize);
+  CovarianceReport report;
+  std::vector<int> offsets;
+  const int n = ReportLayout(problem, blocks, &report, &offsets);
+  const NormalEquations normal = BuildNormalEquations(problem, blocks);
+  if (!normal.ok) return RankDeficient(report, normal);
+  const int p = static_cast<int>(normal.jtj.rows());
+
+  ceres::Problem::EvaluateOptions eval;
+  eval.parameter_blocks = OrderedFreeBlocks(problem, blocks);
+  eval.apply_loss_function = false;
+  eval.residual_blocks = residual_blocks;
+  std::vector<double> residuals;
+  ceres::CRSMatrix crs;
+  double cost = 0.0;
+  if (!problem->Evaluate(eval, &cost, &residuals, nullptr, &crs))
+    return RankDeficient(report, normal);
+  CHECK_EQ(crs.num_cols, p);
+  const Eigen::Map<const Eigen::VectorXd> r(residuals.data(), residuals.size());
+  const int num_residuals = static_cast<int>(r.size());
+
+  std::vector<int> begin;
+  Eigen::SparseMatrix<double> phi;
+  StackFamilies(families, num_residuals, &phi, &begin);
+  // U = J^T Phi, Q = Phi^T Phi - U^T B^-1 U (J and Phi sparse).
+  std::vector<Eigen::Triplet<double>> j_entries;
+  for (int row = 0; row < crs.num_rows; ++row) {
+    for (int a = crs.rows[row]; a < crs.rows[row + 1]; ++a) {
+      j_entries.emplace_back(row, crs.cols[a], crs.values[a]);
+    }
+  }
+  Eigen::SparseMatrix<double> jacobian(crs.num_rows, p);
+  jacobian.setFromTriplets(j_entries.begin(), j_entries.end());
+  const Eigen::MatrixXd u =
+      Eigen::MatrixXd(Eigen::SparseMatrix<double>(jacobian.transpose() * phi));
+  Eigen::MatrixXd binv_u;
+  if (!SolveNormal(normal.jtj, u, &binv_u))
+    return RankDeficient(report, normal);
+  const Eigen::MatrixXd g =
+      Eigen::MatrixXd(Eigen::SparseMatrix<double>(phi.transpose() * phi));
+  const Eigen::MatrixXd q = g - u.transpose() * binv_u;
+  const Eigen::VectorXd phi_r = phi.transpose() * r;
+
+  const MomentEquations moments =
+      BuildMomentEquations(r, phi_r, g, q, begin, p);
+  const Eigen::VectorXd v = GatedVariances(moments, g, q, begin);
+  if (variances) variances->assign(v.data(), v.data() + v.size());
+  report.variance_factor = v(0);
+
+  Eigen::MatrixXd columns;
+  if (!ReportColumnsOfInverse(normal.jtj, n, &columns))
+    return RankDeficient(report, normal);
+  Eigen::MatrixXd cov = v(0) * columns.topRows(n);
+  for (size_t k = 0; k < families.size(); ++k) {
+    const Eigen::MatrixXd modal =
+        binv_u.block(0, begin[k], n, begin[k + 1] - begin[k]);
+    cov += v(1 + k) * modal * modal.transpose();
+  }
+  return Finish(report, cov, 1.0, blocks, offsets);
 }
 
 }  // namespace mmcal

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <ceres/problem.h>
 
 namespace mmcal {
@@ -93,5 +94,44 @@ CovarianceReport ComputeClusterRobustCovarianceReport(
     ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
     const std::vector<std::vector<ceres::ResidualBlockId>>& clusters,
     double variance_factor);
+
+// Residual errors with a known structure (docs/stereo-calibration.md,
+// "Errors the corners share"): besides independent noise of variance v_0,
+// K families of shared errors, family k moving the residuals by Phi_k a_k
+// with a_k ~ N(0, v_k I) (its modes: the residuals' derivatives with
+// respect to the mode amplitudes, one row per residual of
+// `residual_blocks` in order, one column per mode):
+//   e = eps + sum_k Phi_k a_k,  Cov(e) = v_0 I + sum_k v_k Phi_k Phi_k^T.
+// The variances are estimated from the residuals r at the estimate by the
+// method of moments (linearised, exact in expectation; H = J B^-1 J^T the
+// hat matrix, B = J^T J, U_k = J^T Phi_k, Q_kl = Phi_k^T (I - H) Phi_l =
+// Phi_k^T Phi_l - U_k^T B^-1 U_l, D_k = Phi_k^T Phi_k, P the projector on
+// all the modes, G = [Phi]^T [Phi]):
+//   the residual off every mode, r^T (I - P) r:
+//     v_0 (N - p - tr(G^-1 Q)) + sum_l v_l (tr Q_ll - tr(Q_l. G^-1 Q_.l)),
+//   each family's least-squares amplitudes A_k = D_k^-1 Phi_k^T r (each
+//   mode counted once, whatever its energy), |A_k|^2:
+//     v_0 tr(D_k^-1 Q_kk D_k^-1) + sum_l v_l |D_k^-1 Q_kl|_F^2,
+// N residuals, p free tangent parameters; a variance that comes out
+// negative is set to 0 and the rest re-estimated. A family enters only
+// where the residuals show it: its |A_k|^2 must exceed what the other
+// errors give by 3 standard deviations, else its variance is 0 (the
+// weakest dropped first, the rest re-estimated). The covariance of the
+// least-squares estimate under that model, C = B^-1 (v_0 B + sum_k v_k U_k
+// U_k^T) B^-1, over the report blocks; report.variance_factor is v_0.
+// Modes that touch no residual are dropped. Dense normal equations only:
+// CHECK-fails above kMaxDenseTangentSize or on a family whose rows differ
+// from the residuals. `residual_blocks` must hold every residual block of
+// the problem. Fails like ComputeCovarianceReport on rank deficiency.
+struct ErrorFamily {
+  std::string name;
+  Eigen::SparseMatrix<double> modes;  // residuals x modes
+};
+// variances: [0] the independent noise's (residual units^2), [1 + k]
+// family k's (mode units^2).
+CovarianceReport ComputeModalCovarianceReport(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
+    const std::vector<ceres::ResidualBlockId>& residual_blocks,
+    const std::vector<ErrorFamily>& families, std::vector<double>* variances);
 
 }  // namespace mmcal

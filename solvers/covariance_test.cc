@@ -126,6 +126,82 @@ TEST(Covariance, ClusterRobustMatchesTheTrueVarianceOfClusteredErrors) {
   }
 }
 
+// The same line fit with its errors' structure given as families
+// (ComputeModalCovarianceReport): a slope error common to each cluster
+// (its mode: x on the cluster's rows; tau 0.05) and an offset common to
+// each cluster that the data do not have. Over 300 trials the mean modal
+// slope variance is within kMeanTolerance of the truth, the mean estimated
+// tau within kTauTolerance, the noise's sigma within kTauTolerance, and
+// the absent offset family is kept out (variance 0) in at least
+// kMinAbsentOut of the trials; without the common error the modal variance
+// is the plain one's truth.
+TEST(Covariance, ModalFamiliesGiveTheTrueVarianceOfStructuredErrors) {
+  constexpr int kClusters = 40, kPerCluster = 10, kTrials = 300;
+  constexpr double kSigma = 0.1, kTau = 0.05;
+  constexpr double kMeanTolerance = 0.12, kTauTolerance = 0.05;
+  constexpr double kMinAbsentOut = 0.95;
+  const double sxx = 82.5;  // sum (x - 4.5)^2 for x = 0..9
+  for (const double tau : {kTau, 0.0}) {
+    std::mt19937_64 rng(23);
+    std::normal_distribution<double> noise(0.0, kSigma), common(0.0, tau);
+    double modal = 0, tau_sum = 0, sigma_sum = 0;
+    int absent_out = 0;
+    for (int trial = 0; trial < kTrials; ++trial) {
+      double a = 0.0, b = 0.0;
+      ceres::Problem problem;
+      std::vector<ceres::ResidualBlockId> blocks;
+      const int n = kClusters * kPerCluster;
+      Eigen::MatrixXd slope_modes = Eigen::MatrixXd::Zero(n, kClusters);
+      Eigen::MatrixXd offset_modes = Eigen::MatrixXd::Zero(n, kClusters);
+      for (int g = 0; g < kClusters; ++g) {
+        const double d = tau > 0 ? common(rng) : 0.0;
+        for (int k = 0; k < kPerCluster; ++k) {
+          const double x = k;
+          const int row = static_cast<int>(blocks.size());
+          blocks.push_back(problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<LineResidual, 1, 1, 1>(
+                  new LineResidual(x, (2.0 + d) * x + 1.0 + noise(rng))),
+              nullptr, &a, &b));
+          slope_modes(row, g) = x;
+          offset_modes(row, g) = 1.0;
+        }
+      }
+      ceres::Solver::Options options;
+      options.linear_solver_type = ceres::DENSE_QR;
+      ceres::Solver::Summary summary;
+      ceres::Solve(options, &problem, &summary);
+      CovarianceBlock slope;
+      slope.block = &a;
+      slope.names = {"a"};
+      slope.units = {""};
+      slope.free_indices = {0};
+      const ErrorFamily slope_errors{"slope", slope_modes.sparseView()};
+      const ErrorFamily offset_errors{"offset", offset_modes.sparseView()};
+      std::vector<double> v;
+      const CovarianceReport r = ComputeModalCovarianceReport(
+          &problem, {slope}, blocks, {slope_errors, offset_errors}, &v);
+      ASSERT_TRUE(r.ok) << r.message;
+      ASSERT_EQ(v.size(), 3u);
+      modal += r.covariance(0, 0) / kTrials;
+      sigma_sum += std::sqrt(v[0]) / kTrials;
+      tau_sum += std::sqrt(v[1]) / kTrials;
+      absent_out += v[2] == 0.0;
+    }
+    const double truth =
+        tau * tau / kClusters + kSigma * kSigma / (kClusters * sxx);
+    std::printf(
+        "tau %.3f: slope variance true %.4g, mean modal %.4g; tau %.4f, "
+        "sigma %.4f; absent family out in %d of %d\n",
+        tau, truth, modal, tau_sum, sigma_sum, absent_out, kTrials);
+    EXPECT_NEAR(modal / truth, 1.0, kMeanTolerance);
+    EXPECT_NEAR(sigma_sum, kSigma, kTauTolerance * kSigma);
+    if (tau > 0) {
+      EXPECT_NEAR(tau_sum, tau, kTauTolerance * tau);
+    }
+    EXPECT_GE(absent_out, kMinAbsentOut * kTrials);
+  }
+}
+
 // Both parameters enter only as a + b: the report names them.
 struct SumResidual {
   template <typename T>

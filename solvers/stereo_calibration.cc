@@ -376,10 +376,25 @@ class StereoAdjuster {
     return {o.pixels[c.index], corners_in_board_[id], warp_bases_[id]};
   }
 
-  // Residual of one corner at the current parameters (pixels).
-  Eigen::Vector2d Residual(const CornerRef& c) const {
-    const CornerObservation o = Observation(c);
+  // Residual of one corner at the current parameters (pixels), its board
+  // point moved by move_m in the board frame (z along the normal, on top
+  // of the warp).
+  Eigen::Vector2d Residual(
+      const CornerRef& c,
+      const Eigen::Vector3d& move_m = Eigen::Vector3d::Zero()) const {
+    CornerObservation o = Observation(c);
     const double* warp = state_->board_warp.data();
+    // Moved: the warp's deflection plus move_m.z(), with the basis (1, 0).
+    const std::array<double, 2> deflected = {
+        state_->board_warp[0] * o.warp_basis.x() +
+            state_->board_warp[1] * o.warp_basis.y() + move_m.z(),
+        0.0};
+    if (!move_m.isZero()) {
+      o.in_board.x() += move_m.x();
+      o.in_board.y() += move_m.y();
+      o.warp_basis = Eigen::Vector2d(1.0, 0.0);
+      warp = deflected.data();
+    }
     Eigen::Vector2d r;
     if (c.right) {
       ChainedBoardReprojectionError<Model> f(o.pixel, o.in_board, o.warp_basis);
@@ -407,6 +422,80 @@ class StereoAdjuster {
     }
     return clusters;
   }
+  // The errors the corners share (docs/stereo-calibration.md, "Errors the
+  // corners share"), as the families of ComputeModalCovarianceReport over
+  // the last problem's residual blocks (*residual_blocks, by view):
+  //  - "board flex": each view's board deflected along its normal by the
+  //    warp's two parabolas and a twist (BoardWarpShape), 3 modes a view;
+  //  - "print": each corner id's printed point moved in the board plane,
+  //    the same in every view, 2 modes a corner;
+  //  - "image cell": an offset common to the corners observed in one cell
+  //    of a kImageCells x kImageCells grid of each camera's image (the
+  //    lens model's misfit), 2 modes a cell.
+  // Derivatives by central differences (pixels per metre, per pixel).
+  std::vector<ErrorFamily> ErrorFamilies(
+      const std::array<int, 4>& image_sizes,
+      std::vector<ceres::ResidualBlockId>* residual_blocks) const {
+    constexpr double kStepM = 1e-5;
+    constexpr int kImageCells = 8;
+    residual_blocks->clear();
+    std::vector<const CornerRef*> refs;
+    for (size_t v = 0; v < view_blocks_.size(); ++v) {
+      for (size_t k = 0; k < view_blocks_[v].size(); ++k) {
+        residual_blocks->push_back(view_blocks_[v][k]);
+        refs.push_back(&view_refs_[v][k]);
+      }
+    }
+    const int rows = 2 * static_cast<int>(refs.size());
+    const int ids = static_cast<int>(corners_in_board_.size());
+    const int cols[3] = {3 * static_cast<int>(views_.size()), 2 * ids,
+                         2 * 2 * kImageCells * kImageCells};
+    using Triplet = Eigen::Triplet<double>;
+    std::vector<Triplet> entries[3];
+    const auto derivative = [&](const CornerRef& c, const Eigen::Vector3d& d) {
+      return ((Residual(c, kStepM * d) - Residual(c, -kStepM * d)) /
+              (2.0 * kStepM))
+          .eval();
+    };
+    for (size_t i = 0; i < refs.size(); ++i) {
+      const CornerRef& c = *refs[i];
+      const CornerObservation o = Observation(c);
+      const int row = 2 * static_cast<int>(i);
+      const Eigen::Vector2d dr_dz = derivative(c, Eigen::Vector3d::UnitZ());
+      const Eigen::Vector3d flex(o.warp_basis.x(), o.warp_basis.y(),
+                                 shape_.Twist(o.in_board.x(), o.in_board.y()));
+      const CornerObservations& obs =
+          c.right ? views_[c.view].right : views_[c.view].left;
+      const int id = obs.corner_ids[c.index];
+      const Eigen::Vector2d dr_dx = derivative(c, Eigen::Vector3d::UnitX());
+      const Eigen::Vector2d dr_dy = derivative(c, Eigen::Vector3d::UnitY());
+      for (int axis = 0; axis < 2; ++axis) {
+        for (int m = 0; m < 3; ++m) {
+          entries[0].emplace_back(row + axis, 3 * c.view + m,
+                                  dr_dz(axis) * flex(m));
+        }
+        entries[1].emplace_back(row + axis, 2 * id, dr_dx(axis));
+        entries[1].emplace_back(row + axis, 2 * id + 1, dr_dy(axis));
+      }
+      const int w = image_sizes[c.right ? 2 : 0];
+      const int h = image_sizes[c.right ? 3 : 1];
+      const int cx = std::clamp(static_cast<int>(o.pixel.x() * kImageCells / w),
+                                0, kImageCells - 1);
+      const int cy = std::clamp(static_cast<int>(o.pixel.y() * kImageCells / h),
+                                0, kImageCells - 1);
+      const int cell = ((c.right ? kImageCells : 0) + cy) * kImageCells + cx;
+      // residual = predicted - observed: an offset of the observation.
+      entries[2].emplace_back(row, 2 * cell, -1.0);
+      entries[2].emplace_back(row + 1, 2 * cell + 1, -1.0);
+    }
+    std::vector<ErrorFamily> families = {
+        {"board flex", {}}, {"print", {}}, {"image cell", {}}};
+    for (int k = 0; k < 3; ++k) {
+      families[k].modes.resize(rows, cols[k]);
+      families[k].modes.setFromTriplets(entries[k].begin(), entries[k].end());
+    }
+    return families;
+  }
   // Of the last solve.
   const ceres::Solver::Summary& ceres_summary() const { return ceres_summary_; }
 
@@ -429,6 +518,7 @@ class StereoAdjuster {
   void AddResidualBlocks(const std::vector<CornerRef>& corners,
                          const std::string& loss) {
     view_blocks_.assign(views_.size(), {});
+    view_refs_.assign(views_.size(), {});
     for (const CornerRef& c : corners) {
       if (!c.inlier) continue;
       const CornerObservation o = Observation(c);
@@ -448,6 +538,7 @@ class StereoAdjuster {
                                         state_->left.data(), pose, warp);
       }
       view_blocks_[c.view].push_back(id);
+      view_refs_[c.view].push_back(c);
     }
   }
 
@@ -477,6 +568,8 @@ class StereoAdjuster {
   std::unique_ptr<ceres::Problem> problem_;
   ceres::Solver::Summary ceres_summary_;
   std::vector<std::vector<ceres::ResidualBlockId>> view_blocks_;
+  std::vector<std::vector<CornerRef>> view_refs_;  // in view_blocks_' order
+  BoardWarpShape shape_{corners_in_board_};
 };
 
 // The per-coordinate residual variance of rejection round `round`: the
@@ -718,31 +811,38 @@ std::vector<CovarianceBlock> RigCovarianceBlocks(
 
 // The rig's covariance (solvers/stereo_calibration.h,
 // view_robust_covariance): the variance-factor-scaled one of independent
-// corners, times the views' coherence factor when asked and possible.
+// corners; when asked and possible, that of corners with the shared errors
+// of StereoAdjuster::ErrorFamilies (ComputeModalCovarianceReport).
 void RigCovariance(StereoAdjuster* adjuster, const StereoState& state,
                    const StereoCalibrationConfig& config,
                    const StereoCalibrationOptions& options,
+                   const std::array<int, 4>& image_sizes,
                    StereoCalibrationSummary* summary) {
   const std::vector<CovarianceBlock> blocks =
       RigCovarianceBlocks(state, config);
   ceres::Problem* problem = adjuster->problem();
   summary->covariance = ComputeCovarianceReport(
       problem, blocks, summary->variance_factor, options.num_threads);
-  summary->view_coherence_factor = 1.0;
-  const auto clusters = adjuster->ViewClusters();
+  summary->shared_errors = {};
   if (!options.view_robust_covariance || !summary->covariance.ok ||
-      clusters.size() < 2) {
+      adjuster->ViewClusters().size() < 2) {
     return;
   }
-  const CovarianceReport robust = ComputeClusterRobustCovarianceReport(
-      problem, blocks, clusters, summary->variance_factor);
-  if (!robust.ok) return;
-  const Eigen::MatrixXd& plain = summary->covariance.covariance;
-  const double d = static_cast<double>(plain.rows());
-  const double factor = plain.ldlt().solve(robust.covariance).trace() / d;
-  if (!std::isfinite(factor)) return;
-  summary->view_coherence_factor = std::max(1.0, factor);
-  summary->covariance.covariance *= summary->view_coherence_factor;
+  std::vector<ceres::ResidualBlockId> residual_blocks;
+  const std::vector<ErrorFamily> families =
+      adjuster->ErrorFamilies(image_sizes, &residual_blocks);
+  std::vector<double> v;
+  CovarianceReport modal = ComputeModalCovarianceReport(
+      problem, blocks, residual_blocks, families, &v);
+  if (!modal.ok || !modal.covariance.allFinite()) return;
+  SharedCornerErrors& e = summary->shared_errors;
+  e.estimated = true;
+  e.corner_sigma_px = std::sqrt(v[0]);
+  e.board_flex_sigma_m = std::sqrt(v[1]);
+  e.print_sigma_m = std::sqrt(v[2]);
+  e.image_cell_sigma_px = std::sqrt(v[3]);
+  modal.variance_factor = summary->variance_factor;
+  summary->covariance = std::move(modal);
 }
 
 // The print's scale error scales right_from_left's translation t by
@@ -866,7 +966,9 @@ StereoCalibrationResult CalibrateStereo(
   CopyEstimate(state, &result);
   SetSolveStatus(adjuster.ceres_summary(), &result);
   if (options.compute_covariance && summary.degrees_of_freedom > 0) {
-    RigCovariance(&adjuster, state, config, options, &summary);
+    RigCovariance(&adjuster, state, config, options,
+                  {left_width, left_height, right_width, right_height},
+                  &summary);
     AddPrintScaleShare(state, config.board_scale_sigma, &summary.covariance);
     if (!summary.covariance.ok) {
       summary.usable = false;

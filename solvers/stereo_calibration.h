@@ -74,16 +74,17 @@ struct StereoCalibrationOptions {
   int min_corners_per_view = 8;  // fewer corners: the view is not used
   int min_views_per_camera = 3;  // fewer usable views: the solve is refused
   bool compute_covariance = true;
-  // Residuals that the corners of one view share (a board that bends as it
-  // is held; docs/stereo-calibration.md, "Residuals of real photographs")
-  // make the covariance of independent corners too small. With this on,
-  // the covariance is scaled by the views' coherence factor
-  //   max(1, trace(C_indep^-1 C_views) / d),
-  // C_views the cluster-robust covariance with each view (both cameras) a
-  // cluster (solvers/covariance.h, ComputeClusterRobustCovarianceReport), d
-  // the report's dimension: the mean ratio of the two, a scalar so that the
-  // result keeps C_indep's full rank with few views. 1 when the corners are
-  // independent (up to the robust estimate's noise, floored at 1).
+  // Errors that corners share (a board that bends as it is held, a print
+  // that is not exact, a lens model that misses part of the lens;
+  // docs/stereo-calibration.md, "Errors the corners share") make the
+  // covariance of independent corners too small. With this on, the
+  // covariance is that of corners with three families of shared errors
+  // beside their own noise: the board's flex in each view, the print's
+  // position error of each corner, an offset of each image cell; the four
+  // variances are estimated from the residuals
+  // (ComputeModalCovarianceReport, solvers/covariance.h) and written in
+  // the summary (shared_errors). A family the residuals do not show comes
+  // out near 0 and adds nothing.
   bool view_robust_covariance = true;
   bool verbose = false;  // Ceres progress to the log
   bool Check(std::string* why) const;
@@ -118,6 +119,16 @@ struct CornerResidual {
   bool inlier = true;           // false: dropped by the k-sigma rejection
 };
 
+// The errors the corners share, as estimated from the residuals
+// (StereoCalibrationOptions::view_robust_covariance); all 0 when not.
+struct SharedCornerErrors {
+  bool estimated = false;
+  double corner_sigma_px = 0.0;      // each corner's own, per coordinate
+  double board_flex_sigma_m = 0.0;   // each flex mode's amplitude a view
+  double print_sigma_m = 0.0;        // each printed point, per axis
+  double image_cell_sigma_px = 0.0;  // each image cell's offset, per axis
+};
+
 // What happened. From SolveSummary (solvers/solve_summary.h): usable (false:
 // see message; rig holds the best estimate), message, termination (of the
 // final solve), iterations (summed over all solves), solve_time_s (the
@@ -125,9 +136,7 @@ struct CornerResidual {
 // final cost / (residuals - free parameters), px^2) and degrees_of_freedom.
 struct StereoCalibrationSummary : SolveSummary {
   double covariance_time_s = 0.0;
-  // The factor the covariance was scaled by for the views' coherence
-  // (StereoCalibrationOptions::view_robust_covariance); 1 when off.
-  double view_coherence_factor = 1.0;
+  SharedCornerErrors shared_errors;
   int num_views_total = 0;
   int num_views_left = 0;  // views used by the left camera
   int num_views_right = 0;

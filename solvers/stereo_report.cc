@@ -133,8 +133,17 @@ std::string StereoCalibrationYaml(const StereoCalibrationResult& result,
   out << YAML::Key << "solve" << YAML::Value << YAML::BeginMap;
   EmitSolveSummary(out, s);
   out << YAML::Key << "covariance_time_s" << YAML::Value << s.covariance_time_s;
-  out << YAML::Key << "view_coherence_factor" << YAML::Value
-      << s.view_coherence_factor;
+  if (s.shared_errors.estimated) {
+    const SharedCornerErrors& e = s.shared_errors;
+    out << YAML::Key << "shared_errors" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "corner_sigma_px" << YAML::Value << e.corner_sigma_px;
+    out << YAML::Key << "board_flex_sigma_m" << YAML::Value
+        << e.board_flex_sigma_m;
+    out << YAML::Key << "print_sigma_m" << YAML::Value << e.print_sigma_m;
+    out << YAML::Key << "image_cell_sigma_px" << YAML::Value
+        << e.image_cell_sigma_px;
+    out << YAML::EndMap;
+  }
   out << YAML::Key << "num_views" << YAML::Value << s.num_views_total;
   out << YAML::Key << "num_views_left" << YAML::Value << s.num_views_left;
   out << YAML::Key << "num_views_right" << YAML::Value << s.num_views_right;
@@ -255,10 +264,16 @@ std::string FormatStereoReport(const StereoCalibrationResult& result) {
     << Sprintf("%.3f s, covariance %.3f s", s.solve_time_s, s.covariance_time_s)
     << ", " << s.iterations << " iterations, " << s.termination
     << Sprintf(", sigma0 %.4f px\n", std::sqrt(s.variance_factor))
-    << Sprintf(
-           "  covariance x %.3f: the views' coherence (residuals that a "
-           "view's corners share; 1 = independent corners)\n",
-           s.view_coherence_factor);
+    << (s.shared_errors.estimated
+            ? Sprintf(
+                  "  errors the corners share (1-sigma, in the covariance): "
+                  "own %.4f px, board flex %.3f mm a view, print %.3f mm, "
+                  "image cell %.4f px\n",
+                  s.shared_errors.corner_sigma_px,
+                  1e3 * s.shared_errors.board_flex_sigma_m,
+                  1e3 * s.shared_errors.print_sigma_m,
+                  s.shared_errors.image_cell_sigma_px)
+            : std::string("  covariance of independent corners\n"));
   o << "\n  Intrinsics (value +- 1-sigma)      left                        "
        "right\n";
   for (int i = 0; i < 9; ++i) {

@@ -113,7 +113,8 @@ TEST_F(ChainTest, CalibrateSucceedsOnTheDefaultSimulation) {
 }
 
 TEST_F(ChainTest, WholeChainInProcessAgainstTruthReadingEachInputOnce) {
-  const std::string dataset = Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
+  const std::string dataset =
+      Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
   IoCounters& counters = GlobalIoCounters();
   const int64_t sweeps = counters.sweep_reads.load();
   const int64_t clouds = counters.lidar_cloud_builds.load();
@@ -218,7 +219,8 @@ TEST_F(ChainTest, WholeChainInProcessAgainstTruthReadingEachInputOnce) {
 }
 
 TEST_F(ChainTest, InMemoryChainWritesNothing) {
-  const std::string dataset = Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
+  const std::string dataset =
+      Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
   const DatasetInputs inputs = LoadDatasetInputs(dataset);
   const fs::path probe = *root_ / "probe";
   fs::create_directories(probe);

@@ -1764,8 +1764,7 @@ Case RealismRigCase(const std::string& name, const std::string& find,
           kExitBadInput,
           parts,
           [find, with](const fs::path& d) {
-            CopyAndReplace(d, "configs/rig_paper.yaml", "rig.yaml",
-                           find, with);
+            CopyAndReplace(d, "configs/rig_paper.yaml", "rig.yaml", find, with);
           }};
 }
 

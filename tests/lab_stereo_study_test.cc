@@ -3,7 +3,8 @@
 // the 30 held poses (datasets/board_poses.h) are rendered with the rig's
 // camera realism and board print (each view's own flex,
 // tests/lab_board_view.h), detected as the stereo stage detects them, and
-// calibrated with the default options; the errors against the rig's truth
+// calibrated with the default options and the target's print scale sigma
+// (as the stereo stage calibrates); the errors against the rig's truth
 // give the NEES of right_from_left (6 dof), of each camera's (fx, fy, cx,
 // cy) and of each camera's (k1, k2, p1, p2), and the baseline's error over
 // its sigma. It prints every seed and the means beside the chi-square 95 %
@@ -63,11 +64,14 @@ TEST(LabStereoStudy, DISABLED_SeedStudy) {
   const int first = EnvInt("MMCAL_STUDY_FIRST_SEED", 1);
   StereoCalibrationOptions options;
   options.view_robust_covariance = EnvInt("MMCAL_STUDY_VIEW_ROBUST", 1) != 0;
+  // As the stereo stage: the target's print scale sigma (docs/targets.md).
+  StereoCalibrationConfig config;
+  config.board_scale_sigma = target.scale_sigma;
   const int n = static_cast<int>(world_from_board.size());
   double sum_rig = 0, sum_k[2] = {0, 0}, sum_d[2] = {0, 0}, sum_b2 = 0;
   int solved = 0;
   std::printf(
-      "seed  RMS px   factor  NEES rig(6)  K left/right(4)  dist "
+      "seed  RMS px  flex mm  NEES rig(6)  K left/right(4)  dist "
       "left/right(4)  baseline err/sigma  fx err/sigma\n");
   for (int seed = first; seed < first + seeds; ++seed) {
     std::vector<StereoView> views(n);
@@ -84,7 +88,7 @@ TEST(LabStereoStudy, DISABLED_SeedStudy) {
     const StereoCalibrationResult r = CalibrateStereo(
         target.CornerPointsInBoard(), views, rig.stereo.left.width,
         rig.stereo.left.height, rig.stereo.right.width, rig.stereo.right.height,
-        {}, options);
+        config, options);
     if (!r.summary.usable || !r.summary.covariance.ok) {
       std::printf("%4d  not usable: %s\n", seed, r.summary.message.c_str());
       continue;
@@ -128,8 +132,8 @@ TEST(LabStereoStudy, DISABLED_SeedStudy) {
         "%4d  %.4f  %6.2f  %10.2f  %6.2f / %6.2f  %6.2f / %6.2f  %+8.2f  "
         "%+8.2f\n",
         seed, r.summary.rms_reproj_px_per_point,
-        r.summary.view_coherence_factor, nees_rig, nees_k[0], nees_k[1],
-        nees_d[0], nees_d[1], b_z, fx_z);
+        1e3 * r.summary.shared_errors.board_flex_sigma_m, nees_rig, nees_k[0],
+        nees_k[1], nees_d[0], nees_d[1], b_z, fx_z);
     std::fflush(stdout);
   }
   ASSERT_GT(solved, 1);

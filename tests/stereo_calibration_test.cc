@@ -431,6 +431,86 @@ namespace mmcal {
 namespace {
 
 // Degenerate inputs are reported through the summary, never a crash.
+// A board that flexes between views (SyntheticBoardOptions::board_flex_m,
+// the lab's 0.6 mm; docs/stereo-calibration.md, "The board's flex") on
+// corners of 0.05 px independent noise: over 50 seeded draws the mean NEES
+// of right_from_left, of each camera's (fx, fy, cx, cy) and of its
+// distortion (k1, k2, p1, p2) lies in the 95 % band, and the estimated
+// flex's mean is within kFlexTolerance of the truth (the spread of one
+// draw's estimate is ~15 %: 25 views x 3 modes, some absorbed by the pose).
+TEST(StereoCalibration, CovarianceIsHonestWithAFlexingBoard) {
+  constexpr int kDraws = 50;
+  constexpr double kFlexM = 0.0006;
+  constexpr double kCornerNoisePx = 0.05;
+  constexpr double kFlexTolerance = 0.1;
+  const StereoRig truth = PaperStereoRig();
+  double nees_rig = 0, nees_k[2] = {0, 0}, nees_dist[2] = {0, 0};
+  double flex_sum = 0, noise_sum = 0;
+  for (int draw = 0; draw < kDraws; ++draw) {
+    SyntheticBoardOptions data_options;
+    data_options.corner_noise_px = kCornerNoisePx;
+    data_options.board_flex_m = kFlexM;
+    data_options.seed = 2000 + draw;
+    const SyntheticBoardData data =
+        MakeSyntheticBoardViews(truth, Board(), data_options);
+    const StereoCalibrationResult result =
+        CalibrateStereo(Board(), data.views, 1280, 720, 1280, 720, {},
+                        StereoCalibrationOptions{});
+    ASSERT_TRUE(result.summary.usable)
+        << "draw " << draw << ": " << result.summary.message;
+    const CovarianceReport& cov = result.summary.covariance;
+    ASSERT_TRUE(cov.ok);
+    flex_sum += result.summary.shared_errors.board_flex_sigma_m;
+    noise_sum += result.summary.shared_errors.corner_sigma_px;
+    const int rig0 = cov.IndexOf("right_from_left_rx");
+    ASSERT_GE(rig0, 0);
+    const Eigen::Matrix<double, 6, 1> e_rig =
+        LeftTangentError(result.rig.right_from_left, truth.right_from_left);
+    nees_rig +=
+        e_rig.dot(cov.covariance.block<6, 6>(rig0, rig0).ldlt().solve(e_rig));
+    int c = 0;
+    for (auto [prefix, est, tru] :
+         {std::tuple{"left_", &result.rig.left, &truth.left},
+          std::tuple{"right_", &result.rig.right, &truth.right}}) {
+      const int i0 = cov.IndexOf(std::string(prefix) + "fx");
+      ASSERT_GE(i0, 0);
+      Eigen::Vector4d e;
+      for (int k = 0; k < 4; ++k) e(k) = est->params[k] - tru->params[k];
+      nees_k[c] += e.dot(cov.covariance.block<4, 4>(i0, i0).ldlt().solve(e));
+      const int k1 = cov.IndexOf(std::string(prefix) + "k1");
+      ASSERT_GE(k1, 0);
+      Eigen::Vector4d ed;
+      for (int k = 0; k < 4; ++k) {
+        ed(k) = est->params[4 + k] - tru->params[4 + k];
+      }
+      nees_dist[c] +=
+          ed.dot(cov.covariance.block<4, 4>(k1, k1).ldlt().solve(ed));
+      ++c;
+    }
+  }
+  nees_rig /= kDraws;
+  const auto band6 = MeanNeesBand95(kDraws, 6);
+  const auto band4 = MeanNeesBand95(kDraws, 4);
+  std::printf(
+      "flexing board, %d draws: mean NEES right_from_left %.3f (band "
+      "%.3f..%.3f), K %.3f / %.3f, distortion %.3f / %.3f (band "
+      "%.3f..%.3f); flex estimated %.4f mm (true %.4f), corner noise %.4f "
+      "px (true %.4f)\n",
+      kDraws, nees_rig, band6.first, band6.second, nees_k[0] / kDraws,
+      nees_k[1] / kDraws, nees_dist[0] / kDraws, nees_dist[1] / kDraws,
+      band4.first, band4.second, 1e3 * flex_sum / kDraws, 1e3 * kFlexM,
+      noise_sum / kDraws, kCornerNoisePx);
+  EXPECT_GT(nees_rig, band6.first);
+  EXPECT_LT(nees_rig, band6.second);
+  for (const double* n : {nees_k, nees_dist}) {
+    for (int c = 0; c < 2; ++c) {
+      EXPECT_GT(n[c] / kDraws, band4.first);
+      EXPECT_LT(n[c] / kDraws, band4.second);
+    }
+  }
+  EXPECT_NEAR(flex_sum / kDraws, kFlexM, kFlexTolerance * kFlexM);
+}
+
 TEST(StereoCalibration, TooFewViewsIsReportedNotSolved) {
   SyntheticBoardData data = MakeData(5, 0.0);
   data.views.resize(2);
