@@ -213,9 +213,9 @@ cv::Mat RenderBoardImage(const TargetSpec& target, const LensRays& lens,
   // by the warp; a warped board's ray meets it by fixed-point steps from
   // the plane's meeting. With the default print inv_scale is 1 and the
   // albedo is read where it always was.
-  const BoardWarp warp(target, options.print);
+  const BoardWarp& warp = albedo.warp();
   const bool warped = options.print.Warped();
-  const double inv_scale = 1.0 / (1.0 + options.print.scale_error);
+  const double inv_scale = albedo.inv_scale();
   const Eigen::Matrix3d board_from_cam_r = R.transpose();
   const Eigen::Vector3d origin_in_board =
       -(board_from_cam_r * cam_from_board.translation);

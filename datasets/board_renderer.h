@@ -108,6 +108,9 @@ class PrintedAlbedo {
   double operator()(double x_in_board_m, double y_in_board_m) const;
   // The same by inverting the jitter at every point (for tests).
   double ByInversion(double x_in_board_m, double y_in_board_m) const;
+  // The print it reads: its warp and 1 / (1 + scale_error).
+  const BoardWarp& warp() const { return warp_; }
+  double inv_scale() const { return inv_scale_; }
 
  private:
   BoardAlbedo albedo_;

@@ -371,9 +371,9 @@ Eigen::Vector2d BoardWarp::NominalOfPrinted(double x, double y) const {
 }
 
 double BoardWarp::ZInBoardM(double x, double y) const {
-  const Eigen::Vector2d basis = shape_.Basis(x, y);
-  const double z = print_.warp_x_m * basis.x() + print_.warp_y_m * basis.y();
-  return print_.twist_m == 0.0 ? z : z + print_.twist_m * shape_.Twist(x, y);
+  const Eigen::Vector3d modes = shape_.FlexModes(x, y);
+  const double z = print_.warp_x_m * modes.x() + print_.warp_y_m * modes.y();
+  return print_.twist_m == 0.0 ? z : z + print_.twist_m * modes.z();
 }
 
 BoardPrint ViewBoardPrint(const BoardPrint& board, uint64_t seed, int view) {

@@ -117,9 +117,8 @@ SyntheticBoardData MakeSyntheticBoardViews(
         const double fx = flex(flex_rng), fy = flex(flex_rng);
         const double ft = flex(flex_rng);
         for (Eigen::Vector3d& p : flexed) {
-          const Eigen::Vector2d b = flex_shape.Basis(p.x(), p.y());
-          p.z() +=
-              fx * b.x() + fy * b.y() + ft * flex_shape.Twist(p.x(), p.y());
+          const Eigen::Vector3d m = flex_shape.FlexModes(p.x(), p.y());
+          p.z() += fx * m.x() + fy * m.y() + ft * m.z();
         }
       }
       StereoView view;

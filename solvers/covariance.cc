@@ -412,10 +412,6 @@ Eigen::VectorXd NonNegativeMoments(const Eigen::MatrixXd& a,
   return v.cwiseMax(0.0);
 }
 
-}  // namespace
-
-namespace {
-
 // Every family's modes that touch a residual, side by side in *phi;
 // family k's columns begin at (*begin)[k].
 void StackFamilies(const std::vector<ErrorFamily>& families, int num_residuals,
@@ -467,9 +463,9 @@ MomentEquations BuildMomentEquations(const Eigen::VectorXd& r,
   a(0, 0) = (num_residuals - p) - g_inv_q.trace();
   for (int l = 0; l < k_families; ++l) {
     const int bl = begin[l], ml = begin[l + 1] - begin[l];
-    const Eigen::MatrixXd q_all_l = q.middleCols(bl, ml);
-    a(0, 1 + l) = q.block(bl, bl, ml, ml).trace() -
-                  (q_all_l.transpose() * g_inv.solve(q_all_l)).trace();
+    a(0, 1 + l) =
+        q.block(bl, bl, ml, ml).trace() -
+        (q.middleCols(bl, ml).transpose() * g_inv_q.middleCols(bl, ml)).trace();
   }
   for (int k = 0; k < k_families; ++k) {
     const int bk = begin[k], mk = begin[k + 1] - begin[k];
@@ -488,8 +484,8 @@ MomentEquations BuildMomentEquations(const Eigen::VectorXd& r,
 }
 
 // The variances of the moment equations, the families the residuals do
-// not show left out:
-// A family enters only when the residuals show it: its amplitudes'
+// not show left out. A family enters only when the residuals show it: its
+// amplitudes'
 // |A_k|^2 exceeds what the other errors alone give by kFamilySigmas
 // standard deviations (a Gaussian quadratic form's: E = tr C_k, var = 2
 // |C_k|_F^2, C_k = D_k^-1 (v_0 Q_kk + sum_l v_l Q_kl Q_lk) D_k^-1 over the
@@ -557,10 +553,15 @@ CovarianceReport ComputeModalCovarianceReport(
     ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks,
     const std::vector<ceres::ResidualBlockId>& residual_blocks,
     const std::vector<ErrorFamily>& families, std::vector<double>* variances) {
-  CHECK_LE(TotalTangentSize(problem), kMaxDenseTangentSize);
   CovarianceReport report;
   std::vector<int> offsets;
   const int n = ReportLayout(problem, blocks, &report, &offsets);
+  if (TotalTangentSize(problem) > kMaxDenseTangentSize) {
+    report.message = "more than " + std::to_string(kMaxDenseTangentSize) +
+                     " free tangent parameters: too large for the modal "
+                     "covariance's dense algebra";
+    return report;
+  }
   const NormalEquations normal = BuildNormalEquations(problem, blocks);
   if (!normal.ok) return RankDeficient(report, normal);
   const int p = static_cast<int>(normal.jtj.rows());
@@ -592,9 +593,15 @@ CovarianceReport ComputeModalCovarianceReport(
   jacobian.setFromTriplets(j_entries.begin(), j_entries.end());
   const Eigen::MatrixXd u =
       Eigen::MatrixXd(Eigen::SparseMatrix<double>(jacobian.transpose() * phi));
-  Eigen::MatrixXd binv_u;
-  if (!SolveNormal(normal.jtj, u, &binv_u))
+  // One factorisation for B^-1 U and the report's columns of B^-1.
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(p, n + u.cols());
+  rhs.topLeftCorner(n, n).setIdentity();
+  rhs.rightCols(u.cols()) = u;
+  Eigen::MatrixXd solved;
+  if (!SolveNormal(normal.jtj, rhs, &solved))
     return RankDeficient(report, normal);
+  const Eigen::MatrixXd columns = solved.leftCols(n);
+  const Eigen::MatrixXd binv_u = solved.rightCols(u.cols());
   const Eigen::MatrixXd g =
       Eigen::MatrixXd(Eigen::SparseMatrix<double>(phi.transpose() * phi));
   const Eigen::MatrixXd q = g - u.transpose() * binv_u;
@@ -606,9 +613,6 @@ CovarianceReport ComputeModalCovarianceReport(
   if (variances) variances->assign(v.data(), v.data() + v.size());
   report.variance_factor = v(0);
 
-  Eigen::MatrixXd columns;
-  if (!ReportColumnsOfInverse(normal.jtj, n, &columns))
-    return RankDeficient(report, normal);
   Eigen::MatrixXd cov = v(0) * columns.topRows(n);
   for (size_t k = 0; k < families.size(); ++k) {
     const Eigen::MatrixXd modal =

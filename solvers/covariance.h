@@ -120,9 +120,10 @@ CovarianceReport ComputeClusterRobustCovarianceReport(
 // least-squares estimate under that model, C = B^-1 (v_0 B + sum_k v_k U_k
 // U_k^T) B^-1, over the report blocks; report.variance_factor is v_0.
 // Modes that touch no residual are dropped. Dense normal equations only:
-// CHECK-fails above kMaxDenseTangentSize or on a family whose rows differ
-// from the residuals. `residual_blocks` must hold every residual block of
-// the problem. Fails like ComputeCovarianceReport on rank deficiency.
+// above kMaxDenseTangentSize the report is not ok and says so; CHECK-fails
+// on a family whose rows differ from the residuals. `residual_blocks`
+// must hold every residual block of the problem. Fails like
+// ComputeCovarianceReport on rank deficiency.
 struct ErrorFamily {
   std::string name;
   Eigen::SparseMatrix<double> modes;  // residuals x modes

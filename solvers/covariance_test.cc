@@ -202,6 +202,37 @@ TEST(Covariance, ModalFamiliesGiveTheTrueVarianceOfStructuredErrors) {
   }
 }
 
+// Above kMaxDenseTangentSize free parameters the modal covariance is not
+// computed (its algebra is dense): a report that is not ok and says why,
+// not a crash (the stereo calibration then falls back to the covariance of
+// independent corners).
+TEST(Covariance, ModalCovarianceOfATooLargeProblemIsReportedNotComputed) {
+  const int num_lines = kMaxDenseTangentSize / 2 + 1;
+  std::vector<double> a(num_lines, 2.0), b(num_lines, 1.0);
+  ceres::Problem problem;
+  std::vector<ceres::ResidualBlockId> blocks;
+  for (int i = 0; i < num_lines; ++i) {
+    for (const double x : {0.0, 1.0, 2.0}) {
+      blocks.push_back(problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<LineResidual, 1, 1, 1>(
+              new LineResidual(x, 2.0 * x + 1.0)),
+          nullptr, &a[i], &b[i]));
+    }
+  }
+  CovarianceBlock slope;
+  slope.block = &a[0];
+  slope.names = {"a"};
+  slope.units = {""};
+  slope.free_indices = {0};
+  Eigen::SparseMatrix<double> offsets(static_cast<int>(blocks.size()), 1);
+  offsets.insert(0, 0) = 1.0;
+  std::vector<double> v;
+  const CovarianceReport r = ComputeModalCovarianceReport(
+      &problem, {slope}, blocks, {{"offset", offsets}}, &v);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.message.find("too large"), std::string::npos) << r.message;
+}
+
 // Both parameters enter only as a + b: the report names them.
 struct SumResidual {
   template <typename T>

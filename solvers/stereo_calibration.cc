@@ -413,14 +413,11 @@ class StereoAdjuster {
   }
 
   ceres::Problem* problem() { return problem_.get(); }
-  // The last problem's residual blocks, by view (both cameras), the views
-  // without a block left out: the clusters of the view-robust covariance.
-  std::vector<std::vector<ceres::ResidualBlockId>> ViewClusters() const {
-    std::vector<std::vector<ceres::ResidualBlockId>> clusters;
-    for (const auto& blocks : view_blocks_) {
-      if (!blocks.empty()) clusters.push_back(blocks);
-    }
-    return clusters;
+  // The views with a residual block in the last problem.
+  int NumViewsInProblem() const {
+    return static_cast<int>(
+        std::count_if(view_blocks_.begin(), view_blocks_.end(),
+                      [](const auto& blocks) { return !blocks.empty(); }));
   }
   // The errors the corners share (docs/stereo-calibration.md, "Errors the
   // corners share"), as the families of ComputeModalCovarianceReport over
@@ -462,8 +459,8 @@ class StereoAdjuster {
       const CornerObservation o = Observation(c);
       const int row = 2 * static_cast<int>(i);
       const Eigen::Vector2d dr_dz = derivative(c, Eigen::Vector3d::UnitZ());
-      const Eigen::Vector3d flex(o.warp_basis.x(), o.warp_basis.y(),
-                                 shape_.Twist(o.in_board.x(), o.in_board.y()));
+      const Eigen::Vector3d flex =
+          shape_.FlexModes(o.in_board.x(), o.in_board.y());
       const CornerObservations& obs =
           c.right ? views_[c.view].right : views_[c.view].left;
       const int id = obs.corner_ids[c.index];
@@ -821,28 +818,31 @@ void RigCovariance(StereoAdjuster* adjuster, const StereoState& state,
   const std::vector<CovarianceBlock> blocks =
       RigCovarianceBlocks(state, config);
   ceres::Problem* problem = adjuster->problem();
+  summary->shared_errors = {};
+  if (options.view_robust_covariance && adjuster->NumViewsInProblem() >= 2) {
+    std::vector<ceres::ResidualBlockId> residual_blocks;
+    const std::vector<ErrorFamily> families =
+        adjuster->ErrorFamilies(image_sizes, &residual_blocks);
+    std::vector<double> v;
+    CovarianceReport modal = ComputeModalCovarianceReport(
+        problem, blocks, residual_blocks, families, &v);
+    if (modal.ok && modal.covariance.allFinite()) {
+      SharedCornerErrors& e = summary->shared_errors;
+      e.estimated = true;
+      e.corner_sigma_px = std::sqrt(v[0]);
+      e.board_flex_sigma_m = std::sqrt(v[1]);
+      e.print_sigma_m = std::sqrt(v[2]);
+      e.image_cell_sigma_px = std::sqrt(v[3]);
+      modal.variance_factor = summary->variance_factor;
+      summary->covariance = std::move(modal);
+      return;
+    }
+  }
+  // Off, too few views, or not possible (rank deficiency, which this
+  // reports with the names along the null directions; a problem too large
+  // for the dense algebra): the covariance of independent corners.
   summary->covariance = ComputeCovarianceReport(
       problem, blocks, summary->variance_factor, options.num_threads);
-  summary->shared_errors = {};
-  if (!options.view_robust_covariance || !summary->covariance.ok ||
-      adjuster->ViewClusters().size() < 2) {
-    return;
-  }
-  std::vector<ceres::ResidualBlockId> residual_blocks;
-  const std::vector<ErrorFamily> families =
-      adjuster->ErrorFamilies(image_sizes, &residual_blocks);
-  std::vector<double> v;
-  CovarianceReport modal = ComputeModalCovarianceReport(
-      problem, blocks, residual_blocks, families, &v);
-  if (!modal.ok || !modal.covariance.allFinite()) return;
-  SharedCornerErrors& e = summary->shared_errors;
-  e.estimated = true;
-  e.corner_sigma_px = std::sqrt(v[0]);
-  e.board_flex_sigma_m = std::sqrt(v[1]);
-  e.print_sigma_m = std::sqrt(v[2]);
-  e.image_cell_sigma_px = std::sqrt(v[3]);
-  modal.variance_factor = summary->variance_factor;
-  summary->covariance = std::move(modal);
 }
 
 // The print's scale error scales right_from_left's translation t by

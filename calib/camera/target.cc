@@ -181,6 +181,11 @@ double BoardWarpShape::Twist(double x_m, double y_m) const {
   return (x_m - x0_) / half_x_ * ((y_m - y0_) / half_y_);
 }
 
+Eigen::Vector3d BoardWarpShape::FlexModes(double x_m, double y_m) const {
+  const Eigen::Vector2d basis = Basis(x_m, y_m);
+  return Eigen::Vector3d(basis.x(), basis.y(), Twist(x_m, y_m));
+}
+
 bool TargetSpec::Check(std::string* why) const {
   const std::optional<FieldProblem> problem = FindProblem(*this);
   if (why != nullptr) {

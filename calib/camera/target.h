@@ -119,6 +119,10 @@ class BoardWarpShape {
   // xr yr: a twist of the board about its centre lines (the renderer's
   // flexed print; the calibration does not estimate it).
   double Twist(double x_m, double y_m) const;
+  // (Basis, Twist): the deflection per metre of warp_x, warp_y and twist, the
+  // three modes of a flexing board (its render, its simulation and the
+  // stereo covariance's board-flex family).
+  Eigen::Vector3d FlexModes(double x_m, double y_m) const;
 
  private:
   double x0_ = 0, y0_ = 0, half_x_ = 1, half_y_ = 1;
