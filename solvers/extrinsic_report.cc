@@ -115,6 +115,15 @@ void EmitCameraWalls(YAML::Emitter& out, const ExtrinsicPipelineResult& r) {
         out << YAML::Key << "method" << YAML::Value << "photometric";
         out << YAML::Key << "photometric_rms_grey" << YAML::Value
             << m.photometric_rms;
+        // The brightness model I_left = G I_right + bias it fitted
+        // (calib/camera/stereo_planes.h, PhotometricPlaneOptions).
+        out << YAML::Key << "gain" << YAML::Value << m.gain;
+        out << YAML::Key << "bias_grey" << YAML::Value << m.bias;
+        out << YAML::Key << "gain_field" << YAML::Value << YAML::Flow
+            << m.gain_field;
+        out << YAML::Key << "vignetting_ratio" << YAML::Value << YAML::Flow
+            << std::vector<double>{m.vignetting_ratio.x(),
+                                   m.vignetting_ratio.y()};
       } else {
         out << YAML::Key << "method" << YAML::Value << "stereo_points";
         out << YAML::Key << "rms_m" << YAML::Value << m.rms_m;

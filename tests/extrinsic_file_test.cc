@@ -195,6 +195,11 @@ void CheckMeasurements(const LabRun& run) {
     if (plane.method == PlaneMethod::kPhotometric) {
       EXPECT_EQ(n["method"].as<std::string>(), "photometric");
       EXPECT_EQ(n["photometric_rms_grey"].as<double>(), plane.photometric_rms);
+      EXPECT_EQ(n["gain"].as<double>(), plane.gain);
+      EXPECT_EQ(n["bias_grey"].as<double>(), plane.bias);
+      EXPECT_EQ(n["gain_field"].as<std::vector<double>>(), plane.gain_field);
+      ExpectVector(n["vignetting_ratio"], plane.vignetting_ratio,
+                   what + " vignetting ratio");
     } else {
       EXPECT_EQ(n["method"].as<std::string>(), "stereo_points");
       EXPECT_EQ(n["rms_m"].as<double>(), plane.rms_m);

@@ -38,6 +38,7 @@
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
+#include "tests/realism_effects.h"
 
 namespace mmcal {
 namespace {
@@ -53,54 +54,6 @@ constexpr double kMatchRadiusPx = 3.0;
 // 0.059 px); before the tone curve was modelled no ball was found
 // (docs/sphere-detection-image.md, "Camera realism").
 constexpr double kRealisticCentreTolerancePx = 0.3;
-
-// The MYNT EYE D1000 values of docs/dataset-format.md, "Camera realism":
-// the camera_realism block of configs/rig_paper.yaml, the one
-// place they are written.
-CameraRealism D1000Realism() {
-  return LoadRig((std::filesystem::path(MMCAL_SOURCE_DIR) / "configs" /
-                  "rig_paper.yaml")
-                     .string())
-      .camera_realism;
-}
-
-void AddEffect(const std::string& name, const CameraRealism& all,
-               CameraRealism* out) {
-  CameraRealism& r = *out;
-  if (name == "lens_blur") {
-    r.blur_sigma_centre_px = all.blur_sigma_centre_px;
-    r.blur_sigma_corner_px = all.blur_sigma_corner_px;
-  } else if (name == "defocus") {
-    r.defocus = true;
-    r.focus_distance_m = all.focus_distance_m;
-    r.f_number = all.f_number;
-    r.pixel_pitch_um = all.pixel_pitch_um;
-  } else if (name == "photon") {
-    r.sensor_noise = all.sensor_noise;
-    r.gain_dn_per_e = all.gain_dn_per_e;
-  } else if (name == "vignetting") {
-    r.vignetting = all.vignetting;
-    r.vignetting_coefficients = all.vignetting_coefficients;
-  } else if (name == "gamma") {
-    r.gamma = all.gamma;
-  } else if (name == "jpeg") {
-    r.jpeg_quality = all.jpeg_quality;
-  } else if (name == "all") {
-    r = all;
-  }
-}
-
-// The effects of D1000Realism() named in `names` ("+"-separated: "none"
-// every effect off, "all" every one).
-CameraRealism Effects(const std::string& names) {
-  const CameraRealism all = D1000Realism();
-  CameraRealism r;
-  std::stringstream list(names);
-  for (std::string name; std::getline(list, name, '+');) {
-    AddEffect(name, all, &r);
-  }
-  return r;
-}
 
 struct RealisticLab {
   RigConfig rig;

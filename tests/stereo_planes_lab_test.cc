@@ -25,6 +25,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,7 @@
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
+#include "tests/realism_effects.h"
 
 namespace mmcal {
 namespace {
@@ -475,11 +477,109 @@ cv::Mat TruthVisibleWallMask(const cv::Mat& labels, int rect) {
   return eroded;
 }
 
+// The lab moved by a random shift (the whole scene and the rig, so the
+// procedural textures change and the geometry does not), rendered with
+// the given sensor-noise seeds, noise and camera realism.
+Lab ShiftedLab(const Lab& base, const Eigen::Vector3d& shift_m,
+               uint32_t left_seed, double noise_sigma,
+               const CameraRealism& realism) {
+  Lab lab = base;
+  Scene& scene = lab.scene.scene;
+  for (Rectangle& r : scene.rectangles) r.centre_in_world += shift_m;
+  for (Box& b : scene.boxes) b.world_from_box.translation += shift_m;
+  for (Sphere& s : scene.spheres) s.centre_in_world += shift_m;
+  for (Cylinder& c : scene.cylinders) c.base_in_world += shift_m;
+  lab.left_from_world =
+      base.left_from_world * Rigid3d(Eigen::Quaterniond::Identity(), -shift_m);
+  SceneRenderOptions render;  // simulate.cc's defaults
+  render.noise_sigma = noise_sigma;
+  render.realism = realism;
+  render.seed = left_seed;
+  lab.left =
+      RenderSceneImage(scene, lab.rig.stereo.left, lab.left_from_world, render);
+  render.seed = left_seed + 1;
+  lab.right = RenderSceneImage(
+      scene, lab.rig.stereo.right,
+      lab.rig.stereo.right_from_left * lab.left_from_world, render);
+  return lab;
+}
+
+// The walls of a lab: the rectangles with at least kMinVisiblePx pixels
+// both cameras see, their true planes in the left frame and priors off by
+// the corner test's 1 deg and 3 cm.
+struct TruthWalls {
+  std::vector<int> rects;
+  std::vector<cv::Mat> masks;  // TruthVisibleWallMask
+  std::vector<Plane> in_left;
+  std::vector<PlanePrior> priors;
+};
+
+TruthWalls WallsSeenByBothCameras(const Lab& lab) {
+  constexpr int kMinVisiblePx = 20000;
+  const Rigid3d perturbation = Rigid3d::FromAngleAxis(
+      Eigen::Vector3d(1, 2, -1).normalized() * kPriorRotationDeg * M_PI / 180,
+      Eigen::Vector3d(1, -1, 1).normalized() * kPriorTranslationM);
+  const cv::Mat labels = RectangleSeenByBothCameras(lab);
+  const Scene& scene = lab.scene.scene;
+  TruthWalls out;
+  for (size_t r = 0; r < scene.rectangles.size(); ++r) {
+    cv::Mat mask = TruthVisibleWallMask(labels, static_cast<int>(r));
+    if (cv::countNonZero(mask) < kMinVisiblePx) continue;
+    const Rectangle& q = scene.rectangles[r];
+    const Plane in_world{q.Normal(), -q.Normal().dot(q.centre_in_world)};
+    const Plane in_left = Transform(lab.left_from_world, in_world);
+    const Plane prior = Transform(perturbation, in_left);
+    PlanePrior p;
+    p.name = "rectangles[" + std::to_string(r) + "]";
+    p.normal_in_left = prior.normal;
+    p.offset_m = prior.offset_m;
+    out.priors.push_back(p);
+    out.rects.push_back(static_cast<int>(r));
+    out.masks.push_back(mask);
+    out.in_left.push_back(in_left);
+  }
+  return out;
+}
+
+// A measured wall's error against its truth: the normal's along the true
+// normal's tangent basis (a1, a2, deg), the offset at the centroid (mm),
+// the reported angle sigma (deg), and the normal's turn about the left
+// camera's optical axis (deg; what the extrinsic's roll inherits).
+Eigen::Matrix<double, 5, 1> WallErrorFigures(const PlaneMeasurement& m,
+                                             const Plane& truth) {
+  Eigen::Vector3d t1, t2;
+  PlaneTangentBasis(truth.normal, &t1, &t2);
+  const Eigen::Vector3d about_z =
+      Eigen::Vector3d::UnitZ().cross(truth.normal).normalized();
+  Eigen::Matrix<double, 5, 1> e;
+  e << t1.dot(m.normal_in_left) * 180 / M_PI,
+      t2.dot(m.normal_in_left) * 180 / M_PI,
+      1e3 * (truth.normal.dot(m.centroid_in_left) + truth.offset_m),
+      m.angle_sigma_rad * 180 / M_PI,
+      about_z.dot(m.normal_in_left) * 180 / M_PI;
+  return e;
+}
+
+// Mean and standard error of each component over the draws.
+template <int N>
+void PrintMeanAndError(const std::string& what,
+                       const std::vector<Eigen::Matrix<double, N, 1>>& v,
+                       const char* const names[N]) {
+  using Vec = Eigen::Matrix<double, N, 1>;
+  Vec mean = Vec::Zero(), m2 = Vec::Zero();
+  for (const Vec& e : v) mean += e;
+  mean /= v.size();
+  for (const Vec& e : v) m2 += (e - mean).cwiseAbs2();
+  const Vec se = (m2 / (v.size() - 1) / v.size()).cwiseSqrt();
+  std::printf("%s over %zu:", what.c_str(), v.size());
+  for (int i = 0; i < N; ++i)
+    std::printf(" %s %+.4f (%.4f)", names[i], mean(i), se(i));
+  std::printf("\n");
+}
+
 // A study, not run by CI (docs/testing.md, "The stereo walls' pixel
 // selection"): the photometric walls' error over MMCAL_STUDY_TEXTURES
-// texture realisations (default 20; the whole scene and the rig shifted by
-// a random vector, so the procedural textures change and the geometry does
-// not), sensor noise of
+// texture realisations (default 20; ShiftedLab), sensor noise of
 // MMCAL_STUDY_NOISE grey levels (default the lab's 1.5), each wall fitted
 // three ways on the same images: on its SGBM region as it is ("before":
 // no hole filling, no split at the crease), as MeasureStereoPlanes fits it
@@ -496,67 +596,30 @@ TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
   const Lab base =
       RenderLab(kLeftSeed, kRightSeed, env_scene ? env_scene : "lab_static");
   const char* kVariant[3] = {"before", "now", "truth mask"};
-  // errors[variant][wall]: a1, a2 (deg), offset (mm), sigma (deg)
-  std::vector<std::vector<Eigen::Vector4d>> errors[3];
+  // errors[variant][wall]: a1, a2 (deg), offset (mm), sigma (deg), roll
+  std::vector<std::vector<Eigen::Matrix<double, 5, 1>>> errors[3];
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> shift(-50.0, 50.0);
   for (int k = 0; k < textures; ++k) {
     const Eigen::Vector3d t(shift(rng), shift(rng), shift(rng));
-    Lab lab = base;
-    Scene& scene = lab.scene.scene;
-    for (Rectangle& r : scene.rectangles) r.centre_in_world += t;
-    for (Box& b : scene.boxes) b.world_from_box.translation += t;
-    for (Sphere& s : scene.spheres) s.centre_in_world += t;
-    for (Cylinder& c : scene.cylinders) c.base_in_world += t;
-    lab.left_from_world =
-        base.left_from_world * Rigid3d(Eigen::Quaterniond::Identity(), -t);
-    SceneRenderOptions render;  // simulate.cc's defaults
-    if (env_noise) render.noise_sigma = std::atof(env_noise);
-    render.seed = 100 + 2 * k;
-    lab.left = RenderSceneImage(scene, lab.rig.stereo.left, lab.left_from_world,
-                                render);
-    render.seed = 101 + 2 * k;
-    lab.right = RenderSceneImage(
-        scene, lab.rig.stereo.right,
-        lab.rig.stereo.right_from_left * lab.left_from_world, render);
-    // The walls: the rectangles with at least kMinVisiblePx pixels both
-    // cameras see; priors off by the corner test's 1 deg and 3 cm.
-    std::vector<int> rects;
-    std::vector<cv::Mat> truth_masks;
-    std::vector<Plane> truth_in_left;
-    std::vector<PlanePrior> priors;
-    const Rigid3d perturbation = Rigid3d::FromAngleAxis(
-        Eigen::Vector3d(1, 2, -1).normalized() * kPriorRotationDeg * M_PI / 180,
-        Eigen::Vector3d(1, -1, 1).normalized() * kPriorTranslationM);
-    const cv::Mat labels = RectangleSeenByBothCameras(lab);
-    for (size_t r = 0; r < scene.rectangles.size(); ++r) {
-      constexpr int kMinVisiblePx = 20000;
-      cv::Mat mask = TruthVisibleWallMask(labels, static_cast<int>(r));
-      if (cv::countNonZero(mask) < kMinVisiblePx) continue;
-      const Rectangle& q = scene.rectangles[r];
-      const Plane in_world{q.Normal(), -q.Normal().dot(q.centre_in_world)};
-      const Plane in_left = Transform(lab.left_from_world, in_world);
-      const Plane prior = Transform(perturbation, in_left);
-      PlanePrior p;
-      p.name = "rectangles[" + std::to_string(r) + "]";
-      p.normal_in_left = prior.normal;
-      p.offset_m = prior.offset_m;
-      priors.push_back(p);
-      rects.push_back(static_cast<int>(r));
-      truth_masks.push_back(mask);
-      truth_in_left.push_back(in_left);
-    }
+    const Lab lab = ShiftedLab(
+        base, t, 100 + 2 * k,
+        env_noise ? std::atof(env_noise) : SceneRenderOptions{}.noise_sigma,
+        CameraRealism{});
+    const TruthWalls walls = WallsSeenByBothCameras(lab);
     if (k == 0) {
-      for (size_t w = 0; w < rects.size(); ++w)
+      for (size_t w = 0; w < walls.rects.size(); ++w)
         std::printf("wall %zu: %s, %d px seen by both cameras\n", w,
-                    priors[w].name.c_str(), cv::countNonZero(truth_masks[w]));
-      for (auto& e : errors) e.resize(rects.size());
+                    walls.priors[w].name.c_str(),
+                    cv::countNonZero(walls.masks[w]));
+      for (auto& e : errors) e.resize(walls.rects.size());
     }
     const StereoPlanesOptions options;
-    const StereoPlanesResult result = MeasureStereoPlanes(
-        lab.rig.stereo, lab.left, lab.right, priors, BallDiscs(lab), options);
-    ASSERT_EQ(result.planes.size(), rects.size());
-    for (size_t w = 0; w < rects.size(); ++w) {
+    const StereoPlanesResult result =
+        MeasureStereoPlanes(lab.rig.stereo, lab.left, lab.right, walls.priors,
+                            BallDiscs(lab), options);
+    ASSERT_EQ(result.planes.size(), walls.rects.size());
+    for (size_t w = 0; w < walls.rects.size(); ++w) {
       const PlaneMeasurement& sgbm = result.stereo_planes[w];
       PhotometricPlaneOptions before = options.photometric;
       before.fill_holes = false;
@@ -565,19 +628,12 @@ TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
                                  sgbm.inlier_mask_left, BallDiscs(lab), before),
           result.planes[w],
           RefinePlanePhotometric(lab.rig.stereo, lab.left, lab.right, sgbm,
-                                 truth_masks[w], BallDiscs(lab),
+                                 walls.masks[w], BallDiscs(lab),
                                  options.photometric)};
-      const Eigen::Vector3d& truth_normal = truth_in_left[w].normal;
-      Eigen::Vector3d t1, t2;
-      PlaneTangentBasis(truth_normal, &t1, &t2);
       for (int variant = 0; variant < 3; ++variant) {
         const PlaneMeasurement& m = fits[variant];
         ASSERT_TRUE(m.ok) << m.message;
-        const Eigen::Vector4d e(t1.dot(m.normal_in_left) * 180 / M_PI,
-                                t2.dot(m.normal_in_left) * 180 / M_PI,
-                                1e3 * (truth_normal.dot(m.centroid_in_left) +
-                                       truth_in_left[w].offset_m),
-                                m.angle_sigma_rad * 180 / M_PI);
+        const auto e = WallErrorFigures(m, walls.in_left[w]);
         std::printf(
             "texture %d %s %s: a1 %+.4f a2 %+.4f deg, offset %+.3f mm "
             "(sigma %.4f deg, %d px)\n",
@@ -587,29 +643,79 @@ TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
       }
     }
   }
-  const auto report = [](const std::string& what,
-                         const std::vector<Eigen::Vector4d>& v) {
-    Eigen::Vector4d mean = Eigen::Vector4d::Zero(), m2 = mean;
-    for (const auto& e : v) mean += e;
-    mean /= v.size();
-    for (const auto& e : v) m2 += (e - mean).cwiseAbs2();
-    const Eigen::Vector4d se = (m2 / (v.size() - 1) / v.size()).cwiseSqrt();
-    std::printf(
-        "%s: mean a1 %+.4f (s.e. %.4f), a2 %+.4f (%.4f) deg, offset %+.4f "
-        "(%.4f) mm, sigma %.4f deg, over %zu textures\n",
-        what.c_str(), mean(0), se(0), mean(1), se(1), mean(2), se(2), mean(3),
-        v.size());
-  };
+  const char* const names[5] = {"a1", "a2", "offset", "sigma", "roll"};
   for (size_t w = 0; w < errors[0].size(); ++w) {
     const std::string name = "wall " + std::to_string(w);
     for (int variant = 0; variant < 3; ++variant) {
-      report(name + " " + kVariant[variant], errors[variant][w]);
+      PrintMeanAndError<5>(name + " " + kVariant[variant], errors[variant][w],
+                           names);
       if (variant == 0) continue;
-      std::vector<Eigen::Vector4d> diff;
+      std::vector<Eigen::Matrix<double, 5, 1>> diff;
       for (size_t i = 0; i < errors[0][w].size(); ++i)
         diff.push_back(errors[variant][w][i] - errors[0][w][i]);
-      report(name + " " + kVariant[variant] + " - before", diff);
+      PrintMeanAndError<5>(name + " " + kVariant[variant] + " - before", diff,
+                           names);
     }
+  }
+}
+
+// A study, not run by CI: the final walls' bias under the camera realism
+// (docs/stereo-planes.md, "Under the camera realism"), MMCAL_STUDY_TEXTURES
+// draws (default 12; ShiftedLab, new sensor noise each) for each effect set
+// of MMCAL_EFFECTS (comma-separated, as tests/realism_effects.h reads them;
+// default "none,all"). Printed per set and wall: the means (standard
+// errors) of the normal's error along the true tangent basis, the offset,
+// and the turn about the optical axis. MMCAL_STUDY_GAIN_DEGREE and
+// MMCAL_STUDY_VIGNETTING_RATIO (0 or 1) set the photometric fit's
+// brightness model, MMCAL_STUDY_NATIVE_BLUR its native_blur_sigma_px.
+TEST(StereoPlanesLab, DISABLED_RealismBiasStudy) {
+  const char* env_textures = std::getenv("MMCAL_STUDY_TEXTURES");
+  const int textures = env_textures ? std::atoi(env_textures) : 12;
+  ASSERT_GE(textures, 2);
+  std::vector<std::string> sets = {"none", "all"};
+  if (const char* only = std::getenv("MMCAL_EFFECTS")) {
+    sets.clear();
+    std::stringstream list(only);
+    for (std::string n; std::getline(list, n, ',');) sets.push_back(n);
+  }
+  const Lab base = RenderLab(kLeftSeed, kRightSeed);
+  const char* const names[5] = {"a1", "a2", "offset", "sigma", "roll"};
+  for (const std::string& set : sets) {
+    const CameraRealism realism = Effects(set);
+    std::vector<std::vector<Eigen::Matrix<double, 5, 1>>> errors;
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> shift(-50.0, 50.0);
+    for (int k = 0; k < textures; ++k) {
+      const Eigen::Vector3d t(shift(rng), shift(rng), shift(rng));
+      const Lab lab = ShiftedLab(base, t, 100 + 2 * k,
+                                 SceneRenderOptions{}.noise_sigma, realism);
+      const TruthWalls walls = WallsSeenByBothCameras(lab);
+      StereoPlanesOptions options;
+      if (const char* v = std::getenv("MMCAL_STUDY_GAIN_DEGREE"))
+        options.photometric.gain_field_degree = std::atoi(v);
+      if (const char* v = std::getenv("MMCAL_STUDY_VIGNETTING_RATIO"))
+        options.photometric.vignetting_ratio = std::atoi(v) != 0;
+      if (const char* v = std::getenv("MMCAL_STUDY_NATIVE_BLUR"))
+        options.photometric.native_blur_sigma_px = std::atof(v);
+      const StereoPlanesResult result =
+          MeasureStereoPlanes(lab.rig.stereo, lab.left, lab.right, walls.priors,
+                              BallDiscs(lab), options);
+      errors.resize(walls.rects.size());
+      for (size_t w = 0; w < walls.rects.size() && w < errors.size(); ++w) {
+        const PlaneMeasurement& m = result.planes[w];
+        if (!m.ok) {
+          std::printf("%s texture %d wall %zu: %s\n", set.c_str(), k, w,
+                      m.message.c_str());
+          continue;
+        }
+        errors[w].push_back(WallErrorFigures(m, walls.in_left[w]));
+      }
+    }
+    for (size_t w = 0; w < errors.size(); ++w) {
+      PrintMeanAndError<5>(set + " wall " + std::to_string(w), errors[w],
+                           names);
+    }
+    std::fflush(stdout);
   }
 }
 

@@ -1016,6 +1016,8 @@ bool PhotometricPlaneOptions::Check(std::string* why) const {
          ">= 10";
   } else if (!(huber_k > 0) || !(inlier_sigmas > 0)) {
     s << "huber_k and inlier_sigmas must be positive";
+  } else if (gain_field_degree < 0 || gain_field_degree > 2) {
+    s << "gain_field_degree must be 0, 1 or 2";
   } else if (!(correlation_patch_px >= 0) || !(convergence_px > 0) ||
              !(disc_margin_px >= 0) || !(presmooth_sigma_px >= 0) ||
              !(native_blur_sigma_px >= 0) || !(jacobian_smoothing_px >= 0)) {
@@ -1345,12 +1347,54 @@ std::vector<WallPixel> CollectWallPixels(
   return pixels;
 }
 
+// The photometric fit's parameters: the plane (a1, a2, s), the gain g0 and
+// the bias, the vignetting ratio's (b1, b2) when it is fitted, then the
+// gain field's coefficients (at most 5, degree 2).
+constexpr int kMaxGainFieldTerms = 5;
+constexpr int kVignettingTerms = 2;
+constexpr int kMaxPhotometricParams = 5 + kVignettingTerms + kMaxGainFieldTerms;
+using PhotometricRow = Eigen::Matrix<double, kMaxPhotometricParams, 1>;
+
+int GainFieldTerms(const PhotometricPlaneOptions& options) {
+  if (!options.estimate_gain_bias) return 0;
+  return options.gain_field_degree == 0   ? 0
+         : options.gain_field_degree == 1 ? 2
+                                          : kMaxGainFieldTerms;
+}
+
+// The gain field's basis at a left pixel (PhotometricPlaneOptions::
+// gain_field_degree): u', v', u'^2, u'v', v'^2.
+Eigen::Matrix<double, kMaxGainFieldTerms, 1> GainFieldBasis(
+    const Eigen::Vector2d& left_px, const CameraIntrinsics& left) {
+  const double half_width = 0.5 * left.width;
+  const double u = (left_px.x() - half_width) / half_width;
+  const double v = (left_px.y() - 0.5 * left.height) / half_width;
+  Eigen::Matrix<double, kMaxGainFieldTerms, 1> phi;
+  phi << u, v, u * u, u * v, v * v;
+  return phi;
+}
+
+// A pixel's squared radius from the camera's principal point over its
+// image's half diagonal squared (PhotometricPlaneOptions::
+// vignetting_ratio).
+double NormalisedRadius2(const Eigen::Vector2d& px,
+                         const CameraIntrinsics& camera) {
+  const double half_diagonal2 =
+      0.25 * (static_cast<double>(camera.width) * camera.width +
+              static_cast<double>(camera.height) * camera.height);
+  return (px - Eigen::Vector2d(camera.cx(), camera.cy())).squaredNorm() /
+         half_diagonal2;
+}
+
 // The state of one photometric plane fit, carried between its steps: the
 // plane (unit normal n, and s, the distance of `centre` to it), the
-// brightness model I_left = gain I_right + bias and, after Evaluate(),
-// each wall pixel's residual e_i = I_left - (gain I_right + bias) and
-// Jacobian rows in (a1, a2, s, gain, bias), a1 and a2 the normal's angles
-// about PlaneTangentBasis(n).
+// brightness model I_left(x) = G(x, y) I_right(y) + bias at the right
+// pixel y of left pixel x, with the gain G = (gain + sum_k gain_field_k
+// phi_k(x)) W(x) / W(y), W = 1 + b1 r^2 + b2 r^4 at each image's
+// NormalisedRadius2 (W = 1 without the vignetting ratio), and, after
+// Evaluate(), each wall pixel's residual e_i = I_left - (G I_right + bias)
+// and Jacobian rows in (a1, a2, s, gain, bias, [b1, b2,] gain_field...),
+// a1 and a2 the normal's angles about PlaneTangentBasis(n).
 struct PhotometricFit {
   PhotometricFit(const StereoRig& rig, const cv::Mat& right,
                  const std::vector<RightTile>& tiles,
@@ -1364,7 +1408,14 @@ struct PhotometricFit {
         options(options),
         rotation_rl(rig.right_from_left.rotation.toRotationMatrix()),
         translation_rl(rig.right_from_left.translation),
-        num_params(options.estimate_gain_bias ? 5 : 3),
+        num_vignetting_terms(options.estimate_gain_bias &&
+                                     options.vignetting_ratio
+                                 ? kVignettingTerms
+                                 : 0),
+        num_gain_terms(GainFieldTerms(options)),
+        num_params(options.estimate_gain_bias
+                       ? 5 + num_vignetting_terms + num_gain_terms
+                       : 3),
         n_pixels(static_cast<int>(pixels.size())),
         n(initial.normal_in_left.normalized()),
         centre(initial.centroid_in_left),
@@ -1397,19 +1448,24 @@ struct PhotometricFit {
   const PhotometricPlaneOptions& options;
   const Eigen::Matrix3d rotation_rl;
   const Eigen::Vector3d translation_rl;
+  const int num_vignetting_terms;
+  const int num_gain_terms;
   const int num_params;
   const int n_pixels;
 
   Eigen::Vector3d n, centre;
   double s;
   double gain = 1.0, bias = 0.0;
+  Eigen::Matrix<double, kMaxGainFieldTerms, 1> gain_field =
+      Eigen::Matrix<double, kMaxGainFieldTerms, 1>::Zero();
+  Eigen::Vector2d vignetting = Eigen::Vector2d::Zero();  // b1, b2
   Eigen::Vector3d t1, t2;
   // jac: the exact Jacobian of e (the right image's interpolated gradient);
   // est: the rows of the estimating equation sum est_i e_i = 0, noise-free
   // with respect to e_i when jacobian_from_left (else est = jac: plain
   // Gauss-Newton).
   std::vector<double> e;
-  std::vector<Eigen::Matrix<double, 5, 1>> jac, est;
+  std::vector<PhotometricRow> jac, est;
   std::vector<double> shift_per_m;
   std::vector<uint8_t> valid;
   std::vector<Eigen::Vector3d> point;  // the pixel's point on the plane
@@ -1447,13 +1503,35 @@ void PhotometricFit::Evaluate() {
     const Eigen::Vector3d c_minus_x = centre - x_left;
     const Eigen::Vector3d dlambda(t1.dot(c_minus_x) / nr,
                                   t2.dot(c_minus_x) / nr, -1.0 / nr);
+    const Eigen::Matrix<double, kMaxGainFieldTerms, 1> phi =
+        GainFieldBasis(pixels[i].left_px, rig.left);
+    // The field's unused coefficients stay 0, and so do b1, b2 without the
+    // vignetting ratio.
+    const double field_gain = gain + gain_field.dot(phi);
+    const double r2_left = NormalisedRadius2(pixels[i].left_px, rig.left);
+    const double r2_right = NormalisedRadius2(uv, rig.right);
+    const Eigen::Vector2d powers_left(r2_left, r2_left * r2_left);
+    const Eigen::Vector2d powers_right(r2_right, r2_right * r2_right);
+    const double w_left = 1.0 + vignetting.dot(powers_left);
+    const double w_right = 1.0 + vignetting.dot(powers_right);
+    const double ratio = w_left / w_right;
+    const double local_gain = field_gain * ratio;
+    // d ratio / d (b1, b2)
+    const Eigen::Vector2d dratio =
+        (powers_left * w_right - powers_right * w_left) / (w_right * w_right);
+    const int field_start = 5 + num_vignetting_terms;
     const auto rows = [&](double grad_x, double grad_y, double intensity,
-                          Eigen::Matrix<double, 5, 1>* j) {
+                          PhotometricRow* j) {
       const double di_dlambda =
           grad_x * duv_dlambda.x() + grad_y * duv_dlambda.y();
-      j->head<3>() = -gain * di_dlambda * dlambda;
-      (*j)(3) = -intensity;
+      j->setZero();
+      j->head<3>() = -local_gain * di_dlambda * dlambda;
+      (*j)(3) = -intensity * ratio;
       (*j)(4) = -1.0;
+      for (int k = 0; k < num_vignetting_terms; ++k)
+        (*j)(5 + k) = -intensity * field_gain * dratio(k);
+      for (int k = 0; k < num_gain_terms; ++k)
+        (*j)(field_start + k) = -intensity * ratio * phi(k);
     };
     rows(gx, gy, ir, &jac[i]);
     if (options.jacobian_from_left) {
@@ -1464,12 +1542,13 @@ void PhotometricFit::Evaluate() {
       const Eigen::Matrix2d warp =
           dproj * rotation_rl * dx_dray * pixels[i].ray_per_px;
       const Eigen::Vector2d g =
-          warp.transpose().lu().solve(pixels[i].left_gradient) / gain;
-      rows(g.x(), g.y(), (pixels[i].left_ring_mean - bias) / gain, &est[i]);
+          warp.transpose().lu().solve(pixels[i].left_gradient) / local_gain;
+      rows(g.x(), g.y(), (pixels[i].left_ring_mean - bias) / local_gain,
+           &est[i]);
     } else {
       est[i] = jac[i];
     }
-    e[i] = pixels[i].intensity - (gain * ir + bias);
+    e[i] = pixels[i].intensity - (local_gain * ir + bias);
     shift_per_m[i] = duv_dlambda.norm();
     point[i] = x_left;
     valid[i] = 1;
@@ -1493,6 +1572,9 @@ void PhotometricFit::Apply(const Eigen::VectorXd& step) {
   if (options.estimate_gain_bias) {
     gain += step(3);
     bias += step(4);
+    for (int k = 0; k < num_vignetting_terms; ++k) vignetting(k) += step(5 + k);
+    for (int k = 0; k < num_gain_terms; ++k)
+      gain_field(k) += step(5 + num_vignetting_terms + k);
   }
 }
 
@@ -1513,8 +1595,10 @@ double PhotometricFit::MaxShiftPx(const Eigen::VectorXd& step) const {
 // Newton on the estimating equation, Huber-weighted over the inliers:
 // sum w est_i (e_i + jac_i . step) = 0. False when singular or not finite.
 bool NewtonStep(const PhotometricFit& fit, Eigen::VectorXd* step) {
-  Eigen::Matrix<double, 5, 5> h = Eigen::Matrix<double, 5, 5>::Zero();
-  Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
+  using Square =
+      Eigen::Matrix<double, kMaxPhotometricParams, kMaxPhotometricParams>;
+  Square h = Square::Zero();
+  PhotometricRow g = PhotometricRow::Zero();
   for (int i = 0; i < fit.n_pixels; ++i) {
     if (!fit.Inlier(i)) continue;
     const double w =
@@ -1615,32 +1699,47 @@ std::vector<double> ResidualAutocovariance(const PhotometricFit& fit,
   return autocov;
 }
 
-// B = sum_i sum_lag J_i J_(i+lag)^T C(lag), the sandwich's meat for
-// correlated residuals.
-Eigen::MatrixXd CorrelatedMeat(const PhotometricFit& fit,
-                               const InlierGrid& grid,
-                               const std::vector<double>& autocov, int radius) {
+// The estimating equation's rows projected on the plane's parameters:
+// q_i = P est_i with P the first 3 rows of A^-1 (A the equation's
+// derivative), so that the plane's covariance is sum_i sum_j q_i q_j^T
+// cov(e_i, e_j) and the gain field's parameters cost nothing in it.
+std::vector<Eigen::Vector3d> PlaneRows(const PhotometricFit& fit,
+                                       const Eigen::MatrixXd& plane_rows) {
+  std::vector<Eigen::Vector3d> q(fit.n_pixels, Eigen::Vector3d::Zero());
+  for (int i = 0; i < fit.n_pixels; ++i) {
+    if (fit.Inlier(i)) q[i] = plane_rows * fit.est[i].head(fit.num_params);
+  }
+  return q;
+}
+
+// The plane's sandwich for correlated residuals: sum_i sum_lag q_i
+// q_(i+lag)^T C(lag).
+Eigen::Matrix3d CorrelatedPlaneCovariance(const PhotometricFit& fit,
+                                          const InlierGrid& grid,
+                                          const std::vector<Eigen::Vector3d>& q,
+                                          const std::vector<double>& autocov,
+                                          int radius) {
   const int side = 2 * radius + 1;
-  const int num_params = fit.num_params;
-  Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(num_params, num_params);
+  Eigen::Matrix3d sandwich = Eigen::Matrix3d::Zero();
   for (int i = 0; i < fit.n_pixels; ++i) {
     if (!fit.Inlier(i)) continue;
-    const auto ai = fit.est[i].head(num_params);
+    Eigen::Vector3d weighted_neighbours = Eigen::Vector3d::Zero();
     for (int dv = -radius; dv <= radius; ++dv) {
       for (int du = -radius; du <= radius; ++du) {
         const int j = grid.Neighbour(i, du, dv);
         if (j < 0) continue;
-        meat.noalias() += autocov[(dv + radius) * side + du + radius] * ai *
-                          fit.est[j].head(num_params).transpose();
+        weighted_neighbours +=
+            autocov[(dv + radius) * side + du + radius] * q[j];
       }
     }
+    sandwich.noalias() += q[i] * weighted_neighbours.transpose();
   }
-  return meat;
+  return 0.5 * (sandwich + sandwich.transpose());
 }
 
-// The parameters' covariance from the final pass, and how it came about.
+// The plane's covariance from the final pass, and how it came about.
 struct PhotometricCovariance {
-  Eigen::MatrixXd covariance;  // num_params x num_params
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  // (a1, a2, s)
   // The residual correlation's effect on the offset's variance (1: the
   // pixels treated as independent).
   double hac_factor = 1.0;
@@ -1650,23 +1749,23 @@ struct PhotometricCovariance {
 
 // Residuals of neighbouring pixels are correlated (the right image's
 // bicubic taps overlap, and its interpolation error follows the texture):
-// the sandwich H^-1 B H^-1 with the correlated meat replaces the
-// independent covariance in *out, unless it is not positive definite.
+// the sandwich over the correlated residuals replaces the independent
+// covariance in *out, unless it is not positive definite.
 void AddResidualCorrelation(const PhotometricFit& fit,
                             const cv::Size& mask_size,
-                            const Eigen::MatrixXd& h_inverse,
+                            const std::vector<Eigen::Vector3d>& q,
                             const std::string& name,
                             PhotometricCovariance* out) {
   const int radius = fit.options.correlation_radius_px;
   const InlierGrid grid(fit, mask_size);
   const std::vector<double> autocov = ResidualAutocovariance(fit, grid, radius);
-  const Eigen::MatrixXd meat = CorrelatedMeat(fit, grid, autocov, radius);
-  const Eigen::MatrixXd sandwich = h_inverse * meat * h_inverse.transpose();
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> check =
-      SymmetricEigen<Eigen::MatrixXd>(0.5 * (sandwich + sandwich.transpose()));
+  const Eigen::Matrix3d sandwich =
+      CorrelatedPlaneCovariance(fit, grid, q, autocov, radius);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> check =
+      SymmetricEigen<Eigen::Matrix3d>(sandwich);
   if (check.eigenvalues().minCoeff() > 0) {
     out->hac_factor = sandwich(2, 2) / out->covariance(2, 2);  // reported only
-    out->covariance = 0.5 * (sandwich + sandwich.transpose());
+    out->covariance = sandwich;
   } else {
     LOG(WARNING) << "plane '" << name
                  << "': residual autocovariance not positive; pixels "
@@ -1675,35 +1774,35 @@ void AddResidualCorrelation(const PhotometricFit& fit,
 }
 
 // A = sum est_i jac_i^T (the estimating equation's derivative); the
-// covariance is A^-1 B A^-T with B = sum est_i est_i^T sigma_e^2 for
-// independent residuals, then with their correlation over up to
-// correlation_radius_px grid steps (AddResidualCorrelation). False when
-// the equations are singular.
+// plane's covariance is the top-left block of A^-1 B A^-T with B = sum
+// est_i est_i^T sigma_e^2 for independent residuals, then with their
+// correlation over up to correlation_radius_px grid steps
+// (AddResidualCorrelation). False when the equations are singular.
 bool EstimatingEquationCovariance(const PhotometricFit& fit,
                                   const cv::Size& mask_size,
                                   const std::string& name,
                                   PhotometricCovariance* out) {
   const int num_params = fit.num_params;
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(num_params, num_params);
-  Eigen::MatrixXd meat_independent =
-      Eigen::MatrixXd::Zero(num_params, num_params);
   for (int i = 0; i < fit.n_pixels; ++i) {
     if (!fit.Inlier(i)) continue;
-    const auto j = fit.jac[i].head(num_params);
-    const auto a = fit.est[i].head(num_params);
-    h.noalias() += a * j.transpose();
-    meat_independent.noalias() += a * a.transpose();
+    h.noalias() +=
+        fit.est[i].head(num_params) * fit.jac[i].head(num_params).transpose();
     out->sum_e2 += fit.e[i] * fit.e[i];
     ++out->inliers;
   }
   const Eigen::FullPivLU<Eigen::MatrixXd> lu(h);
   if (lu.rank() < num_params || out->inliers <= num_params) return false;
   const double sigma_e2 = out->sum_e2 / (out->inliers - num_params);
-  const Eigen::MatrixXd h_inverse = lu.inverse();
-  out->covariance =
-      h_inverse * meat_independent * h_inverse.transpose() * sigma_e2;
+  const std::vector<Eigen::Vector3d> q =
+      PlaneRows(fit, lu.inverse().topRows(3));
+  Eigen::Matrix3d independent = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < fit.n_pixels; ++i) {
+    if (fit.Inlier(i)) independent.noalias() += q[i] * q[i].transpose();
+  }
+  out->covariance = independent * sigma_e2;
   if (fit.options.correlation_radius_px > 0) {
-    AddResidualCorrelation(fit, mask_size, h_inverse, name, out);
+    AddResidualCorrelation(fit, mask_size, q, name, out);
   }
   return true;
 }
@@ -1720,8 +1819,7 @@ PlaneMeasurement SummarisePhotometric(const PhotometricFit& fit,
   const double correlation_factor =
       std::max(1.0, options.correlation_patch_px *
                         options.correlation_patch_px / (stride * stride));
-  Eigen::Matrix3d plane_covariance =
-      result.covariance.topLeftCorner<3, 3>() * correlation_factor;
+  Eigen::Matrix3d plane_covariance = result.covariance * correlation_factor;
   const Eigen::Vector3d decorrelated =
       DecorrelatedCentre(plane_covariance, fit.t1, fit.t2, fit.centre);
   Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
@@ -1766,6 +1864,9 @@ PlaneMeasurement SummarisePhotometric(const PhotometricFit& fit,
   m.photometric_rms = std::sqrt(result.sum_e2 / result.inliers);
   m.gain = fit.gain;
   m.bias = fit.bias;
+  m.gain_field.assign(fit.gain_field.data(),
+                      fit.gain_field.data() + fit.num_gain_terms);
+  if (fit.num_vignetting_terms > 0) m.vignetting_ratio = fit.vignetting;
   m.iterations = iterations;
   return m;
 }

@@ -240,7 +240,12 @@ struct PlaneMeasurement {
   // 0..255 units, of the presmoothed images), the brightness model I_left =
   // gain I_right + bias, and the Gauss-Newton iterations run.
   double photometric_rms = 0.0;
-  double gain = 1.0, bias = 0.0;
+  double gain = 1.0, bias = 0.0;  // gain g0, at the left image's centre
+  // The gain field's other coefficients g_k (PhotometricPlaneOptions::
+  // gain_field_degree; empty at degree 0).
+  std::vector<double> gain_field;
+  // The fitted vignetting ratio's (b1, b2) (zero when not fitted).
+  Eigen::Vector2d vignetting_ratio = Eigen::Vector2d::Zero();
   int iterations = 0;
 };
 
@@ -279,18 +284,39 @@ PlaneMeasurement FitPlaneWeighted(const std::vector<Eigen::Vector3d>& points,
 // themselves: each left pixel x of the wall is cast along its ray (the
 // calibrated lens, distortion included) to the plane, projected into the
 // right image through the calibrated lens, and compared,
-//   e(x) = I_left(x) - (gain I_right(pi_right(X(x; plane))) + bias),
-// a Lambertian wall looking the same to both cameras. Gauss-Newton over the
+//   e(x) = I_left(x) - (G(x, y) I_right(y) + bias),  y = pi_right(X(x; plane)),
+// a Lambertian wall looking the same to both cameras up to the brightness
+// model G (a gain, the cameras' vignetting ratio and an affine gain field:
+// gain_field_degree, vignetting_ratio below). Gauss-Newton over the
 // plane's (a1, a2, s) (as in PlaneMeasurement::covariance) and, optionally,
-// gain and bias, with Huber weights scaled by the residuals' MAD and the
-// residuals beyond inlier_sigmas dropped (occlusions, balls, shadows
-// edges); the covariance is the Gauss-Newton one, sigma_e^2 (J^T J)^-1 with
-// sigma_e^2 from the inlier residuals, times the correlation factor.
+// the brightness model and bias, with Huber weights scaled by the residuals'
+// MAD and the residuals beyond inlier_sigmas dropped (occlusions, balls,
+// shadows edges); the covariance is the Gauss-Newton one, sigma_e^2 (J^T J)^-1
+// with sigma_e^2 from the inlier residuals, times the correlation factor.
 struct PhotometricPlaneOptions {
   int max_iterations = 30;
   double huber_k = 1.345;      // Huber threshold, robust sigmas
   double inlier_sigmas = 3.0;  // |e| beyond this many robust sigmas: dropped
   bool estimate_gain_bias = true;  // else gain 1, bias 0
+  // The gain as a polynomial of this degree (0, 1 or 2) over the left
+  // image, g(x) = g0 + sum_k g_k phi_k(x) with phi = (u', v', u'^2, u'v',
+  // v'^2), u' = (u - w/2) / (w/2), v' = (v - h/2) / (w/2) (w, h the left
+  // image's size): the two cameras' vignetting differs at a point of the
+  // wall because it lies at different image positions (by the disparity),
+  // so the brightness ratio of the pair varies over the wall, to first
+  // order as (u - cx) times the disparity, which is affine in the image: a
+  // quadratic. A constant gain leaves that variation to the plane, which
+  // turns it (docs/stereo-planes.md, "Under the camera realism").
+  // Used only with estimate_gain_bias.
+  int gain_field_degree = 1;
+  // The two cameras' vignetting as one radial falloff W(r) = 1 + b1 r^2 +
+  // b2 r^4 about each camera's principal point (r over the image's half
+  // diagonal), in the images' encoding (a tone curve maps a polynomial
+  // falloff to another, to 0.2 % for the lab's 0.7 at gamma 2.2): the gain
+  // above is multiplied by W(x) / W(y), x the left pixel and y its right
+  // pixel. The ratio is what a stereo module's identical lenses give; the
+  // field takes what differs. Used only with estimate_gain_bias.
+  bool vignetting_ratio = true;
   // Gauss-Newton's image gradient: from the left image mapped through the
   // warp (true), or the exact gradient of the interpolated right image
   // (false). The right image's noise enters its interpolated gradient and

@@ -465,24 +465,40 @@ double PhotometricNoiseFloorGrey(double sigma, double presmooth_sigma_px) {
   return std::sqrt(2.0) * std::sqrt(sigma * sigma + 1.0 / 12.0) * factor;
 }
 
+// The photometric tests' plane (slanted like a corner wall, 1.4 m away),
+// a start 0.5 deg and 5 mm off it, and the left pixels to fit (the right
+// 200 px columns are in the right camera's view).
+struct SlantedCase {
+  Plane truth = SlantedPlane(0.7, Eigen::Vector3d(0.05, 0, 1.4));
+  PlaneMeasurement initial;
+  cv::Mat mask;
+};
+
+SlantedCase MakeSlantedCase() {
+  SlantedCase c;
+  c.initial.ok = true;
+  c.initial.name = "slanted";
+  c.initial.normal_in_left =
+      Eigen::AngleAxisd(0.5 * M_PI / 180,
+                        Eigen::Vector3d(0.3, 1, 0).normalized()) *
+      c.truth.normal;
+  c.initial.centroid_in_left = Eigen::Vector3d(0.05, 0, 1.4);
+  c.initial.offset_m =
+      -c.initial.normal_in_left.dot(c.initial.centroid_in_left) + 0.005;
+  c.mask = cv::Mat::zeros(240, 320, CV_8UC1);
+  c.mask(cv::Rect(100, 30, 200, 180)).setTo(255);
+  return c;
+}
+
 // The photometric refinement from a plane 0.5 deg and 5 mm off: recovers
 // the true plane; over seeded noise draws the reported covariance is
 // consistent (correlation_patch_px 1: independent pixel noise).
 TEST(RefinePlanePhotometric, RecoversSlantedPlaneWithConsistentCovariance) {
   const StereoRig rig = SmallRig();
-  const Plane truth = SlantedPlane(0.7, Eigen::Vector3d(0.05, 0, 1.4));
-  PlaneMeasurement initial;
-  initial.ok = true;
-  initial.name = "slanted";
-  initial.normal_in_left =
-      Eigen::AngleAxisd(0.5 * M_PI / 180,
-                        Eigen::Vector3d(0.3, 1, 0).normalized()) *
-      truth.normal;
-  initial.centroid_in_left = Eigen::Vector3d(0.05, 0, 1.4);
-  initial.offset_m =
-      -initial.normal_in_left.dot(initial.centroid_in_left) + 0.005;
-  cv::Mat mask = cv::Mat::zeros(240, 320, CV_8UC1);
-  mask(cv::Rect(100, 30, 200, 180)).setTo(255);  // right 200 px: in view
+  const SlantedCase slanted = MakeSlantedCase();
+  const Plane& truth = slanted.truth;
+  const PlaneMeasurement& initial = slanted.initial;
+  const cv::Mat& mask = slanted.mask;
   PhotometricPlaneOptions options;
   options.correlation_patch_px = 1.0;
   constexpr int kSeeds = 8;
@@ -520,6 +536,82 @@ TEST(RefinePlanePhotometric, RecoversSlantedPlaneWithConsistentCovariance) {
   // 8 draws of 3 dof: the 99 % band of chi-square(24) / 8.
   EXPECT_GT(mean_nees, 3 * 0.41);
   EXPECT_LT(mean_nees, 3 * 1.90);
+}
+
+// Both images darkened by one radial vignetting, V = 1 - 0.3 r^2 about
+// each camera's principal point (r over the half diagonal: 0.7 in the
+// corners, the lab's D1000 value, docs/dataset-format.md, "Camera
+// realism"), before the sensor. A point of the plane lies at different
+// radii in the two images, so the pair's brightness ratio varies over the
+// plane, which a constant gain leaves to the plane's angles.
+cv::Mat Vignetted(const cv::Mat& clean, const CameraIntrinsics& camera) {
+  constexpr double kVignettingA1 = -0.3;
+  const double half_diagonal2 =
+      0.25 * (camera.width * camera.width + camera.height * camera.height);
+  cv::Mat out = clean.clone();
+  for (int v = 0; v < out.rows; ++v) {
+    for (int u = 0; u < out.cols; ++u) {
+      const double r2 = ((u - camera.cx()) * (u - camera.cx()) +
+                         (v - camera.cy()) * (v - camera.cy())) /
+                        half_diagonal2;
+      out.at<double>(v, u) *= 1.0 + kVignettingA1 * r2;
+    }
+  }
+  return out;
+}
+
+// With the vignetting ratio the plane comes out as without vignetting, its
+// error within the photometric tolerance and its mean NEES in the band of
+// RecoversSlantedPlaneWithConsistentCovariance; with a constant gain
+// (vignetting_ratio off, no gain field) the same draws are off by more
+// (measured: see the printed figures).
+TEST(RefinePlanePhotometric, VignettingRatioTakesTheCamerasFalloff) {
+  const StereoRig rig = SmallRig();
+  const SlantedCase c = MakeSlantedCase();
+  const cv::Mat clean_left =
+      Vignetted(CleanPlaneImage(rig.left, Rigid3d(), c.truth), rig.left);
+  const cv::Mat clean_right = Vignetted(
+      CleanPlaneImage(rig.right, rig.right_from_left, c.truth), rig.right);
+  PhotometricPlaneOptions with_ratio;  // the defaults: affine gain field
+  with_ratio.correlation_patch_px = 1.0;
+  PhotometricPlaneOptions constant_gain = with_ratio;
+  constant_gain.vignetting_ratio = false;
+  constant_gain.gain_field_degree = 0;
+  constexpr int kSeeds = 8;
+  double nees_sum[2] = {0, 0};
+  Eigen::Vector3d error_sum[2] = {Eigen::Vector3d::Zero(),
+                                  Eigen::Vector3d::Zero()};
+  for (int seed = 0; seed < kSeeds; ++seed) {
+    const cv::Mat left = WithNoise(clean_left, 1.5, 10 + 2 * seed);
+    const cv::Mat right = WithNoise(clean_right, 1.5, 11 + 2 * seed);
+    for (int k = 0; k < 2; ++k) {
+      const PlaneMeasurement m =
+          RefinePlanePhotometric(rig, left, right, c.initial, c.mask, {},
+                                 k == 0 ? with_ratio : constant_gain);
+      ASSERT_TRUE(m.ok) << m.message;
+      nees_sum[k] += Nees(m, c.truth);
+      error_sum[k] += Whitened(m, c.truth);
+      if (k == 0) {
+        EXPECT_LT(AngleRad(m.normal_in_left, c.truth.normal),
+                  kPhotometricNormalToleranceRad);
+        EXPECT_LT(std::abs(Whitened(m, c.truth).z()),
+                  kPhotometricOffsetToleranceM);
+      }
+    }
+  }
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Vector3d mean = error_sum[k] / kSeeds;
+    std::printf(
+        "%s: mean error a1 %+.4f a2 %+.4f deg, offset %+.3f mm, mean NEES "
+        "%.2f over %d seeds\n",
+        k == 0 ? "vignetting ratio" : "constant gain", mean.x() * 180 / M_PI,
+        mean.y() * 180 / M_PI, 1e3 * mean.z(), nees_sum[k] / kSeeds, kSeeds);
+  }
+  EXPECT_GT(nees_sum[0] / kSeeds, 3 * 0.41);
+  EXPECT_LT(nees_sum[0] / kSeeds, 3 * 1.90);
+  // The constant gain's mean NEES is beyond the band's top: its error is
+  // a bias, not noise.
+  EXPECT_GT(nees_sum[1] / kSeeds, 3 * 1.90);
 }
 
 // Scaling the baseline by (1 + eps) scales every stereo point by (1 + eps):
