@@ -263,6 +263,12 @@ ExtrinsicPipelineResult RunOnCloud(const Lab& lab, const LidarCloud& cloud,
   // Studies only (docs/testing.md): the stereo planes' variance factor.
   if (const char* v = std::getenv("MMCAL_STUDY_CAMERA_PLANE_FACTOR"))
     options.camera_plane_variance_factor = std::atof(v);
+  // ... and the walls' brightness model as it was before the vignetting
+  // ratio (one gain; docs/stereo-planes.md, "The brightness model").
+  if (std::getenv("MMCAL_STUDY_ONE_GAIN") != nullptr) {
+    options.planes.photometric.vignetting_ratio = false;
+    options.planes.photometric.gain_field_degree = 0;
+  }
   return RunExtrinsicPipeline(points, sigmas, lab.left, lab.right,
                               lab.truth.rig.stereo, &lab.tape, options,
                               cloud_axis ? &*cloud_axis : nullptr);

@@ -16,7 +16,8 @@
 // (MMCAL_EFFECTS=jpeg,gamma+jpeg chooses the effects; MMCAL_PRINT_BALLS,
 // MMCAL_PRINT_REJECTED, MMCAL_PRINT_COLOURS print each ball's error, the
 // rejections, the HSV the cues see; MMCAL_VARIANT=no_unmix, grey or
-// optics=SIGMA changes the options), where JPEG puts a chroma edge, and
+// optics=SIGMA changes the options; MMCAL_REALISM_SCENE=lab_wide another
+// scene of configs/scenes), where JPEG puts a chroma edge, and
 // the ChromaDetailRatio of image files (MMCAL_RATIO_FILES=a.png,b.png).
 //
 // Frames: left, right (camera frames of the rig); units: px, metres.
@@ -68,8 +69,13 @@ RealisticLab MakeRealisticLab(const CameraRealism& realism) {
   RealisticLab lab;
   const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
   lab.rig = LoadRig((configs / "rig_paper.yaml").string());
-  lab.scene = LoadSceneConfig((configs / "scenes" / "lab_static.yaml").string(),
-                              lab.rig);
+  // By hand: another scene (MMCAL_REALISM_SCENE=lab_wide).
+  const char* scene = std::getenv("MMCAL_REALISM_SCENE");
+  lab.scene =
+      LoadSceneConfig((configs / "scenes" /
+                       (std::string(scene ? scene : "lab_static") + ".yaml"))
+                          .string(),
+                      lab.rig);
   lab.ball_radius_m = lab.scene.scene.spheres.at(0).radius_m;
   const Rigid3d left_from_world =
       lab.rig.left_from_cloud * Inverse(lab.scene.world_from_cloud);
@@ -142,7 +148,18 @@ BallErrors ErrorsInImage(const cv::Mat& image, const CameraIntrinsics& camera,
       ++out.found;
     }
   }
-  for (bool u : used) out.false_positives += u ? 0 : 1;
+  for (size_t d = 0; d < used.size(); ++d) {
+    if (used[d]) continue;
+    ++out.false_positives;
+    if (std::getenv("MMCAL_PRINT_BALLS") != nullptr) {
+      const SphereImageFit& fit = r.detections[d].fit;
+      std::printf("    false: (%6.1f, %5.1f) %-6s r %.1f px rms %.3f inl %d\n",
+                  fit.centre_px.x(), fit.centre_px.y(),
+                  r.detections[d].cue_name.c_str(),
+                  fit.ellipse_undistorted.semi_major_px, fit.cone_rms_px,
+                  fit.num_inliers);
+    }
+  }
   return out;
 }
 
