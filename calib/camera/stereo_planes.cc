@@ -995,6 +995,45 @@ cv::Mat FloatGrey(const cv::Mat& image, const CameraIntrinsics& camera,
   return out;
 }
 
+// The photometric fit's parameters: the plane (a1, a2, s), the gain g0 and
+// the bias, the vignetting ratio's (b1, b2) when it is fitted, then the
+// gain field's coefficients (at most 5, degree 2).
+constexpr int kMaxGainFieldTerms = 5;
+constexpr int kVignettingTerms = 2;
+constexpr int kMaxPhotometricParams = 5 + kVignettingTerms + kMaxGainFieldTerms;
+using PhotometricRow = Eigen::Matrix<double, kMaxPhotometricParams, 1>;
+
+int GainFieldTerms(const PhotometricPlaneOptions& options) {
+  if (!options.estimate_gain_bias) return 0;
+  return options.gain_field_degree == 0   ? 0
+         : options.gain_field_degree == 1 ? 2
+                                          : kMaxGainFieldTerms;
+}
+
+// The gain field's basis at a left pixel (PhotometricPlaneOptions::
+// gain_field_degree): u', v', u'^2, u'v', v'^2.
+Eigen::Matrix<double, kMaxGainFieldTerms, 1> GainFieldBasis(
+    const Eigen::Vector2d& left_px, const CameraIntrinsics& left) {
+  const double half_width = 0.5 * left.width;
+  const double u = (left_px.x() - half_width) / half_width;
+  const double v = (left_px.y() - 0.5 * left.height) / half_width;
+  Eigen::Matrix<double, kMaxGainFieldTerms, 1> phi;
+  phi << u, v, u * u, u * v, v * v;
+  return phi;
+}
+
+// A pixel's squared radius from the camera's principal point over its
+// image's half diagonal squared (PhotometricPlaneOptions::
+// vignetting_ratio).
+double NormalisedRadius2(const Eigen::Vector2d& px,
+                         const CameraIntrinsics& camera) {
+  const double half_diagonal2 =
+      0.25 * (static_cast<double>(camera.width) * camera.width +
+              static_cast<double>(camera.height) * camera.height);
+  return (px - Eigen::Vector2d(camera.cx(), camera.cy())).squaredNorm() /
+         half_diagonal2;
+}
+
 struct WallPixel {
   float intensity;
   Eigen::Vector3d ray;  // (x, y, 1), undistorted normalised
@@ -1003,6 +1042,10 @@ struct WallPixel {
   float left_ring_mean;           // mean of the 8 neighbours, grey
   Eigen::Matrix<double, 3, 2> ray_per_px;  // d ray / d (u, v)
   int tile = -1;  // PhotometricImages::tiles index, -1: the whole image
+  // The brightness model's terms of this pixel: GainFieldBasis and the
+  // left image's NormalisedRadius2.
+  Eigen::Matrix<double, kMaxGainFieldTerms, 1> gain_basis;
+  double radius2_left;
 };
 
 }  // namespace
@@ -1341,49 +1384,13 @@ std::vector<WallPixel> CollectWallPixels(
           rig.left.Unproject(Eigen::Vector2d(u, v), fold);
       if (!xy) continue;
       pixels.push_back(MakeWallPixel(rig, images, u, v, *xy));
-      pixels.back().tile = images.TileOf(u, v);
+      WallPixel& pixel = pixels.back();
+      pixel.tile = images.TileOf(u, v);
+      pixel.gain_basis = GainFieldBasis(pixel.left_px, rig.left);
+      pixel.radius2_left = NormalisedRadius2(pixel.left_px, rig.left);
     }
   }
   return pixels;
-}
-
-// The photometric fit's parameters: the plane (a1, a2, s), the gain g0 and
-// the bias, the vignetting ratio's (b1, b2) when it is fitted, then the
-// gain field's coefficients (at most 5, degree 2).
-constexpr int kMaxGainFieldTerms = 5;
-constexpr int kVignettingTerms = 2;
-constexpr int kMaxPhotometricParams = 5 + kVignettingTerms + kMaxGainFieldTerms;
-using PhotometricRow = Eigen::Matrix<double, kMaxPhotometricParams, 1>;
-
-int GainFieldTerms(const PhotometricPlaneOptions& options) {
-  if (!options.estimate_gain_bias) return 0;
-  return options.gain_field_degree == 0   ? 0
-         : options.gain_field_degree == 1 ? 2
-                                          : kMaxGainFieldTerms;
-}
-
-// The gain field's basis at a left pixel (PhotometricPlaneOptions::
-// gain_field_degree): u', v', u'^2, u'v', v'^2.
-Eigen::Matrix<double, kMaxGainFieldTerms, 1> GainFieldBasis(
-    const Eigen::Vector2d& left_px, const CameraIntrinsics& left) {
-  const double half_width = 0.5 * left.width;
-  const double u = (left_px.x() - half_width) / half_width;
-  const double v = (left_px.y() - 0.5 * left.height) / half_width;
-  Eigen::Matrix<double, kMaxGainFieldTerms, 1> phi;
-  phi << u, v, u * u, u * v, v * v;
-  return phi;
-}
-
-// A pixel's squared radius from the camera's principal point over its
-// image's half diagonal squared (PhotometricPlaneOptions::
-// vignetting_ratio).
-double NormalisedRadius2(const Eigen::Vector2d& px,
-                         const CameraIntrinsics& camera) {
-  const double half_diagonal2 =
-      0.25 * (static_cast<double>(camera.width) * camera.width +
-              static_cast<double>(camera.height) * camera.height);
-  return (px - Eigen::Vector2d(camera.cx(), camera.cy())).squaredNorm() /
-         half_diagonal2;
 }
 
 // The state of one photometric plane fit, carried between its steps: the
@@ -1503,12 +1510,12 @@ void PhotometricFit::Evaluate() {
     const Eigen::Vector3d c_minus_x = centre - x_left;
     const Eigen::Vector3d dlambda(t1.dot(c_minus_x) / nr,
                                   t2.dot(c_minus_x) / nr, -1.0 / nr);
-    const Eigen::Matrix<double, kMaxGainFieldTerms, 1> phi =
-        GainFieldBasis(pixels[i].left_px, rig.left);
+    const Eigen::Matrix<double, kMaxGainFieldTerms, 1>& phi =
+        pixels[i].gain_basis;
     // The field's unused coefficients stay 0, and so do b1, b2 without the
     // vignetting ratio.
     const double field_gain = gain + gain_field.dot(phi);
-    const double r2_left = NormalisedRadius2(pixels[i].left_px, rig.left);
+    const double r2_left = pixels[i].radius2_left;
     const double r2_right = NormalisedRadius2(uv, rig.right);
     const Eigen::Vector2d powers_left(r2_left, r2_left * r2_left);
     const Eigen::Vector2d powers_right(r2_right, r2_right * r2_right);

@@ -238,7 +238,8 @@ struct PlaneMeasurement {
   std::vector<Eigen::Vector2d> support_left_px;
   // kPhotometric: RMS of the inlier intensity residuals (grey levels, in
   // 0..255 units, of the presmoothed images), the brightness model I_left =
-  // gain I_right + bias, and the Gauss-Newton iterations run.
+  // G I_right + bias (PhotometricPlaneOptions: gain_field_degree,
+  // vignetting_ratio), and the Gauss-Newton iterations run.
   double photometric_rms = 0.0;
   double gain = 1.0, bias = 0.0;  // gain g0, at the left image's centre
   // The gain field's other coefficients g_k (PhotometricPlaneOptions::
@@ -291,8 +292,9 @@ PlaneMeasurement FitPlaneWeighted(const std::vector<Eigen::Vector3d>& points,
 // plane's (a1, a2, s) (as in PlaneMeasurement::covariance) and, optionally,
 // the brightness model and bias, with Huber weights scaled by the residuals'
 // MAD and the residuals beyond inlier_sigmas dropped (occlusions, balls,
-// shadows edges); the covariance is the Gauss-Newton one, sigma_e^2 (J^T J)^-1
-// with sigma_e^2 from the inlier residuals, times the correlation factor.
+// shadows edges); the plane's covariance is the estimating equation's
+// sandwich A^-1 B A^-T, B over the inlier residuals and their
+// autocovariance (correlation_radius_px), times the correlation factor.
 struct PhotometricPlaneOptions {
   int max_iterations = 30;
   double huber_k = 1.345;      // Huber threshold, robust sigmas
@@ -301,12 +303,13 @@ struct PhotometricPlaneOptions {
   // The gain as a polynomial of this degree (0, 1 or 2) over the left
   // image, g(x) = g0 + sum_k g_k phi_k(x) with phi = (u', v', u'^2, u'v',
   // v'^2), u' = (u - w/2) / (w/2), v' = (v - h/2) / (w/2) (w, h the left
-  // image's size): the two cameras' vignetting differs at a point of the
-  // wall because it lies at different image positions (by the disparity),
-  // so the brightness ratio of the pair varies over the wall, to first
-  // order as (u - cx) times the disparity, which is affine in the image: a
-  // quadratic. A constant gain leaves that variation to the plane, which
-  // turns it (docs/stereo-planes.md, "Under the camera realism").
+  // image's size): what the vignetting ratio below does not take, the
+  // brightness ratio of the pair varying over the wall because the two
+  // cameras differ (an exposure gradient, one lens darker). A constant
+  // gain leaves such a variation to the plane, which turns it
+  // (docs/stereo-planes.md, "The brightness model"). Degree 2 together with
+  // the vignetting ratio is nearly collinear with it on a small wall (the
+  // fit wanders); degree 2 alone takes most of a common vignetting too.
   // Used only with estimate_gain_bias.
   int gain_field_degree = 1;
   // The two cameras' vignetting as one radial falloff W(r) = 1 + b1 r^2 +
