@@ -4,9 +4,11 @@
 // (tests/sphere_image_realism_test.cc, tests/stereo_planes_lab_test.cc).
 #pragma once
 
+#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -79,6 +81,18 @@ inline CameraRealism Effects(const std::string& names) {
   }
   apply();
   return r;
+}
+
+// The effect sets a study runs: MMCAL_EFFECTS's comma-separated list
+// ("none,all,all-jpeg"), else `defaults`.
+inline std::vector<std::string> EffectSetsFromEnv(
+    std::vector<std::string> defaults) {
+  const char* list = std::getenv("MMCAL_EFFECTS");
+  if (list == nullptr) return defaults;
+  std::vector<std::string> sets;
+  std::stringstream in(list);
+  for (std::string set; std::getline(in, set, ',');) sets.push_back(set);
+  return sets;
 }
 
 }  // namespace mmcal

@@ -332,14 +332,9 @@ TEST(SphereImageRealism, DISABLED_JpegEdgePositions) {
 
 // By hand: each effect alone, the table of docs/sphere-detection-image.md.
 TEST(SphereImageRealism, DISABLED_EachEffectAlone) {
-  std::vector<std::string> names = {"none",   "lens_blur",  "defocus",
-                                    "photon", "vignetting", "gamma",
-                                    "jpeg",   "all"};
-  if (const char* only = std::getenv("MMCAL_EFFECTS")) {
-    names.clear();
-    std::stringstream list(only);
-    for (std::string n; std::getline(list, n, ',');) names.push_back(n);
-  }
+  const std::vector<std::string> names =
+      EffectSetsFromEnv({"none", "lens_blur", "defocus", "photon", "vignetting",
+                         "gamma", "jpeg", "all"});
   for (const std::string& name : names) {
     const auto t0 = std::chrono::steady_clock::now();
     const RealisticLab lab = MakeRealisticLab(Effects(name));

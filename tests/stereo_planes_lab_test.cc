@@ -25,7 +25,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -80,9 +79,8 @@ double Since(std::chrono::steady_clock::time_point t0) {
       .count();
 }
 
-// The lab scene pair with the given sensor-noise seeds.
-Lab RenderLab(uint32_t left_seed, uint32_t right_seed,
-              const std::string& scene = "lab_static") {
+// The lab's rig, scene and left_from_world, no images yet.
+Lab LoadLab(const std::string& scene = "lab_static") {
   namespace fs = std::filesystem;
   Lab out;
   const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
@@ -91,17 +89,30 @@ Lab RenderLab(uint32_t left_seed, uint32_t right_seed,
                               out.rig);
   out.left_from_world =
       out.rig.left_from_cloud * Inverse(out.scene.world_from_cloud);
-  const Rigid3d right_from_world =
-      out.rig.stereo.right_from_left * out.left_from_world;
-  auto t0 = std::chrono::steady_clock::now();
-  SceneRenderOptions render;  // simulate.cc's defaults
+  return out;
+}
+
+// Renders lab's scene pair at its left_from_world with `render` and the
+// given sensor-noise seeds.
+void RenderPair(SceneRenderOptions render, uint32_t left_seed,
+                uint32_t right_seed, Lab* lab) {
+  const auto t0 = std::chrono::steady_clock::now();
   render.seed = left_seed;
-  out.left = RenderSceneImage(out.scene.scene, out.rig.stereo.left,
-                              out.left_from_world, render);
+  lab->left = RenderSceneImage(lab->scene.scene, lab->rig.stereo.left,
+                               lab->left_from_world, render);
   render.seed = right_seed;
-  out.right = RenderSceneImage(out.scene.scene, out.rig.stereo.right,
-                               right_from_world, render);
-  out.render_s = Since(t0);
+  lab->right = RenderSceneImage(
+      lab->scene.scene, lab->rig.stereo.right,
+      lab->rig.stereo.right_from_left * lab->left_from_world, render);
+  lab->render_s = Since(t0);
+}
+
+// The lab scene pair with the given sensor-noise seeds, rendered with
+// simulate.cc's defaults.
+Lab RenderLab(uint32_t left_seed, uint32_t right_seed,
+              const std::string& scene = "lab_static") {
+  Lab out = LoadLab(scene);
+  RenderPair(SceneRenderOptions{}, left_seed, right_seed, &out);
   return out;
 }
 
@@ -248,13 +259,18 @@ struct Priors {
   Plane truth[2];
 };
 
-Priors CornerPriors(const Lab& lab) {
-  const Rigid3d cloud_from_world = Inverse(lab.scene.world_from_cloud);
-  const Rigid3d perturbation = Rigid3d::FromAngleAxis(
+// The priors' initial-extrinsic error: 1 deg about a skew axis, 3 cm
+// along a skew direction.
+Rigid3d PriorPerturbation() {
+  return Rigid3d::FromAngleAxis(
       Eigen::Vector3d(1, 2, -1).normalized() * kPriorRotationDeg * M_PI / 180,
       Eigen::Vector3d(1, -1, 1).normalized() * kPriorTranslationM);
+}
+
+Priors CornerPriors(const Lab& lab) {
+  const Rigid3d cloud_from_world = Inverse(lab.scene.world_from_cloud);
   const Rigid3d left_from_cloud_initial =
-      perturbation * lab.rig.left_from_cloud;
+      PriorPerturbation() * lab.rig.left_from_cloud;
   const char* names[2] = {"east wall", "north wall"};
   const Plane in_world[2] = {kEastInWorld, kNorthInWorld};
   Priors out;
@@ -494,13 +510,7 @@ Lab ShiftedLab(const Lab& base, const Eigen::Vector3d& shift_m,
   SceneRenderOptions render;  // simulate.cc's defaults
   render.noise_sigma = noise_sigma;
   render.realism = realism;
-  render.seed = left_seed;
-  lab.left =
-      RenderSceneImage(scene, lab.rig.stereo.left, lab.left_from_world, render);
-  render.seed = left_seed + 1;
-  lab.right = RenderSceneImage(
-      scene, lab.rig.stereo.right,
-      lab.rig.stereo.right_from_left * lab.left_from_world, render);
+  RenderPair(render, left_seed, left_seed + 1, &lab);
   return lab;
 }
 
@@ -516,9 +526,7 @@ struct TruthWalls {
 
 TruthWalls WallsSeenByBothCameras(const Lab& lab) {
   constexpr int kMinVisiblePx = 20000;
-  const Rigid3d perturbation = Rigid3d::FromAngleAxis(
-      Eigen::Vector3d(1, 2, -1).normalized() * kPriorRotationDeg * M_PI / 180,
-      Eigen::Vector3d(1, -1, 1).normalized() * kPriorTranslationM);
+  const Rigid3d perturbation = PriorPerturbation();
   const cv::Mat labels = RectangleSeenByBothCameras(lab);
   const Scene& scene = lab.scene.scene;
   TruthWalls out;
@@ -593,8 +601,7 @@ TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
   const int textures = env_textures ? std::atoi(env_textures) : 20;
   ASSERT_GE(textures, 2);
   const char* env_scene = std::getenv("MMCAL_STUDY_SCENE");
-  const Lab base =
-      RenderLab(kLeftSeed, kRightSeed, env_scene ? env_scene : "lab_static");
+  const Lab base = LoadLab(env_scene ? env_scene : "lab_static");
   const char* kVariant[3] = {"before", "now", "truth mask"};
   // errors[variant][wall]: a1, a2 (deg), offset (mm), sigma (deg), roll
   std::vector<std::vector<Eigen::Matrix<double, 5, 1>>> errors[3];
@@ -614,6 +621,7 @@ TEST(StereoPlanesLab, DISABLED_PixelSelectionStudy) {
                     cv::countNonZero(walls.masks[w]));
       for (auto& e : errors) e.resize(walls.rects.size());
     }
+    ASSERT_EQ(walls.rects.size(), errors[0].size()) << "texture " << k;
     const StereoPlanesOptions options;
     const StereoPlanesResult result =
         MeasureStereoPlanes(lab.rig.stereo, lab.left, lab.right, walls.priors,
@@ -672,13 +680,15 @@ TEST(StereoPlanesLab, DISABLED_RealismBiasStudy) {
   const char* env_textures = std::getenv("MMCAL_STUDY_TEXTURES");
   const int textures = env_textures ? std::atoi(env_textures) : 12;
   ASSERT_GE(textures, 2);
-  std::vector<std::string> sets = {"none", "all"};
-  if (const char* only = std::getenv("MMCAL_EFFECTS")) {
-    sets.clear();
-    std::stringstream list(only);
-    for (std::string n; std::getline(list, n, ',');) sets.push_back(n);
-  }
-  const Lab base = RenderLab(kLeftSeed, kRightSeed);
+  const std::vector<std::string> sets = EffectSetsFromEnv({"none", "all"});
+  const Lab base = LoadLab();
+  StereoPlanesOptions options;
+  if (const char* v = std::getenv("MMCAL_STUDY_GAIN_DEGREE"))
+    options.photometric.gain_field_degree = std::atoi(v);
+  if (const char* v = std::getenv("MMCAL_STUDY_VIGNETTING_RATIO"))
+    options.photometric.vignetting_ratio = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MMCAL_STUDY_NATIVE_BLUR"))
+    options.photometric.native_blur_sigma_px = std::atof(v);
   const char* const names[5] = {"a1", "a2", "offset", "sigma", "roll"};
   for (const std::string& set : sets) {
     const CameraRealism realism = Effects(set);
@@ -690,18 +700,12 @@ TEST(StereoPlanesLab, DISABLED_RealismBiasStudy) {
       const Lab lab = ShiftedLab(base, t, 100 + 2 * k,
                                  SceneRenderOptions{}.noise_sigma, realism);
       const TruthWalls walls = WallsSeenByBothCameras(lab);
-      StereoPlanesOptions options;
-      if (const char* v = std::getenv("MMCAL_STUDY_GAIN_DEGREE"))
-        options.photometric.gain_field_degree = std::atoi(v);
-      if (const char* v = std::getenv("MMCAL_STUDY_VIGNETTING_RATIO"))
-        options.photometric.vignetting_ratio = std::atoi(v) != 0;
-      if (const char* v = std::getenv("MMCAL_STUDY_NATIVE_BLUR"))
-        options.photometric.native_blur_sigma_px = std::atof(v);
       const StereoPlanesResult result =
           MeasureStereoPlanes(lab.rig.stereo, lab.left, lab.right, walls.priors,
                               BallDiscs(lab), options);
-      errors.resize(walls.rects.size());
-      for (size_t w = 0; w < walls.rects.size() && w < errors.size(); ++w) {
+      if (k == 0) errors.resize(walls.rects.size());
+      ASSERT_EQ(walls.rects.size(), errors.size()) << set << " texture " << k;
+      for (size_t w = 0; w < walls.rects.size(); ++w) {
         const PlaneMeasurement& m = result.planes[w];
         if (!m.ok) {
           std::printf("%s texture %d wall %zu: %s\n", set.c_str(), k, w,
