@@ -27,6 +27,22 @@ int TangentSize(const CovarianceBlock& b) {
   return b.is_pose ? 6 : static_cast<int>(b.free_indices.size());
 }
 
+// The free parameter blocks with the report blocks first.
+std::vector<double*> OrderedFreeBlocks(
+    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks) {
+  std::vector<double*> all_blocks, ordered;
+  problem->GetParameterBlocks(&all_blocks);
+  for (const CovarianceBlock& b : blocks) {
+    double* p = const_cast<double*>(b.block);
+    if (!problem->IsParameterBlockConstant(p)) ordered.push_back(p);
+  }
+  for (double* p : all_blocks) {
+    if (std::find(ordered.begin(), ordered.end(), p) != ordered.end()) continue;
+    if (!problem->IsParameterBlockConstant(p)) ordered.push_back(p);
+  }
+  return ordered;
+}
+
 // The problem's free parameter blocks with the report blocks first, and the
 // dense normal matrix J^T J over them in tangent coordinates.
 struct NormalEquations {
@@ -38,22 +54,13 @@ struct NormalEquations {
 NormalEquations BuildNormalEquations(
     ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks) {
   NormalEquations out;
-  std::vector<double*> all_blocks;
-  problem->GetParameterBlocks(&all_blocks);
-  std::vector<double*> ordered;
   for (const CovarianceBlock& b : blocks) {
     double* p = const_cast<double*>(b.block);
-    if (problem->IsParameterBlockConstant(p)) continue;
-    out.report_size += problem->ParameterBlockTangentSize(p);
-    ordered.push_back(p);
-  }
-  for (double* p : all_blocks) {
-    if (std::find(ordered.begin(), ordered.end(), p) != ordered.end()) continue;
-    if (problem->IsParameterBlockConstant(p)) continue;
-    ordered.push_back(p);
+    if (!problem->IsParameterBlockConstant(p))
+      out.report_size += problem->ParameterBlockTangentSize(p);
   }
   ceres::Problem::EvaluateOptions eval;
-  eval.parameter_blocks = ordered;
+  eval.parameter_blocks = OrderedFreeBlocks(problem, blocks);
   eval.apply_loss_function = false;
   ceres::CRSMatrix crs;
   double cost = 0.0;
@@ -247,22 +254,6 @@ CovarianceReport Finish(CovarianceReport report, const Eigen::MatrixXd& cov,
   report.ok = true;
   report.message = "ok";
   return report;
-}
-
-// The free parameter blocks with the report blocks first.
-std::vector<double*> OrderedFreeBlocks(
-    ceres::Problem* problem, const std::vector<CovarianceBlock>& blocks) {
-  std::vector<double*> all_blocks, ordered;
-  problem->GetParameterBlocks(&all_blocks);
-  for (const CovarianceBlock& b : blocks) {
-    double* p = const_cast<double*>(b.block);
-    if (!problem->IsParameterBlockConstant(p)) ordered.push_back(p);
-  }
-  for (double* p : all_blocks) {
-    if (std::find(ordered.begin(), ordered.end(), p) != ordered.end()) continue;
-    if (!problem->IsParameterBlockConstant(p)) ordered.push_back(p);
-  }
-  return ordered;
 }
 
 // jtj^-1 rhs (Jacobi-scaled Cholesky); false on rank deficiency.
