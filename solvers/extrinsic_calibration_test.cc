@@ -16,7 +16,7 @@
 #include "calib/camera/stereo_planes.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

@@ -582,19 +582,45 @@ std::vector<int> WallRefitReturns(
                              options.wall_flatness);
 }
 
+namespace {
+
+// Whether the stereo matches `a` beat `b`: more matched balls, then fewer
+// detections left without a partner.
+bool PairsBetter(const StereoSphereResult& a, const StereoSphereResult& b) {
+  if (a.matches.size() != b.matches.size()) {
+    return a.matches.size() > b.matches.size();
+  }
+  return a.unmatched_left.size() + a.unmatched_right.size() <
+         b.unmatched_left.size() + b.unmatched_right.size();
+}
+
+}  // namespace
+
 ImageBalls DetectImageBalls(const cv::Mat& left_image,
                             const cv::Mat& right_image, const StereoRig& rig,
                             const ExtrinsicPipelineOptions& options) {
   const SteadyTime t = Now();
   SphereImageOptions image_options = options.image;
   image_options.radius_m = options.ball_radius_m;
-  ImageBalls balls;
-  balls.left = DetectSpheres(left_image, rig.left, image_options);
-  balls.right = DetectSpheres(right_image, rig.right, image_options);
-  balls.stereo = MatchStereoSpheres(
-      balls.left.detections, balls.right.detections, rig, options.stereo_match);
-  balls.time_s = SecondsSince(t);
-  return balls;
+  // One encoding for the pair, chosen by the stereo matches it gives: a
+  // wrong tone curve can give one image more detections than the right
+  // one (false ones on bright walls), but they seldom pair up across the
+  // two cameras at a distance their apparent radii agree with.
+  ImageBalls best;
+  for (size_t k = 0; k < options.image.image_gammas.size(); ++k) {
+    image_options.image_gammas = {options.image.image_gammas[k]};
+    ImageBalls balls;
+    balls.left = DetectSpheres(left_image, rig.left, image_options);
+    balls.right = DetectSpheres(right_image, rig.right, image_options);
+    balls.stereo =
+        MatchStereoSpheres(balls.left.detections, balls.right.detections, rig,
+                           options.stereo_match);
+    if (k == 0 || PairsBetter(balls.stereo, best.stereo)) {
+      best = std::move(balls);
+    }
+  }
+  best.time_s = SecondsSince(t);
+  return best;
 }
 
 ExtrinsicPipelineResult MatchAndAlign(

@@ -85,7 +85,7 @@ mmcal_add_test(sphere_image_lab_test SOURCES sphere_image_lab_test.cc
 # The lab's balls found in scene images through camera realism (blur,
 # defocus, photon noise, vignetting, gamma, JPEG).
 mmcal_add_test(sphere_image_realism_test SOURCES sphere_image_realism_test.cc
-  LIBS mmcal_spheres mmcal_datasets LABEL system)
+  LIBS mmcal_spheres mmcal_solvers mmcal_datasets LABEL system)
 
 # singlecam: single-camera extrinsics on the real SphereCalib example3
 # captures, leave-one-scene-out (docs/single-camera-extrinsic.md).

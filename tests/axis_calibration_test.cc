@@ -41,7 +41,7 @@
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "solvers/axis_report.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

@@ -31,6 +31,7 @@
 #include "calib/core/eigen_solvers.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "datasets/dataset_io.h"
+#include "datasets/rig_config.h"
 #include "datasets/scene.h"
 #include "datasets/scene_config.h"
 #include "datasets/simulate.h"
@@ -39,7 +40,8 @@
 #include "solvers/axis_calibration.h"
 #include "solvers/axis_report.h"
 #include "solvers/extrinsic_pipeline.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
+#include "tests/realism_effects.h"
 
 namespace mmcal {
 namespace {
@@ -98,6 +100,9 @@ struct LabSetup {
   // > 0: the axis calibrated on the room's rectangles alone, without the
   // returns within this distance of another rectangle's plane (diagnosis).
   double axis_clean_m = 0.0;
+  // Not empty: the camera realism of tests/realism_effects.h's Effects()
+  // (e.g. "all-jpeg") instead of the rig file's (a diagnosis).
+  std::string effects;
   AxisStudyOverrides axis;
 };
 
@@ -172,6 +177,12 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     const std::string root = MMCAL_SOURCE_DIR;
     o.scene_path = root + "/configs/scenes/" + setup.scene + ".yaml";
     o.rig_path = root + "/configs/rig_paper.yaml";
+    if (!setup.effects.empty()) {
+      RigConfig rig = LoadRig(o.rig_path);
+      rig.camera_realism = Effects(setup.effects);
+      o.rig_path = l->dir.string() + "_rig.yaml";  // removed once simulated
+      SaveRig(rig, o.rig_path);
+    }
     o.out_dir = l->dir.string();
     o.seed = seed;
     o.max_board_views = 0;
@@ -179,6 +190,7 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
     o.lidar.scans_per_stop = setup.scans_per_stop;
     o.lidar.add_noise = !setup.no_range_noise;
     SimulateDataset(o);
+    if (!setup.effects.empty()) fs::remove(o.rig_path);
     const Dataset dataset = ReadDatasetLayout(o.out_dir);
     l->truth = ReadTruth(dataset.truth_file);
     l->sweep = ReadSweep(dataset.sweep_file);
@@ -734,6 +746,8 @@ TEST(ExtrinsicLab, TheRoomsThirdPlaneFixesTheCornerLineOnTheWideLab) {
 // (scene: configs/scenes/<name>.yaml, default lab_static; scans a stop,
 // default 4; seeds 100, 101, ... unless MMCAL_STUDY_FIRST_SEED;
 // MMCAL_STUDY_TRUE_AXIS=1 builds the cloud under the true axis,
+// MMCAL_STUDY_EFFECTS=all-jpeg renders the camera with those effects of
+// tests/realism_effects.h instead of the rig file's,
 // MMCAL_STUDY_NO_RANGE_NOISE=1 simulates the lidar without range noise,
 // MMCAL_STUDY_AXIS_WITHOUT_BALLS=1 calibrates the axis without the balls'
 // returns, found from the scene: a diagnosis).
@@ -762,6 +776,7 @@ StudyArgs StudyFromEnv(int default_seeds) {
   a.setup.axis_without_balls = EnvInt("MMCAL_STUDY_AXIS_WITHOUT_BALLS", 0) != 0;
   if (const char* v = std::getenv("MMCAL_STUDY_AXIS_CLEAN_M"))
     a.setup.axis_clean_m = std::atof(v);
+  if (const char* v = std::getenv("MMCAL_STUDY_EFFECTS")) a.setup.effects = v;
   AxisStudyOverrides& axis = a.setup.axis;
   if (const char* v = std::getenv("MMCAL_STUDY_AXIS_BALL_RADIUS"))
     axis.ball_radius_m = std::atof(v);

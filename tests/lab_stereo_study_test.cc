@@ -29,7 +29,7 @@
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "solvers/stereo_calibration.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
 #include "tests/lab_board_view.h"
 
 namespace mmcal {

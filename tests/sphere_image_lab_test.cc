@@ -36,7 +36,7 @@
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

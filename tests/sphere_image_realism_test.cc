@@ -39,6 +39,7 @@
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
+#include "solvers/extrinsic_pipeline.h"
 #include "tests/realism_effects.h"
 
 namespace mmcal {
@@ -64,18 +65,20 @@ struct RealisticLab {
   cv::Mat left, right;
 };
 
-RealisticLab MakeRealisticLab(const CameraRealism& realism) {
+// The scene of configs/scenes named `scene_name` (empty: MMCAL_REALISM_SCENE,
+// by hand, or lab_static) rendered through `realism`.
+RealisticLab MakeRealisticLab(const CameraRealism& realism,
+                              std::string scene_name = "") {
   namespace fs = std::filesystem;
   RealisticLab lab;
   const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
   lab.rig = LoadRig((configs / "rig_paper.yaml").string());
-  // By hand: another scene (MMCAL_REALISM_SCENE=lab_wide).
-  const char* scene = std::getenv("MMCAL_REALISM_SCENE");
-  lab.scene =
-      LoadSceneConfig((configs / "scenes" /
-                       (std::string(scene ? scene : "lab_static") + ".yaml"))
-                          .string(),
-                      lab.rig);
+  if (scene_name.empty()) {
+    const char* scene = std::getenv("MMCAL_REALISM_SCENE");
+    scene_name = scene ? scene : "lab_static";
+  }
+  lab.scene = LoadSceneConfig(
+      (configs / "scenes" / (scene_name + ".yaml")).string(), lab.rig);
   lab.ball_radius_m = lab.scene.scene.spheres.at(0).radius_m;
   const Rigid3d left_from_world =
       lab.rig.left_from_cloud * Inverse(lab.scene.world_from_cloud);
@@ -266,6 +269,39 @@ TEST(SphereImageRealism, EveryBallFoundThroughTheD1000Realism) {
         EXPECT_LT(e, kRealisticCentreTolerancePx) << names[k] << " ball " << b;
       }
     }
+  }
+}
+
+// The pair's one encoding (DetectImageBalls): on lab_wide without JPEG,
+// the right image alone has more detections linearised with gamma 1 than
+// with its true 2.2 (9 false ones on the lit walls against 6 balls;
+// measured 2026-12-24, docs/sphere-detection-image.md, "Camera realism"),
+// but they do not pair up with the left image's. Every ball must be matched
+// under the true tone curve, each matched centre within the realistic
+// tolerance in both images, and no false match.
+TEST(SphereImageRealism, ThePairTakesTheEncodingItsMatchesAgreeOn) {
+  const RealisticLab lab = MakeRealisticLab(Effects("all-jpeg"), "lab_wide");
+  const CameraRealism truth = Effects("all-jpeg");
+  const ImageBalls balls = DetectImageBalls(
+      lab.left, lab.right, lab.rig.stereo,
+      ExtrinsicPipelineOptions::PingPongBalls(lab.ball_radius_m));
+  EXPECT_EQ(balls.left.image_gamma, truth.gamma);
+  EXPECT_EQ(balls.right.image_gamma, truth.gamma);
+  ASSERT_EQ(balls.stereo.matches.size(), lab.balls_in_left.size());
+  for (const StereoSphereMatch& m : balls.stereo.matches) {
+    const Eigen::Vector2d left_px = balls.left.detections[m.left].fit.centre_px;
+    const Eigen::Vector2d right_px =
+        balls.right.detections[m.right].fit.centre_px;
+    double best_px = kMatchRadiusPx;
+    for (const Eigen::Vector3d& b : lab.balls_in_left) {
+      const Eigen::Vector2d truth_left = *lab.rig.stereo.left.Project(b);
+      const Eigen::Vector2d truth_right =
+          *lab.rig.stereo.right.Project(lab.rig.stereo.right_from_left * b);
+      best_px = std::min(best_px, std::max((left_px - truth_left).norm(),
+                                           (right_px - truth_right).norm()));
+    }
+    EXPECT_LT(best_px, kRealisticCentreTolerancePx)
+        << "match at left (" << left_px.x() << ", " << left_px.y() << ")";
   }
 }
 

@@ -16,7 +16,7 @@
 #include "calib/camera/camera_io.h"
 #include "calib/camera/target.h"
 #include "datasets/synthetic_boards.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

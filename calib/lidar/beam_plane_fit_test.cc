@@ -18,7 +18,7 @@
 #include <gtest/gtest.h>
 
 #include "calib/camera/stereo_planes.h"
-#include "tests/chi_square.h"
+#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

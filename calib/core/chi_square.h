@@ -1,4 +1,5 @@
-// Chi-square quantiles for covariance-honesty (NEES) tests.
+// Chi-square quantiles for covariance-honesty (NEES) checks: the tests and
+// `mmcal montecarlo` (pipeline/monte_carlo.h).
 //
 // The mean of n independent NEES values of a d-dof Gaussian error is
 // chi2(n d) / n; its two-sided 95 % band is [Q(0.025), Q(0.975)] / n with Q
@@ -12,7 +13,7 @@
 
 namespace mmcal {
 
-// Standard normal quantile by bisection on erfc (tests only; not fast).
+// Standard normal quantile by bisection on erfc (not fast: for a handful of bands).
 inline double NormalQuantile(double p) {
   double lo = -10.0, hi = 10.0;
   for (int i = 0; i < 200; ++i) {
