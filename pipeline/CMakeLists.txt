@@ -6,10 +6,18 @@ add_library(mmcal_pipeline
   chain.cc
   colour_stage.cc
   dataset_inputs.cc
+  design_sweep.cc
   evaluate_stage.cc
   extrinsic_stage.cc
   image_file.cc
   lidar_stage.cc
+  monte_carlo.cc
   stereo_stage.cc
+  truth_errors.cc
 )
 target_link_libraries(mmcal_pipeline PUBLIC mmcal_solvers mmcal_datasets)
+
+mmcal_add_test(pipeline_monte_carlo_test SOURCES monte_carlo_test.cc
+  LIBS mmcal_pipeline)
+mmcal_add_test(pipeline_design_sweep_test SOURCES design_sweep_test.cc
+  LIBS mmcal_pipeline)

@@ -14,9 +14,9 @@
 #include <gtest/gtest.h>
 
 #include "calib/camera/stereo_planes.h"
+#include "calib/core/chi_square.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
-#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

@@ -35,13 +35,13 @@
 
 #include <gtest/gtest.h>
 
+#include "calib/core/chi_square.h"
 #include "calib/core/parallel.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "solvers/axis_report.h"
-#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

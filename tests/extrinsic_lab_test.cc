@@ -28,6 +28,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calib/camera/stereo_planes.h"
+#include "calib/core/chi_square.h"
 #include "calib/core/eigen_solvers.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "datasets/dataset_io.h"
@@ -40,7 +41,6 @@
 #include "solvers/axis_calibration.h"
 #include "solvers/axis_report.h"
 #include "solvers/extrinsic_pipeline.h"
-#include "calib/core/chi_square.h"
 #include "tests/realism_effects.h"
 
 namespace mmcal {

@@ -943,6 +943,56 @@ std::vector<Case> DatasetCases() {
        kExitBadInput,
        {"{D}/rig.yaml", "is a directory"},
        [](const fs::path& d) { fs::create_directories(d / "rig.yaml"); }},
+      {"MonteCarloRigIsADirectory",
+       "montecarlo",
+       {"--out", "{D}/out/mc", "--rig", "{D}/rig.yaml", "--runs", "1"},
+       kExitBadInput,
+       {"{D}/rig.yaml", "is a directory"},
+       [](const fs::path& d) { fs::create_directories(d / "rig.yaml"); }},
+      {"MonteCarloSceneDuplicateKey",
+       "montecarlo",
+       {"--out", "{D}/out/mc", "--scene", "{D}/scene.yaml", "--runs", "1"},
+       kExitBadInput,
+       {"{D}/scene.yaml", "a second 'walls'"},
+       [](const fs::path& d) {
+         WriteText(d / "scene.yaml", "walls: []\nwalls: []\n");
+       }},
+      {"SweepSpecUnknownProperty",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'property'", "one of num_balls"},
+       [](const fs::path& d) {
+         WriteText(d / "sweep.yaml",
+                   "kind: design\nscene: s.yaml\nrig: r.yaml\n"
+                   "property: ball_count\nvalues: [3]\n");
+       }},
+      {"SweepSpecZeroBalls",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'values[1]'", "integers in [3, 1000]"},
+       [](const fs::path& d) {
+         WriteText(d / "sweep.yaml",
+                   "kind: design\nscene: s.yaml\nrig: r.yaml\n"
+                   "property: num_balls\nvalues: [3, 0]\n");
+       }},
+      {"SweepSpecMoreBallsThanTheScene",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'values[0]'", "at most 8 balls"},
+       [](const fs::path& d) {
+         WriteText(
+             d / "sweep.yaml",
+             "kind: design\nscene: " +
+                 (fs::path(MMCAL_SOURCE_DIR) / "configs/scenes/lab_static.yaml")
+                     .string() +
+                 "\nrig: " +
+                 (fs::path(MMCAL_SOURCE_DIR) / "configs/rig_paper.yaml")
+                     .string() +
+                 "\nproperty: num_balls\nvalues: [9]\n");
+       }},
       {"SimulateRigIsAScalarForAMap",
        "simulate",
        SimulateArgs({"--rig", "{D}/rig.yaml"}),
@@ -1012,6 +1062,20 @@ std::vector<Case> FlagCases() {
                "sweep_start_deg", "1e9", "[-180, 180]"),
       FlagCase("DemoMillionViews", "demo", {"--out", "{D}/out/demo"}, "views",
                "1000000", "[-1, 1000]"),
+      FlagCase("MonteCarloRunsZero", "montecarlo", {"--out", "{D}/out/mc"},
+               "runs", "0", "[1, 100000]"),
+      FlagCase("MonteCarloJobsZero", "montecarlo", {"--out", "{D}/out/mc"},
+               "jobs", "0", "[1, 1024]"),
+      {"MonteCarloShardOutOfRange",
+       "montecarlo",
+       {"--out", "{D}/out/mc", "--shard", "3/3"},
+       kExitBadFlags,
+       {"--shard", "I/N with 0 <= I < N", "'3/3'"}},
+      {"MonteCarloOutputIsAFile",
+       "montecarlo",
+       {"--out", "{D}/left.png", "--runs", "1"},
+       kExitBadInput,
+       {"{D}/left.png", "not a directory"}},
       FlagCase("ColorizeDepthCellZero", "colorize", Colorize(), "depth_cell_px",
                "0", "[1, 64]"),
       FlagCase("EvaluateMaxDistanceNegative", "evaluate", EvaluateArgs(),

@@ -24,12 +24,12 @@
 
 #include <gtest/gtest.h>
 
+#include "calib/core/chi_square.h"
 #include "calib/core/parallel.h"
 #include "datasets/board_poses.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "solvers/stereo_calibration.h"
-#include "calib/core/chi_square.h"
 #include "tests/lab_board_view.h"
 
 namespace mmcal {

@@ -32,11 +32,11 @@
 
 #include <gtest/gtest.h>
 
+#include "calib/core/chi_square.h"
 #include "calib/spheres/sphere_image.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene_config.h"
 #include "datasets/scene_renderer.h"
-#include "calib/core/chi_square.h"
 
 namespace mmcal {
 namespace {

@@ -15,8 +15,8 @@
 
 #include "calib/camera/camera_io.h"
 #include "calib/camera/target.h"
-#include "datasets/synthetic_boards.h"
 #include "calib/core/chi_square.h"
+#include "datasets/synthetic_boards.h"
 
 namespace mmcal {
 namespace {

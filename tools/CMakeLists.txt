@@ -10,6 +10,8 @@ add_executable(mmcal
   evaluate.cc
   calibrate.cc
   demo.cc
+  montecarlo.cc
+  sweep.cc
   simulate.cc
   calibrate_single.cc
 )

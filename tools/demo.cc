@@ -25,20 +25,6 @@
 namespace mmcal {
 namespace {
 
-// A default config path: as given when it exists (relative to the working
-// directory), else the same path under the source tree the tool was built
-// from, so `mmcal demo` works from any directory of a checkout.
-std::string FindConfig(const std::string& path) {
-  namespace fs = std::filesystem;
-  std::error_code ec;  // a path that cannot be examined is kept as given
-  if (fs::symlink_status(path, ec).type() != fs::file_type::not_found ||
-      fs::path(path).is_absolute()) {
-    return path;
-  }
-  const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
-  return fs::exists(in_source, ec) ? in_source.string() : path;
-}
-
 void PrintAgainstTruth(const StereoCalibrationResult& result,
                        const StereoRig& truth) {
   const CovarianceReport& cov = result.summary.covariance;
@@ -149,20 +135,13 @@ int RunDemo(int argc, char** argv) {
       "against the truth and the results table beside the paper's Table 5.");
   flags.Add("out", &out, "output directory");
   flags.Add("seed", &sim.seed, "random seed (same seed, same dataset)");
-  flags.Add("scene", &sim.scene_path, "scene file");
-  flags.Add("rig", &sim.rig_path, "rig file (the truth)");
-  flags.Add(
-      "views", &sim.max_board_views,
-      "board pairs to render (-1: every pose of the scene file)",
-      FlagRange::Between(-1, kMaxFlagBoardViews).Because(kBoardViewsCost));
-  flags.Add("threads", &sim.num_threads, "threads (0: all cores)",
-            FlagRange::Between(0, kMaxFlagThreads));
   // Static mode: 4 scans a servo stop, averaged beam by beam (the paper
   // took one). It halves the range noise, which the 20 mm balls need.
   sim.lidar.scans_per_stop = 4;
-  flags.Add("scans_per_stop", &sim.lidar.scans_per_stop,
-            "lidar scans at each servo stop (static mode)",
-            FlagRange::Between(1, 100));
+  AddLabFlags(&flags, &sim.scene_path, &sim.rig_path, &sim.max_board_views,
+              &sim.lidar.scans_per_stop);
+  flags.Add("threads", &sim.num_threads, "threads (0: all cores)",
+            FlagRange::Between(0, kMaxFlagThreads));
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   sim.scene_path = FindConfig(sim.scene_path);

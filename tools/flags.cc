@@ -3,10 +3,27 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <exception>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 
 namespace mmcal {
+
+std::string FindConfig(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;  // a path that cannot be examined is kept as given
+  if (path.empty() ||
+      fs::symlink_status(path, ec).type() != fs::file_type::not_found ||
+      fs::path(path).is_absolute()) {
+    return path;
+  }
+#ifdef MMCAL_SOURCE_DIR
+  const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
+  if (fs::exists(in_source, ec)) return in_source.string();
+#endif
+  return path;
+}
 namespace {
 
 std::string DefaultText(
@@ -206,6 +223,37 @@ bool FlagSet::Parse(int argc, char** argv, int first, int* exit_code) {
     }
   }
   return true;
+}
+
+bool ParseShard(const std::string& text, int* index, int* count) {
+  const size_t slash = text.find('/');
+  if (slash == std::string::npos) return false;
+  try {
+    size_t used = 0;
+    const int i = std::stoi(text.substr(0, slash), &used);
+    if (used != slash) return false;
+    const std::string n_text = text.substr(slash + 1);
+    const int n = std::stoi(n_text, &used);
+    if (used != n_text.size() || !(n >= 1 && i >= 0 && i < n)) return false;
+    *index = i;
+    *count = n;
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+void AddLabFlags(FlagSet* flags, std::string* scene_path, std::string* rig_path,
+                 int* max_board_views, int* scans_per_stop) {
+  flags->Add("scene", scene_path, "scene file");
+  flags->Add("rig", rig_path, "rig file (the truth)");
+  flags->Add(
+      "views", max_board_views,
+      "board pairs to render (-1: every pose of the scene file)",
+      FlagRange::Between(-1, kMaxFlagBoardViews).Because(kBoardViewsCost));
+  flags->Add("scans_per_stop", scans_per_stop,
+             "lidar scans at each servo stop (static mode)",
+             FlagRange::Between(1, 100));
 }
 
 }  // namespace mmcal

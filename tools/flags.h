@@ -67,6 +67,12 @@ inline constexpr const char* kReferenceSpacingCost =
     "22.4 MB at 0.002 m (docs/benchmarks.md), about 24 M points, 360 MB at "
     "0.0005 m";
 
+// A default config path: as given when it exists (relative to the working
+// directory) or is absolute, else the same path under the source tree the
+// tool was built from, so that `mmcal demo` and `mmcal montecarlo` work from
+// any directory of a checkout.
+std::string FindConfig(const std::string& path);
+
 class FlagSet {
  public:
   FlagSet(std::string command, std::string usage, std::string description);
@@ -98,5 +104,14 @@ class FlagSet {
   std::string command_, usage_, description_;
   std::vector<Flag> flags_;
 };
+
+// "I/N" (0 <= I < N) of a --shard flag into *index and *count; false for
+// anything else.
+bool ParseShard(const std::string& text, int* index, int* count);
+
+// The synthetic lab's flags shared by `mmcal demo` and `mmcal montecarlo`:
+// --scene, --rig (the truth), --views and --scans_per_stop.
+void AddLabFlags(FlagSet* flags, std::string* scene_path, std::string* rig_path,
+                 int* max_board_views, int* scans_per_stop);
 
 }  // namespace mmcal

@@ -27,6 +27,12 @@ constexpr Command kCommands[] = {
     {"demo", mmcal::RunDemo,
      "run the whole pipeline on the embedded synthetic lab and print the "
      "results"},
+    {"montecarlo", mmcal::RunMonteCarlo,
+     "re-simulate the lab with N seeds, calibrate each and check every "
+     "covariance (NEES)"},
+    {"sweep", mmcal::RunSweep,
+     "a design sweep: one property of the lab varied, N seeds a value, "
+     "errors, sigmas and NEES"},
     {"simulate", mmcal::RunSimulate,
      "simulate a synthetic dataset (images, lidar sweep, reference cloud, "
      "truth)"},

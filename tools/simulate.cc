@@ -14,26 +14,6 @@
 #include "tools/flags.h"
 
 namespace mmcal {
-namespace {
-
-// A relative config path that does not exist here is looked up in the
-// source tree the tool was built from (as `mmcal demo` does).
-std::string FindConfigFile(const std::string& path) {
-  namespace fs = std::filesystem;
-  std::error_code ec;  // a path that cannot be examined is kept as given
-  if (path.empty() ||
-      fs::symlink_status(path, ec).type() != fs::file_type::not_found ||
-      fs::path(path).is_absolute()) {
-    return path;
-  }
-#ifdef MMCAL_SOURCE_DIR
-  const fs::path in_source = fs::path(MMCAL_SOURCE_DIR) / path;
-  if (fs::exists(in_source, ec)) return in_source.string();
-#endif
-  return path;
-}
-
-}  // namespace
 
 int RunSimulate(int argc, char** argv) {
   SimulateOptions o;
@@ -94,8 +74,8 @@ int RunSimulate(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", line.c_str());
     };
   }
-  o.scene_path = FindConfigFile(o.scene_path);
-  o.rig_path = FindConfigFile(o.rig_path);
+  o.scene_path = FindConfig(o.scene_path);
+  o.rig_path = FindConfig(o.rig_path);
   std::string why;
   if (!o.Check(&why)) {
     std::fprintf(stderr, "mmcal simulate: %s\n", why.c_str());

@@ -13,7 +13,8 @@
 
 namespace mmcal {
 
-// Standard normal quantile by bisection on erfc (not fast: for a handful of bands).
+// Standard normal quantile by bisection on erfc (not fast: for a handful of
+// bands).
 inline double NormalQuantile(double p) {
   double lo = -10.0, hi = 10.0;
   for (int i = 0; i < 200; ++i) {

@@ -1,0 +1,102 @@
+// Design sweep specs (pipeline/design_sweep.h): a good spec read with its
+// paths beside it, and every kind of bad spec refused with the file, the
+// key and what was expected.
+#include "pipeline/design_sweep.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "calib/core/input_error.h"
+
+namespace mmcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+class DesignSweepSpecTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("mmcal_design_sweep_spec_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string Write(const std::string& text) {
+    const fs::path p = dir_ / "spec.yaml";
+    std::ofstream(p) << text;
+    return p.string();
+  }
+
+  // The message of the InputError loading `text` gives ("" when none).
+  std::string Refusal(const std::string& text) {
+    try {
+      LoadDesignSweepSpec(Write(text));
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "";
+  }
+
+  fs::path dir_;
+};
+
+constexpr const char* kHead =
+    "kind: design\nscene: ../scenes/lab_static.yaml\nrig: ../rig_paper.yaml\n";
+
+TEST_F(DesignSweepSpecTest, GoodSpecIsRead) {
+  const std::string path =
+      Write(std::string(kHead) +
+            "property: num_balls\nvalues: [3, 5, 8]\nseeds: 4\n"
+            "first_seed: 7\nscans_per_stop: 2\nviews: 12\n");
+  const DesignSweepSpec s = LoadDesignSweepSpec(path);
+  EXPECT_EQ(s.property, "num_balls");
+  ASSERT_EQ(s.values.size(), 3u);
+  EXPECT_EQ(s.values[1], 5.0);
+  EXPECT_EQ(s.seeds, 4);
+  EXPECT_EQ(s.first_seed, 7u);
+  EXPECT_EQ(s.base.scans_per_stop, 2);
+  EXPECT_EQ(s.base.max_board_views, 12);
+  // Relative paths are beside the spec file.
+  EXPECT_EQ(fs::path(s.base.scene_path), dir_ / "../scenes/lab_static.yaml");
+}
+
+TEST_F(DesignSweepSpecTest, BadSpecsNameTheFileTheKeyAndWhatWasExpected) {
+  struct Case {
+    std::string body, key, expected;
+  };
+  const std::vector<Case> cases = {
+      {"property: num_bals\nvalues: [3]\n", "property", "one of num_balls"},
+      {"property: num_balls\nvalues: []\n", "values", "1 to 1000 integers"},
+      {"property: num_balls\nvalues: [0, 3]\n", "values[0]",
+       "integers in [3, 1000]"},
+      {"property: num_balls\nvalues: [3, 4.5]\n", "values[1]", "integers"},
+      {"property: tape_sigma_m\nvalues: [-0.001]\n", "values[0]",
+       "numbers in [0, 0.05]"},
+      {"property: num_balls\nvalues: [3]\nseeds: 0\n", "seeds",
+       "an integer in [1, 10000]"},
+      {"property: num_balls\nvalues: [3]\nseed: 4\n", "seed", "one of"},
+      {"property: num_balls\n", "values", "1 to 1000"},
+  };
+  for (const Case& c : cases) {
+    const std::string what = Refusal(std::string(kHead) + c.body);
+    EXPECT_NE(what.find((dir_ / "spec.yaml").string()), std::string::npos)
+        << c.body << " -> " << what;
+    EXPECT_NE(what.find("'" + c.key + "'"), std::string::npos)
+        << c.body << " -> " << what;
+    EXPECT_NE(what.find(c.expected), std::string::npos)
+        << c.body << " -> " << what;
+  }
+  const std::string kind =
+      Refusal("kind: perturbation\nproperty: num_balls\nvalues: [3]\n");
+  EXPECT_NE(kind.find("'kind'"), std::string::npos) << kind;
+  EXPECT_NE(kind.find("design"), std::string::npos) << kind;
+}
+
+}  // namespace
+}  // namespace mmcal
