@@ -86,7 +86,7 @@ include(GoogleTest)
 # binary once per TEST costs more than the cases (the hostile-input corpus
 # under ASan: 0.5 s a start, docs/testing.md).
 function(mmcal_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL;SHARDS" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL;SHARDS;COST" "SOURCES;LIBS" ${ARGN})
   if(NOT MMCAL_BUILD_SYSTEM AND "${ARG_LABEL}" STREQUAL "system")
     return()
   endif()
@@ -113,7 +113,13 @@ function(mmcal_add_test name)
     endforeach()
     return()
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL}
+  # COST: a test executable holding one long test starts its tests first
+  # (ctest runs the costliest first; a clean clone has no timing history),
+  # so that the long one does not run alone at the end of a parallel ctest.
+  if(NOT ARG_COST)
+    set(ARG_COST 0)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL} COST ${ARG_COST}
                        DISCOVERY_TIMEOUT 60)
 endfunction()
 

@@ -22,9 +22,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kCsvHeader =
-    "property,property_value,seed,metric,value,unit\n";
-
 std::string ValueText(double v) {
   char b[32];
   std::snprintf(b, sizeof(b), "%g", v);
@@ -417,7 +414,7 @@ DesignSweepResult RunDesignSweep(const DesignSweepOptions& o) {
   RunSeededRuns(mine, run);
 
   DesignSweepResult r;
-  std::string csv = kCsvHeader;
+  std::string csv = kRunCsvHeader;
   for (const ValueDesign& v : designs) {
     const std::vector<MonteCarloRunFile> files =
         ReadSeededRuns(RunsOf(o.spec, v), o.out_dir);

@@ -32,9 +32,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kCsvHeader =
-    "property,property_value,seed,metric,value,unit\n";
-
 std::string Exact(double v) {
   char b[40];
   std::snprintf(b, sizeof(b), "%.17g", v);
@@ -380,7 +377,7 @@ std::string SummaryYaml(const MonteCarloSummary& s,
 MonteCarloSummary SummariseRuns(const MonteCarloOptions& o) {
   const std::vector<MonteCarloRunFile> files =
       ReadSeededRuns(MonteCarloRuns(o, false), o.out_dir);
-  std::string all = kCsvHeader;
+  std::string all = kRunCsvHeader;
   for (const MonteCarloRunFile& f : files) all += f.csv;
   MonteCarloSummary s = SummariseMonteCarloRuns(files, o.runs);
   std::vector<RunRows> runs;

@@ -36,6 +36,10 @@
 
 namespace mmcal {
 
+// The first line of montecarlo.csv and sweep.csv (the run files have none).
+inline constexpr const char* kRunCsvHeader =
+    "property,property_value,seed,metric,value,unit\n";
+
 // What a run simulates: the scene and rig files (the rig is the truth) and
 // the simulator's knobs the design sweeps vary (pipeline/design_sweep.h).
 struct CaptureDesign {

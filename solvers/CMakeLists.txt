@@ -32,7 +32,10 @@ mmcal_add_test(solvers_axis_report_test SOURCES axis_report_test.cc
 
 # spherelidar: Ceres refinement of lidar spheres and balls on walls.
 target_sources(mmcal_solvers PRIVATE sphere_fit.cc)
-mmcal_add_test(solvers_sphere_fit_test SOURCES sphere_fit_test.cc LIBS mmcal_solvers)
+# FitBallWithWall.UnbiasedWithOneScanAStopOnAnObliqueWall takes 63 s under
+# the sanitizers: started first (COST).
+mmcal_add_test(solvers_sphere_fit_test SOURCES sphere_fit_test.cc LIBS mmcal_solvers
+  COST 500)
 
 # The extrinsic pipeline: detection in both sensors, matching, Horn, walls,
 # the solve (solvers/extrinsic_pipeline.h).
