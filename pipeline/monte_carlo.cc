@@ -15,6 +15,7 @@
 #include <glog/logging.h>
 #include <yaml-cpp/yaml.h>
 
+#include "calib/cloud/point_cloud_io.h"
 #include "calib/core/atomic_file.h"
 #include "calib/core/chi_square.h"
 #include "calib/core/input_error.h"
@@ -173,13 +174,6 @@ std::vector<SeededRun> MonteCarloRuns(const MonteCarloOptions& o,
 
 // --- Summary -----------------------------------------------------------------
 
-std::string ReadWhole(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // One run's metrics as read back from its file (so that a resumed or
 // sharded result is summarised from the same text as an uninterrupted one).
 struct RunRows {
@@ -304,6 +298,35 @@ BlockSummary Summarise(const std::string& name, const BlockSamples& b) {
   return s;
 }
 
+// The summary of run files and the per-block samples it was made from
+// (the plots draw each run's NEES).
+struct SummaryAndSamples {
+  MonteCarloSummary summary;
+  std::vector<std::pair<std::string, BlockSamples>> blocks;
+};
+
+SummaryAndSamples SummariseWithSamples(
+    const std::vector<MonteCarloRunFile>& files, int requested) {
+  SummaryAndSamples out;
+  MonteCarloSummary& s = out.summary;
+  s.requested = requested;
+  std::vector<RunRows> runs;
+  for (const MonteCarloRunFile& f : files) {
+    runs.push_back(ParseRun(f.seed, f.csv, f.path));
+    ++s.present;
+    if (runs.back().ok) continue;
+    ++s.failed;
+    std::string why = f.failure;
+    while (!why.empty() && why.back() == '\n') why.pop_back();
+    s.failures.push_back("seed " + std::to_string(f.seed) + ": " + why);
+  }
+  out.blocks = CollectBlocks(runs);
+  for (const auto& [name, samples] : out.blocks) {
+    s.blocks.push_back(Summarise(name, samples));
+  }
+  return out;
+}
+
 // The 95 % band of a sample standard deviation over its true value, n runs.
 std::pair<double, double> SigmaRatioBand95(int n) {
   if (n < 2) return {std::nan(""), std::nan("")};
@@ -379,12 +402,9 @@ MonteCarloSummary SummariseRuns(const MonteCarloOptions& o) {
       ReadSeededRuns(MonteCarloRuns(o, false), o.out_dir);
   std::string all = kRunCsvHeader;
   for (const MonteCarloRunFile& f : files) all += f.csv;
-  MonteCarloSummary s = SummariseMonteCarloRuns(files, o.runs);
-  std::vector<RunRows> runs;
-  for (const MonteCarloRunFile& f : files) {
-    runs.push_back(ParseRun(f.seed, f.csv, f.path));
-  }
-  const auto blocks = CollectBlocks(runs);
+  SummaryAndSamples summarised = SummariseWithSamples(files, o.runs);
+  MonteCarloSummary& s = summarised.summary;
+  const auto& blocks = summarised.blocks;
   std::vector<std::pair<std::string, std::string>> outputs = {
       {"montecarlo.csv", all}, {"summary.yaml", SummaryYaml(s, o)}};
   for (size_t k = 0; k < blocks.size(); ++k) {
@@ -512,9 +532,9 @@ std::vector<MonteCarloRunFile> ReadSeededRuns(
     MonteCarloRunFile f;
     f.seed = r.seed;
     f.path = csv.string();
-    f.csv = ReadWhole(csv);
+    f.csv = ReadFileBytes(csv.string());
     const fs::path failed = RunFile(out_dir, r.stem, ".failed");
-    if (fs::exists(failed)) f.failure = ReadWhole(failed);
+    if (fs::exists(failed)) f.failure = ReadFileBytes(failed.string());
     files.push_back(std::move(f));
   }
   return files;
@@ -568,22 +588,7 @@ void EmitMonteCarloSummary(YAML::Emitter* out, const MonteCarloSummary& s) {
 
 MonteCarloSummary SummariseMonteCarloRuns(
     const std::vector<MonteCarloRunFile>& files, int requested) {
-  MonteCarloSummary s;
-  s.requested = requested;
-  std::vector<RunRows> runs;
-  for (const MonteCarloRunFile& f : files) {
-    runs.push_back(ParseRun(f.seed, f.csv, f.path));
-    ++s.present;
-    if (runs.back().ok) continue;
-    ++s.failed;
-    std::string why = f.failure;
-    while (!why.empty() && why.back() == '\n') why.pop_back();
-    s.failures.push_back("seed " + std::to_string(f.seed) + ": " + why);
-  }
-  for (const auto& [name, samples] : CollectBlocks(runs)) {
-    s.blocks.push_back(Summarise(name, samples));
-  }
-  return s;
+  return SummariseWithSamples(files, requested).summary;
 }
 
 MonteCarloSummary MonteCarloValidation(const MonteCarloOptions& options) {
