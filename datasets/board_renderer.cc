@@ -18,6 +18,7 @@ extern "C" {
 #include <apriltag/tag36h11.h>
 }
 
+#include "calib/core/stats.h"
 #include "datasets/lens_rays.h"
 
 namespace mmcal {
@@ -29,10 +30,6 @@ constexpr int kTag36h11Codes = 587;
 // the error by the warp's slope times the ray's tan of incidence (< 0.1 for
 // a sag of a few mm at 60 deg), so 5 leave < 1e-5 of the sag.
 constexpr int kWarpIterations = 5;
-
-bool InRange(double value, double lo, double hi) {
-  return value >= lo && value <= hi;  // false for NaN
-}
 
 // The 8-bit image of the present renderer: one N(0, noise_sigma^2) draw a
 // pixel in raster order from one generator seeded by `seed`, added to the
@@ -61,10 +58,10 @@ bool BoardRenderOptions::Check(std::string* why) const {
   std::ostringstream s;
   if (supersampling < 1 || supersampling > 16) {
     s << "supersampling must be in [1, 16], got " << supersampling;
-  } else if (!InRange(black, 0, 255) || !InRange(white, 0, 255) ||
-             !InRange(background, 0, 255)) {
+  } else if (!InClosedRange(black, 0, 255) || !InClosedRange(white, 0, 255) ||
+             !InClosedRange(background, 0, 255)) {
     s << "black, white and background must be grey levels in [0, 255]";
-  } else if (!InRange(noise_sigma, 0, 100)) {
+  } else if (!InClosedRange(noise_sigma, 0, 100)) {
     s << "noise_sigma must be in [0, 100] grey levels, got " << noise_sigma;
   } else if (first_tag_id < 0 || first_tag_id >= kTag36h11Codes) {
     s << "first_tag_id must be in [0, " << kTag36h11Codes << "), got "

@@ -14,13 +14,10 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calib/core/parallel.h"
+#include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-bool InRange(double value, double lo, double hi) {
-  return value >= lo && value <= hi;  // false for NaN
-}
 
 // Blur sigmas are quantised to 1/kSigmaSteps px for the kernel table.
 constexpr int kSigmaSteps = 128;
@@ -189,24 +186,24 @@ cv::Mat ApplySensor(const std::vector<double>& level, int w, int h, int c,
 
 bool CameraRealism::Check(std::string* why) const {
   std::ostringstream s;
-  if (!InRange(blur_sigma_centre_px, 0, 8) ||
-      !InRange(blur_sigma_corner_px, 0, 8)) {
+  if (!InClosedRange(blur_sigma_centre_px, 0, 8) ||
+      !InClosedRange(blur_sigma_corner_px, 0, 8)) {
     s << "blur_sigma_centre_px and blur_sigma_corner_px must be in [0, 8] "
          "px";
-  } else if (!InRange(focus_distance_m, 0.05, 1000)) {
+  } else if (!InClosedRange(focus_distance_m, 0.05, 1000)) {
     s << "focus_distance_m must be in [0.05, 1000] m, got " << focus_distance_m;
-  } else if (!InRange(f_number, 0.5, 32)) {
+  } else if (!InClosedRange(f_number, 0.5, 32)) {
     s << "f_number must be in [0.5, 32], got " << f_number;
-  } else if (!InRange(pixel_pitch_um, 0.5, 50)) {
+  } else if (!InClosedRange(pixel_pitch_um, 0.5, 50)) {
     s << "pixel_pitch_um must be in [0.5, 50] um, got " << pixel_pitch_um;
-  } else if (!InRange(full_well_e, 100, 1e7)) {
+  } else if (!InClosedRange(full_well_e, 100, 1e7)) {
     s << "full_well_e must be in [100, 1e7] electrons, got " << full_well_e;
-  } else if (!InRange(gain_dn_per_e, 1e-5, 10)) {
+  } else if (!InClosedRange(gain_dn_per_e, 1e-5, 10)) {
     s << "gain_dn_per_e must be in [1e-5, 10] grey levels per electron, got "
       << gain_dn_per_e;
-  } else if (!InRange(read_noise_e, 0, 1000)) {
+  } else if (!InClosedRange(read_noise_e, 0, 1000)) {
     s << "read_noise_e must be in [0, 1000] electrons, got " << read_noise_e;
-  } else if (!InRange(gamma, 0.2, 5)) {
+  } else if (!InClosedRange(gamma, 0.2, 5)) {
     s << "gamma must be in [0.2, 5], got " << gamma;
   } else if (jpeg_quality < 0 || jpeg_quality > 100) {
     s << "jpeg_quality must be in [0, 100] (0: no JPEG), got " << jpeg_quality;
@@ -215,7 +212,7 @@ bool CameraRealism::Check(std::string* why) const {
       const double r2 = (i / 100.0) * (i / 100.0);
       const auto& a = vignetting_coefficients;
       const double f = 1 + r2 * (a[0] + r2 * (a[1] + r2 * a[2]));
-      if (!InRange(f, 1e-3, 2)) {
+      if (!InClosedRange(f, 1e-3, 2)) {
         s << "vignetting_coefficients must keep 1 + a1 r^2 + a2 r^4 + a3 r^6 "
              "in (0, 2] for r in [0, 1], got "
           << f << " at r = " << i / 100.0;
@@ -308,15 +305,16 @@ cv::Mat FinishImage(const IdealImage& ideal, const CameraIntrinsics& camera,
 
 bool BoardPrint::Check(std::string* why) const {
   std::ostringstream s;
-  if (!InRange(warp_x_m, -0.05, 0.05) || !InRange(warp_y_m, -0.05, 0.05)) {
+  if (!InClosedRange(warp_x_m, -0.05, 0.05) ||
+      !InClosedRange(warp_y_m, -0.05, 0.05)) {
     s << "warp_x_m and warp_y_m must be in [-0.05, 0.05] m";
-  } else if (!InRange(scale_error, -0.05, 0.05)) {
+  } else if (!InClosedRange(scale_error, -0.05, 0.05)) {
     s << "scale_error must be in [-0.05, 0.05], got " << scale_error;
-  } else if (!InRange(twist_m, -0.05, 0.05)) {
+  } else if (!InClosedRange(twist_m, -0.05, 0.05)) {
     s << "twist_m must be in [-0.05, 0.05] m, got " << twist_m;
-  } else if (!InRange(flex_sigma_m, 0.0, 0.01)) {
+  } else if (!InClosedRange(flex_sigma_m, 0.0, 0.01)) {
     s << "flex_sigma_m must be in [0, 0.01] m, got " << flex_sigma_m;
-  } else if (!InRange(position_jitter_m, 0.0, 0.002)) {
+  } else if (!InClosedRange(position_jitter_m, 0.0, 0.002)) {
     s << "position_jitter_m must be in [0, 0.002] m, got " << position_jitter_m;
   }
   if (why) *why = s.str();

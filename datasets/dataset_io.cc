@@ -16,6 +16,7 @@
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "calib/core/io_counters.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 
 namespace mmcal {
@@ -23,21 +24,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
-template <typename T>
-std::string Text(const T& v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
-
 // Checks the `format` and `format_version` fields of a document.
 void CheckFormat(const YamlMapReader& doc, const std::string& format,
                  int version) {
   const std::string format_expected = "'" + format + "'";
   const std::string got = doc.Get<std::string>("format", format_expected);
   if (got != format) doc.Fail("format", format_expected, "'" + got + "'");
-  const std::string version_expected = "format version " + Text(version);
+  const std::string version_expected =
+      "format version " + StreamText(version, 17);
   if (doc.Get<int>("format_version", version_expected) != version) {
     doc.Fail("format_version", version_expected,
              doc.Node("format_version").Scalar());
@@ -150,7 +144,8 @@ DatasetInfo ReadDatasetInfo(const std::string& path) {
       "a non-negative integer number of board image pairs";
   info.board_pairs = contents.Get<int>("board_pairs", pairs_expected);
   if (info.board_pairs < 0) {
-    contents.Fail("board_pairs", pairs_expected, Text(info.board_pairs));
+    contents.Fail("board_pairs", pairs_expected,
+                  StreamText(info.board_pairs, 17));
   }
   info.reference_cloud = contents.Get<bool>("reference_cloud", "true or false");
   info.truth = contents.Get<bool>("truth", "true or false");
@@ -174,7 +169,8 @@ Dataset ReadDatasetLayout(const std::string& dir) {
   if (d.info.board_pairs > 0) {
     d.target_file = Join(dir, kDatasetTargetFile);
     RequireFile(d.target_file, "contents.board_pairs",
-                "the board target of the " + Text(d.info.board_pairs) +
+                "the board target of the " +
+                    StreamText(d.info.board_pairs, 17) +
                     " board pairs (a target file, docs/targets.md)");
   }
   for (int i = 0; i < d.info.board_pairs; ++i) {
@@ -186,8 +182,8 @@ Dataset ReadDatasetLayout(const std::string& dir) {
               "/" + name);
       RequireFile(path, "contents.board_pairs",
                   std::string("the ") + (left ? "left" : "right") +
-                      " image of board pair " + Text(i) + " (of " +
-                      Text(d.info.board_pairs) + " declared)");
+                      " image of board pair " + StreamText(i, 17) + " (of " +
+                      StreamText(d.info.board_pairs, 17) + " declared)");
       (left ? d.board_left_images : d.board_right_images).push_back(path);
     }
   }
@@ -273,15 +269,15 @@ BallTape ReadBallDistances(const std::string& path) {
   CheckFormat(doc, kBallDistancesFormat, kBallDistancesFormatVersion);
   BallTape d;
   const std::string balls_expected = "an integer number of balls in [1, " +
-                                     Text(kMaxTapeBalls) +
+                                     StreamText(kMaxTapeBalls, 17) +
                                      "] (ids 0 .. num_balls - 1)";
   d.num_balls = doc.Get<int>("num_balls", balls_expected);
   if (d.num_balls < 1 || d.num_balls > kMaxTapeBalls) {
-    doc.Fail("num_balls", balls_expected, Text(d.num_balls));
+    doc.Fail("num_balls", balls_expected, StreamText(d.num_balls, 17));
   }
-  const std::string id_expected = "two different ball ids in [0, " +
-                                  Text(d.num_balls) +
-                                  ") (num_balls: " + Text(d.num_balls) + ")";
+  const std::string id_expected =
+      "two different ball ids in [0, " + StreamText(d.num_balls, 17) +
+      ") (num_balls: " + StreamText(d.num_balls, 17) + ")";
   std::set<std::pair<int, int>> seen;
   for (const YamlMapReader& item :
        doc.MapList("distances", /*required=*/true,
@@ -291,7 +287,7 @@ BallTape ReadBallDistances(const std::string& path) {
     TapeDistance m;
     const YAML::Node ids = item.Sequence("ids", id_expected);
     if (ids.size() != 2) {
-      item.Fail("ids", id_expected, Text(ids.size()) + " values");
+      item.Fail("ids", id_expected, StreamText(ids.size(), 17) + " values");
     }
     int values[2];
     for (int k = 0; k < 2; ++k) {
@@ -303,19 +299,21 @@ BallTape ReadBallDistances(const std::string& path) {
         item.Fail("ids", id_expected, "'" + v.Scalar() + "'");
       }
       if (values[k] < 0 || values[k] >= d.num_balls) {
-        item.Fail("ids", id_expected,
-                  "ball " + Text(values[k]) + ", which does not exist");
+        item.Fail(
+            "ids", id_expected,
+            "ball " + StreamText(values[k], 17) + ", which does not exist");
       }
     }
     if (values[0] == values[1]) {
-      item.Fail("ids", id_expected, "ball " + Text(values[0]) + " twice");
+      item.Fail("ids", id_expected,
+                "ball " + StreamText(values[0], 17) + " twice");
     }
     m.ball_i = values[0];
     m.ball_j = values[1];
     if (!seen.insert(std::minmax(m.ball_i, m.ball_j)).second) {
-      item.Fail(
-          "ids", "each pair of balls measured once",
-          "balls " + Text(m.ball_i) + " and " + Text(m.ball_j) + " again");
+      item.Fail("ids", "each pair of balls measured once",
+                "balls " + StreamText(m.ball_i, 17) + " and " +
+                    StreamText(m.ball_j, 17) + " again");
     }
     const std::string distance_expected =
         "a positive, finite distance in metres between the ball centres";

@@ -14,11 +14,10 @@
 #include <glog/logging.h>
 
 #include "calib/core/parallel.h"
+#include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // One ray of a beam's footprint: offsets from the beam's direction in the
 // scan plane (d_alpha) and across it (d_gamma), and its share of the power.

@@ -18,11 +18,10 @@
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "calib/core/parallel.h"
+#include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // One corner ray of the coarse grid.
 struct CornerHit {

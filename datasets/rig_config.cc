@@ -10,6 +10,7 @@
 #include "calib/camera/camera_model.h"
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 
 namespace mmcal {
@@ -26,13 +27,6 @@ constexpr int kMaxCountsPerTurn = 1 << 24;
 constexpr double kMaxMountOffsetM = 1.0;
 constexpr double kMaxExtrinsicOffsetM = 10.0;
 
-template <typename T>
-std::string Text(const T& v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
 CameraIntrinsics ReadCamera(const YamlMapReader& map) {
   map.RejectUnknownKeys(
       {"image_width", "image_height", "fx", "fy", "cx", "cy", "distortion"});
@@ -40,10 +34,10 @@ CameraIntrinsics ReadCamera(const YamlMapReader& map) {
   const std::string side_expected =
       "a positive integer number of pixels (at "
       "most " +
-      Text(kMaxImageSide) + ")";
+      StreamText(kMaxImageSide) + ")";
   const auto read_side = [&](const std::string& key) {
     const int v = map.Get<int>(key, side_expected);
-    if (v < 1 || v > kMaxImageSide) map.Fail(key, side_expected, Text(v));
+    if (v < 1 || v > kMaxImageSide) map.Fail(key, side_expected, StreamText(v));
     return v;
   };
   camera.width = read_side("image_width");
@@ -53,15 +47,15 @@ CameraIntrinsics ReadCamera(const YamlMapReader& map) {
        {std::pair<const char*, int>{"fx", BrownConradyModel::kFx},
         {"fy", BrownConradyModel::kFy}}) {
     const double v = map.Get<double>(key, focal_expected);
-    if (!(v > 0)) map.Fail(key, focal_expected, Text(v));
+    if (!(v > 0)) map.Fail(key, focal_expected, StreamText(v));
     camera.params[index] = v;
   }
   const auto read_centre = [&](const std::string& key, int size) {
     const std::string expected =
         "a principal point coordinate in pixels inside the image [0, " +
-        Text(size) + "]";
+        StreamText(size) + "]";
     const double v = map.Get<double>(key, expected);
-    if (v < 0 || v > size) map.Fail(key, expected, Text(v));
+    if (v < 0 || v > size) map.Fail(key, expected, StreamText(v));
     return v;
   };
   camera.params[BrownConradyModel::kCx] = read_centre("cx", camera.width);
@@ -91,7 +85,8 @@ LidarSpec ReadLidar(const YamlMapReader& map) {
   const std::string angle_min_expected = "an angle in [-pi, pi] radians";
   lidar.angle_min_rad = map.Get<double>("angle_min_rad", angle_min_expected);
   if (std::abs(lidar.angle_min_rad) > M_PI) {
-    map.Fail("angle_min_rad", angle_min_expected, Text(lidar.angle_min_rad));
+    map.Fail("angle_min_rad", angle_min_expected,
+             StreamText(lidar.angle_min_rad));
   }
   const std::string increment_expected =
       "a positive angle between beams in radians";
@@ -99,40 +94,42 @@ LidarSpec ReadLidar(const YamlMapReader& map) {
       map.Get<double>("angle_increment_rad", increment_expected);
   if (!(lidar.angle_increment_rad > 0)) {
     map.Fail("angle_increment_rad", increment_expected,
-             Text(lidar.angle_increment_rad));
+             StreamText(lidar.angle_increment_rad));
   }
   const std::string beams_expected =
-      "an integer number of beams in [2, " + Text(kMaxBeams) + "]";
+      "an integer number of beams in [2, " + StreamText(kMaxBeams) + "]";
   lidar.num_beams = map.Get<int>("num_beams", beams_expected);
   if (lidar.num_beams < 2 || lidar.num_beams > kMaxBeams) {
-    map.Fail("num_beams", beams_expected, Text(lidar.num_beams));
+    map.Fail("num_beams", beams_expected, StreamText(lidar.num_beams));
   }
   const double fan_rad = (lidar.num_beams - 1) * lidar.angle_increment_rad;
   if (fan_rad > 2 * M_PI + 1e-9) {
     map.Fail("num_beams",
              "(num_beams - 1) * angle_increment_rad <= 2 pi (one mirror turn)",
-             Text(fan_rad) + " rad");
+             StreamText(fan_rad) + " rad");
   }
   std::ostringstream range_min_expected;
   range_min_expected << "a range in metres above " << kMaxErrorCodeM
                      << " (shorter values are Hokuyo error codes)";
   lidar.range_min_m = map.Get<double>("range_min_m", range_min_expected.str());
   if (!(lidar.range_min_m > kMaxErrorCodeM)) {
-    map.Fail("range_min_m", range_min_expected.str(), Text(lidar.range_min_m));
+    map.Fail("range_min_m", range_min_expected.str(),
+             StreamText(lidar.range_min_m));
   }
   const std::string range_max_expected =
-      "a range in metres above range_min_m (" + Text(lidar.range_min_m) +
-      ") and at most " + Text(kMaxRangeM);
+      "a range in metres above range_min_m (" + StreamText(lidar.range_min_m) +
+      ") and at most " + StreamText(kMaxRangeM);
   lidar.range_max_m = map.Get<double>("range_max_m", range_max_expected);
   if (!(lidar.range_max_m > lidar.range_min_m) ||
       lidar.range_max_m > kMaxRangeM) {
-    map.Fail("range_max_m", range_max_expected, Text(lidar.range_max_m));
+    map.Fail("range_max_m", range_max_expected, StreamText(lidar.range_max_m));
   }
   const std::string scan_time_expected =
-      "a positive scan period in seconds (at most " + Text(kMaxScanTimeS) + ")";
+      "a positive scan period in seconds (at most " +
+      StreamText(kMaxScanTimeS) + ")";
   lidar.scan_time_s = map.Get<double>("scan_time_s", scan_time_expected);
   if (!(lidar.scan_time_s > 0) || lidar.scan_time_s > kMaxScanTimeS) {
-    map.Fail("scan_time_s", scan_time_expected, Text(lidar.scan_time_s));
+    map.Fail("scan_time_s", scan_time_expected, StreamText(lidar.scan_time_s));
   }
   return lidar;
 }
@@ -143,10 +140,10 @@ Rigid3d ReadBoundedPose(const YamlMapReader& parent, const std::string& key,
   const Rigid3d pose = ReadPose(map);
   if (pose.translation.norm() > max_offset_m) {
     map.Fail("translation_m",
-             "an offset of at most " + Text(max_offset_m) +
+             "an offset of at most " + StreamText(max_offset_m) +
                  " m (metres, not "
                  "millimetres)",
-             "|t| = " + Text(pose.translation.norm()) + " m");
+             "|t| = " + StreamText(pose.translation.norm()) + " m");
   }
   return pose;
 }
@@ -156,9 +153,9 @@ double ReadInRange(const YamlMapReader& map, const std::string& key,
                    double fallback, double lo, double hi,
                    const std::string& what) {
   const std::string expected =
-      what + " in [" + Text(lo) + ", " + Text(hi) + "]";
+      what + " in [" + StreamText(lo) + ", " + StreamText(hi) + "]";
   const double v = map.GetOr<double>(key, fallback, expected);
-  if (!(v >= lo && v <= hi)) map.Fail(key, expected, Text(v));
+  if (!(v >= lo && v <= hi)) map.Fail(key, expected, StreamText(v));
   return v;
 }
 
@@ -251,7 +248,7 @@ CameraRealism ReadCameraRealism(const YamlMapReader& map) {
         "an integer JPEG quality in [0, 100] (0: no JPEG)";
     r.jpeg_quality = m.Get<int>("quality", expected);
     if (r.jpeg_quality < 0 || r.jpeg_quality > 100) {
-      m.Fail("quality", expected, Text(r.jpeg_quality));
+      m.Fail("quality", expected, StreamText(r.jpeg_quality));
     }
   }
   std::string why;
@@ -279,7 +276,7 @@ BoardPrint ReadBoardPrint(const YamlMapReader& m) {
   const std::string seed_expected = "an integer seed in [0, 4294967295]";
   const int64_t seed = m.GetOr<int64_t>("jitter_seed", 1, seed_expected);
   if (seed < 0 || seed > 4294967295LL) {
-    m.Fail("jitter_seed", seed_expected, Text(seed));
+    m.Fail("jitter_seed", seed_expected, StreamText(seed));
   }
   p.jitter_seed = static_cast<uint32_t>(seed);
   return p;
@@ -364,7 +361,7 @@ RigConfig ReadRig(const YamlMapReader& doc) {
   doc.RejectUnknownKeys({"version", "stereo", "lidar", "servo",
                          "left_from_cloud", "camera_realism", "board_print"});
   const std::string version_expected =
-      "format version " + Text(kRigFormatVersion);
+      "format version " + StreamText(kRigFormatVersion);
   if (doc.Has("version") &&
       doc.Get<int>("version", version_expected) != kRigFormatVersion) {
     doc.Fail("version", version_expected, doc.Node("version").Scalar());
@@ -393,13 +390,13 @@ RigConfig ReadRig(const YamlMapReader& doc) {
   servo.RejectUnknownKeys({"counts_per_turn", "servo_from_lidar"});
   const std::string counts_expected =
       "an integer number of encoder counts a turn in [2, " +
-      Text(kMaxCountsPerTurn) + "]";
+      StreamText(kMaxCountsPerTurn) + "]";
   rig.servo.counts_per_turn =
       servo.Get<int>("counts_per_turn", counts_expected);
   if (rig.servo.counts_per_turn < 2 ||
       rig.servo.counts_per_turn > kMaxCountsPerTurn) {
     servo.Fail("counts_per_turn", counts_expected,
-               Text(rig.servo.counts_per_turn));
+               StreamText(rig.servo.counts_per_turn));
   }
   rig.servo_from_lidar = ReadBoundedPose(
       servo, "servo_from_lidar",

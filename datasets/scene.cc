@@ -5,19 +5,18 @@
 #include <cstdint>
 #include <limits>
 
+#include "calib/core/stats.h"
+
 namespace mmcal {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-struct Candidate {
+struct RayHit {
   double t = kInf;
   Eigen::Vector3d normal;
 };
 
 void IntersectRectangle(const Rectangle& r, const Eigen::Vector3d& o,
-                        const Eigen::Vector3d& d, double t_min,
-                        Candidate* best) {
+                        const Eigen::Vector3d& d, double t_min, RayHit* best) {
   const Eigen::Vector3d n = r.Normal();
   const double denom = n.dot(d);
   if (std::abs(denom) < 1e-15) return;
@@ -32,7 +31,7 @@ void IntersectRectangle(const Rectangle& r, const Eigen::Vector3d& o,
 }
 
 void IntersectSphere(const Sphere& s, const Eigen::Vector3d& o,
-                     const Eigen::Vector3d& d, double t_min, Candidate* best) {
+                     const Eigen::Vector3d& d, double t_min, RayHit* best) {
   const Eigen::Vector3d oc = o - s.centre_in_world;
   const double b = oc.dot(d);
   const double c = oc.squaredNorm() - s.radius_m * s.radius_m;
@@ -51,7 +50,7 @@ void IntersectSphere(const Sphere& s, const Eigen::Vector3d& o,
 
 // Slab test in the box frame.
 void IntersectBox(const Box& b, const Eigen::Vector3d& o,
-                  const Eigen::Vector3d& d, double t_min, Candidate* best) {
+                  const Eigen::Vector3d& d, double t_min, RayHit* best) {
   const Rigid3d box_from_world = Inverse(b.world_from_box);
   const Eigen::Vector3d ob = box_from_world * o;
   const Eigen::Vector3d db = box_from_world.rotation * d;
@@ -91,8 +90,7 @@ void IntersectBox(const Box& b, const Eigen::Vector3d& o,
 }
 
 void IntersectCylinder(const Cylinder& c, const Eigen::Vector3d& o,
-                       const Eigen::Vector3d& d, double t_min,
-                       Candidate* best) {
+                       const Eigen::Vector3d& d, double t_min, RayHit* best) {
   const Eigen::Vector3d a = c.axis;
   const Eigen::Vector3d oc = o - c.base_in_world;
   // Side: |(oc + t d) - ((oc + t d).a) a|^2 = r^2.
@@ -163,7 +161,7 @@ double ValueNoise(const Eigen::Vector3d& p) {
 std::optional<Hit> Intersect(const Scene& scene, const Eigen::Vector3d& origin,
                              const Eigen::Vector3d& direction, double t_min,
                              double t_max) {
-  Candidate best;
+  RayHit best;
   best.t = t_max;
   Hit hit;
   bool found = false;

@@ -15,6 +15,8 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/stats.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 #include "datasets/board_poses.h"
 
@@ -43,20 +45,6 @@ constexpr double kUnitCheckTolerance = 1e-6;
 // at most this far apart.
 constexpr double kSampleSpacingM = 0.01;
 constexpr int kNumRoomRays = 256;
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-template <typename T>
-std::string Text(const T& v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-std::string Mm(double metres) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(1) << metres * 1000.0 << " mm";
-  return s.str();
-}
 
 std::string Point(const Eigen::Vector3d& p) {
   std::ostringstream s;
@@ -94,34 +82,38 @@ const char* TextureName(Material::Texture texture) {
 // ---------------------------------------------------------------- reading
 
 std::string LengthExpected() {
-  return "a positive length in metres (at most " + Text(kMaxLengthM) + ")";
+  return "a positive length in metres (at most " + StreamText(kMaxLengthM) +
+         ")";
 }
 
 double ReadLength(const YamlMapReader& map, const std::string& key) {
   const double v = map.Get<double>(key, LengthExpected());
-  if (!(v > 0) || v > kMaxLengthM) map.Fail(key, LengthExpected(), Text(v));
+  if (!(v > 0) || v > kMaxLengthM)
+    map.Fail(key, LengthExpected(), StreamText(v));
   return v;
 }
 
 Eigen::Vector3d ReadLengths(const YamlMapReader& map, const std::string& key) {
   const std::string expected =
       "three positive lengths [x, y, z] in metres (at most " +
-      Text(kMaxLengthM) + ")";
+      StreamText(kMaxLengthM) + ")";
   const Eigen::Vector3d v = map.GetVector3(key, expected);
   if (!(v.minCoeff() > 0) || v.maxCoeff() > kMaxLengthM) {
     map.Fail(key, expected,
-             "[" + Text(v.x()) + ", " + Text(v.y()) + ", " + Text(v.z()) + "]");
+             "[" + StreamText(v.x()) + ", " + StreamText(v.y()) + ", " +
+                 StreamText(v.z()) + "]");
   }
   return v;
 }
 
 std::string CoordinatesExpected(const std::string& what) {
   return what + " [x, y, z] in metres (world frame), each coordinate in [-" +
-         Text(kMaxCoordinateM) + ", " + Text(kMaxCoordinateM) + "]";
+         StreamText(kMaxCoordinateM) + ", " + StreamText(kMaxCoordinateM) + "]";
 }
 
 std::string VectorText(const Eigen::Vector3d& v) {
-  return "[" + Text(v.x()) + ", " + Text(v.y()) + ", " + Text(v.z()) + "]";
+  return "[" + StreamText(v.x()) + ", " + StreamText(v.y()) + ", " +
+         StreamText(v.z()) + "]";
 }
 
 Eigen::Vector3d ReadPosition(const YamlMapReader& map, const std::string& key) {
@@ -148,7 +140,8 @@ Eigen::Vector3d ReadColour(const YamlMapReader& map, const std::string& key) {
   const Eigen::Vector3d v = map.GetVector3(key, expected);
   if (v.minCoeff() < 0 || v.maxCoeff() > 1) {
     map.Fail(key, expected,
-             "[" + Text(v.x()) + ", " + Text(v.y()) + ", " + Text(v.z()) + "]");
+             "[" + StreamText(v.x()) + ", " + StreamText(v.y()) + ", " +
+                 StreamText(v.z()) + "]");
   }
   return v;
 }
@@ -164,7 +157,7 @@ class SceneReader {
     doc.RejectUnknownKeys({"version", "materials", "rectangles", "boxes",
                            "spheres", "cylinders", "rig", "boards"});
     const std::string version_expected =
-        "format version " + Text(kSceneFormatVersion);
+        "format version " + StreamText(kSceneFormatVersion);
     if (doc.Has("version") &&
         doc.Get<int>("version", version_expected) != kSceneFormatVersion) {
       doc.Fail("version", version_expected, doc.Node("version").Scalar());
@@ -218,10 +211,11 @@ class SceneReader {
 
   // "spheres[3] (line 57)": how findings name a primitive of this file.
   std::string PrimitiveName(PrimitiveKind kind, int index) const {
-    std::string name = std::string(KindKey(kind)) + "[" + Text(index) + "]";
+    std::string name =
+        std::string(KindKey(kind)) + "[" + StreamText(index) + "]";
     const auto it = lines_.find({kind, index});
     if (it != lines_.end() && it->second > 0) {
-      name += " (line " + Text(it->second) + ")";
+      name += " (line " + StreamText(it->second) + ")";
     }
     return name;
   }
@@ -248,9 +242,9 @@ class SceneReader {
     if (m.name.empty()) map.Fail("name", name_expected, "''");
     for (size_t i = 0; i < material_names_.size(); ++i) {
       if (material_names_[i] == m.name) {
-        map.Fail(
-            "name", name_expected,
-            "'" + m.name + "', already the name of materials[" + Text(i) + "]");
+        map.Fail("name", name_expected,
+                 "'" + m.name + "', already the name of materials[" +
+                     StreamText(i) + "]");
       }
     }
     material_names_.push_back(m.name);
@@ -272,10 +266,10 @@ class SceneReader {
       m.texture_scale_m = ReadLength(map, "texture_scale_m");
     }
     const std::string bias_expected =
-        "a range bias in metres, |bias| <= " + Text(kMaxRangeBiasM);
+        "a range bias in metres, |bias| <= " + StreamText(kMaxRangeBiasM);
     m.range_bias_m = map.GetOr<double>("range_bias_m", 0.0, bias_expected);
     if (std::abs(m.range_bias_m) > kMaxRangeBiasM) {
-      map.Fail("range_bias_m", bias_expected, Text(m.range_bias_m));
+      map.Fail("range_bias_m", bias_expected, StreamText(m.range_bias_m));
     }
     m.lidar_dark =
         map.GetOr<bool>("lidar_dark", false, "true or false (a boolean)");
@@ -309,7 +303,8 @@ class SceneReader {
       std::ostringstream expected;
       expected << "a unit vector orthogonal to u_axis (|u_axis . v_axis| <= "
                << kYamlUnitTolerance << ")";
-      map.Fail("v_axis", expected.str(), "u_axis . v_axis = " + Text(dot));
+      map.Fail("v_axis", expected.str(),
+               "u_axis . v_axis = " + StreamText(dot));
     }
     r.v_axis = (r.v_axis - dot * r.u_axis).normalized();
     r.half_u_m = ReadLength(map, "half_u_m");
@@ -387,8 +382,8 @@ class SceneReader {
           "a pose map (translation_m and one rotation field)");
       if (poses.empty() || static_cast<int>(poses.size()) > kMaxBoardPoses) {
         map.Fail("world_from_board",
-                 "between 1 and " + Text(kMaxBoardPoses) + " poses",
-                 Text(poses.size()) + " poses");
+                 "between 1 and " + StreamText(kMaxBoardPoses) + " poses",
+                 StreamText(poses.size()) + " poses");
       }
       for (const YamlMapReader& pose : poses) {
         boards.world_from_board.push_back(ReadBoundedScenePose(pose));
@@ -403,29 +398,29 @@ class SceneReader {
                          "margin_px", "seed"});
     BoardPoseGenerator gen;
     const std::string count_expected =
-        "an integer number of poses in [1, " + Text(kMaxBoardPoses) + "]";
+        "an integer number of poses in [1, " + StreamText(kMaxBoardPoses) + "]";
     gen.count = g.Get<int>("count", count_expected);
     if (gen.count < 1 || gen.count > kMaxBoardPoses) {
-      g.Fail("count", count_expected, Text(gen.count));
+      g.Fail("count", count_expected, StreamText(gen.count));
     }
     const std::string distance_expected =
         "[min, max] distances in metres from the left camera, 0 < min <= "
         "max <= " +
-        Text(kMaxBoardDistanceM);
+        StreamText(kMaxBoardDistanceM);
     const std::vector<double> d =
         g.GetDoubles("distance_m", 2, 2, distance_expected);
     if (!(d[0] > 0 && d[0] <= d[1] && d[1] <= kMaxBoardDistanceM)) {
       g.Fail("distance_m", distance_expected,
-             "[" + Text(d[0]) + ", " + Text(d[1]) + "]");
+             "[" + StreamText(d[0]) + ", " + StreamText(d[1]) + "]");
     }
     gen.min_distance_m = d[0];
     gen.max_distance_m = d[1];
     const auto read_angle = [&](const std::string& key, double max_deg,
                                 double fallback) {
       const std::string expected =
-          "an angle in [0, " + Text(max_deg) + "] degrees";
+          "an angle in [0, " + StreamText(max_deg) + "] degrees";
       const double v = g.GetOr<double>(key, fallback, expected);
-      if (v < 0 || v > max_deg) g.Fail(key, expected, Text(v));
+      if (v < 0 || v > max_deg) g.Fail(key, expected, StreamText(v));
       return v;
     };
     gen.max_tilt_deg =
@@ -433,15 +428,15 @@ class SceneReader {
     gen.max_roll_deg =
         read_angle("max_roll_deg", kMaxRollDeg, gen.max_roll_deg);
     const std::string margin_expected =
-        "pixels in [0, " + Text(kMaxBoardMarginPx) + "]";
+        "pixels in [0, " + StreamText(kMaxBoardMarginPx) + "]";
     gen.margin_px =
         g.GetOr<double>("margin_px", gen.margin_px, margin_expected);
     if (!(gen.margin_px >= 0 && gen.margin_px <= kMaxBoardMarginPx)) {
-      g.Fail("margin_px", margin_expected, Text(gen.margin_px));
+      g.Fail("margin_px", margin_expected, StreamText(gen.margin_px));
     }
     const std::string seed_expected = "a non-negative integer seed";
     const int64_t seed = g.Get<int64_t>("seed", seed_expected);
-    if (seed < 0) g.Fail("seed", seed_expected, Text(seed));
+    if (seed < 0) g.Fail("seed", seed_expected, StreamText(seed));
     gen.seed = static_cast<uint64_t>(seed);
     boards.generator = gen;
     return boards;
@@ -480,7 +475,7 @@ SceneConfig LoadAndCheck(const std::string& path, const RigConfig* rig) {
       ValidateSceneGeometry(config.scene, sensors, options);
   if (!findings.empty()) {
     std::string message = path + ": impossible scene geometry (" +
-                          Text(findings.size()) +
+                          StreamText(findings.size()) +
                           (findings.size() == 1 ? " problem" : " problems") +
                           "; see docs/dataset-format.md, \"Scene file\"):";
     for (const std::string& f : findings) message += "\n  - " + f;
@@ -650,7 +645,7 @@ int BackFacingRectangle(const Scene& scene, const Eigen::Vector3d& p) {
 std::string PrimitiveLabel(const SceneGeometryOptions& options,
                            PrimitiveKind kind, int i) {
   if (options.primitive_name) return options.primitive_name(kind, i);
-  return std::string(KindKey(kind)) + "[" + Text(i) + "]";
+  return std::string(KindKey(kind)) + "[" + StreamText(i) + "]";
 }
 
 class GeometryChecker {
@@ -675,7 +670,7 @@ class GeometryChecker {
   }
   std::string SensorName(size_t i) const {
     return i < options_.sensor_names.size() ? options_.sensor_names[i]
-                                            : "sensor " + Text(i);
+                                            : "sensor " + StreamText(i);
   }
   void Add(const std::string& finding) { findings_.push_back(finding); }
 
@@ -687,13 +682,15 @@ class GeometryChecker {
     };
     const auto material = [&](PrimitiveKind kind, int i, int m) {
       if (m < 0 || m >= num_materials) {
-        Add(Name(kind, i) + ": material index " + Text(m) +
-            " is not one of the scene's " + Text(num_materials) + " materials");
+        Add(Name(kind, i) + ": material index " + StreamText(m) +
+            " is not one of the scene's " + StreamText(num_materials) +
+            " materials");
       }
     };
     for (int i = 0; i < num_materials; ++i) {
       if (!positive(scene_.materials[i].texture_scale_m)) {
-        Add("materials[" + Text(i) + "]: texture_scale_m must be positive");
+        Add("materials[" + StreamText(i) +
+            "]: texture_scale_m must be positive");
       }
     }
     for (size_t i = 0; i < scene_.rectangles.size(); ++i) {
@@ -755,13 +752,16 @@ class GeometryChecker {
         nearest_gap[i] = std::min(nearest_gap[i], d - r);
         const std::string other = Name(PrimitiveKind::kRectangle, k);
         if (over && dn < 0 && -dn <= r + tol_) {
-          Add(me + ": centre " + Mm(-dn) + " behind the surface of " + other +
+          Add(me + ": centre " + (MillimetreText(-dn, 1) + " mm") +
+              " behind the surface of " + other +
               " (a ball must sit on the front of its wall, the side "
               "u_axis x v_axis points to, centre one radius off it)");
         } else if (d < r - tol_) {
-          Add(me + ": sunk " + Mm(r - d) + " into " + other + " (centre " +
-              Mm(d) + " from its surface, radius " + Mm(r) +
-              "; a ball may penetrate its wall by at most " + Mm(tol_) + ")");
+          Add(me + ": sunk " + (MillimetreText(r - d, 1) + " mm") + " into " +
+              other + " (centre " + (MillimetreText(d, 1) + " mm") +
+              " from its surface, radius " + (MillimetreText(r, 1) + " mm") +
+              "; a ball may penetrate its wall by at most " +
+              (MillimetreText(tol_, 1) + " mm") + ")");
         }
       }
       for (size_t k = 0; k < scene_.boxes.size(); ++k) {
@@ -781,7 +781,8 @@ class GeometryChecker {
         nearest_gap[i] = std::min(nearest_gap[i], gap);
         nearest_gap[j] = std::min(nearest_gap[j], gap);
         if (gap < -tol_) {
-          Add(me + " and " + Name(kS, j) + " overlap by " + Mm(-gap));
+          Add(me + " and " + Name(kS, j) + " overlap by " +
+              (MillimetreText(-gap, 1) + " mm"));
         }
       }
     }
@@ -789,10 +790,11 @@ class GeometryChecker {
       if (nearest_gap[i] > tol_) {
         Add(Name(kS, i) + ": touches no surface (" +
             (std::isfinite(nearest_gap[i])
-                 ? "the nearest is " + Mm(nearest_gap[i]) + " away"
+                 ? "the nearest is " +
+                       (MillimetreText(nearest_gap[i], 1) + " mm") + " away"
                  : std::string("there is no other surface")) +
             "; a ball must rest on a wall, the floor or an object, within " +
-            Mm(tol_) + ")");
+            (MillimetreText(tol_, 1) + " mm") + ")");
       }
     }
   }
@@ -801,12 +803,14 @@ class GeometryChecker {
   void SolidContact(const std::string& me, double r, double d,
                     const std::string& other) {
     if (d < 0) {
-      Add(me + ": centre inside " + other + " (" + Mm(-d) +
+      Add(me + ": centre inside " + other + " (" +
+          (MillimetreText(-d, 1) + " mm") +
           " below its "
           "surface)");
     } else if (d < r - tol_) {
-      Add(me + ": sunk " + Mm(r - d) + " into " + other + " (centre " + Mm(d) +
-          " from its surface, radius " + Mm(r) + ")");
+      Add(me + ": sunk " + (MillimetreText(r - d, 1) + " mm") + " into " +
+          other + " (centre " + (MillimetreText(d, 1) + " mm") +
+          " from its surface, radius " + (MillimetreText(r, 1) + " mm") + ")");
     }
   }
 
@@ -817,15 +821,17 @@ class GeometryChecker {
         const double depth = PenetrationDepth(a, ObbOf(scene_.boxes[j]));
         if (depth > tol_) {
           Add(Name(PrimitiveKind::kBox, i) + " and " +
-              Name(PrimitiveKind::kBox, j) + " overlap by " + Mm(depth) +
+              Name(PrimitiveKind::kBox, j) + " overlap by " +
+              (MillimetreText(depth, 1) + " mm") +
               " (solids may touch, not interpenetrate)");
         }
       }
       for (size_t k = 0; k < scene_.rectangles.size(); ++k) {
         const double depth = PenetrationDepth(a, ObbOf(scene_.rectangles[k]));
         if (depth > tol_) {
-          Add(Name(PrimitiveKind::kBox, i) + " passes " + Mm(depth) +
-              " through " + Name(PrimitiveKind::kRectangle, k));
+          Add(Name(PrimitiveKind::kBox, i) + " passes " +
+              (MillimetreText(depth, 1) + " mm") + " through " +
+              Name(PrimitiveKind::kRectangle, k));
         }
       }
     }
@@ -848,15 +854,15 @@ class GeometryChecker {
             DeepestInside(SampleBox(b), inside_c));
         if (depth > tol_) {
           Add(Name(kC, i) + " and " + Name(PrimitiveKind::kBox, k) +
-              " overlap by " + Mm(depth) + " or more");
+              " overlap by " + (MillimetreText(depth, 1) + " mm") + " or more");
         }
       }
       for (size_t k = 0; k < scene_.rectangles.size(); ++k) {
         const double depth =
             CylinderThroughRectangle(points, scene_.rectangles[k]);
         if (depth > tol_) {
-          Add(Name(kC, i) + " passes " + Mm(depth) + " through " +
-              Name(PrimitiveKind::kRectangle, k));
+          Add(Name(kC, i) + " passes " + (MillimetreText(depth, 1) + " mm") +
+              " through " + Name(PrimitiveKind::kRectangle, k));
         }
       }
       for (size_t j = i + 1; j < scene_.cylinders.size(); ++j) {
@@ -868,8 +874,8 @@ class GeometryChecker {
                                    }),
                      DeepestInside(SampleCylinder(d), inside_c));
         if (depth > tol_) {
-          Add(Name(kC, i) + " and " + Name(kC, j) + " overlap by " + Mm(depth) +
-              " or more");
+          Add(Name(kC, i) + " and " + Name(kC, j) + " overlap by " +
+              (MillimetreText(depth, 1) + " mm") + " or more");
         }
       }
     }
@@ -920,8 +926,8 @@ class GeometryChecker {
       bool inside = false;
       const auto inside_of = [&](double d, PrimitiveKind kind, int k) {
         if (d < 0) {
-          Add(me + " is inside " + Name(kind, k) + " (" + Mm(-d) +
-              " below its surface)");
+          Add(me + " is inside " + Name(kind, k) + " (" +
+              (MillimetreText(-d, 1) + " mm") + " below its surface)");
           inside = true;
         }
       };
@@ -1144,11 +1150,12 @@ std::vector<std::string> ValidateBoardPoses(
   for (size_t i = 0; i < world_from_board.size(); ++i) {
     const Rectangle board = BoardOutline(target, world_from_board[i]);
     const Obb board_obb = ObbOf(board);
-    const std::string me = "board pose " + Text(i) + " (centre " +
+    const std::string me = "board pose " + StreamText(i) + " (centre " +
                            Point(board.centre_in_world) + ")";
     const auto report = [&](double depth, PrimitiveKind kind, int k) {
       if (depth > tol) {
-        findings.push_back(me + " passes " + Mm(depth) + " through " +
+        findings.push_back(me + " passes " +
+                           (MillimetreText(depth, 1) + " mm") + " through " +
                            PrimitiveLabel(options, kind, k));
       }
     };

@@ -21,13 +21,13 @@
 #include <glog/logging.h>
 
 #include "calib/core/parallel.h"
+#include "calib/core/stats.h"
 #include "datasets/camera_realism.h"
 #include "datasets/lens_rays.h"
 
 namespace mmcal {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 // Side of a tile (and height of a band), pixels.
 constexpr int kTilePx = 16;
 // A shadow ray starts this far off the surface along its normal, metres.
@@ -39,10 +39,6 @@ constexpr double kBoundMarginM = 1e-6;
 constexpr double kConeMarginRad = 1e-6;
 // The shadow grid has at most this many cells along each side.
 constexpr int kShadowGridCells = 128;
-
-bool InRange(double value, double lo, double hi) {
-  return value >= lo && value <= hi;  // false for NaN
-}
 
 // k with k * k = samples, or 0 when samples is not such a square.
 int SamplesPerSide(int samples) {
@@ -442,14 +438,14 @@ bool SceneRenderOptions::Check(std::string* why) const {
   if (k < 2 || k > 16) {
     s << "samples_per_pixel must be k * k with k in [2, 16], got "
       << samples_per_pixel;
-  } else if (!InRange(ambient, 0, 1)) {
+  } else if (!InClosedRange(ambient, 0, 1)) {
     s << "ambient must be in [0, 1], got " << ambient;
   } else if (!light_direction_in_world.allFinite() ||
              !(light_direction_in_world.norm() > 1e-12)) {
     s << "light_direction_in_world must be a finite non-zero vector";
-  } else if (!InRange(light_intensity, 0, 1)) {
+  } else if (!InClosedRange(light_intensity, 0, 1)) {
     s << "light_intensity must be in [0, 1], got " << light_intensity;
-  } else if (!InRange(noise_sigma, 0, 100)) {
+  } else if (!InClosedRange(noise_sigma, 0, 100)) {
     s << "noise_sigma must be in [0, 100] grey levels, got " << noise_sigma;
   } else if (num_threads < 0) {
     s << "num_threads must be >= 0 (0: all cores), got " << num_threads;

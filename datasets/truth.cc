@@ -8,18 +8,11 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 
 namespace mmcal {
 namespace {
-
-template <typename T>
-std::string Text(const T& v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
 
 const char kPoseExpected[] =
     "a pose map (translation_m and one rotation field)";
@@ -151,7 +144,7 @@ DatasetTruth ReadTruth(const std::string& path) {
     doc.Fail("format", format_expected, "'" + format + "'");
   }
   const std::string version_expected =
-      "format version " + Text(kTruthFormatVersion);
+      "format version " + StreamText(kTruthFormatVersion, 17);
   if (doc.Get<int>("format_version", version_expected) != kTruthFormatVersion) {
     doc.Fail("format_version", version_expected,
              doc.Node("format_version").Scalar());
@@ -181,9 +174,11 @@ DatasetTruth ReadTruth(const std::string& path) {
     if ((expected - ball.centre_in_cloud).norm() > 1e-9) {
       b.Fail("centre_in_cloud_m",
              "the centre in world mapped by Inverse(world_from_cloud), [" +
-                 Text(expected.x()) + ", " + Text(expected.y()) + ", " +
-                 Text(expected.z()) + "] (within 1e-9 m)",
-             "a point " + Text((expected - ball.centre_in_cloud).norm()) +
+                 StreamText(expected.x(), 17) + ", " +
+                 StreamText(expected.y(), 17) + ", " +
+                 StreamText(expected.z(), 17) + "] (within 1e-9 m)",
+             "a point " +
+                 StreamText((expected - ball.centre_in_cloud).norm(), 17) +
                  " m away");
     }
     t.balls.push_back(ball);
@@ -192,7 +187,8 @@ DatasetTruth ReadTruth(const std::string& path) {
       doc.Sequence("left_from_board", "a list of board poses (may be empty)");
   for (size_t i = 0; i < boards.size(); ++i) {
     t.left_from_board.push_back(ReadPose(YamlMapReader(
-        path, boards[i], doc.PathOf("left_from_board") + "[" + Text(i) + "]",
+        path, boards[i],
+        doc.PathOf("left_from_board") + "[" + StreamText(i, 17) + "]",
         kPoseExpected)));
   }
 

@@ -7,6 +7,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "calib/core/input_error.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 
 namespace mmcal {
@@ -15,20 +16,15 @@ namespace {
 constexpr const char* kEvaluationFormatName = "mmcal-evaluation";
 constexpr int kEvaluationFormatVersion = 1;
 
-std::string Mm(double m) {
-  char s[32];
-  std::snprintf(s, sizeof(s), "%.2f", m * 1e3);
-  return s;
-}
-
 void PrintStats(const char* name, const DistanceStats& d) {
   std::printf(
       "  %-16s RMSE %7s  MAE %7s  STD %7s  bias %+8.3f  p50/p90/p99 "
       "%s/%s/%s  max %s mm  (%lld points)\n",
-      name, Mm(d.rmse_m).c_str(), Mm(d.mae_m).c_str(), Mm(d.std_m).c_str(),
-      d.mean_m * 1e3, Mm(d.p50_m).c_str(), Mm(d.p90_m).c_str(),
-      Mm(d.p99_m).c_str(), Mm(d.max_m).c_str(),
-      static_cast<long long>(d.count));
+      name, MillimetreText(d.rmse_m, 2).c_str(),
+      MillimetreText(d.mae_m, 2).c_str(), MillimetreText(d.std_m, 2).c_str(),
+      d.mean_m * 1e3, MillimetreText(d.p50_m, 2).c_str(),
+      MillimetreText(d.p90_m, 2).c_str(), MillimetreText(d.p99_m, 2).c_str(),
+      MillimetreText(d.max_m, 2).c_str(), static_cast<long long>(d.count));
 }
 
 void EmitStats(YAML::Emitter& out, const char* key, const DistanceStats& d) {

@@ -13,6 +13,7 @@
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "calib/core/stats.h"
+#include "calib/core/text.h"
 #include "datasets/dataset_io.h"
 #include "pipeline/image_file.h"
 #include "pipeline/lidar_stage.h"
@@ -22,15 +23,7 @@
 #include "solvers/stereo_report.h"
 
 namespace mmcal {
-namespace {
-
-std::string Mm(double m) {
-  char b[32];
-  std::snprintf(b, sizeof(b), "%.1f", 1e3 * m);
-  return b;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
   std::ostringstream s;
@@ -41,7 +34,8 @@ std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
     << " stereo matches in " << r.image_time_s << " s\n";
   s << "matching: " << r.matching.pairs.size() << " pairs"
     << (r.matching.labelled ? ", labelled by the tape" : ", not labelled")
-    << ", Horn alignment RMS " << Mm(r.stages.horn_rms_m) << " mm\n";
+    << ", Horn alignment RMS " << MillimetreText(r.stages.horn_rms_m, 1)
+    << " mm\n";
   s << "walls: " << r.problem.walls.size() << " lidar walls carrying balls, "
     << r.problem.camera_planes.size() << " measured by stereo ("
     << r.planes_time_s << " s)\n";
@@ -50,7 +44,7 @@ std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
     if (m.ok) {
       s << ", " << m.num_inliers << " points, normal 1-sigma "
         << m.angle_sigma_rad * 180 / M_PI << " deg, offset 1-sigma "
-        << Mm(m.offset_sigma_m) << " mm";
+        << MillimetreText(m.offset_sigma_m, 1) << " mm";
     }
     s << "\n";
   }

@@ -25,9 +25,13 @@ phase "Release build"
 # not tests (docs/benchmarks.md builds and runs them); the unit tests are
 # built and run once, in the sanitizer build below (docs/testing.md: CI's
 # 25-minute budget on 2 cores).
+# Unity builds (CMAKE_UNITY_BUILD: up to 8 of a library's files compiled as
+# one) parse Eigen, Ceres and OpenCV once per batch instead of once per file:
+# about a third less compile time for the libraries (docs/testing.md).
+UNITY=(-DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=8)
 cmake_generator_args build
 cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF \
-  -DMMCAL_BUILD_UNIT_TESTS=OFF > /dev/null
+  -DMMCAL_BUILD_UNIT_TESTS=OFF "${UNITY[@]}" > /dev/null
 cmake --build build -j"$JOBS"
 phase "Release tests"
 # The hostile-input corpus (label corpus) runs in the sanitizer build.
@@ -39,7 +43,8 @@ phase "ASan+UBSan build of the unit tests, the tool and the corpus"
 # hostile-input corpus too (no other system test).
 cmake_generator_args build-asan
 cmake -S . -B build-asan "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMMCAL_SANITIZE=ON -DMMCAL_BUILD_SYSTEM=OFF \
-  -DMMCAL_BUILD_CORPUS=ON -DMMCAL_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" > /dev/null
+  -DMMCAL_BUILD_CORPUS=ON -DMMCAL_BUILD_BENCH=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
+  "${UNITY[@]}" > /dev/null
 cmake --build build-asan -j"$JOBS"
 phase "ASan+UBSan unit tests and corpus"
 # The corpus's mmcal runs inherit these options: a sanitizer report aborts

@@ -24,17 +24,12 @@
 #include "calib/core/eigen_solvers.h"
 #include "calib/core/kdtree.h"
 #include "calib/core/stats.h"
+#include "calib/core/text.h"
 #include "calib/lidar/patch_grid.h"
 #include "calib/spheres/sphere_cloud.h"
 
 namespace mmcal {
 namespace {
-
-std::string Sprintf(const char* fmt, double a) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, fmt, a);
-  return buf;
-}
 
 // Beam direction in the cloud at servo angle beta under the mount rotation
 // r (matrix of servo_from_lidar.rotation).

@@ -12,6 +12,7 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 #include "solvers/covariance_yaml.h"
 #include "solvers/solve_summary.h"
@@ -34,13 +35,6 @@ constexpr const char* kTangent =
     "rotation vector (rad); offset_x, offset_z = x and z of its translation "
     "(m); rotation_y and translation_y are the fixed gauge";
 constexpr const char* kVarianceKey = "variance_factor";
-
-template <typename... Args>
-std::string Sprintf(const char* fmt, Args... args) {
-  char buf[512];
-  std::snprintf(buf, sizeof buf, fmt, args...);
-  return buf;
-}
 
 void EmitDoubles(YAML::Emitter& out, const double* v, int n) {
   out << YAML::Flow << YAML::BeginSeq;

@@ -13,6 +13,7 @@
 #include "calib/cloud/point_cloud_io.h"
 #include "calib/core/input_error.h"
 #include "calib/core/io_counters.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 #include "solvers/covariance_yaml.h"
 #include "solvers/solve_summary.h"
@@ -38,32 +39,18 @@ void EmitCamera(YAML::Emitter& out, const CameraIntrinsics& c) {
   out << YAML::EndSeq << YAML::EndMap;
 }
 
-template <typename T>
-std::string Text(const T& v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-template <typename... Args>
-std::string Sprintf(const char* fmt, Args... args) {
-  char buf[256];
-  std::snprintf(buf, sizeof buf, fmt, args...);
-  return buf;
-}
-
 // One camera map {image_width, image_height, intrinsics: 9 numbers}.
 CameraIntrinsics ReadCamera(const YamlMapReader& map) {
   CameraIntrinsics c;
   const std::string size_expected =
-      "an integer number of pixels in [1, " + Text(kMaxImageSidePx) + "]";
+      "an integer number of pixels in [1, " + StreamText(kMaxImageSidePx) + "]";
   c.width = map.Get<int>("image_width", size_expected);
   c.height = map.Get<int>("image_height", size_expected);
   if (c.width <= 0 || c.width > kMaxImageSidePx) {
-    map.Fail("image_width", size_expected, Text(c.width));
+    map.Fail("image_width", size_expected, StreamText(c.width));
   }
   if (c.height <= 0 || c.height > kMaxImageSidePx) {
-    map.Fail("image_height", size_expected, Text(c.height));
+    map.Fail("image_height", size_expected, StreamText(c.height));
   }
   const std::string expected =
       "9 finite numbers [fx fy cx cy k1 k2 p1 p2 k3] with fx, fy > 0";
@@ -71,7 +58,7 @@ CameraIntrinsics ReadCamera(const YamlMapReader& map) {
   for (size_t i = 0; i < 9; ++i) c.params[i] = p[i];
   if (!(c.fx() > 0 && c.fy() > 0)) {
     map.Fail("intrinsics", expected,
-             "fx " + Text(c.fx()) + ", fy " + Text(c.fy()));
+             "fx " + StreamText(c.fx()) + ", fy " + StreamText(c.fy()));
   }
   RequireMonotonicLens(c, map.file(), map.PathOf("intrinsics"));
   return c;
@@ -205,7 +192,8 @@ StereoRig ReadStereoCalibrationYaml(const std::string& path) {
   }
   const int version = doc.Get<int>("format_version", "an integer");
   if (version != kStereoFormatVersion) {
-    doc.Fail("format_version", Text(kStereoFormatVersion), Text(version));
+    doc.Fail("format_version", StreamText(kStereoFormatVersion),
+             StreamText(version));
   }
   const std::string model = doc.Get<std::string>("model", "a string");
   if (model != BrownConradyModel::kName) {

@@ -25,23 +25,6 @@ namespace {
 
 // ---------------------------------------------------------------- helpers
 
-cv::Mat ToCvMat(const Eigen::MatrixXd& m) {
-  cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
-  for (int r = 0; r < out.rows; ++r) {
-    for (int c = 0; c < out.cols; ++c) out.at<double>(r, c) = m(r, c);
-  }
-  return out;
-}
-
-cv::Mat CameraMatrix(const CameraIntrinsics& cam) { return ToCvMat(cam.K()); }
-
-cv::Mat DistortionRow(const CameraIntrinsics& cam) {
-  const std::array<double, 5> d = cam.Distortion();
-  cv::Mat out(1, 5, CV_64F);
-  for (int i = 0; i < 5; ++i) out.at<double>(0, i) = d[i];
-  return out;
-}
-
 std::string SizeText(int rows, int cols) {
   return std::to_string(rows) + "x" + std::to_string(cols);
 }
@@ -299,6 +282,25 @@ class OpenCvStereoReader {
 
 }  // namespace
 
+cv::Mat ToCvMat(const Eigen::MatrixXd& m) {
+  cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
+  for (int r = 0; r < out.rows; ++r) {
+    for (int c = 0; c < out.cols; ++c) out.at<double>(r, c) = m(r, c);
+  }
+  return out;
+}
+
+cv::Mat CvCameraMatrix(const CameraIntrinsics& camera) {
+  return ToCvMat(camera.K());
+}
+
+cv::Mat CvDistortionRow(const CameraIntrinsics& camera) {
+  const std::array<double, 5> d = camera.Distortion();
+  cv::Mat out(1, 5, CV_64F);
+  for (int i = 0; i < 5; ++i) out.at<double>(0, i) = d[i];
+  return out;
+}
+
 // ------------------------------------------------------------ rectification
 
 StereoRectification ComputeStereoRectification(const StereoRig& rig) {
@@ -317,8 +319,8 @@ StereoRectification ComputeStereoRectification(const StereoRig& rig) {
       ToCvMat(rig.right_from_left.rotation.toRotationMatrix());
   const cv::Mat translation_m = ToCvMat(rig.right_from_left.translation);
   StereoRectification out;
-  cv::stereoRectify(CameraMatrix(l), DistortionRow(l), CameraMatrix(r),
-                    DistortionRow(r), cv::Size(l.width, l.height), rotation,
+  cv::stereoRectify(CvCameraMatrix(l), CvDistortionRow(l), CvCameraMatrix(r),
+                    CvDistortionRow(r), cv::Size(l.width, l.height), rotation,
                     translation_m, out.rect_left_from_left,
                     out.rect_right_from_right, out.projection_left,
                     out.projection_right, out.disparity_to_depth,
@@ -340,10 +342,10 @@ std::string OpenCvStereoYaml(const StereoRig& rig) {
       "R1 R2 P1 P2 Q from cv::stereoRectify (CALIB_ZERO_DISPARITY, alpha 0).");
   fs << "image_width" << rig.left.width;
   fs << "image_height" << rig.left.height;
-  fs << "K1" << CameraMatrix(rig.left);
-  fs << "D1" << DistortionRow(rig.left);
-  fs << "K2" << CameraMatrix(rig.right);
-  fs << "D2" << DistortionRow(rig.right);
+  fs << "K1" << CvCameraMatrix(rig.left);
+  fs << "D1" << CvDistortionRow(rig.left);
+  fs << "K2" << CvCameraMatrix(rig.right);
+  fs << "D2" << CvDistortionRow(rig.right);
   fs << "R" << ToCvMat(rig.right_from_left.rotation.toRotationMatrix());
   fs << "T" << ToCvMat(rig.right_from_left.translation);
   fs << "R1" << rect.rect_left_from_left;
@@ -432,7 +434,7 @@ std::string RosCameraInfoYaml(const CameraIntrinsics& cam,
   out += "image_width: " + std::to_string(cam.width) + "\n";
   out += "image_height: " + std::to_string(cam.height) + "\n";
   out += "camera_name: " + YamlString(camera_name) + "\n";
-  out += matrix("camera_matrix", 3, 3, RowMajor(CameraMatrix(cam)));
+  out += matrix("camera_matrix", 3, 3, RowMajor(CvCameraMatrix(cam)));
   out += "distortion_model: plumb_bob\n";
   out += matrix("distortion_coefficients", 1, 5,
                 std::vector<double>(d.begin(), d.end()));

@@ -24,6 +24,16 @@
 
 namespace mmcal {
 
+// --- OpenCV matrices --------------------------------------------------------
+
+// m as a CV_64F matrix of the same shape.
+cv::Mat ToCvMat(const Eigen::MatrixXd& m);
+
+// The camera matrix K (3x3) and the distortion row [k1 k2 p1 p2 k3] (1x5)
+// that OpenCV's functions take, CV_64F.
+cv::Mat CvCameraMatrix(const CameraIntrinsics& camera);
+cv::Mat CvDistortionRow(const CameraIntrinsics& camera);
+
 // cv::stereoRectify of a rig with CALIB_ZERO_DISPARITY and alpha = 0 (only
 // valid pixels in the rectified images), at the rig's image size. All CV_64F.
 struct StereoRectification {

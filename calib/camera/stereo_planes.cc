@@ -12,30 +12,13 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "calib/camera/camera_io.h"
 #include "calib/core/eigen_solvers.h"
 #include "calib/core/input_error.h"
 #include "calib/core/stats.h"
 
 namespace mmcal {
 namespace {
-
-cv::Mat CameraMatrix(const CameraIntrinsics& camera) {
-  return (cv::Mat_<double>(3, 3) << camera.fx(), 0, camera.cx(), 0, camera.fy(),
-          camera.cy(), 0, 0, 1);
-}
-
-cv::Mat DistortionRow(const CameraIntrinsics& camera) {
-  const std::array<double, 5> d = camera.Distortion();
-  return (cv::Mat_<double>(1, 5) << d[0], d[1], d[2], d[3], d[4]);
-}
-
-cv::Mat ToCv(const Eigen::Matrix3d& m) {
-  cv::Mat out(3, 3, CV_64F);
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) out.at<double>(r, c) = m(r, c);
-  }
-  return out;
-}
 
 std::string SizeString(const cv::Mat& image) {
   return std::to_string(image.cols) + "x" + std::to_string(image.rows) +
@@ -617,20 +600,20 @@ namespace {
 
 // Rectification of the pair with the calibrated lenses (OpenCV's R1, R2,
 // P1, P2, Q) and the undistort-rectify maps of both cameras.
-struct StereoRectification {
+struct DenseRectification {
   cv::Mat r1, r2, p1, p2, q;
   cv::Mat map1x, map1y, map2x, map2y;
 };
 
-StereoRectification Rectify(const StereoRig& rig, const cv::Size& size,
-                            const StereoDenseOptions& options) {
-  const cv::Mat k1 = CameraMatrix(rig.left), d1 = DistortionRow(rig.left);
-  const cv::Mat k2 = CameraMatrix(rig.right), d2 = DistortionRow(rig.right);
+DenseRectification Rectify(const StereoRig& rig, const cv::Size& size,
+                           const StereoDenseOptions& options) {
+  const cv::Mat k1 = CvCameraMatrix(rig.left), d1 = CvDistortionRow(rig.left);
+  const cv::Mat k2 = CvCameraMatrix(rig.right), d2 = CvDistortionRow(rig.right);
   const cv::Mat rotation =
-      ToCv(rig.right_from_left.rotation.toRotationMatrix());
+      ToCvMat(rig.right_from_left.rotation.toRotationMatrix());
   const Eigen::Vector3d& t = rig.right_from_left.translation;
   const cv::Mat translation = (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
-  StereoRectification rect;
+  DenseRectification rect;
   cv::stereoRectify(k1, d1, k2, d2, size, rotation, translation, rect.r1,
                     rect.r2, rect.p1, rect.p2, rect.q, cv::CALIB_ZERO_DISPARITY,
                     options.rectify_alpha, size);
@@ -649,7 +632,7 @@ struct RectifiedPair {
 };
 
 RectifiedPair RemapPair(const cv::Mat& left_grey, const cv::Mat& right_grey,
-                        const StereoRectification& rect, const cv::Size& size) {
+                        const DenseRectification& rect, const cv::Size& size) {
   RectifiedPair pair;
   cv::remap(left_grey, pair.left, rect.map1x, rect.map1y, cv::INTER_LINEAR,
             cv::BORDER_CONSTANT, 0);
@@ -680,7 +663,7 @@ cv::Mat MatchDisparity(const RectifiedPair& pair,
 }
 
 // The cloud's fixed part: noise, stride, size and the rectification.
-StereoPointCloud EmptyCloud(const StereoRectification& rect,
+StereoPointCloud EmptyCloud(const DenseRectification& rect,
                             const cv::Size& size,
                             const StereoDenseOptions& options) {
   StereoPointCloud cloud;
@@ -775,7 +758,7 @@ StereoPointCloud ComputeStereoPoints(const StereoRig& rig,
             std::to_string(rig.right.height));
   }
   const cv::Size size(rig.left.width, rig.left.height);
-  const StereoRectification rect = Rectify(rig, size, options);
+  const DenseRectification rect = Rectify(rig, size, options);
   const RectifiedPair pair = RemapPair(left_grey, right_grey, rect, size);
   const cv::Mat disparity16 = MatchDisparity(pair, options);
   StereoPointCloud cloud = EmptyCloud(rect, size, options);

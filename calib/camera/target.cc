@@ -10,6 +10,7 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/text.h"
 #include "calib/io/yaml_util.h"
 
 namespace mmcal {
@@ -63,38 +64,32 @@ struct FieldProblem {
   std::string got;
 };
 
-template <typename T>
-std::string Text(const T& v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
 // The first field of `t` that is out of range, in file order.
 std::optional<FieldProblem> FindProblem(const TargetSpec& t) {
   const auto count_ok = [](int n) { return n >= 2 && n <= kMaxRowsOrCols; };
   if (t.type != TargetType::kChessboard && t.type != TargetType::kAprilGrid) {
     return FieldProblem{"type", "chessboard or aprilgrid",
-                        Text(static_cast<int>(t.type))};
+                        StreamText(static_cast<int>(t.type))};
   }
   if (!count_ok(t.rows)) {
-    return FieldProblem{"rows", ExpectedCount(t.type), Text(t.rows)};
+    return FieldProblem{"rows", ExpectedCount(t.type), StreamText(t.rows)};
   }
   if (!count_ok(t.cols)) {
-    return FieldProblem{"cols", ExpectedCount(t.type), Text(t.cols)};
+    return FieldProblem{"cols", ExpectedCount(t.type), StreamText(t.cols)};
   }
   if (t.type == TargetType::kChessboard) {
     if (!IsEdgeOk(t.square_size_m)) {
       return FieldProblem{"square_size_m", ExpectedEdge(),
-                          Text(t.square_size_m)};
+                          StreamText(t.square_size_m)};
     }
     return std::nullopt;
   }
   if (!IsEdgeOk(t.tag_size_m)) {
-    return FieldProblem{"tag_size_m", ExpectedEdge(), Text(t.tag_size_m)};
+    return FieldProblem{"tag_size_m", ExpectedEdge(), StreamText(t.tag_size_m)};
   }
   if (!IsSpacingOk(t.tag_spacing)) {
-    return FieldProblem{"tag_spacing", ExpectedSpacing(), Text(t.tag_spacing)};
+    return FieldProblem{"tag_spacing", ExpectedSpacing(),
+                        StreamText(t.tag_spacing)};
   }
   if (t.tag_family != kTag36h11) {
     return FieldProblem{"tag_family", kTag36h11Expected,
@@ -103,8 +98,8 @@ std::optional<FieldProblem> FindProblem(const TargetSpec& t) {
   if (t.rows * t.cols > kTag36h11NumCodes) {
     return FieldProblem{
         "rows",
-        "rows * cols <= " + Text(kTag36h11NumCodes) + " (tag36h11 codes)",
-        Text(t.rows) + " * " + Text(t.cols)};
+        "rows * cols <= " + StreamText(kTag36h11NumCodes) + " (tag36h11 codes)",
+        StreamText(t.rows) + " * " + StreamText(t.cols)};
   }
   return std::nullopt;
 }

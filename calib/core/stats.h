@@ -1,15 +1,24 @@
-// Small statistics and timing helpers shared across mmcal: the median (the
-// mean of the two middle values for an even count) and the wall seconds
-// since a steady-clock time point.
+// Small statistics and timing helpers shared across mmcal: infinity, a
+// closed-range test that refuses NaN, the median (the mean of the two middle
+// values for an even count) and the wall seconds since a steady-clock time
+// point.
 #pragma once
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <vector>
 
 #include <glog/logging.h>
 
 namespace mmcal {
+
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// value in [lo, hi]; false for NaN.
+inline bool InClosedRange(double value, double lo, double hi) {
+  return value >= lo && value <= hi;
+}
 
 // Median of *v; reorders v. CHECK-fails on an empty v.
 inline double MedianInPlace(std::vector<double>* v) {

@@ -15,22 +15,14 @@
 #include "calib/core/input_error.h"
 #include "calib/core/io_counters.h"
 #include "calib/core/stats.h"
+#include "calib/core/text.h"
+#include "calib/lidar/sweep.h"
 
 namespace mmcal {
 namespace {
 
 // 1.4826 * MAD estimates the standard deviation of a Gaussian.
 constexpr double kMadToSigma = 1.4826;
-
-std::string Str(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
-}
-
-std::string ScanField(size_t k, const char* field) {
-  return "scans[" + std::to_string(k) + "]." + field;
-}
 
 bool Moving(const SweepScan& s) {
   return s.servo_counts_start != s.servo_counts_end ||
@@ -130,11 +122,11 @@ void ValidateSweepForCloud(const Sweep& sweep, const std::string& source) {
     throw InputError(source, "num_scans", "at least one scan", "0");
   const size_t num_beams = sweep.scans.front().ranges_m.size();
   if (num_beams == 0)
-    throw InputError(source, ScanField(0, "ranges_m"),
+    throw InputError(source, SweepScanField(0, "ranges_m"),
                      "at least one range (empty scan)", "0");
   if (!(std::isfinite(sweep.scan_time_s) && sweep.scan_time_s > 0))
     throw InputError(source, "scan_time_s", "a finite time > 0 s",
-                     Str(sweep.scan_time_s));
+                     RoundTripText(sweep.scan_time_s));
   // Direction of the sweep: the sign of the first change of angle.
   int direction = 0;
   double previous = 0.0;
@@ -142,31 +134,33 @@ void ValidateSweepForCloud(const Sweep& sweep, const std::string& source) {
   for (size_t k = 0; k < sweep.scans.size(); ++k) {
     const SweepScan& s = sweep.scans[k];
     if (s.ranges_m.size() != num_beams)
-      throw InputError(source, ScanField(k, "num_ranges"),
+      throw InputError(source, SweepScanField(k, "num_ranges"),
                        std::to_string(num_beams) + " ranges (as scan 0)",
                        std::to_string(s.ranges_m.size()));
     if (!std::isfinite(s.timestamp_s))
-      throw InputError(source, ScanField(k, "timestamp_s"), "a finite time",
-                       Str(s.timestamp_s));
+      throw InputError(source, SweepScanField(k, "timestamp_s"),
+                       "a finite time", RoundTripText(s.timestamp_s));
     if (k > 0 && !(s.timestamp_s > sweep.scans[k - 1].timestamp_s))
-      throw InputError(source, ScanField(k, "timestamp_s"),
+      throw InputError(source, SweepScanField(k, "timestamp_s"),
                        "a time after the previous scan's " +
-                           Str(sweep.scans[k - 1].timestamp_s) +
+                           RoundTripText(sweep.scans[k - 1].timestamp_s) +
                            " s (strictly increasing)",
-                       Str(s.timestamp_s));
+                       RoundTripText(s.timestamp_s));
     if (!std::isfinite(s.angle_min_rad))
-      throw InputError(source, ScanField(k, "angle_min_rad"), "a finite angle",
-                       Str(s.angle_min_rad));
+      throw InputError(source, SweepScanField(k, "angle_min_rad"),
+                       "a finite angle", RoundTripText(s.angle_min_rad));
     if (!(std::isfinite(s.angle_increment_rad) && s.angle_increment_rad > 0))
-      throw InputError(source, ScanField(k, "angle_increment_rad"),
-                       "a finite angle > 0", Str(s.angle_increment_rad));
+      throw InputError(source, SweepScanField(k, "angle_increment_rad"),
+                       "a finite angle > 0",
+                       RoundTripText(s.angle_increment_rad));
     const std::pair<double, const char*> angles[2] = {
         {s.servo_angle_start_rad, "servo_angle_start_rad"},
         {s.servo_angle_end_rad, "servo_angle_end_rad"}};
     for (const auto& [angle, name] : angles) {
-      const std::string field = ScanField(k, name);
+      const std::string field = SweepScanField(k, name);
       if (!std::isfinite(angle))
-        throw InputError(source, field, "a finite servo angle", Str(angle));
+        throw InputError(source, field, "a finite servo angle",
+                         RoundTripText(angle));
       if (!previous_field.empty() && angle != previous) {
         const int sign = angle > previous ? 1 : -1;
         if (direction == 0) direction = sign;
@@ -174,11 +168,11 @@ void ValidateSweepForCloud(const Sweep& sweep, const std::string& source) {
           throw InputError(
               source, field,
               std::string("a servo angle ") + (direction > 0 ? ">= " : "<= ") +
-                  Str(previous) + " rad (" + previous_field +
+                  RoundTripText(previous) + " rad (" + previous_field +
                   "): servo angles must be monotonic over the sweep, which "
                   "began " +
                   (direction > 0 ? "increasing" : "decreasing"),
-              Str(angle) + " rad");
+              RoundTripText(angle) + " rad");
       }
       previous = angle;
       previous_field = field;

@@ -14,6 +14,7 @@
 #include "calib/core/input_error.h"
 #include "calib/core/input_file.h"
 #include "calib/core/io_counters.h"
+#include "calib/core/text.h"
 
 namespace mmcal {
 namespace {
@@ -60,20 +61,6 @@ float GetF32(const char* in) {
   return v;
 }
 
-// Shortest text that reads back as the same double.
-std::string Str(double v) {
-  char buf[32];
-  for (int precision = 15; precision <= 17; ++precision) {
-    std::snprintf(buf, sizeof(buf), "%.*g", precision, v);
-    if (!std::isfinite(v) || std::strtod(buf, nullptr) == v) break;
-  }
-  return buf;
-}
-
-std::string ScanField(size_t k, const char* field) {
-  return "scans[" + std::to_string(k) + "]." + field;
-}
-
 // A failed check: what InputError names.
 struct Problem {
   std::string field, expected, got;
@@ -91,52 +78,55 @@ bool Validate(const Sweep& sweep, size_t num_beams, Problem* problem) {
     return fail("servo_counts_per_turn", "an integer >= 1",
                 std::to_string(sweep.servo_counts_per_turn));
   if (!(std::isfinite(sweep.scan_time_s) && sweep.scan_time_s > 0))
-    return fail("scan_time_s", "a finite time > 0 s", Str(sweep.scan_time_s));
+    return fail("scan_time_s", "a finite time > 0 s",
+                RoundTripText(sweep.scan_time_s));
   if (!(std::isfinite(sweep.range_min_m) && sweep.range_min_m >= 0))
-    return fail("range_min_m", "a finite range >= 0 m", Str(sweep.range_min_m));
+    return fail("range_min_m", "a finite range >= 0 m",
+                RoundTripText(sweep.range_min_m));
   if (!(std::isfinite(sweep.range_max_m) &&
         sweep.range_max_m > sweep.range_min_m))
     return fail("range_max_m", "a finite range > range_min_m",
-                Str(sweep.range_max_m));
+                RoundTripText(sweep.range_max_m));
   if (sweep.scans.empty()) return fail("num_scans", "at least one scan", "0");
   if (num_beams == 0)
     return fail("num_beams", "at least one range per scan (empty scans)", "0");
   for (size_t k = 0; k < sweep.scans.size(); ++k) {
     const SweepScan& s = sweep.scans[k];
     if (s.ranges_m.empty())
-      return fail(ScanField(k, "ranges_m"), "at least one range (empty scan)",
-                  "0");
+      return fail(SweepScanField(k, "ranges_m"),
+                  "at least one range (empty scan)", "0");
     if (s.ranges_m.size() != num_beams)
-      return fail(ScanField(k, "num_ranges"),
+      return fail(SweepScanField(k, "num_ranges"),
                   std::to_string(num_beams) + " ranges (num_beams)",
                   std::to_string(s.ranges_m.size()));
     if (!std::isfinite(s.timestamp_s))
-      return fail(ScanField(k, "timestamp_s"), "a finite time",
-                  Str(s.timestamp_s));
+      return fail(SweepScanField(k, "timestamp_s"), "a finite time",
+                  RoundTripText(s.timestamp_s));
     if (k > 0 && !(s.timestamp_s > sweep.scans[k - 1].timestamp_s))
-      return fail(ScanField(k, "timestamp_s"),
+      return fail(SweepScanField(k, "timestamp_s"),
                   "a time after the previous scan's " +
-                      Str(sweep.scans[k - 1].timestamp_s) +
+                      RoundTripText(sweep.scans[k - 1].timestamp_s) +
                       " s (strictly increasing)",
-                  Str(s.timestamp_s));
+                  RoundTripText(s.timestamp_s));
     if (!std::isfinite(s.servo_angle_start_rad))
-      return fail(ScanField(k, "servo_angle_start_rad"), "a finite angle",
-                  Str(s.servo_angle_start_rad));
+      return fail(SweepScanField(k, "servo_angle_start_rad"), "a finite angle",
+                  RoundTripText(s.servo_angle_start_rad));
     if (!std::isfinite(s.servo_angle_end_rad))
-      return fail(ScanField(k, "servo_angle_end_rad"), "a finite angle",
-                  Str(s.servo_angle_end_rad));
+      return fail(SweepScanField(k, "servo_angle_end_rad"), "a finite angle",
+                  RoundTripText(s.servo_angle_end_rad));
     if (!std::isfinite(s.angle_min_rad))
-      return fail(ScanField(k, "angle_min_rad"), "a finite angle",
-                  Str(s.angle_min_rad));
+      return fail(SweepScanField(k, "angle_min_rad"), "a finite angle",
+                  RoundTripText(s.angle_min_rad));
     if (!(std::isfinite(s.angle_increment_rad) && s.angle_increment_rad > 0))
-      return fail(ScanField(k, "angle_increment_rad"), "a finite angle > 0",
-                  Str(s.angle_increment_rad));
+      return fail(SweepScanField(k, "angle_increment_rad"),
+                  "a finite angle > 0", RoundTripText(s.angle_increment_rad));
     for (size_t i = 0; i < s.ranges_m.size(); ++i) {
       const float r = s.ranges_m[i];
       if (!(std::isfinite(r) && r >= 0))
-        return fail(ScanField(k, "ranges_m") + "[" + std::to_string(i) + "]",
-                    "a finite range >= 0 m (error codes are 0-0.019 m)",
-                    Str(r));
+        return fail(
+            SweepScanField(k, "ranges_m") + "[" + std::to_string(i) + "]",
+            "a finite range >= 0 m (error codes are 0-0.019 m)",
+            RoundTripText(r));
     }
   }
   return true;
@@ -249,17 +239,17 @@ Sweep ParseSweep(const std::string& bytes, const std::string& file) {
     s.angle_increment_rad = GetF64(p + 40);
     const uint32_t num_ranges = GetU32(p + 48);
     if (num_ranges == 0)
-      throw InputError(file, ScanField(k, "num_ranges"),
+      throw InputError(file, SweepScanField(k, "num_ranges"),
                        "at least one range (empty scan)", "0");
     if (num_ranges != num_beams)
       throw InputError(
-          file, ScanField(k, "num_ranges"),
+          file, SweepScanField(k, "num_ranges"),
           std::to_string(num_beams) + " ranges (the header's num_beams)",
           std::to_string(num_ranges));
     offset += kSweepScanHeaderBytes;
     if (size - offset < 4ull * num_ranges)
       throw InputError(
-          file, ScanField(k, "ranges_m"),
+          file, SweepScanField(k, "ranges_m"),
           std::to_string(num_ranges) + " float32 ranges (file truncated)",
           std::to_string((size - offset) / 4) + " ranges");
     s.ranges_m.resize(num_ranges);
@@ -296,6 +286,10 @@ Sweep ReadSweep(const std::string& path) {
 void WriteSweep(const std::string& path, const Sweep& sweep) {
   ValidateOrThrow(sweep, path);
   WriteFileAtomically(path, SerializeSweep(sweep));
+}
+
+std::string SweepScanField(size_t k, const char* field) {
+  return "scans[" + std::to_string(k) + "]." + field;
 }
 
 }  // namespace mmcal

@@ -84,4 +84,7 @@ Sweep ReadSweep(const std::string& path);
 // Validates (as SerializeSweep, naming `path`) and writes atomically.
 void WriteSweep(const std::string& path, const Sweep& sweep);
 
+// "scans[k].field": how errors name a field of scan k.
+std::string SweepScanField(size_t k, const char* field);
+
 }  // namespace mmcal

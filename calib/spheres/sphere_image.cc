@@ -761,7 +761,7 @@ std::optional<Eigen::Vector3d> RansacCone(const std::vector<PreparedPoint>& pts,
 
 // --- Image cues and candidates ----------------------------------------------
 
-struct Candidate {
+struct CircleCandidate {
   int cue = 0;
   Eigen::Vector2d centre = Eigen::Vector2d::Zero();
   double radius = 0.0;
@@ -877,7 +877,7 @@ double DiscFill(const cv::Mat& mask, const Eigen::Vector2d& centre,
 // max_circles_per_region times.
 void CirclesOnContour(const std::vector<cv::Point>& contour,
                       const cv::Mat& mask, int cue, const SphereImageOptions& o,
-                      std::mt19937_64* rng, std::vector<Candidate>* out) {
+                      std::mt19937_64* rng, std::vector<CircleCandidate>* out) {
   std::vector<Eigen::Vector2d> pts;
   pts.reserve(contour.size());
   for (const cv::Point& p : contour) pts.emplace_back(p.x, p.y);
@@ -898,7 +898,7 @@ void CirclesOnContour(const std::vector<cv::Point>& contour,
     }
     if (fill >= o.min_fill && best.radius >= o.min_radius_px * 0.7 &&
         best.radius <= o.max_radius_px * 1.3) {
-      Candidate cand;
+      CircleCandidate cand;
       cand.cue = cue;
       cand.centre = best.centre;
       cand.radius = best.radius;
@@ -909,9 +909,9 @@ void CirclesOnContour(const std::vector<cv::Point>& contour,
   }
 }
 
-std::vector<Candidate> FindCandidates(const cv::Mat& bgr,
-                                      const SphereImageOptions& o) {
-  std::vector<Candidate> all;
+std::vector<CircleCandidate> FindCandidates(const cv::Mat& bgr,
+                                            const SphereImageOptions& o) {
+  std::vector<CircleCandidate> all;
   std::mt19937_64 rng(o.seed ^ 0x9e3779b97f4a7c15ULL);
   for (int ci = 0; ci < static_cast<int>(o.cues.size()); ++ci) {
     cv::Mat mask = SphereCueMask(bgr, o.cues[ci], o.max_radius_px);
@@ -936,13 +936,14 @@ std::vector<Candidate> FindCandidates(const cv::Mat& bgr,
   }
   // Best first; a candidate whose centre lies within half the larger radius
   // of a better one is the same sphere.
-  std::stable_sort(
-      all.begin(), all.end(),
-      [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
-  std::vector<Candidate> kept;
-  for (const Candidate& c : all) {
+  std::stable_sort(all.begin(), all.end(),
+                   [](const CircleCandidate& a, const CircleCandidate& b) {
+                     return a.score > b.score;
+                   });
+  std::vector<CircleCandidate> kept;
+  for (const CircleCandidate& c : all) {
     bool dup = false;
-    for (const Candidate& k : kept) {
+    for (const CircleCandidate& k : kept) {
       if ((c.centre - k.centre).norm() < 0.5 * std::max(c.radius, k.radius)) {
         dup = true;
         break;
@@ -1758,7 +1759,7 @@ namespace {
 // pass 1 when it has too few inliers to refine. fit.edge_model says which
 // edges `colour` made.
 SphereImageFit FitFromEdges(const Gradients& g, const CameraIntrinsics& camera,
-                            const Candidate& c,
+                            const CircleCandidate& c,
                             const SphereImageOptions& options,
                             const EdgeColourTest& colour) {
   std::vector<Eigen::Vector2d> edges =
@@ -1801,10 +1802,10 @@ SphereDetectionResult DetectSpheresInLinearImage(
   SphereDetectionResult result;
   result.coarse_chroma = coarse_chroma;
   const cv::Mat bgr = ToBgr(image);
-  const std::vector<Candidate> candidates = FindCandidates(bgr, options);
+  const std::vector<CircleCandidate> candidates = FindCandidates(bgr, options);
   result.num_candidates = static_cast<int>(candidates.size());
   std::vector<SphereDetection> found;
-  for (const Candidate& c : candidates) {
+  for (const CircleCandidate& c : candidates) {
     // The gradients around the candidate: its pass-1 search band and the
     // later passes' bands around any outline inside it.
     const double reach = c.radius * (1.0 + options.edge_search_fraction) +

@@ -7,10 +7,11 @@
 
 #include <glog/logging.h>
 
+#include "calib/core/stats.h"
+
 namespace mmcal {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 // Candidates of the best size kept for the ambiguity check (beyond this the
 // set is hopelessly symmetric anyway).
 constexpr size_t kMaxStoredCandidates = 256;
@@ -28,7 +29,7 @@ double SigmaOf(const SphereCentreSet& s, int i) {
 }
 
 // A candidate correspondence: a_to_b[i] = j or -1, with its Horn fit.
-struct Candidate {
+struct Correspondence {
   std::vector<int> a_to_b;
   int num_pairs = 0;
   HornResult horn;
@@ -55,7 +56,7 @@ class CorrespondenceSearch {
   int best_size() const { return best_size_; }
   int largest_consistent() const { return largest_consistent_; }
   int num_best() const { return num_best_; }
-  std::vector<Candidate>& candidates() { return candidates_; }
+  std::vector<Correspondence>& candidates() { return candidates_; }
   // Why the last rejected candidate of the largest size failed Horn.
   const std::string& horn_failure() const { return horn_failure_; }
 
@@ -81,7 +82,7 @@ class CorrespondenceSearch {
   void Leaf(int num_pairs) {
     largest_consistent_ = std::max(largest_consistent_, num_pairs);
     if (num_pairs < required_ || num_pairs < best_size_) return;
-    Candidate c;
+    Correspondence c;
     c.a_to_b = a_to_b_;
     c.num_pairs = num_pairs;
     std::vector<Eigen::Vector3d> pa, pb;
@@ -152,7 +153,7 @@ class CorrespondenceSearch {
   const Eigen::MatrixXd da_, db_;
   std::vector<int> a_to_b_;
   std::vector<bool> used_b_;
-  std::vector<Candidate> candidates_;
+  std::vector<Correspondence> candidates_;
   int best_size_ = 0;
   int num_best_ = 0;
   int largest_consistent_ = 0;
@@ -304,7 +305,7 @@ class TapeSearch {
   bool exhausted_ = false;
 };
 
-Labelling LabelCandidate(const Candidate& c, const SphereCentreSet& a,
+Labelling LabelCandidate(const Correspondence& c, const SphereCentreSet& a,
                          const SphereCentreSet& b, const BallTape& tape,
                          const SphereMatchingOptions& options) {
   std::vector<Eigen::Vector3d> pa, pb;
@@ -405,9 +406,9 @@ std::string NoCandidateMessage(const CorrespondenceSearch& search,
 // The contenders (indices into candidates, sorted by Horn RMS): the best
 // and its rivals, other assignments of the best size that fit nearly as
 // well.
-std::vector<int> Contenders(const std::vector<Candidate>& candidates,
+std::vector<int> Contenders(const std::vector<Correspondence>& candidates,
                             const SphereMatchingOptions& options) {
-  auto is_rival = [&](const Candidate& best, const Candidate& other) {
+  auto is_rival = [&](const Correspondence& best, const Correspondence& other) {
     return other.horn.rms <= options.ambiguity_rms_ratio * best.horn.rms +
                                  options.ambiguity_rms_floor_m;
   };
@@ -422,7 +423,7 @@ std::vector<int> Contenders(const std::vector<Candidate>& candidates,
 // worse are dropped and, among equally many labels, those whose tape fit
 // is clearly worse. Returns the contenders kept, best tape fit first.
 std::vector<int> TapeContenders(const std::vector<int>& contenders,
-                                const std::vector<Candidate>& candidates,
+                                const std::vector<Correspondence>& candidates,
                                 const SphereCentreSet& a,
                                 const SphereCentreSet& b, const BallTape& tape,
                                 const SphereMatchingOptions& options,
@@ -454,7 +455,7 @@ std::vector<int> TapeContenders(const std::vector<int>& contenders,
 // their tape ids), the unmatched centres of each side and the largest
 // disagreement of the matched pairwise distances.
 void FillAssignment(const SphereCentreSet& a, const SphereCentreSet& b,
-                    const Candidate& best, const Labelling& label,
+                    const Correspondence& best, const Labelling& label,
                     SphereMatchingResult* result) {
   const int na = static_cast<int>(a.centres.size());
   const int nb = static_cast<int>(b.centres.size());
@@ -490,10 +491,10 @@ void FillAssignment(const SphereCentreSet& a, const SphereCentreSet& b,
 
 // The verdict: ambiguous (not ok) while more than one contender remains;
 // else ok, noted when the tape does not label every pair uniquely.
-void SetOutcome(const std::vector<Candidate>& candidates,
+void SetOutcome(const std::vector<Correspondence>& candidates,
                 const std::vector<int>& contenders, const Labelling& label,
                 const BallTape* tape, SphereMatchingResult* result) {
-  const Candidate& best = candidates[contenders.front()];
+  const Correspondence& best = candidates[contenders.front()];
   if (contenders.size() > 1) {
     result->ambiguous = true;
     std::ostringstream s;
@@ -578,13 +579,13 @@ SphereMatchingResult MatchSpheres(const SphereCentreSet& a,
     result.message = s.str();
     return result;
   }
-  std::vector<Candidate>& candidates = search.candidates();
+  std::vector<Correspondence>& candidates = search.candidates();
   if (candidates.empty()) {
     result.message = NoCandidateMessage(search, a, b, options, required);
     return result;
   }
   std::sort(candidates.begin(), candidates.end(),
-            [](const Candidate& x, const Candidate& y) {
+            [](const Correspondence& x, const Correspondence& y) {
               return x.horn.rms < y.horn.rms;
             });
   result.num_equal_size_candidates = search.num_best();
