@@ -12,6 +12,7 @@ add_library(mmcal_pipeline
   image_file.cc
   lidar_stage.cc
   monte_carlo.cc
+  perturbation_sweep.cc
   stereo_stage.cc
   truth_errors.cc
 )
@@ -21,3 +22,5 @@ mmcal_add_test(pipeline_monte_carlo_test SOURCES monte_carlo_test.cc
   LIBS mmcal_pipeline)
 mmcal_add_test(pipeline_design_sweep_test SOURCES design_sweep_test.cc
   LIBS mmcal_pipeline)
+mmcal_add_test(pipeline_perturbation_sweep_test
+  SOURCES perturbation_sweep_test.cc LIBS mmcal_pipeline)

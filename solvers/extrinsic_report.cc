@@ -352,6 +352,26 @@ ExtrinsicFile ReadExtrinsicYaml(const std::string& path) {
   }
   file.covariance = ReadCovarianceReport(doc.Node("uncertainty"), path,
                                          "uncertainty", kVarianceFactorKey);
+  if (doc.Has("measurements")) {
+    const YamlMapReader measurements =
+        doc.Map("measurements", "the measurements map");
+    for (const YamlMapReader& ball : measurements.MapList(
+             "balls", false, "a list of balls", "a ball map")) {
+      ExtrinsicFileBall b;
+      b.centre_in_cloud_m =
+          ball.GetVector3("centre_in_cloud_m", "3 numbers (m)");
+      const auto image_point = [&](const char* key) {
+        const std::vector<double> uv =
+            ball.GetDoubles(key, 2, 2, "2 numbers (px)");
+        return Eigen::Vector2d(uv[0], uv[1]);
+      };
+      if (ball.Has("centre_left_px"))
+        b.centre_left_px = image_point("centre_left_px");
+      if (ball.Has("centre_right_px"))
+        b.centre_right_px = image_point("centre_right_px");
+      file.measured_balls.push_back(b);
+    }
+  }
   return file;
 }
 

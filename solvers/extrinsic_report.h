@@ -12,8 +12,11 @@
 // read it back with ReadExtrinsicYaml.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "calib/core/rigid.h"
 #include "solvers/covariance.h"
@@ -61,11 +64,21 @@ std::string ExtrinsicCalibrationYaml(const ExtrinsicCalibrationResult& result,
                                      const ExtrinsicPipelineResult& measured,
                                      ExtrinsicMeasured what);
 
+// One ball of the `measurements` block: its lidar centre and the image
+// centres it was solved against (a camera that did not see it: nullopt).
+struct ExtrinsicFileBall {
+  Eigen::Vector3d centre_in_cloud_m = Eigen::Vector3d::Zero();
+  std::optional<Eigen::Vector2d> centre_left_px, centre_right_px;
+};
+
 // What the later stages need back.
 struct ExtrinsicFile {
   Rigid3d left_from_cloud;
   // left_from_cloud_rx .. tz (and ball centres) as written; may be !ok.
   CovarianceReport covariance;
+  // measurements.balls, in file order (empty for a file written without
+  // the block).
+  std::vector<ExtrinsicFileBall> measured_balls;
 };
 
 // Throws InputError naming the file and the key for a missing file, another
