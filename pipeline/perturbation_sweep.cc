@@ -43,7 +43,7 @@ namespace fs = std::filesystem;
 
 constexpr const char* kIntrinsicNames[BrownConradyModel::kNumParams] = {
     "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
-constexpr const char* kPoseNames[6] = {"rx", "ry", "rz", "tx", "ty", "tz"};
+constexpr const char* kTangentNames[6] = {"rx", "ry", "rz", "tx", "ty", "tz"};
 
 // The spec's name resolved: which file, which coordinate of its block.
 bool ResolveName(const std::string& name, std::string* file,
@@ -61,7 +61,7 @@ bool ResolveName(const std::string& name, std::string* file,
         }
       }
     }
-    for (const char* p : kPoseNames) {
+    for (const char* p : kTangentNames) {
       if (c == std::string("right_from_left_") + p) {
         *coordinate = c;
         return true;
@@ -83,7 +83,7 @@ bool ResolveName(const std::string& name, std::string* file,
     if (c == "pitch") c = "rx";
     if (c == "roll") c = "rz";
     if (c.rfind("left_from_cloud_", 0) == 0) c = c.substr(16);
-    for (const char* p : kPoseNames) {
+    for (const char* p : kTangentNames) {
       if (c == p) {
         *coordinate = std::string("left_from_cloud_") + p;
         return true;
@@ -109,7 +109,7 @@ std::string UnitOf(const std::string& file, const std::string& coordinate) {
   return "";
 }
 
-std::string BesideSpec(const std::string& spec, const std::string& path) {
+std::string PathBesideSpec(const std::string& spec, const std::string& path) {
   const fs::path p(path);
   return p.is_absolute() ? path : (fs::path(spec).parent_path() / p).string();
 }
@@ -192,6 +192,49 @@ void CalibratedValue(const CalibratedRun& run, const std::string& file,
   }
 }
 
+// Where the truth lies from the calibrated value, in the parameter's
+// coordinate (SI; the left tangent for rotations): NaN without a truth.
+double TruthOffset(const CalibratedRun& run, const std::string& file,
+                   const std::string& coordinate) {
+  if (!run.inputs.truth) return std::nan("");
+  const RigConfig& truth = run.inputs.truth->rig;
+  const auto pose_offset = [&](const Rigid3d& true_pose,
+                               const Rigid3d& calibrated,
+                               const std::string& prefix) {
+    // true = Exp(delta) * calibrated (rotation), true - calibrated (t).
+    const Eigen::Matrix<double, 6, 1> delta =
+        LeftTangentError(true_pose, calibrated);
+    for (int k = 0; k < 6; ++k) {
+      if (coordinate == prefix + kTangentNames[k]) return delta[k];
+    }
+    return std::nan("");
+  };
+  if (file == "stereo") {
+    for (int camera = 0; camera < 2; ++camera) {
+      const CameraIntrinsics& t =
+          camera == 0 ? truth.stereo.left : truth.stereo.right;
+      const CameraIntrinsics& c = camera == 0 ? run.rig.left : run.rig.right;
+      for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
+        if (coordinate == std::string(camera == 0 ? "left_" : "right_") +
+                              kIntrinsicNames[k])
+          return t.params[k] - c.params[k];
+      }
+    }
+    return pose_offset(truth.stereo.right_from_left, run.rig.right_from_left,
+                       "right_from_left_");
+  }
+  if (file == "axis") {
+    const std::array<double, kNumAxisParams> t =
+        AxisParamsFromServoFromLidar(truth.servo_from_lidar);
+    for (int k = 0; k < kNumAxisParams; ++k) {
+      if (coordinate == kAxisParamNames[k]) return t[k] - run.axis.params[k];
+    }
+    return std::nan("");
+  }
+  return pose_offset(truth.left_from_cloud, run.extrinsic.left_from_cloud,
+                     "left_from_cloud_");
+}
+
 // --- A state of the parameters ---------------------------------------------------
 
 struct RigState {
@@ -229,7 +272,7 @@ RigState Moved(const RigState& base, const std::string& file,
       }
     }
     for (int k = 0; k < 6; ++k) {
-      if (coordinate == std::string("right_from_left_") + kPoseNames[k])
+      if (coordinate == std::string("right_from_left_") + kTangentNames[k])
         s.rig.right_from_left = MoveByLeftTangent(s.rig.right_from_left, k,
                                                   delta);
     }
@@ -239,7 +282,7 @@ RigState Moved(const RigState& base, const std::string& file,
     }
   } else {
     for (int k = 0; k < 6; ++k) {
-      if (coordinate == std::string("left_from_cloud_") + kPoseNames[k])
+      if (coordinate == std::string("left_from_cloud_") + kTangentNames[k])
         s.left_from_cloud = MoveByLeftTangent(s.left_from_cloud, k, delta);
     }
   }
@@ -293,7 +336,7 @@ int JetColumn(const std::string& file, const std::string& coordinate) {
     return -1;
   }
   for (int k = 0; k < 6; ++k) {
-    if (coordinate == std::string("left_from_cloud_") + kPoseNames[k])
+    if (coordinate == std::string("left_from_cloud_") + kTangentNames[k])
       return kJetExtrinsic + k;
   }
   return -1;
@@ -566,6 +609,7 @@ struct ParameterPlan {
   std::string unit;  // SI
   double scale = 1;  // printed = scale * SI
   double calibrated = 0, sigma = std::nan("");
+  double truth_offset = std::nan("");  // printed unit; NaN: no truth
   std::vector<double> offsets;
   std::string stem;  // OUT/runs/<stem>.csv
 };
@@ -581,6 +625,7 @@ ParameterPlan PlanParameter(const PerturbationSweepSpec& spec, size_t index,
   CalibratedValue(run, p.file, p.coordinate, &value, &sigma);
   plan.calibrated = value * plan.scale;
   plan.sigma = sigma * plan.scale;
+  plan.truth_offset = TruthOffset(run, p.file, p.coordinate) * plan.scale;
   const std::string field = "parameters[" + std::to_string(index) + "]";
   const std::string printed = PrintedUnit(plan.unit);
   double lo = p.lo, hi = p.hi;
@@ -609,8 +654,11 @@ ParameterPlan PlanParameter(const PerturbationSweepSpec& spec, size_t index,
     fail("translation offsets within +-1000 mm");
   if (plan.unit.empty() && !(std::abs(lo) <= 1 && std::abs(hi) <= 1))
     fail("distortion offsets within +-1");
-  for (int i = 0; i < p.steps; ++i)
-    plan.offsets.push_back(lo + (hi - lo) * i / (p.steps - 1));
+  for (int i = 0; i < p.steps; ++i) {
+    const double x = lo + (hi - lo) * i / (p.steps - 1);
+    // A rounding residue of lo + ... that should be the calibrated value.
+    plan.offsets.push_back(std::abs(x) <= 1e-9 * (hi - lo) ? 0.0 : x);
+  }
   plan.offsets.push_back(0.0);
   if (plan.sigma > 0) {
     plan.offsets.push_back(-plan.sigma);
@@ -644,6 +692,7 @@ std::string RunParameter(const ParameterPlan& plan,
   std::string rows;
   rows += Row(name, "0", seed, "calibrated", plan.calibrated, printed);
   rows += Row(name, "0", seed, "sigma", plan.sigma, printed);
+  rows += Row(name, "0", seed, "truth_offset", plan.truth_offset, printed);
   double pixel = 0, colour = 0;
   evaluator.Sensitivity(JetColumn(plan.spec.file, plan.spec.coordinate),
                         &pixel, &colour);
@@ -801,6 +850,8 @@ ParameterResponse ResponseOf(const std::string& name,
       r.unit = row.unit;
     } else if (row.metric == "sigma") {
       r.sigma = row.number;
+    } else if (row.metric == "truth_offset") {
+      r.truth_offset = row.number;
     } else if (row.metric == "pixel_shift_analytic") {
       r.pixel_shift_analytic = row.number;
     } else if (row.metric == "colour_change_analytic") {
@@ -837,7 +888,18 @@ ParameterResponse ResponseOf(const std::string& name,
     if (std::isfinite(rmse[i]) && (best < 0 || rmse[i] < rmse[best]))
       best = static_cast<int>(i);
   }
+  // A parameter that does not move the cloud (the stereo pair's) leaves
+  // the RMSE flat: no minimum.
+  double lowest = kInf, highest = -kInf;
+  for (double v : rmse) {
+    if (!std::isfinite(v)) continue;
+    lowest = std::min(lowest, v);
+    highest = std::max(highest, v);
+  }
+  if (!(highest > lowest)) best = -1;
   r.rmse_min_offset = best >= 0 ? x[best] : std::nan("");
+  r.rmse_min_at_edge =
+      best == 0 || best + 1 == static_cast<int>(x.size());
   if (best > 0 && best + 1 < static_cast<int>(x.size())) {
     const double x0 = x[best - 1], x1 = x[best], x2 = x[best + 1];
     const double y0 = rmse[best - 1], y1 = rmse[best], y2 = rmse[best + 1];
@@ -879,7 +941,7 @@ ParameterResponse ResponseOf(const std::string& name,
 
 // --- Files -----------------------------------------------------------------------
 
-fs::path RunFile(const std::string& out, const std::string& stem) {
+fs::path ParameterRunFile(const std::string& out, const std::string& stem) {
   return fs::path(out) / "runs" / (stem + ".csv");
 }
 
@@ -917,6 +979,13 @@ std::string PlotOf(const ParameterResponse& r, size_t k) {
   at.x = 0;
   at.label = "calibrated";
   plot.vlines.push_back(at);
+  if (std::isfinite(r.truth_offset)) {
+    SvgVLine truth;
+    truth.x = r.truth_offset;
+    truth.label = "truth";
+    truth.colour = "#2ca02c";
+    plot.vlines.push_back(truth);
+  }
   return RenderSvgPlot(plot);
 }
 
@@ -927,10 +996,13 @@ void EmitResponse(YAML::Emitter* out, const ParameterResponse& r) {
   y << YAML::Key << "unit" << YAML::Value << r.unit;
   y << YAML::Key << "calibrated" << YAML::Value << r.calibrated;
   y << YAML::Key << "sigma" << YAML::Value << r.sigma;
+  y << YAML::Key << "truth_offset" << YAML::Value << r.truth_offset;
   y << YAML::Key << "cloud_rmse_minimum_offset" << YAML::Value
     << r.rmse_min_offset;
   y << YAML::Key << "cloud_rmse_minimum_sigmas" << YAML::Value
     << r.rmse_min_sigmas;
+  y << YAML::Key << "cloud_rmse_minimum_at_edge" << YAML::Value
+    << r.rmse_min_at_edge;
   y << YAML::Key << "rise_at_minus_plus_sigma" << YAML::Value << YAML::BeginMap;
   for (const auto& [metric, rise] : r.rise) {
     y << YAML::Key << metric << YAML::Value << YAML::Flow << YAML::BeginSeq
@@ -947,6 +1019,35 @@ void EmitResponse(YAML::Emitter* out, const ParameterResponse& r) {
   y << YAML::EndMap;
 }
 
+// Each metric's mean, median and 95th percentile (nearest rank) over the
+// joint draws.
+std::vector<JointMetricSummary> JointSummary(
+    const std::vector<ParsedRow>& rows) {
+  std::vector<JointMetricSummary> out;
+  for (int k = 0; k < 5; ++k) {
+    std::vector<double> v;
+    for (const ParsedRow& row : rows) {
+      if (row.metric == kMetricNames[k] && std::isfinite(row.number))
+        v.push_back(row.number);
+    }
+    JointMetricSummary j;
+    j.metric = kMetricNames[k];
+    j.unit = kMetricUnits[k];
+    j.draws = static_cast<int>(v.size());
+    if (!v.empty()) {
+      std::sort(v.begin(), v.end());
+      double sum = 0;
+      for (double x : v) sum += x;
+      j.mean = sum / v.size();
+      j.median = Median(v);
+      const size_t rank = static_cast<size_t>(std::ceil(0.95 * v.size()));
+      j.p95 = v[std::max<size_t>(rank, 1) - 1];
+    }
+    out.push_back(j);
+  }
+  return out;
+}
+
 // Every present parameter's rows into the result and the files.
 PerturbationSweepResult Summarise(const PerturbationSweepOptions& o,
                                   const std::vector<ParameterPlan>& plans,
@@ -957,7 +1058,7 @@ PerturbationSweepResult Summarise(const PerturbationSweepOptions& o,
   std::string csv = kRunCsvHeader;
   std::map<std::string, std::string> files;
   for (const ParameterPlan& plan : plans) {
-    const fs::path path = RunFile(o.out_dir, FileStem(plan.stem));
+    const fs::path path = ParameterRunFile(o.out_dir, FileStem(plan.stem));
     if (!fs::exists(path)) continue;
     const std::string text = ReadFileBytes(path.string());
     csv += text;
@@ -969,7 +1070,12 @@ PerturbationSweepResult Summarise(const PerturbationSweepOptions& o,
     }
     result.parameters.push_back(r);
   }
-  if (joint_present) csv += ReadFileBytes(RunFile(o.out_dir, "joint").string());
+  if (joint_present) {
+    const std::string path = ParameterRunFile(o.out_dir, "joint").string();
+    const std::string text = ReadFileBytes(path);
+    csv += text;
+    result.joint = JointSummary(ParseRows(text, path));
+  }
   files["sweep.csv"] = csv;
   YAML::Emitter y;
   y.SetDoublePrecision(8);
@@ -980,7 +1086,20 @@ PerturbationSweepResult Summarise(const PerturbationSweepOptions& o,
   y << YAML::Key << "notes" << YAML::Value << result.notes;
   y << YAML::Key << "parameters" << YAML::Value << YAML::BeginSeq;
   for (const ParameterResponse& r : result.parameters) EmitResponse(&y, r);
-  y << YAML::EndSeq << YAML::EndMap;
+  y << YAML::EndSeq;
+  if (!result.joint.empty()) {
+    y << YAML::Key << "joint_draws" << YAML::Value << YAML::BeginSeq;
+    for (const JointMetricSummary& j : result.joint) {
+      y << YAML::BeginMap << YAML::Key << "metric" << YAML::Value << j.metric
+        << YAML::Key << "unit" << YAML::Value << j.unit << YAML::Key
+        << "draws" << YAML::Value << j.draws << YAML::Key << "mean"
+        << YAML::Value << j.mean << YAML::Key << "median" << YAML::Value
+        << j.median << YAML::Key << "p95" << YAML::Value << j.p95
+        << YAML::EndMap;
+    }
+    y << YAML::EndSeq;
+  }
+  y << YAML::EndMap;
   files["summary.yaml"] = std::string(y.c_str()) + "\n";
   for (const auto& [name, contents] : files) {
     WriteFileAtomically((fs::path(o.out_dir) / name).string(), contents);
@@ -1022,8 +1141,8 @@ PerturbationSweepSpec LoadPerturbationSweepSpec(const std::string& path) {
   PerturbationSweepSpec spec;
   spec.path = path;
   spec.dataset =
-      BesideSpec(path, m.Get<std::string>("dataset", "a dataset folder"));
-  spec.calibration = BesideSpec(
+      PathBesideSpec(path, m.Get<std::string>("dataset", "a dataset folder"));
+  spec.calibration = PathBesideSpec(
       path, m.Get<std::string>("calibration", "a calibration folder"));
   for (const YamlMapReader& p :
        m.MapList("parameters", false, "a list of parameters",
@@ -1109,7 +1228,7 @@ PerturbationSweepResult RunPerturbationSweep(
     if (static_cast<int>(i % o.shard_count) != o.shard_index) continue;
     const bool joint = i == plans.size();
     const std::string stem = joint ? "joint" : FileStem(plans[i].stem);
-    const fs::path file = RunFile(o.out_dir, stem);
+    const fs::path file = ParameterRunFile(o.out_dir, stem);
     if (fs::exists(file)) {
       progress(stem + ": done before, kept");
       continue;
@@ -1125,7 +1244,7 @@ PerturbationSweepResult RunPerturbationSweep(
                      SecondsSince(start)));
   }
   return Summarise(o, plans,
-                   o.spec.joint_draws > 0 && fs::exists(RunFile(o.out_dir, "joint")),
+                   o.spec.joint_draws > 0 && fs::exists(ParameterRunFile(o.out_dir, "joint")),
                    notes);
 }
 
@@ -1136,8 +1255,18 @@ std::string FormatPerturbationSweep(const PerturbationSweepResult& result) {
   for (const ParameterResponse& r : result.parameters) {
     s << Sprintf("%s: calibrated %.6g %s, sigma %.3g %s\n", r.name.c_str(),
                  r.calibrated, r.unit.c_str(), r.sigma, r.unit.c_str());
-    s << Sprintf("  cloud RMSE minimum at %+.4g %s (%+.2f sigma)\n",
-                 r.rmse_min_offset, r.unit.c_str(), r.rmse_min_sigmas);
+    if (std::isfinite(r.rmse_min_offset)) {
+      s << Sprintf("  cloud RMSE minimum at %+.4g %s (%+.2f sigma%s)",
+                   r.rmse_min_offset, r.unit.c_str(), r.rmse_min_sigmas,
+                   r.rmse_min_at_edge ? ", at the edge of the range" : "");
+    } else {
+      s << "  cloud RMSE: flat (the parameter does not move the cloud)";
+    }
+    if (std::isfinite(r.truth_offset)) {
+      s << Sprintf("; the truth at %+.4g %s (%+.2f sigma)", r.truth_offset,
+                   r.unit.c_str(), r.truth_offset / r.sigma);
+    }
+    s << "\n";
     for (const auto& [metric, rise] : r.rise) {
       const std::string unit =
           metric == "cloud_rmse_m" ? "mm" : metric == "ball_reprojection_px" ? "px" : "";
@@ -1149,6 +1278,11 @@ std::string FormatPerturbationSweep(const PerturbationSweepResult& result) {
     const auto ratio = [](double a, double b) {
       return b != 0 ? a / b : std::nan("");
     };
+    if (r.pixel_shift_analytic == 0) {
+      s << "  pixel shift and colour change: none (the parameter does not "
+           "move the left image)\n";
+      continue;
+    }
     s << Sprintf(
         "  pixel shift %.4g px/%s (analytic %.4g, ratio %.3f); colour change "
         "%.4g levels/%s (analytic %.4g, ratio %.3f)\n",
@@ -1156,6 +1290,17 @@ std::string FormatPerturbationSweep(const PerturbationSweepResult& result) {
         ratio(r.pixel_shift_sweep, r.pixel_shift_analytic),
         r.colour_change_sweep, r.unit.c_str(), r.colour_change_analytic,
         ratio(r.colour_change_sweep, r.colour_change_analytic));
+  }
+  if (!result.joint.empty()) {
+    s << "Joint draws (every parameter at once from the files' "
+         "covariances):\n";
+    for (const JointMetricSummary& j : result.joint) {
+      const double scale = PrintedScale(j.unit);
+      const std::string unit = PrintedUnit(j.unit);
+      s << Sprintf("  %-22s %d draws: mean %.4g, median %.4g, 95 %% %.4g %s\n",
+                   j.metric.c_str(), j.draws, scale * j.mean,
+                   scale * j.median, scale * j.p95, unit.c_str());
+    }
   }
   for (const std::string& n : result.notes) s << "note: " << n << "\n";
   return s.str();

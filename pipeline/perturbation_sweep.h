@@ -150,12 +150,17 @@ struct ParameterResponse {
   std::string name, unit;  // printed unit
   double calibrated = 0;   // printed unit
   double sigma = 0;        // printed unit (NaN: no covariance)
+  // Synthetic datasets: the truth's offset from the calibrated value
+  // (printed unit, the parameter's coordinate); NaN without a truth.
+  double truth_offset = 0;
   std::vector<double> offsets;
   // metric -> values per offset (NaN where not measured).
   std::vector<std::pair<std::string, std::vector<double>>> metrics;
   // The RMSE curve's minimum (parabola through the lowest point and its
   // neighbours), printed unit and in sigmas.
+  // NaN when the RMSE is flat (a parameter that does not move the cloud).
   double rmse_min_offset = 0, rmse_min_sigmas = 0;
+  bool rmse_min_at_edge = false;  // at the range's first or last offset
   // The rise of each minimised metric at -sigma and +sigma over offset 0.
   std::vector<std::pair<std::string, std::pair<double, double>>> rise;
   // First-order sensitivity per printed unit: from the sweep and analytic.
@@ -163,8 +168,16 @@ struct ParameterResponse {
   double colour_change_sweep = 0, colour_change_analytic = 0;
 };
 
+// One metric over the joint draws (every parameter drawn at once).
+struct JointMetricSummary {
+  std::string metric, unit;
+  int draws = 0;  // with a finite value
+  double mean = 0, median = 0, p95 = 0;
+};
+
 struct PerturbationSweepResult {
   std::vector<ParameterResponse> parameters;  // those present
+  std::vector<JointMetricSummary> joint;      // when the draws are present
   std::vector<std::string> notes;             // what was not measured, why
   std::vector<std::string> written;           // relative to OUT
 };

@@ -27,7 +27,7 @@ constexpr double kStep = 1e-6;
 constexpr double kJacobianTolerance = 1e-5;  // px per unit, absolute
 constexpr double kValueTolerancePx = 1e-9;
 
-struct Setup {
+struct ReturnSetup {
   CloudPoint point;
   CameraIntrinsics left;
   std::array<double, kNumAxisParams> axis{0.01, -0.02, 0.009, -0.007};
@@ -35,8 +35,8 @@ struct Setup {
   Rigid3d left_from_cloud;
 };
 
-Setup MakeSetup() {
-  Setup s;
+ReturnSetup MakeReturnSetup() {
+  ReturnSetup s;
   s.point.range_m = 2.0;
   s.point.alpha_rad = 0.3;
   s.point.beta_rad = 0.4;
@@ -53,7 +53,7 @@ Setup MakeSetup() {
 
 // The pixel with the 19 columns' parameters moved by `delta` (SI), by the
 // double-precision path (PointInCloud, Rigid3d, Project).
-Eigen::Vector2d PixelMoved(const Setup& s, int column, double delta) {
+Eigen::Vector2d PixelMoved(const ReturnSetup& s, int column, double delta) {
   CameraIntrinsics left = s.left;
   std::array<double, kNumAxisParams> axis = s.axis;
   Rigid3d left_from_cloud = s.left_from_cloud;
@@ -81,7 +81,7 @@ Eigen::Vector2d PixelMoved(const Setup& s, int column, double delta) {
 }
 
 TEST(LeftPixelOfReturn, ValueAndJacobianMatchTheModelAndCentralDifferences) {
-  const Setup s = MakeSetup();
+  const ReturnSetup s = MakeReturnSetup();
   Eigen::Vector2d uv;
   PixelJacobian j;
   ASSERT_TRUE(LeftPixelOfReturn(s.point, s.left, s.axis, s.gauge,
@@ -104,7 +104,7 @@ TEST(LeftPixelOfReturn, ValueAndJacobianMatchTheModelAndCentralDifferences) {
 }
 
 TEST(LeftPixelOfReturn, BehindTheCameraIsRefused) {
-  Setup s = MakeSetup();
+  ReturnSetup s = MakeReturnSetup();
   s.left_from_cloud.translation.z() -= 10.0;
   Eigen::Vector2d uv;
   PixelJacobian j;

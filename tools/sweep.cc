@@ -90,9 +90,9 @@ int RunSweep(int argc, char** argv) {
     }
     const PerturbationSweepResult r = RunPerturbationSweep(p);
     std::cout << FormatPerturbationSweep(r);
-    std::cout << "written in " << o.out_dir << ":";
-    for (const std::string& f : r.written) std::cout << " " << f;
-    std::cout << "\n";
+    std::cout << "written in " << o.out_dir << ": sweep.csv, summary.yaml, "
+              << r.written.size() - 2
+              << " plots (<parameter>_<metric>.svg), runs/\n";
     return 0;
   }
   o.spec = LoadDesignSweepSpec(spec_path);
