@@ -77,6 +77,19 @@ find_package(Threads REQUIRED)
 enable_testing()
 include(GoogleTest)
 
+# One precompiled header for every test (gtest, Eigen, Ceres, glog, OpenCV's
+# core), built once per build folder and reused by each test target: a test
+# file's compile time is mostly these headers (docs/testing.md, "Time").
+add_library(mmcal_test_pch STATIC ${PROJECT_SOURCE_DIR}/tests/test_pch.cc)
+target_link_libraries(mmcal_test_pch PUBLIC Ceres::ceres Eigen3::Eigen
+                      opencv_core GTest::gtest GTest::gmock)
+target_compile_definitions(mmcal_test_pch PRIVATE
+                           MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_precompile_headers(mmcal_test_pch PRIVATE
+  <gtest/gtest.h> <gmock/gmock.h> <Eigen/Core> <Eigen/Geometry>
+  <ceres/ceres.h> <glog/logging.h> <opencv2/core.hpp>
+  <filesystem> <string> <vector>)
+
 # mmcal_add_test(NAME SOURCES... LIBS lib... [LABEL l] [SHARDS n]) builds one
 # gtest binary and registers every TEST in it with ctest. LABELS lets CI pick
 # subsets ("unit" runs under the sanitizers, "system" is the heavier
@@ -98,6 +111,7 @@ function(mmcal_add_test name)
   target_compile_definitions(${name} PRIVATE
                              MMCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_precompile_headers(${name} REUSE_FROM mmcal_test_pch)
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()

@@ -330,7 +330,8 @@ DesignSweepSpec LoadDesignSweepSpec(const std::string& path) {
                        "first_seed", "scans_per_stop", "views"});
   const std::string kind = m.Get<std::string>("kind", "design");
   if (kind != "design") {
-    m.Fail("kind", "design (or perturbation, read by LoadPerturbationSweepSpec)",
+    m.Fail("kind",
+           "design (or perturbation, read by LoadPerturbationSweepSpec)",
            "'" + kind + "'");
   }
   DesignSweepSpec spec;

@@ -24,8 +24,8 @@
 #include "calib/io/svg_plot.h"
 #include "calib/io/yaml_util.h"
 #include "calib/lidar/lidar_model.h"
-#include "pipeline/colour_stage.h"
 #include "datasets/colour_truth.h"
+#include "pipeline/colour_stage.h"
 #include "pipeline/dataset_inputs.h"
 #include "pipeline/lidar_stage.h"
 #include "pipeline/monte_carlo.h"
@@ -39,7 +39,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// --- Parameter names ----------------------------------------------------------
+// --- Parameter names
+// ----------------------------------------------------------
 
 constexpr const char* kIntrinsicNames[BrownConradyModel::kNumParams] = {
     "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
@@ -101,8 +102,8 @@ std::string UnitOf(const std::string& file, const std::string& coordinate) {
     }
   }
   const std::string tail = coordinate.substr(coordinate.size() - 2);
-  if (tail[0] == 'r' && (file != "stereo" || coordinate.find("_from_") !=
-                                                 std::string::npos))
+  if (tail[0] == 'r' &&
+      (file != "stereo" || coordinate.find("_from_") != std::string::npos))
     return "rad";
   if (tail[0] == 't') return "m";
   if (tail == "fx" || tail == "fy" || tail == "cx" || tail == "cy") return "px";
@@ -114,7 +115,8 @@ std::string PathBesideSpec(const std::string& spec, const std::string& path) {
   return p.is_absolute() ? path : (fs::path(spec).parent_path() / p).string();
 }
 
-// --- The calibrated run ----------------------------------------------------------
+// --- The calibrated run
+// ----------------------------------------------------------
 
 struct CalibratedRun {
   DatasetInputs inputs;
@@ -147,8 +149,8 @@ CalibratedRun LoadCalibratedRun(const PerturbationSweepSpec& spec) {
   cloud.paper_mode = false;
   cloud.servo_from_lidar = run.axis.servo_from_lidar;
   cloud.noise = AxisCalibrationOptions().noise;
-  run.cloud = BuildLidarCloud(run.inputs.sweep, cloud,
-                              run.inputs.layout.sweep_file);
+  run.cloud =
+      BuildLidarCloud(run.inputs.sweep, cloud, run.inputs.layout.sweep_file);
   if (!CheckColorizeInputs(run.inputs.scene_left, run.rig.left, &why)) {
     throw InputError(run.inputs.layout.scene_left_image, "image",
                      "an image the calibrated left camera can colour from",
@@ -169,8 +171,8 @@ void CalibratedValue(const CalibratedRun& run, const std::string& file,
     for (int camera = 0; camera < 2; ++camera) {
       const CameraIntrinsics& c = camera == 0 ? run.rig.left : run.rig.right;
       for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-        if (coordinate == std::string(camera == 0 ? "left_" : "right_") +
-                              kIntrinsicNames[k])
+        if (coordinate ==
+            std::string(camera == 0 ? "left_" : "right_") + kIntrinsicNames[k])
           *value = c.params[k];
       }
     }
@@ -215,8 +217,8 @@ double TruthOffset(const CalibratedRun& run, const std::string& file,
           camera == 0 ? truth.stereo.left : truth.stereo.right;
       const CameraIntrinsics& c = camera == 0 ? run.rig.left : run.rig.right;
       for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-        if (coordinate == std::string(camera == 0 ? "left_" : "right_") +
-                              kIntrinsicNames[k])
+        if (coordinate ==
+            std::string(camera == 0 ? "left_" : "right_") + kIntrinsicNames[k])
           return t.params[k] - c.params[k];
       }
     }
@@ -235,7 +237,8 @@ double TruthOffset(const CalibratedRun& run, const std::string& file,
                      "left_from_cloud_");
 }
 
-// --- A state of the parameters ---------------------------------------------------
+// --- A state of the parameters
+// ---------------------------------------------------
 
 struct RigState {
   StereoRig rig;
@@ -248,9 +251,8 @@ Rigid3d MoveByLeftTangent(const Rigid3d& pose, int k, double delta) {
   if (k < 3) {
     Eigen::Vector3d w = Eigen::Vector3d::Zero();
     w[k] = delta;
-    out.rotation =
-        (Eigen::AngleAxisd(w.norm(), w.normalized()) * pose.rotation)
-            .normalized();
+    out.rotation = (Eigen::AngleAxisd(w.norm(), w.normalized()) * pose.rotation)
+                       .normalized();
     if (delta == 0.0) out.rotation = pose.rotation;
   } else {
     out.translation[k - 3] += delta;
@@ -266,15 +268,15 @@ RigState Moved(const RigState& base, const std::string& file,
     for (int camera = 0; camera < 2; ++camera) {
       CameraIntrinsics& c = camera == 0 ? s.rig.left : s.rig.right;
       for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-        if (coordinate == std::string(camera == 0 ? "left_" : "right_") +
-                              kIntrinsicNames[k])
+        if (coordinate ==
+            std::string(camera == 0 ? "left_" : "right_") + kIntrinsicNames[k])
           c.params[k] += delta;
       }
     }
     for (int k = 0; k < 6; ++k) {
       if (coordinate == std::string("right_from_left_") + kTangentNames[k])
-        s.rig.right_from_left = MoveByLeftTangent(s.rig.right_from_left, k,
-                                                  delta);
+        s.rig.right_from_left =
+            MoveByLeftTangent(s.rig.right_from_left, k, delta);
     }
   } else if (file == "axis") {
     for (int k = 0; k < kNumAxisParams; ++k) {
@@ -289,7 +291,8 @@ RigState Moved(const RigState& base, const std::string& file,
   return s;
 }
 
-// --- The metrics ------------------------------------------------------------------
+// --- The metrics
+// ------------------------------------------------------------------
 
 // Bilinear colour (B, G, R as doubles) at pixel (u, v), pixel centres at
 // integers; false outside the 4-pixel support. *d_du, *d_dv (may be null):
@@ -308,7 +311,8 @@ bool SampleBilinear(const cv::Mat& bgr, double u, double v, Eigen::Vector3d* c,
   };
   const Eigen::Vector3d c00 = px(x0, y0), c10 = px(x0 + 1, y0);
   const Eigen::Vector3d c01 = px(x0, y0 + 1), c11 = px(x0 + 1, y0 + 1);
-  *c = (1 - fy) * ((1 - fx) * c00 + fx * c10) + fy * ((1 - fx) * c01 + fx * c11);
+  *c =
+      (1 - fy) * ((1 - fx) * c00 + fx * c10) + fy * ((1 - fx) * c01 + fx * c11);
   if (d_du) *d_du = (1 - fy) * (c10 - c00) + fy * (c11 - c01);
   if (d_dv) *d_dv = (1 - fx) * (c01 - c00) + fx * (c11 - c10);
   return true;
@@ -437,8 +441,7 @@ MetricEvaluator::MetricEvaluator(const CalibratedRun& run,
   for (const ExtrinsicFileBall& b : run.extrinsic.measured_balls) {
     std::vector<int> near;
     for (int i = 0; i < n; ++i) {
-      if ((run.cloud.points[i].p_in_cloud - b.centre_in_cloud_m).norm() <
-          0.035)
+      if ((run.cloud.points[i].p_in_cloud - b.centre_in_cloud_m).norm() < 0.035)
         near.push_back(i);
     }
     ball_points_.push_back(near);
@@ -494,8 +497,8 @@ Metrics MetricEvaluator::Evaluate(const RigState& state) const {
     const Eigen::Vector3d p_left = state.left_from_cloud * positions[fixed_[i]];
     Eigen::Vector2d uv;
     Eigen::Vector3d c;
-    if (!BrownConradyModel::Project(state.rig.left.params.data(),
-                                    p_left.data(), uv.data()) ||
+    if (!BrownConradyModel::Project(state.rig.left.params.data(), p_left.data(),
+                                    uv.data()) ||
         !SampleBilinear(run_.inputs.scene_left, uv.x(), uv.y(), &c))
       continue;
     shift += (uv - fixed_uv_[i]).norm();
@@ -514,16 +517,15 @@ Metrics MetricEvaluator::Evaluate(const RigState& state) const {
     Eigen::Vector3d centre = balls[j].centre_in_cloud_m;
     if (!ball_points_[j].empty() && state.axis != calibrated_.axis) {
       Eigen::Vector3d d = Eigen::Vector3d::Zero();
-      for (int i : ball_points_[j])
-        d += positions[i] - calibrated_positions[i];
+      for (int i : ball_points_[j]) d += positions[i] - calibrated_positions[i];
       centre += d / static_cast<double>(ball_points_[j].size());
     }
     const Eigen::Vector3d in_left = state.left_from_cloud * centre;
     const Eigen::Vector3d in_right = state.rig.right_from_left * in_left;
     Eigen::Vector2d uv;
     if (balls[j].centre_left_px &&
-        BrownConradyModel::Project(state.rig.left.params.data(),
-                                   in_left.data(), uv.data())) {
+        BrownConradyModel::Project(state.rig.left.params.data(), in_left.data(),
+                                   uv.data())) {
       sum_sq += (uv - *balls[j].centre_left_px).squaredNorm();
       ++residuals;
     }
@@ -566,9 +568,8 @@ Metrics MetricEvaluator::Evaluate(const RigState& state) const {
     CloudEvaluationOptions o;
     o.num_threads = threads_;
     o.density_samples = 1;
-    const CloudEvaluation ev =
-        EvaluateCloud(sample, reference_.get(),
-                      ref_from_left_ * state.left_from_cloud, o);
+    const CloudEvaluation ev = EvaluateCloud(
+        sample, reference_.get(), ref_from_left_ * state.left_from_cloud, o);
     m.cloud_rmse_m = ev.point_to_plane.rmse_m;
   }
   return m;
@@ -582,13 +583,15 @@ void MetricEvaluator::Sensitivity(int column, double* pixel,
   for (size_t i = 0; i < fixed_.size(); ++i) {
     const Eigen::Vector2d j = fixed_jacobian_[i].col(column);
     *pixel += j.norm();
-    *colour += (fixed_d_du_[i] * j.x() + fixed_d_dv_[i] * j.y()).cwiseAbs().mean();
+    *colour +=
+        (fixed_d_du_[i] * j.x() + fixed_d_dv_[i] * j.y()).cwiseAbs().mean();
   }
   *pixel /= fixed_.size();
   *colour /= fixed_.size();
 }
 
-// --- Offsets, runs and their rows ----------------------------------------------
+// --- Offsets, runs and their rows
+// ----------------------------------------------
 
 constexpr const char* kMetricNames[5] = {
     "cloud_rmse_m", "wrong_colour_share", "ball_reprojection_px",
@@ -641,7 +644,8 @@ ParameterPlan PlanParameter(const PerturbationSweepSpec& spec, size_t index,
   // Physical limits: focal lengths stay positive, rotations within 90 deg,
   // translations within 1 m, distortion within +-1.
   const auto fail = [&](const std::string& expected) {
-    throw InputError(spec.path, field + (p.in_sigmas ? ".range_sigmas" : ".range"),
+    throw InputError(spec.path,
+                     field + (p.in_sigmas ? ".range_sigmas" : ".range"),
                      expected, Sprintf("[%g, %g] %s", lo, hi, printed.c_str()));
   };
   const std::string tail = p.coordinate.substr(p.coordinate.size() - 2);
@@ -665,12 +669,11 @@ ParameterPlan PlanParameter(const PerturbationSweepSpec& spec, size_t index,
     plan.offsets.push_back(plan.sigma);
   }
   std::sort(plan.offsets.begin(), plan.offsets.end());
-  plan.offsets.erase(
-      std::unique(plan.offsets.begin(), plan.offsets.end(),
-                  [&](double a, double b) {
-                    return std::abs(a - b) <= 1e-12 * (hi - lo);
-                  }),
-      plan.offsets.end());
+  plan.offsets.erase(std::unique(plan.offsets.begin(), plan.offsets.end(),
+                                 [&](double a, double b) {
+                                   return std::abs(a - b) <= 1e-12 * (hi - lo);
+                                 }),
+                     plan.offsets.end());
   plan.stem = p.name;
   return plan;
 }
@@ -694,16 +697,15 @@ std::string RunParameter(const ParameterPlan& plan,
   rows += Row(name, "0", seed, "sigma", plan.sigma, printed);
   rows += Row(name, "0", seed, "truth_offset", plan.truth_offset, printed);
   double pixel = 0, colour = 0;
-  evaluator.Sensitivity(JetColumn(plan.spec.file, plan.spec.coordinate),
-                        &pixel, &colour);
+  evaluator.Sensitivity(JetColumn(plan.spec.file, plan.spec.coordinate), &pixel,
+                        &colour);
   rows += Row(name, "0", seed, "pixel_shift_analytic", pixel / plan.scale,
               "px/" + printed);
   rows += Row(name, "0", seed, "colour_change_analytic", colour / plan.scale,
               "levels/" + printed);
   for (double offset : plan.offsets) {
-    const RigState state =
-        Moved(evaluator.Calibrated(), plan.spec.file, plan.spec.coordinate,
-              offset / plan.scale);
+    const RigState state = Moved(evaluator.Calibrated(), plan.spec.file,
+                                 plan.spec.coordinate, offset / plan.scale);
     const Metrics m = evaluator.Evaluate(state);
     for (int k = 0; k < 5; ++k) {
       rows += Row(name, RoundTripText(offset), seed, kMetricNames[k],
@@ -794,7 +796,8 @@ std::string RunJointDraws(const std::vector<JointBlock>& blocks,
   return rows;
 }
 
-// --- Reading the rows back and the report ----------------------------------------
+// --- Reading the rows back and the report
+// ----------------------------------------
 
 struct ParsedRow {
   std::string property, value, metric, unit;
@@ -898,15 +901,15 @@ ParameterResponse ResponseOf(const std::string& name,
   }
   if (!(highest > lowest)) best = -1;
   r.rmse_min_offset = best >= 0 ? x[best] : std::nan("");
-  r.rmse_min_at_edge =
-      best == 0 || best + 1 == static_cast<int>(x.size());
+  r.rmse_min_at_edge = best == 0 || best + 1 == static_cast<int>(x.size());
   if (best > 0 && best + 1 < static_cast<int>(x.size())) {
     const double x0 = x[best - 1], x1 = x[best], x2 = x[best + 1];
     const double y0 = rmse[best - 1], y1 = rmse[best], y2 = rmse[best + 1];
-    const double num = (x1 - x0) * (x1 - x0) * (y1 - y2) -
-                       (x1 - x2) * (x1 - x2) * (y1 - y0);
+    const double num =
+        (x1 - x0) * (x1 - x0) * (y1 - y2) - (x1 - x2) * (x1 - x2) * (y1 - y0);
     const double den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
-    if (den != 0 && std::isfinite(num / den)) r.rmse_min_offset = x1 - 0.5 * num / den;
+    if (den != 0 && std::isfinite(num / den))
+      r.rmse_min_offset = x1 - 0.5 * num / den;
   }
   r.rmse_min_sigmas = r.rmse_min_offset / r.sigma;
   for (const char* name :
@@ -939,7 +942,8 @@ ParameterResponse ResponseOf(const std::string& name,
   return r;
 }
 
-// --- Files -----------------------------------------------------------------------
+// --- Files
+// -----------------------------------------------------------------------
 
 fs::path ParameterRunFile(const std::string& out, const std::string& stem) {
   return fs::path(out) / "runs" / (stem + ".csv");
@@ -1091,11 +1095,10 @@ PerturbationSweepResult Summarise(const PerturbationSweepOptions& o,
     y << YAML::Key << "joint_draws" << YAML::Value << YAML::BeginSeq;
     for (const JointMetricSummary& j : result.joint) {
       y << YAML::BeginMap << YAML::Key << "metric" << YAML::Value << j.metric
-        << YAML::Key << "unit" << YAML::Value << j.unit << YAML::Key
-        << "draws" << YAML::Value << j.draws << YAML::Key << "mean"
-        << YAML::Value << j.mean << YAML::Key << "median" << YAML::Value
-        << j.median << YAML::Key << "p95" << YAML::Value << j.p95
-        << YAML::EndMap;
+        << YAML::Key << "unit" << YAML::Value << j.unit << YAML::Key << "draws"
+        << YAML::Value << j.draws << YAML::Key << "mean" << YAML::Value
+        << j.mean << YAML::Key << "median" << YAML::Value << j.median
+        << YAML::Key << "p95" << YAML::Value << j.p95 << YAML::EndMap;
     }
     y << YAML::EndSeq;
   }
@@ -1110,11 +1113,13 @@ PerturbationSweepResult Summarise(const PerturbationSweepOptions& o,
 
 }  // namespace
 
-// --- The spec ---------------------------------------------------------------------
+// --- The spec
+// ---------------------------------------------------------------------
 
 std::string PerturbationParameterNames() {
-  std::string s = "stereo.{left,right}_{fx,fy,cx,cy,k1,k2,p1,p2,k3}, "
-                  "stereo.right_from_left_{rx,ry,rz,tx,ty,tz}, axis.{";
+  std::string s =
+      "stereo.{left,right}_{fx,fy,cx,cy,k1,k2,p1,p2,k3}, "
+      "stereo.right_from_left_{rx,ry,rz,tx,ty,tz}, axis.{";
   for (int k = 0; k < kNumAxisParams; ++k)
     s += std::string(k ? "," : "") + kAxisParamNames[k];
   return s + "}, extrinsic.{rx,ry,rz,tx,ty,tz,yaw,pitch,roll}";
@@ -1157,9 +1162,9 @@ PerturbationSweepSpec LoadPerturbationSweepSpec(const std::string& path) {
     if (q.in_sigmas == p.Has("range"))
       p.FailSelf("exactly one of range and range_sigmas", "both or neither");
     const char* key = q.in_sigmas ? "range_sigmas" : "range";
-    const std::vector<double> r =
-        p.GetDoubles(key, 2, 2, "[lo, hi], lo < hi");
-    if (!(r[0] < r[1])) p.Fail(key, "[lo, hi] with lo < hi", Sprintf("[%g, %g]", r[0], r[1]));
+    const std::vector<double> r = p.GetDoubles(key, 2, 2, "[lo, hi], lo < hi");
+    if (!(r[0] < r[1]))
+      p.Fail(key, "[lo, hi] with lo < hi", Sprintf("[%g, %g]", r[0], r[1]));
     q.lo = r[0];
     q.hi = r[1];
     q.steps = p.GetOr<int>("steps", 21, "an integer in [3, 2001]");
@@ -1167,22 +1172,26 @@ PerturbationSweepSpec LoadPerturbationSweepSpec(const std::string& path) {
       p.Fail("steps", "an integer in [3, 2001]", std::to_string(q.steps));
     for (const PerturbedParameter& other : spec.parameters) {
       if (other.file == q.file && other.coordinate == q.coordinate)
-        p.Fail("name", "a parameter not already in the list", "'" + q.name + "'");
+        p.Fail("name", "a parameter not already in the list",
+               "'" + q.name + "'");
     }
     spec.parameters.push_back(q);
   }
-  spec.joint_draws = m.GetOr<int>("joint_draws", 0, "an integer in [0, 100000]");
+  spec.joint_draws =
+      m.GetOr<int>("joint_draws", 0, "an integer in [0, 100000]");
   if (!(spec.joint_draws >= 0 && spec.joint_draws <= 100000))
     m.Fail("joint_draws", "an integer in [0, 100000]",
            std::to_string(spec.joint_draws));
   if (spec.parameters.empty() && spec.joint_draws == 0)
     m.Fail("parameters", "at least one parameter (or joint_draws > 0)",
            "an empty list");
-  spec.fixed_points = m.GetOr<int>("fixed_points", 1000, "an integer in [1, 1000000]");
+  spec.fixed_points =
+      m.GetOr<int>("fixed_points", 1000, "an integer in [1, 1000000]");
   if (!(spec.fixed_points >= 1 && spec.fixed_points <= 1000000))
     m.Fail("fixed_points", "an integer in [1, 1000000]",
            std::to_string(spec.fixed_points));
-  spec.rmse_points = m.GetOr<int>("rmse_points", 20000, "an integer in [100, 10000000]");
+  spec.rmse_points =
+      m.GetOr<int>("rmse_points", 20000, "an integer in [100, 10000000]");
   if (!(spec.rmse_points >= 100 && spec.rmse_points <= 10000000))
     m.Fail("rmse_points", "an integer in [100, 10000000]",
            std::to_string(spec.rmse_points));
@@ -1244,7 +1253,8 @@ PerturbationSweepResult RunPerturbationSweep(
                      SecondsSince(start)));
   }
   return Summarise(o, plans,
-                   o.spec.joint_draws > 0 && fs::exists(ParameterRunFile(o.out_dir, "joint")),
+                   o.spec.joint_draws > 0 &&
+                       fs::exists(ParameterRunFile(o.out_dir, "joint")),
                    notes);
 }
 
@@ -1268,8 +1278,9 @@ std::string FormatPerturbationSweep(const PerturbationSweepResult& result) {
     }
     s << "\n";
     for (const auto& [metric, rise] : r.rise) {
-      const std::string unit =
-          metric == "cloud_rmse_m" ? "mm" : metric == "ball_reprojection_px" ? "px" : "";
+      const std::string unit = metric == "cloud_rmse_m"           ? "mm"
+                               : metric == "ball_reprojection_px" ? "px"
+                                                                  : "";
       const double scale = metric == "cloud_rmse_m" ? 1e3 : 1.0;
       s << Sprintf("  %s rise at -/+ 1 sigma: %+.4g / %+.4g %s\n",
                    metric.c_str(), scale * rise.first, scale * rise.second,
@@ -1298,8 +1309,8 @@ std::string FormatPerturbationSweep(const PerturbationSweepResult& result) {
       const double scale = PrintedScale(j.unit);
       const std::string unit = PrintedUnit(j.unit);
       s << Sprintf("  %-22s %d draws: mean %.4g, median %.4g, 95 %% %.4g %s\n",
-                   j.metric.c_str(), j.draws, scale * j.mean,
-                   scale * j.median, scale * j.p95, unit.c_str());
+                   j.metric.c_str(), j.draws, scale * j.mean, scale * j.median,
+                   scale * j.p95, unit.c_str());
     }
   }
   for (const std::string& n : result.notes) s << "note: " << n << "\n";
@@ -1333,8 +1344,8 @@ bool LeftPixelOfReturn(const CloudPoint& point, const CameraIntrinsics& left,
                              ServoRotation(point.beta_rad).toRotationMatrix();
   Jet p_rotated[3];
   for (int i = 0; i < 3; ++i) {
-    p_rotated[i] = rs(i, 0) * p_servo[0] + rs(i, 1) * p_servo[1] +
-                   rs(i, 2) * p_servo[2];
+    p_rotated[i] =
+        rs(i, 0) * p_servo[0] + rs(i, 1) * p_servo[1] + rs(i, 2) * p_servo[2];
   }
   // The left tangent Exp(dr) at dr = 0, and the translation.
   const Jet dr[3] = {Jet(0.0, kJetExtrinsic + 0), Jet(0.0, kJetExtrinsic + 1),

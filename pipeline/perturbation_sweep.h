@@ -103,8 +103,8 @@ bool LeftPixelOfReturn(const CloudPoint& point, const CameraIntrinsics& left,
                        Eigen::Vector2d* uv, PixelJacobian* jacobian);
 
 struct PerturbedParameter {
-  std::string name;  // as given in the spec (an alias kept)
-  std::string file;  // "stereo", "axis", "extrinsic"
+  std::string name;        // as given in the spec (an alias kept)
+  std::string file;        // "stereo", "axis", "extrinsic"
   std::string coordinate;  // the covariance block's name (left_fx, ...)
   // Offsets from the calibrated value, printed unit; either given directly
   // (range) or in sigmas (range_sigmas) and converted when the calibration

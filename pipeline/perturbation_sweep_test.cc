@@ -46,8 +46,8 @@ ReturnSetup MakeReturnSetup() {
   s.gauge.rotation_y_rad = 0.003;
   s.gauge.translation_y_m = 0.002;
   // The cloud's x (forward) into the camera's z, as on the rig.
-  s.left_from_cloud = Rigid3d::FromAngleAxis(
-      Eigen::Vector3d(1.21, -1.21, 1.21), Eigen::Vector3d(0.06, 0.1, -0.03));
+  s.left_from_cloud = Rigid3d::FromAngleAxis(Eigen::Vector3d(1.21, -1.21, 1.21),
+                                             Eigen::Vector3d(0.06, 0.1, -0.03));
   return s;
 }
 
@@ -75,8 +75,8 @@ Eigen::Vector2d PixelMoved(const ReturnSetup& s, int column, double delta) {
                    ServoFromLidarFromAxisParams(axis, s.gauge));
   const Eigen::Vector3d p_in_left = left_from_cloud * p_in_cloud;
   Eigen::Vector2d uv;
-  EXPECT_TRUE(
-      BrownConradyModel::Project(left.params.data(), p_in_left.data(), uv.data()));
+  EXPECT_TRUE(BrownConradyModel::Project(left.params.data(), p_in_left.data(),
+                                         uv.data()));
   return uv;
 }
 
@@ -89,9 +89,8 @@ TEST(LeftPixelOfReturn, ValueAndJacobianMatchTheModelAndCentralDifferences) {
   const Eigen::Vector2d direct = PixelMoved(s, 0, 0.0);
   EXPECT_NEAR((uv - direct).norm(), 0.0, kValueTolerancePx);
   for (int c = 0; c < kPixelJacobianColumns; ++c) {
-    const Eigen::Vector2d numeric = (PixelMoved(s, c, kStep) -
-                                     PixelMoved(s, c, -kStep)) /
-                                    (2 * kStep);
+    const Eigen::Vector2d numeric =
+        (PixelMoved(s, c, kStep) - PixelMoved(s, c, -kStep)) / (2 * kStep);
     for (int r = 0; r < 2; ++r) {
       EXPECT_NEAR(j(r, c), numeric[r],
                   kJacobianTolerance * std::max(1.0, std::abs(numeric[r])))

@@ -3,6 +3,9 @@
 //  - `mmcal calibrate` on the default `mmcal simulate` output (the lab, the
 //    paper's rig, 1 scan a servo stop) succeeds and writes every stage's
 //    files; a paper-mode comparison that fails there is reported, not fatal;
+//    a perturbation sweep of the extrinsic's yaw on that run
+//    (pipeline/perturbation_sweep.h) finds the cloud RMSE's minimum where
+//    the truth is, and the pixel shift the analytic Jacobian predicts;
 //  - the whole chain in-process (stereo, axis, extrinsic, colour, evaluate,
 //    paper mode) on a small lab dataset (12 board pairs, 4 scans a stop)
 //    with the clean camera (configs/rig_paper_clean.yaml) lands on the
@@ -21,6 +24,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -28,6 +32,7 @@
 #include "calib/core/io_counters.h"
 #include "calib/core/rigid.h"
 #include "datasets/simulate.h"
+#include "pipeline/perturbation_sweep.h"
 #include "tests/cli_support.h"
 
 namespace mmcal {
@@ -52,6 +57,13 @@ constexpr double kMaxRmseM = 0.015;            // point-to-plane vs reference
 // than the full chain, within these bounds.
 constexpr double kPaperRotationDeg = 3.0;
 constexpr double kPaperTranslationM = 0.05;
+// The perturbation sweep of the yaw: the sweep's pixel shift per degree
+// against the analytic Jacobian's (the 10 %), and the cloud RMSE's
+// minimum (through the camera, no ICP) within half the reported 1-sigma of
+// the truth: the other parameters' errors move it, by less than the
+// calibration's own uncertainty.
+constexpr double kSensitivityTolerance = 0.10;
+constexpr double kRmseMinimumFromTruthSigmas = 0.5;
 
 double RotationDeg(const Eigen::Matrix<double, 6, 1>& e) {
   return e.head<3>().norm() * 180.0 / M_PI;
@@ -110,6 +122,32 @@ TEST_F(ChainTest, CalibrateSucceedsOnTheDefaultSimulation) {
               Contains(run.output, "paper mode (the comparison) stopped"))
       << run.output;
   EXPECT_FALSE(Contains(run.output, "no output written")) << run.output;
+
+  // A perturbation sweep of the yaw on this calibrated run.
+  const fs::path spec = *root_ / "yaw.yaml";
+  std::ofstream(spec) << "kind: perturbation\ndataset: " << dataset
+                      << "\ncalibration: " << out.string()
+                      << "\nparameters:\n  - {name: extrinsic.yaw, range: "
+                         "[-1, 1], steps: 41}\n";
+  PerturbationSweepOptions sweep;
+  sweep.spec = LoadPerturbationSweepSpec(spec.string());
+  sweep.out_dir = (*root_ / "yaw_sweep").string();
+  const PerturbationSweepResult r = RunPerturbationSweep(sweep);
+  ASSERT_EQ(r.parameters.size(), 1u);
+  const ParameterResponse& yaw = r.parameters[0];
+  EXPECT_EQ(yaw.unit, "deg");
+  ASSERT_GT(yaw.sigma, 0.0);
+  ASSERT_TRUE(std::isfinite(yaw.truth_offset));
+  EXPECT_FALSE(yaw.rmse_min_at_edge);
+  EXPECT_LE(std::abs(yaw.rmse_min_offset - yaw.truth_offset),
+            kRmseMinimumFromTruthSigmas * yaw.sigma)
+      << "minimum " << yaw.rmse_min_offset << ", truth " << yaw.truth_offset;
+  ASSERT_GT(yaw.pixel_shift_analytic, 0.0);
+  EXPECT_NEAR(yaw.pixel_shift_sweep / yaw.pixel_shift_analytic, 1.0,
+              kSensitivityTolerance);
+  EXPECT_TRUE(fs::is_regular_file(fs::path(sweep.out_dir) / "sweep.csv"));
+  EXPECT_TRUE(fs::is_regular_file(fs::path(sweep.out_dir) /
+                                  "extrinsic.yaw_cloud_rmse_m.svg"));
 }
 
 TEST_F(ChainTest, WholeChainInProcessAgainstTruthReadingEachInputOnce) {

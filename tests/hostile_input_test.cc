@@ -967,6 +967,26 @@ std::vector<Case> DatasetCases() {
                    "kind: design\nscene: s.yaml\nrig: r.yaml\n"
                    "property: ball_count\nvalues: [3]\n");
        }},
+      {"PerturbationSpecUnknownParameter",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'parameters[0].name'", "one of stereo."},
+       [](const fs::path& d) {
+         WriteText(d / "sweep.yaml",
+                   "kind: perturbation\ndataset: lab\ncalibration: c\n"
+                   "parameters:\n  - {name: axis.tilt_y, range: [-1, 1]}\n");
+       }},
+      {"PerturbationSpecEmptyRange",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'parameters[0].range'", "lo < hi"},
+       [](const fs::path& d) {
+         WriteText(d / "sweep.yaml",
+                   "kind: perturbation\ndataset: lab\ncalibration: c\n"
+                   "parameters:\n  - {name: extrinsic.yaw, range: [1, 1]}\n");
+       }},
       {"SweepSpecZeroBalls",
        "sweep",
        {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},

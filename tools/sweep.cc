@@ -39,8 +39,8 @@ int RunSweep(int argc, char** argv) {
       "Both write OUT/runs/ (one file a run, written when it ends: a rerun\n"
       "resumes), OUT/sweep.csv (tidy), OUT/summary.yaml and SVG plots, and\n"
       "print the table. Examples: configs/sweeps/. Design properties:\n" +
-          properties + "Perturbation parameters: " +
-          PerturbationParameterNames() + "\n");
+          properties +
+          "Perturbation parameters: " + PerturbationParameterNames() + "\n");
   flags.Add("spec", &spec_path, "sweep spec (YAML; required)");
   flags.Add("out", &o.out_dir, "output directory (required)");
   flags.Add("jobs", &o.jobs,
