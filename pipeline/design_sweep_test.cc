@@ -12,38 +12,16 @@
 #include <gtest/gtest.h>
 
 #include "calib/core/input_error.h"
+#include "tests/spec_file_test.h"
 
 namespace mmcal {
 namespace {
 
 namespace fs = std::filesystem;
 
-class DesignSweepSpecTest : public ::testing::Test {
+class DesignSweepSpecTest : public SpecFileTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("mmcal_design_sweep_spec_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string Write(const std::string& text) {
-    const fs::path p = dir_ / "spec.yaml";
-    std::ofstream(p) << text;
-    return p.string();
-  }
-
-  // The message of the InputError loading `text` gives ("" when none).
-  std::string Refusal(const std::string& text) {
-    try {
-      LoadDesignSweepSpec(Write(text));
-    } catch (const InputError& e) {
-      return e.what();
-    }
-    return "";
-  }
-
-  fs::path dir_;
+  void Load(const std::string& path) override { LoadDesignSweepSpec(path); }
 };
 
 constexpr const char* kHead =
@@ -84,13 +62,7 @@ TEST_F(DesignSweepSpecTest, BadSpecsNameTheFileTheKeyAndWhatWasExpected) {
       {"property: num_balls\n", "values", "1 to 1000"},
   };
   for (const Case& c : cases) {
-    const std::string what = Refusal(std::string(kHead) + c.body);
-    EXPECT_NE(what.find((dir_ / "spec.yaml").string()), std::string::npos)
-        << c.body << " -> " << what;
-    EXPECT_NE(what.find("'" + c.key + "'"), std::string::npos)
-        << c.body << " -> " << what;
-    EXPECT_NE(what.find(c.expected), std::string::npos)
-        << c.body << " -> " << what;
+    ExpectRefusal(std::string(kHead) + c.body, c.key, c.expected);
   }
   const std::string kind =
       Refusal("kind: perturbation\nproperty: num_balls\nvalues: [3]\n");

@@ -15,6 +15,7 @@
 
 #include "calib/core/input_error.h"
 #include "calib/lidar/lidar_model.h"
+#include "tests/spec_file_test.h"
 
 namespace mmcal {
 namespace {
@@ -111,29 +112,11 @@ TEST(LeftPixelOfReturn, BehindTheCameraIsRefused) {
                                  s.left_from_cloud, &uv, &j));
 }
 
-class PerturbationSpecTest : public ::testing::Test {
+class PerturbationSpecTest : public SpecFileTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("mmcal_perturbation_spec_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
+  void Load(const std::string& path) override {
+    LoadPerturbationSweepSpec(path);
   }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string Write(const std::string& text) {
-    const fs::path p = dir_ / "spec.yaml";
-    std::ofstream(p) << text;
-    return p.string();
-  }
-  std::string Refusal(const std::string& text) {
-    try {
-      LoadPerturbationSweepSpec(Write(text));
-    } catch (const InputError& e) {
-      return e.what();
-    }
-    return "";
-  }
-  fs::path dir_;
 };
 
 constexpr const char* kHead =
@@ -197,13 +180,7 @@ TEST_F(PerturbationSpecTest, BadSpecsNameTheFileTheKeyAndWhatWasExpected) {
        "rmse_points", "an integer in [100, 10000000]"},
   };
   for (const Case& c : cases) {
-    const std::string what = Refusal(std::string(kHead) + c.body);
-    EXPECT_NE(what.find((dir_ / "spec.yaml").string()), std::string::npos)
-        << c.body << " -> " << what;
-    EXPECT_NE(what.find("'" + c.key + "'"), std::string::npos)
-        << c.body << " -> " << what;
-    EXPECT_NE(what.find(c.expected), std::string::npos)
-        << c.body << " -> " << what;
+    ExpectRefusal(std::string(kHead) + c.body, c.key, c.expected);
   }
   const std::string no_dataset =
       Refusal("kind: perturbation\ncalibration: c\nparameters: []\n");
