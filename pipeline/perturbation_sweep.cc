@@ -159,34 +159,65 @@ CalibratedRun LoadCalibratedRun(const PerturbationSweepSpec& spec) {
   return run;
 }
 
+// A resolved coordinate: which block of the rig it moves and its index
+// there (intrinsics: BrownConradyModel's order; poses: rx .. tz; the axis
+// block: tilt_x .. offset_z), found once from the file's and the
+// coordinate's names.
+struct Located {
+  enum class Block { kLeft, kRight, kRightFromLeft, kAxis, kExtrinsic };
+  Block block = Block::kExtrinsic;
+  int index = -1;  // -1: not a coordinate ResolveName gives
+};
+
+Located Locate(const std::string& file, const std::string& coordinate) {
+  using Block = Located::Block;
+  const auto find = [&](Block block, const std::string& prefix,
+                        const char* const* names, int n) -> Located {
+    for (int k = 0; k < n; ++k) {
+      if (coordinate == prefix + names[k]) return {block, k};
+    }
+    return {block, -1};
+  };
+  if (file == "axis")
+    return find(Block::kAxis, "", kAxisParamNames, kNumAxisParams);
+  if (file != "stereo")
+    return find(Block::kExtrinsic, "left_from_cloud_", kTangentNames, 6);
+  for (const Located& l :
+       {find(Block::kLeft, "left_", kIntrinsicNames,
+             BrownConradyModel::kNumParams),
+        find(Block::kRight, "right_", kIntrinsicNames,
+             BrownConradyModel::kNumParams),
+        find(Block::kRightFromLeft, "right_from_left_", kTangentNames, 6)}) {
+    if (l.index >= 0) return l;
+  }
+  return {Block::kLeft, -1};
+}
+
 // The calibrated value (SI) and sigma (SI; NaN without a covariance).
 void CalibratedValue(const CalibratedRun& run, const std::string& file,
                      const std::string& coordinate, double* value,
                      double* sigma) {
+  using Block = Located::Block;
+  const Located at = Locate(file, coordinate);
   *sigma = std::nan("");
+  *value = 0.0;  // poses: the offset is a tangent, 0 at the estimate
   const CovarianceReport* cov = nullptr;
-  if (file == "stereo") {
-    cov = run.stereo_covariance ? &*run.stereo_covariance : nullptr;
-    *value = 0.0;  // poses: the offset is a tangent, 0 at the estimate
-    for (int camera = 0; camera < 2; ++camera) {
-      const CameraIntrinsics& c = camera == 0 ? run.rig.left : run.rig.right;
-      for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-        if (coordinate ==
-            std::string(camera == 0 ? "left_" : "right_") + kIntrinsicNames[k])
-          *value = c.params[k];
-      }
-    }
-  } else if (file == "axis") {
-    for (int k = 0; k < kNumAxisParams; ++k) {
-      if (coordinate == kAxisParamNames[k]) {
-        *value = run.axis.params[k];
-        *sigma = run.axis.sigmas[k];
-      }
-    }
-    return;
-  } else {
-    cov = &run.extrinsic.covariance;
-    *value = 0.0;
+  switch (at.block) {
+    case Block::kLeft:
+    case Block::kRight:
+      *value = (at.block == Block::kLeft ? run.rig.left : run.rig.right)
+                   .params[at.index];
+      [[fallthrough]];
+    case Block::kRightFromLeft:
+      cov = run.stereo_covariance ? &*run.stereo_covariance : nullptr;
+      break;
+    case Block::kAxis:
+      *value = run.axis.params[at.index];
+      *sigma = run.axis.sigmas[at.index];
+      return;
+    case Block::kExtrinsic:
+      cov = &run.extrinsic.covariance;
+      break;
   }
   if (cov != nullptr && cov->ok) {
     const int i = cov->IndexOf(coordinate);
@@ -198,43 +229,27 @@ void CalibratedValue(const CalibratedRun& run, const std::string& file,
 // coordinate (SI; the left tangent for rotations): NaN without a truth.
 double TruthOffset(const CalibratedRun& run, const std::string& file,
                    const std::string& coordinate) {
+  using Block = Located::Block;
   if (!run.inputs.truth) return std::nan("");
   const RigConfig& truth = run.inputs.truth->rig;
-  const auto pose_offset = [&](const Rigid3d& true_pose,
-                               const Rigid3d& calibrated,
-                               const std::string& prefix) {
-    // true = Exp(delta) * calibrated (rotation), true - calibrated (t).
-    const Eigen::Matrix<double, 6, 1> delta =
-        LeftTangentError(true_pose, calibrated);
-    for (int k = 0; k < 6; ++k) {
-      if (coordinate == prefix + kTangentNames[k]) return delta[k];
-    }
-    return std::nan("");
-  };
-  if (file == "stereo") {
-    for (int camera = 0; camera < 2; ++camera) {
-      const CameraIntrinsics& t =
-          camera == 0 ? truth.stereo.left : truth.stereo.right;
-      const CameraIntrinsics& c = camera == 0 ? run.rig.left : run.rig.right;
-      for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-        if (coordinate ==
-            std::string(camera == 0 ? "left_" : "right_") + kIntrinsicNames[k])
-          return t.params[k] - c.params[k];
-      }
-    }
-    return pose_offset(truth.stereo.right_from_left, run.rig.right_from_left,
-                       "right_from_left_");
+  const Located at = Locate(file, coordinate);
+  switch (at.block) {
+    case Block::kLeft:
+      return truth.stereo.left.params[at.index] - run.rig.left.params[at.index];
+    case Block::kRight:
+      return truth.stereo.right.params[at.index] -
+             run.rig.right.params[at.index];
+    case Block::kRightFromLeft:  // true = Exp(delta) * calibrated
+      return LeftTangentError(truth.stereo.right_from_left,
+                              run.rig.right_from_left)[at.index];
+    case Block::kAxis:
+      return AxisParamsFromServoFromLidar(truth.servo_from_lidar)[at.index] -
+             run.axis.params[at.index];
+    case Block::kExtrinsic:
+      return LeftTangentError(truth.left_from_cloud,
+                              run.extrinsic.left_from_cloud)[at.index];
   }
-  if (file == "axis") {
-    const std::array<double, kNumAxisParams> t =
-        AxisParamsFromServoFromLidar(truth.servo_from_lidar);
-    for (int k = 0; k < kNumAxisParams; ++k) {
-      if (coordinate == kAxisParamNames[k]) return t[k] - run.axis.params[k];
-    }
-    return std::nan("");
-  }
-  return pose_offset(truth.left_from_cloud, run.extrinsic.left_from_cloud,
-                     "left_from_cloud_");
+  return std::nan("");
 }
 
 // --- A state of the parameters
@@ -249,11 +264,13 @@ struct RigState {
 Rigid3d MoveByLeftTangent(const Rigid3d& pose, int k, double delta) {
   Rigid3d out = pose;
   if (k < 3) {
-    Eigen::Vector3d w = Eigen::Vector3d::Zero();
-    w[k] = delta;
-    out.rotation = (Eigen::AngleAxisd(w.norm(), w.normalized()) * pose.rotation)
-                       .normalized();
-    if (delta == 0.0) out.rotation = pose.rotation;
+    if (delta != 0.0) {
+      out.rotation =
+          (Eigen::AngleAxisd(std::abs(delta), Eigen::Vector3d::Unit(k) *
+                                                  (delta > 0 ? 1.0 : -1.0)) *
+           pose.rotation)
+              .normalized();
+    }
   } else {
     out.translation[k - 3] += delta;
   }
@@ -263,30 +280,26 @@ Rigid3d MoveByLeftTangent(const Rigid3d& pose, int k, double delta) {
 // The state with one coordinate moved by delta (SI).
 RigState Moved(const RigState& base, const std::string& file,
                const std::string& coordinate, double delta) {
+  using Block = Located::Block;
+  const Located at = Locate(file, coordinate);
   RigState s = base;
-  if (file == "stereo") {
-    for (int camera = 0; camera < 2; ++camera) {
-      CameraIntrinsics& c = camera == 0 ? s.rig.left : s.rig.right;
-      for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-        if (coordinate ==
-            std::string(camera == 0 ? "left_" : "right_") + kIntrinsicNames[k])
-          c.params[k] += delta;
-      }
-    }
-    for (int k = 0; k < 6; ++k) {
-      if (coordinate == std::string("right_from_left_") + kTangentNames[k])
-        s.rig.right_from_left =
-            MoveByLeftTangent(s.rig.right_from_left, k, delta);
-    }
-  } else if (file == "axis") {
-    for (int k = 0; k < kNumAxisParams; ++k) {
-      if (coordinate == kAxisParamNames[k]) s.axis[k] += delta;
-    }
-  } else {
-    for (int k = 0; k < 6; ++k) {
-      if (coordinate == std::string("left_from_cloud_") + kTangentNames[k])
-        s.left_from_cloud = MoveByLeftTangent(s.left_from_cloud, k, delta);
-    }
+  switch (at.block) {
+    case Block::kLeft:
+      s.rig.left.params[at.index] += delta;
+      break;
+    case Block::kRight:
+      s.rig.right.params[at.index] += delta;
+      break;
+    case Block::kRightFromLeft:
+      s.rig.right_from_left =
+          MoveByLeftTangent(s.rig.right_from_left, at.index, delta);
+      break;
+    case Block::kAxis:
+      s.axis[at.index] += delta;
+      break;
+    case Block::kExtrinsic:
+      s.left_from_cloud = MoveByLeftTangent(s.left_from_cloud, at.index, delta);
+      break;
   }
   return s;
 }
@@ -326,24 +339,18 @@ constexpr int kJetSize = kPixelJacobianColumns;
 // The column of the Jacobian a coordinate moves (-1: none, it does not
 // change the left image's pixels).
 int JetColumn(const std::string& file, const std::string& coordinate) {
-  if (file == "stereo") {
-    for (int k = 0; k < BrownConradyModel::kNumParams; ++k) {
-      if (coordinate == std::string("left_") + kIntrinsicNames[k])
-        return kJetIntrinsics + k;
-    }
-    return -1;
+  using Block = Located::Block;
+  const Located at = Locate(file, coordinate);
+  switch (at.block) {
+    case Block::kLeft:
+      return kJetIntrinsics + at.index;
+    case Block::kAxis:
+      return kJetAxis + at.index;
+    case Block::kExtrinsic:
+      return kJetExtrinsic + at.index;
+    default:
+      return -1;
   }
-  if (file == "axis") {
-    for (int k = 0; k < kNumAxisParams; ++k) {
-      if (coordinate == kAxisParamNames[k]) return kJetAxis + k;
-    }
-    return -1;
-  }
-  for (int k = 0; k < 6; ++k) {
-    if (coordinate == std::string("left_from_cloud_") + kTangentNames[k])
-      return kJetExtrinsic + k;
-  }
-  return -1;
 }
 
 std::vector<int> SeededSample(int n, int count, uint64_t seed) {
@@ -381,11 +388,13 @@ class MetricEvaluator {
   void Sensitivity(int column, double* pixel, double* colour) const;
 
  private:
+  // The cloud re-projected under the state's mount.
   std::vector<Eigen::Vector3d> Positions(const RigState& state) const;
 
   const CalibratedRun& run_;
   int threads_;
   RigState calibrated_;
+  std::vector<Eigen::Vector3d> calibrated_positions_;  // run_.cloud's
   std::vector<int> sample_;  // RMSE and wrong-colour points
   std::vector<int> fixed_;   // pixel-shift and colour points
   std::vector<Eigen::Vector2d> fixed_uv_;
@@ -405,6 +414,7 @@ MetricEvaluator::MetricEvaluator(const CalibratedRun& run,
   calibrated_.rig = run.rig;
   calibrated_.axis = run.axis.params;
   calibrated_.left_from_cloud = run.extrinsic.left_from_cloud;
+  calibrated_positions_ = run.cloud.Positions();
   const int n = static_cast<int>(run.cloud.points.size());
   CHECK_GT(n, 0);
   sample_ = SeededSample(n, spec.rmse_points, spec.seed);
@@ -478,7 +488,6 @@ MetricEvaluator::MetricEvaluator(const CalibratedRun& run,
 
 std::vector<Eigen::Vector3d> MetricEvaluator::Positions(
     const RigState& state) const {
-  if (state.axis == calibrated_.axis) return run_.cloud.Positions();
   LidarCloud moved = run_.cloud;
   ReprojectCloud(ServoFromLidarFromAxisParams(state.axis, run_.axis.gauge),
                  &moved);
@@ -487,9 +496,15 @@ std::vector<Eigen::Vector3d> MetricEvaluator::Positions(
 
 Metrics MetricEvaluator::Evaluate(const RigState& state) const {
   Metrics m;
-  const std::vector<Eigen::Vector3d> positions = Positions(state);
-  const std::vector<Eigen::Vector3d> calibrated_positions =
-      run_.cloud.Positions();
+  // The cloud under the state's mount (the calibrated cloud, not copied,
+  // when the mount is the calibrated one).
+  const bool mount_moved = state.axis != calibrated_.axis;
+  const std::vector<Eigen::Vector3d> moved_positions =
+      mount_moved ? Positions(state) : std::vector<Eigen::Vector3d>();
+  const std::vector<Eigen::Vector3d>& positions =
+      mount_moved ? moved_positions : calibrated_positions_;
+  const std::vector<Eigen::Vector3d>& calibrated_positions =
+      calibrated_positions_;
   // The fixed points.
   double shift = 0, change = 0;
   int used = 0;
@@ -515,7 +530,7 @@ Metrics MetricEvaluator::Evaluate(const RigState& state) const {
   const std::vector<ExtrinsicFileBall>& balls = run_.extrinsic.measured_balls;
   for (size_t j = 0; j < balls.size(); ++j) {
     Eigen::Vector3d centre = balls[j].centre_in_cloud_m;
-    if (!ball_points_[j].empty() && state.axis != calibrated_.axis) {
+    if (!ball_points_[j].empty() && mount_moved) {
       Eigen::Vector3d d = Eigen::Vector3d::Zero();
       for (int i : ball_points_[j]) d += positions[i] - calibrated_positions[i];
       centre += d / static_cast<double>(ball_points_[j].size());
