@@ -38,8 +38,10 @@ mmcal_add_test(datasets_rig_config_test SOURCES rig_config_test.cc
 # Camera images of the scene (scene_renderer.h) through the true lens's rays
 # (lens_rays.h, shared with board_renderer.cc).
 target_sources(mmcal_datasets PRIVATE lens_rays.cc scene_renderer.cc)
+# COST: the longest unit suite under the sanitizers (about 50 s), started
+# first with the folder's others.
 mmcal_add_test(datasets_scene_renderer_test SOURCES scene_renderer_test.cc
-  LIBS mmcal_datasets)
+  LIBS mmcal_datasets COST 300)
 # The lab's left and right images at full size from the shipped configs:
 # writes them as PNG, prints the render times (not asserted); "system".
 mmcal_add_test(datasets_scene_renderer_lab_test SOURCES
@@ -57,7 +59,7 @@ mmcal_add_test(datasets_truth_test SOURCES truth_test.cc LIBS mmcal_datasets)
 # Whole small datasets generated and compared byte for byte; renders
 # 1280 x 720 images, so "system".
 mmcal_add_test(datasets_simulate_test SOURCES simulate_test.cc
-  LIBS mmcal_datasets LABEL system)
+  LIBS mmcal_datasets LABEL system COST 45)
 
 # Whether each coloured point took its colour from its own surface, for
 # the evaluation of synthetic datasets (docs/evaluation.md, "Colour error").

@@ -31,11 +31,12 @@ phase "Release build"
 UNITY=(-DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=8)
 cmake_generator_args build
 cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF \
-  -DMMCAL_BUILD_UNIT_TESTS=OFF "${UNITY[@]}" > /dev/null
+  -DMMCAL_BUILD_UNIT_TESTS=OFF -DMMCAL_BUILD_CORPUS=OFF "${UNITY[@]}" > /dev/null
 cmake --build build -j"$JOBS"
 phase "Release tests"
-# The hostile-input corpus (label corpus) runs in the sanitizer build.
-ctest --test-dir build --output-on-failure -j"$JOBS" -LE corpus
+# The hostile-input corpus (label corpus) is built and run in the sanitizer
+# build only.
+ctest --test-dir build --output-on-failure -j"$JOBS"
 
 phase "ASan+UBSan build of the unit tests, the tool and the corpus"
 # -O1 -g1 (line tables only): the sanitizers' reports keep file and line, and

@@ -5,6 +5,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <type_traits>
 
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
@@ -92,6 +93,35 @@ void SetIntrinsicsManifold(ceres::Problem* problem, double* block,
   }
 }
 
+// The cost functions of the residual blocks the solves add: the analytic
+// Jacobians for the Brown-Conrady model (residuals/board_reprojection.h),
+// autodiff for any other.
+template <typename CameraModel>
+ceres::CostFunction* BoardCost(const Eigen::Vector2d& observed_px,
+                               const Eigen::Vector3d& corner_in_board,
+                               const Eigen::Vector2d& warp_basis) {
+  if constexpr (std::is_same_v<CameraModel, BrownConradyModel>) {
+    return new BoardReprojectionAnalytic(observed_px, corner_in_board,
+                                         warp_basis);
+  } else {
+    return BoardReprojectionError<CameraModel>::Create(
+        observed_px, corner_in_board, warp_basis);
+  }
+}
+
+template <typename CameraModel>
+ceres::CostFunction* ChainedBoardCost(const Eigen::Vector2d& observed_px,
+                                      const Eigen::Vector3d& corner_in_board,
+                                      const Eigen::Vector2d& warp_basis) {
+  if constexpr (std::is_same_v<CameraModel, BrownConradyModel>) {
+    return new ChainedBoardReprojectionAnalytic(observed_px, corner_in_board,
+                                                warp_basis);
+  } else {
+    return ChainedBoardReprojectionError<CameraModel>::Create(
+        observed_px, corner_in_board, warp_basis);
+  }
+}
+
 // Mono bundle adjustment of one camera over the views it saw (initialiser).
 void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
                 const std::vector<Eigen::Vector2d>& warp_bases,
@@ -108,8 +138,8 @@ void RefineMono(const std::vector<Eigen::Vector3d>& corners_in_board,
     for (size_t k = 0; k < obs[v]->size(); ++k) {
       const int id = obs[v]->corner_ids[k];
       problem.AddResidualBlock(
-          BoardReprojectionError<Model>::Create(
-              obs[v]->pixels[k], corners_in_board[id], warp_bases[id]),
+          BoardCost<Model>(obs[v]->pixels[k], corners_in_board[id],
+                           warp_bases[id]),
           MakeLoss(loss_name, options.loss_scale_px), intrinsics, pose,
           flat_board.data());
     }
@@ -524,15 +554,14 @@ class StereoAdjuster {
       ceres::ResidualBlockId id;
       if (c.right) {
         id = problem_->AddResidualBlock(
-            ChainedBoardReprojectionError<Model>::Create(o.pixel, o.in_board,
-                                                         o.warp_basis),
+            ChainedBoardCost<Model>(o.pixel, o.in_board, o.warp_basis),
             MakeLoss(loss, options_.loss_scale_px), state_->right.data(),
             state_->right_from_left.data(), pose, warp);
       } else {
-        id = problem_->AddResidualBlock(BoardReprojectionError<Model>::Create(
-                                            o.pixel, o.in_board, o.warp_basis),
-                                        MakeLoss(loss, options_.loss_scale_px),
-                                        state_->left.data(), pose, warp);
+        id = problem_->AddResidualBlock(
+            BoardCost<Model>(o.pixel, o.in_board, o.warp_basis),
+            MakeLoss(loss, options_.loss_scale_px), state_->left.data(), pose,
+            warp);
       }
       view_blocks_[c.view].push_back(id);
       view_refs_[c.view].push_back(c);

@@ -1,5 +1,7 @@
 # Cross-module end-to-end tests ("system" label: Release CI only, too heavy
-# for the sanitizer build).
+# for the sanitizer build). COST: the seconds a suite of the file took
+# (2026-12-25, AMD EPYC family 26), so that ctest -j2 starts the longest
+# first (mmcal_add_test in ../CMakeLists.txt).
 
 # The hostile-input corpus: `mmcal` over a table of malformed inputs (symlink
 # loops, over-long names, directories for files, scalars for maps, duplicate
@@ -9,16 +11,18 @@
 # runs it in the sanitizer build (MMCAL_BUILD_CORPUS, docs/testing.md), in
 # two shards of one process each (a start of the ASan binary per case would
 # cost more than the case).
-mmcal_add_test(hostile_input_test SOURCES hostile_input_test.cc
-  LIBS mmcal_solvers mmcal_datasets LABEL corpus SHARDS 2)
-target_compile_definitions(hostile_input_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
-add_dependencies(hostile_input_test mmcal)
+if(MMCAL_BUILD_CORPUS)
+  mmcal_add_test(hostile_input_test SOURCES hostile_input_test.cc
+    LIBS mmcal_solvers mmcal_datasets LABEL corpus SHARDS 2)
+  target_compile_definitions(hostile_input_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+  add_dependencies(hostile_input_test mmcal)
+endif()
 if(NOT MMCAL_BUILD_SYSTEM)
   return()  # MMCAL_BUILD_CORPUS alone: the corpus only
 endif()
 
 mmcal_add_test(stereo_calibration_test SOURCES stereo_calibration_test.cc
-  LIBS mmcal_solvers mmcal_datasets LABEL system)
+  LIBS mmcal_solvers mmcal_datasets LABEL system COST 115)
 
 # The mmcal program run as a user runs it (bad inputs, a rendered capture).
 mmcal_add_test(cli_test SOURCES cli_test.cc LIBS mmcal_datasets LABEL system)
@@ -43,7 +47,7 @@ mmcal_add_test(lab_stereo_study_test SOURCES lab_stereo_study_test.cc
 # stereowall: the lab's corner walls measured by dense stereo in the left
 # camera frame against truth (docs/stereo-planes.md).
 mmcal_add_test(stereo_planes_lab_test SOURCES stereo_planes_lab_test.cc
-  LIBS mmcal_datasets LABEL system)
+  LIBS mmcal_datasets LABEL system COST 40)
 
 # PLY / PCD files of mmcal against Open3D (/usr/bin/python3 with
 # python3-open3d, tests/open3d_read_cloud.py): each reads the other's files
@@ -55,7 +59,7 @@ mmcal_add_test(open3d_reader_test SOURCES open3d_reader_test.cc
 # the reported sigmas, NEES, observability, averaging
 # (docs/axis-calibration.md).
 mmcal_add_test(axis_calibration_test SOURCES axis_calibration_test.cc
-  LIBS mmcal_solvers mmcal_datasets LABEL system)
+  LIBS mmcal_solvers mmcal_datasets LABEL system COST 60)
 
 # spherelidar: spheres in the SphereCalib clouds (each centre within 1 cm
 # of the given truth) and the 8 lab balls in a simulated Hokuyo sweep.
@@ -75,7 +79,7 @@ add_dependencies(cli_lidar_test mmcal)
 # The lidar-camera extrinsic on the simulated lab, end to end: within 3 mm
 # and 0.1 deg of the truth (docs/extrinsic-calibration.md).
 mmcal_add_test(extrinsic_lab_test SOURCES extrinsic_lab_test.cc
-  LIBS mmcal_pipeline mmcal_datasets LABEL system)
+  LIBS mmcal_pipeline mmcal_datasets LABEL system COST 115)
 
 # sphereimg: the lab's 8 balls found in the rendered scene pair, centre
 # image points against the true projections, stereo triangulation.
@@ -121,7 +125,7 @@ add_dependencies(cli_single_camera_test mmcal)
 # The calibration chain as a library (pipeline/chain.h): the whole chain
 # in-process against the truth, what one run reads, and `mmcal calibrate`
 # on the default simulation.
-mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system)
+mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system COST 90)
 target_compile_definitions(chain_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(chain_test mmcal)
 
