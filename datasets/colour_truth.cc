@@ -7,6 +7,7 @@
 #include <glog/logging.h>
 
 #include "calib/core/parallel.h"
+#include "calib/lidar/lidar_model.h"
 #include "datasets/reference_cloud.h"
 
 namespace mmcal {
@@ -22,15 +23,33 @@ bool ColourTruthOptions::Check(std::string* why) const {
   return s.str().empty();
 }
 
-ColourTruthSummary JudgeColours(const Scene& scene, const DatasetTruth& truth,
-                                const CameraIntrinsics& estimated_left,
-                                const Rigid3d& estimated_left_from_cloud,
-                                const std::vector<Eigen::Vector3d>& points,
-                                const std::vector<bool>& coloured,
-                                const ColourTruthOptions& options) {
+std::optional<Eigen::Vector3d> TrueReturnPoint(const Scene& scene,
+                                               const DatasetTruth& truth,
+                                               double alpha_rad,
+                                               double beta_rad) {
+  const Rigid3d world_from_lidar =
+      truth.world_from_cloud *
+      CloudFromLidar(beta_rad, truth.rig.servo_from_lidar);
+  const std::optional<Hit> hit =
+      Intersect(scene, world_from_lidar.translation,
+                world_from_lidar.rotation * BeamDirectionInLidar(alpha_rad));
+  if (!hit) return std::nullopt;
+  return hit->point_in_world;
+}
+
+ColourTruthSummary JudgeColours(
+    const Scene& scene, const DatasetTruth& truth,
+    const CameraIntrinsics& estimated_left,
+    const Rigid3d& estimated_left_from_cloud,
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<bool>& coloured, const ColourTruthOptions& options,
+    const std::vector<std::optional<Eigen::Vector3d>>* true_points_in_world) {
   std::string why;
   CHECK(options.Check(&why)) << why;
   CHECK_EQ(points.size(), coloured.size());
+  if (true_points_in_world != nullptr) {
+    CHECK_EQ(true_points_in_world->size(), points.size());
+  }
   const CameraIntrinsics& true_left = truth.rig.stereo.left;
   const double fold = FoldRadius(true_left);
   const Rigid3d world_from_left = truth.WorldFromLeft();
@@ -56,9 +75,15 @@ ColourTruthSummary JudgeColours(const Scene& scene, const DatasetTruth& truth,
           } else {
             uv = estimated_left.Project(p_in_left);
           }
-          const std::optional<SurfacePoint> own =
-              NearestSurfacePoint(scene, truth.world_from_cloud * points[i],
-                                  options.max_point_to_surface_m);
+          std::optional<Eigen::Vector3d> own;
+          if (true_points_in_world != nullptr) {
+            own = (*true_points_in_world)[i];
+          } else if (const std::optional<SurfacePoint> nearest =
+                         NearestSurfacePoint(scene,
+                                             truth.world_from_cloud * points[i],
+                                             options.max_point_to_surface_m)) {
+            own = nearest->point_in_world;
+          }
           if (!uv || !own) {
             ++u;
             continue;
@@ -76,7 +101,7 @@ ColourTruthSummary JudgeColours(const Scene& scene, const DatasetTruth& truth,
           const std::optional<Hit> hit =
               Intersect(scene, world_from_left.translation, ray_in_world);
           ++j;
-          if (!hit || (hit->point_in_world - own->point_in_world).norm() >
+          if (!hit || (hit->point_in_world - *own).norm() >
                           options.max_surface_distance_m) {
             ++w;
           }

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -43,13 +44,28 @@ struct ColourTruthSummary {
   }
 };
 
+// The first scene point the true beam of a lidar return meets (world
+// frame): beam angle alpha_rad, servo angle beta_rad, the scanner under the
+// true mount (truth.rig.servo_from_lidar). nullopt when it meets nothing.
+std::optional<Eigen::Vector3d> TrueReturnPoint(const Scene& scene,
+                                               const DatasetTruth& truth,
+                                               double alpha_rad,
+                                               double beta_rad);
+
 // `coloured[i]` says whether point i was coloured (flag 0 of the
-// colouriser); the others are skipped.
-ColourTruthSummary JudgeColours(const Scene& scene, const DatasetTruth& truth,
-                                const CameraIntrinsics& estimated_left,
-                                const Rigid3d& estimated_left_from_cloud,
-                                const std::vector<Eigen::Vector3d>& points,
-                                const std::vector<bool>& coloured,
-                                const ColourTruthOptions& options);
+// colouriser); the others are skipped. With `true_points_in_world` (one per
+// point, TrueReturnPoint of its return; nullopt: not judged), a point's own
+// surface point is where its return truly hit, not the nearest surface to
+// the point: a cloud whose geometry is wrong as a whole (the axis offset
+// ignored, paper mode) but whose colours come from the right surfaces is
+// judged right, as a user of its colours would.
+ColourTruthSummary JudgeColours(
+    const Scene& scene, const DatasetTruth& truth,
+    const CameraIntrinsics& estimated_left,
+    const Rigid3d& estimated_left_from_cloud,
+    const std::vector<Eigen::Vector3d>& points,
+    const std::vector<bool>& coloured, const ColourTruthOptions& options,
+    const std::vector<std::optional<Eigen::Vector3d>>* true_points_in_world =
+        nullptr);
 
 }  // namespace mmcal

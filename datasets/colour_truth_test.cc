@@ -7,8 +7,12 @@
 #include "datasets/colour_truth.h"
 
 #include <cmath>
+#include <optional>
+#include <vector>
 
 #include <gtest/gtest.h>
+
+#include "calib/lidar/lidar_model.h"
 
 namespace mmcal {
 namespace {
@@ -117,6 +121,60 @@ TEST(JudgeColours, WrongExtrinsicOrLensColoursPointsWrong) {
   EXPECT_GE(
       WrongShare(scene, truth, Camera(-0.2), truth.rig.left_from_cloud, true),
       kMinWrongShareWhenTurned);
+}
+
+// A cloud displaced as a whole (5 cm along the wall) and coloured through
+// an extrinsic that undoes the displacement: every colour comes from the
+// point's own surface point. Judged against where each return truly hit,
+// every point is right; against the nearest surface to the displaced
+// point, the old reference, most are called wrong.
+TEST(JudgeColours, DisplacedCloudWithMatchingExtrinsicIsRightAtItsTrueHits) {
+  constexpr double kShiftM = 0.05;
+  constexpr double kMinWrongShareOfNearestSurface = 0.5;
+  const Scene scene = WallAndBox();
+  const DatasetTruth truth = Truth(Camera(-0.2));
+  const std::vector<Eigen::Vector3d> hits = VisiblePoints(scene, truth);
+  const Eigen::Vector3d shift(0, kShiftM, 0);
+  std::vector<Eigen::Vector3d> displaced;
+  std::vector<std::optional<Eigen::Vector3d>> truly_hit;
+  for (const Eigen::Vector3d& p : hits) {
+    displaced.push_back(p + shift);
+    truly_hit.push_back(p);
+  }
+  const Rigid3d estimate =
+      truth.rig.left_from_cloud *
+      Rigid3d(Eigen::Quaterniond::Identity(), -shift);  // undoes the shift
+  const std::vector<bool> coloured(hits.size(), true);
+  const ColourTruthOptions o;
+  const ColourTruthSummary at_true_hits = JudgeColours(
+      scene, truth, Camera(-0.2), estimate, displaced, coloured, o, &truly_hit);
+  EXPECT_EQ(at_true_hits.judged, static_cast<int64_t>(hits.size()));
+  EXPECT_EQ(at_true_hits.wrong, 0);
+  const ColourTruthSummary nearest = JudgeColours(
+      scene, truth, Camera(-0.2), estimate, displaced, coloured, o);
+  EXPECT_GE(nearest.WrongShare(), kMinWrongShareOfNearestSurface);
+}
+
+// TrueReturnPoint: with the cloud origin 0.5 m in front of the world's
+// (identity mount), a beam meets the wall x = 3 m at 2.5 m / cos along its
+// direction.
+TEST(JudgeColours, TrueReturnPointIsTheBeamsFirstHit) {
+  constexpr double kExactM = 1e-12;
+  const Scene scene = WallAndBox();
+  DatasetTruth truth = Truth(Camera(0));
+  truth.rig.servo_from_lidar = Rigid3d();
+  truth.world_from_cloud.translation = Eigen::Vector3d(0.5, 0, 0);
+  for (const double alpha : {0.3, -0.4}) {
+    const Eigen::Vector3d d =
+        CloudFromLidar(0.0, Rigid3d()).rotation * BeamDirectionInLidar(alpha);
+    ASSERT_GT(d.x(), 0.5) << "a beam towards the wall, alpha " << alpha;
+    const std::optional<Eigen::Vector3d> hit =
+        TrueReturnPoint(scene, truth, alpha, 0.0);
+    ASSERT_TRUE(hit.has_value()) << alpha;
+    const Eigen::Vector3d expected =
+        truth.world_from_cloud.translation + (2.5 / d.x()) * d;
+    EXPECT_LT((*hit - expected).norm(), kExactM) << alpha;
+  }
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
+#include "calib/core/parallel.h"
 #include "calib/core/stats.h"
 #include "datasets/colour_truth.h"
 #include "pipeline/evaluate_stage.h"
@@ -53,24 +54,38 @@ void Fail(const std::string& stage, const std::string& message,
 }
 
 // The share of coloured points that took another surface's colour
-// (datasets/colour_truth.h): synthetic datasets with their scene only.
+// (datasets/colour_truth.h), each judged against where its return truly hit
+// (TrueReturnPoint): synthetic datasets with their scene only. `cloud` is
+// `lidar` coloured (the same points in the same order).
 double WrongColourShare(const DatasetInputs& inputs, const StereoRig& rig,
-                        const Rigid3d& left_from_cloud, const PointCloud& cloud,
-                        bool paper_mode, int threads) {
+                        const Rigid3d& left_from_cloud, const LidarCloud& lidar,
+                        const PointCloud& cloud, bool paper_mode, int threads) {
   if (!inputs.truth || !inputs.scene) return std::nan("");
   const ScalarField* flag = cloud.FindScalar("flag");
   CHECK(flag != nullptr);
+  CHECK_EQ(lidar.points.size(), cloud.size());
+  const Scene& scene = inputs.scene->scene;
   std::vector<Eigen::Vector3d> points(cloud.size());
   std::vector<bool> coloured(cloud.size());
+  std::vector<std::optional<Eigen::Vector3d>> truly_hit(cloud.size());
   for (size_t i = 0; i < cloud.size(); ++i) {
     points[i] = cloud.xyz[i].cast<double>();
     coloured[i] = flag->Value(i) == 0;
   }
+  ParallelChunks(static_cast<int64_t>(cloud.size()),
+                 ResolveThreadCount(threads), [&](int64_t begin, int64_t end) {
+                   for (int64_t i = begin; i < end; ++i) {
+                     if (!coloured[i]) continue;
+                     const CloudPoint& p = lidar.points[i];
+                     truly_hit[i] = TrueReturnPoint(scene, *inputs.truth,
+                                                    p.alpha_rad, p.beta_rad);
+                   }
+                 });
   ColourTruthOptions o;
   o.paper_mode = paper_mode;
   o.num_threads = threads;
-  return JudgeColours(inputs.scene->scene, *inputs.truth, rig.left,
-                      left_from_cloud, points, coloured, o)
+  return JudgeColours(scene, *inputs.truth, rig.left, left_from_cloud, points,
+                      coloured, o, &truly_hit)
       .WrongShare();
 }
 
@@ -114,8 +129,9 @@ bool ColourAndEvaluate(const DatasetInputs& inputs, const LidarCloud& cloud,
                        ColourCountsText(summary) + ")";
     return false;
   }
-  figures->wrong_colour_share = WrongColourShare(
-      inputs, rig, left_from_cloud, out->colour.cloud, paper_mode, o.threads);
+  figures->wrong_colour_share =
+      WrongColourShare(inputs, rig, left_from_cloud, cloud, out->colour.cloud,
+                       paper_mode, o.threads);
   if (!inputs.reference) {
     figures->ok = true;
     return true;
@@ -265,6 +281,39 @@ void ColourPaperMode(const DatasetInputs& inputs, const ChainOptions& o,
                     &r->paper_output, &r->paper);
 }
 
+// The full chain's extrinsic, colouring and evaluation on the eq. 2 cloud:
+// the same image balls and stereo rig, no axis uncertainty carried, paper
+// mode's ball matching (the uncorrected cloud bends the ball pattern).
+void RunWithoutOffsetModel(const DatasetInputs& inputs, const ChainOptions& o,
+                           const ExtrinsicPipelineOptions& full,
+                           std::unique_ptr<EvaluationReference>* reference,
+                           ChainResult* r) {
+  Progress(o, "without the offset model: extrinsic, colour and evaluate", r);
+  r->without_offset_model_ran = true;
+  ExtrinsicPipelineOptions pipeline = full;
+  pipeline.matching = o.paper_matching;
+  const StereoRig& rig = r->stereo.calibration.rig;
+  const CovarianceReport* stereo = &r->stereo.calibration.summary.covariance;
+  ExtrinsicPipelineResult& extrinsic = r->without_offset_model_extrinsic;
+  extrinsic = RunExtrinsicStage(r->axis.prior_cloud, r->image_balls,
+                                inputs.scene_left, inputs.scene_right, rig,
+                                inputs.tape, pipeline, nullptr, stereo);
+  MethodFigures& figures = r->without_offset_model;
+  if (!extrinsic.ok) {
+    figures.failed_stage = "extrinsic (" + extrinsic.stage + ")";
+    figures.message = extrinsic.message;
+    return;
+  }
+  std::string note;
+  const std::optional<ProjectionCovariance> covariance =
+      ColourCovariance(extrinsic.result.summary.covariance, "the extrinsic",
+                       stereo, "the stereo calibration", &note);
+  ColourAndEvaluate(inputs, r->axis.prior_cloud, rig,
+                    extrinsic.result.left_from_cloud,
+                    covariance ? &*covariance : nullptr, false, o, reference,
+                    &r->without_offset_model_output, &figures);
+}
+
 // Stage 3 on: the image balls (once, for both methods), then the full
 // extrinsic, colour and evaluation while paper mode's Horn runs beside it,
 // then paper mode's colouring.
@@ -296,9 +345,13 @@ void RunExtrinsicOn(const DatasetInputs& inputs, const ChainOptions& o,
     if (paper.valid()) paper.wait();
     throw;
   }
-  if (!o.paper_mode_too) return;
-  r->paper_horn = paper.get();
-  ColourPaperMode(inputs, o, &reference, r);
+  if (o.paper_mode_too) {
+    r->paper_horn = paper.get();
+    ColourPaperMode(inputs, o, &reference, r);
+  }
+  if (o.without_offset_model_too) {
+    RunWithoutOffsetModel(inputs, o, pipeline, &reference, r);
+  }
 }
 
 }  // namespace

@@ -51,6 +51,11 @@ struct ChainOptions {
   bool progress = true;  // a line per stage on stderr
   bool reports = false;  // each stage's report on stdout as it completes
   bool paper_mode_too = true;
+  // Also the full chain's extrinsic, colouring and evaluation on the eq. 2
+  // cloud, without the offset model (the axis offset ignored, nothing of
+  // the axis carried): what the model buys at a given offset
+  // (docs/sensitivity.md, "What the offset model buys").
+  bool without_offset_model_too = false;
   StereoCalibrationConfig stereo_config;
   StereoCalibrationOptions stereo_solver;
   AxisStageOptions axis;
@@ -104,6 +109,13 @@ struct ChainResult {
   ExtrinsicPipelineResult paper_horn;
   ColourAndEvaluation paper_output;
   MethodFigures paper;
+  // Without the offset model (when asked and the chain got past the axis
+  // stage); the extrinsic's ball matching is paper mode's (the eq. 2 cloud
+  // bends the ball pattern).
+  bool without_offset_model_ran = false;
+  ExtrinsicPipelineResult without_offset_model_extrinsic;
+  ColourAndEvaluation without_offset_model_output;
+  MethodFigures without_offset_model;
   double total_s = 0.0;
   // Wall seconds of each stage, in order (the progress lines' names).
   std::vector<std::pair<std::string, double>> stage_times_s;

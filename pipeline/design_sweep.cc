@@ -84,6 +84,13 @@ void ChangeSceneOrRig(const DesignSweepSpec& spec, const std::string& field,
     const Eigen::Vector3d u = t.norm() > 0 ? Eigen::Vector3d(t.normalized())
                                            : Eigen::Vector3d::UnitX();
     t = v->value * u;
+  } else if (p == "axis_mount_scale") {
+    // The whole mount (offset and tilt) scaled: 0 is the paper's eq. 2
+    // exactly true, 1 the rig file's mount.
+    Rigid3d& mount = rig.servo_from_lidar;
+    mount = Rigid3d::FromAngleAxis(
+        v->value * QuaternionToRotationVector(mount.rotation),
+        v->value * mount.translation);
   } else if (p == "lens_blur_px") {
     CameraRealism& r = rig.camera_realism;
     const double ratio = r.blur_sigma_centre_px > 0
@@ -258,6 +265,38 @@ std::string SigmaPlot(const DesignSweepSpec& spec, const DesignSweepResult& r,
   return RenderSvgPlot(p);
 }
 
+// The products' metric (cloud_rmse, wrong_colour_share) of each method
+// against the value, with the standard error of each mean.
+std::string ProductPlot(const DesignSweepSpec& spec, const DesignSweepResult& r,
+                        const std::string& metric) {
+  SvgPlot p;
+  const DesignProperty* prop = FindProperty(spec.property);
+  const bool share = metric == "wrong_colour_share";
+  p.title = (share ? std::string("wrong-colour share") : "cloud RMSE") +
+            " with and without the offset model";
+  p.x_label = spec.property + " (" + prop->unit + ")";
+  p.y_label = share ? "wrong-colour share (%)" : "cloud RMSE (mm)";
+  const double k = share ? 100.0 : 1e3;
+  for (const char* method : {"with_offset_model", "without_offset_model"}) {
+    SvgSeries series;
+    series.label = std::string(method) == "with_offset_model"
+                       ? "with the offset model (mmcal)"
+                       : "without it (the paper's eq. 2)";
+    series.line = true;
+    const std::string name = std::string("products.") + method + "." + metric;
+    for (const auto& [value, s] : r.per_value) {
+      for (const ProductSummary& ps : s.products) {
+        if (ps.metric != name) continue;
+        series.x.push_back(value);
+        series.y.push_back(k * ps.mean);
+        series.y_error.push_back(k * ps.standard_error);
+      }
+    }
+    p.series.push_back(series);
+  }
+  return RenderSvgPlot(p);
+}
+
 std::string SummaryYaml(const DesignSweepSpec& spec,
                         const DesignSweepResult& r) {
   YAML::Emitter y;
@@ -291,6 +330,44 @@ double RmsNorm(const BlockSummary& b, const std::string& unit) {
   return std::sqrt(sq);
 }
 
+// The products' table: per value, each method's mean cloud RMSE and
+// wrong-colour share (+- the standard error of the mean).
+std::string FormatProducts(const DesignSweepSpec& spec,
+                           const DesignSweepResult& r) {
+  std::ostringstream out;
+  out << "products, mean +- standard error over the runs: cloud RMSE (mm), "
+         "wrong-colour share (%)\n";
+  char line[256];
+  std::snprintf(line, sizeof(line), "%10s  %-34s %-34s\n", "value",
+                "with the offset model", "without it");
+  out << line;
+  for (const auto& [value, s] : r.per_value) {
+    std::string cells[2];
+    const char* methods[2] = {"with_offset_model", "without_offset_model"};
+    for (int m = 0; m < 2; ++m) {
+      const ProductSummary* rmse = nullptr;
+      const ProductSummary* share = nullptr;
+      for (const ProductSummary& p : s.products) {
+        const std::string prefix = std::string("products.") + methods[m] + ".";
+        if (p.metric == prefix + "cloud_rmse") rmse = &p;
+        if (p.metric == prefix + "wrong_colour_share") share = &p;
+      }
+      char cell[96] = "-";
+      if (rmse != nullptr && share != nullptr) {
+        std::snprintf(cell, sizeof(cell), "%.2f +- %.2f, %.2f +- %.2f (%d)",
+                      1e3 * rmse->mean, 1e3 * rmse->standard_error,
+                      100 * share->mean, 100 * share->standard_error,
+                      rmse->runs);
+      }
+      cells[m] = cell;
+    }
+    std::snprintf(line, sizeof(line), "%10g  %-34s %-34s\n", value,
+                  cells[0].c_str(), cells[1].c_str());
+    out << line;
+  }
+  return out.str();
+}
+
 }  // namespace
 
 const std::vector<DesignProperty>& DesignSweepProperties() {
@@ -311,6 +388,9 @@ const std::vector<DesignProperty>& DesignSweepProperties() {
       {"axis_offset_m", "m",
        "the true lidar-to-axis offset's length (its direction kept)", 0, 0.05,
        false},
+      {"axis_mount_scale", "x",
+       "the true lidar-to-axis mount (offset and tilt) scaled (0: on the axis)",
+       0, 5, false},
       {"lens_blur_px", "px",
        "the lens blur's sigma at the image centre (the corner's in "
        "proportion)",
@@ -327,7 +407,8 @@ DesignSweepSpec LoadDesignSweepSpec(const std::string& path) {
   const YAML::Node root = LoadYamlFile(path, "sweep spec");
   const YamlMapReader m(path, root, "", "a sweep spec map");
   m.RejectUnknownKeys({"kind", "scene", "rig", "property", "values", "seeds",
-                       "first_seed", "scans_per_stop", "views"});
+                       "first_seed", "scans_per_stop", "views",
+                       "compare_offset_model"});
   const std::string kind = m.Get<std::string>("kind", "design");
   if (kind != "design") {
     m.Fail("kind",
@@ -344,6 +425,8 @@ DesignSweepSpec LoadDesignSweepSpec(const std::string& path) {
       m.GetOr<int>("scans_per_stop", 4, "an integer in [1, 100]");
   spec.base.max_board_views =
       m.GetOr<int>("views", -1, "an integer in [-1, 1000]");
+  spec.base.compare_offset_model =
+      m.GetOr<bool>("compare_offset_model", false, "true or false");
   std::string why;
   if (!spec.base.Check(&why)) m.FailSelf("a valid base capture", why);
   spec.property = m.Get<std::string>("property", "a property name");
@@ -449,6 +532,12 @@ DesignSweepResult RunDesignSweep(const DesignSweepOptions& o) {
             ".svg",
         SigmaPlot(o.spec, r, block, unit));
   }
+  if (o.spec.base.compare_offset_model) {
+    for (const char* metric : {"cloud_rmse", "wrong_colour_share"}) {
+      outputs.emplace_back(std::string("products_") + metric + ".svg",
+                           ProductPlot(o.spec, r, metric));
+    }
+  }
   for (const auto& [name, contents] : outputs) {
     WriteFileAtomically((fs::path(o.out_dir) / name).string(), contents);
     r.written.push_back(name);
@@ -504,6 +593,7 @@ std::string FormatDesignSweep(const DesignSweepSpec& spec,
     }
     out << "  " << extrinsic << "\n";
   }
+  if (spec.base.compare_offset_model) out << FormatProducts(spec, r);
   return out.str();
 }
 

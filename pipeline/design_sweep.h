@@ -15,6 +15,8 @@
 //   first_seed: 1                      # optional (1)
 //   scans_per_stop: 4                  # optional base knobs (as mmcal demo)
 //   views: -1
+//   compare_offset_model: false        # optional: the products with and
+//                                      # without the offset model
 // Values whose design changes the scene or the rig file get their own
 // files, OUT/designs/<property>=<value>/scene.yaml and rig.yaml.
 //
@@ -27,6 +29,9 @@
 //   OUT/<block>_nees.svg   mean NEES per value with the 95 % band
 //   OUT/<block>_<unit>.svg per coordinate, the empirical and the predicted
 //                          sigma per value (deg, mm, px or unitless)
+//   OUT/products_cloud_rmse.svg, products_wrong_colour_share.svg
+//                          with compare_offset_model: each method's mean
+//                          per value, with its standard error
 #pragma once
 
 #include <cstdint>

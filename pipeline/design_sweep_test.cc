@@ -40,8 +40,20 @@ TEST_F(DesignSweepSpecTest, GoodSpecIsRead) {
   EXPECT_EQ(s.first_seed, 7u);
   EXPECT_EQ(s.base.scans_per_stop, 2);
   EXPECT_EQ(s.base.max_board_views, 12);
+  EXPECT_FALSE(s.base.compare_offset_model);  // the default
   // Relative paths are beside the spec file.
   EXPECT_EQ(fs::path(s.base.scene_path), dir_ / "../scenes/lab_static.yaml");
+}
+
+TEST_F(DesignSweepSpecTest, OffsetModelComparisonOverTheMountScale) {
+  const DesignSweepSpec s = LoadDesignSweepSpec(
+      Write(std::string(kHead) +
+            "property: axis_mount_scale\nvalues: [0, 0.5, 1.5]\n"
+            "compare_offset_model: true\n"));
+  EXPECT_EQ(s.property, "axis_mount_scale");
+  EXPECT_TRUE(s.base.compare_offset_model);
+  ASSERT_EQ(s.values.size(), 3u);
+  EXPECT_EQ(s.values[2], 1.5);
 }
 
 TEST_F(DesignSweepSpecTest, BadSpecsNameTheFileTheKeyAndWhatWasExpected) {
@@ -60,6 +72,10 @@ TEST_F(DesignSweepSpecTest, BadSpecsNameTheFileTheKeyAndWhatWasExpected) {
        "an integer in [1, 10000]"},
       {"property: num_balls\nvalues: [3]\nseed: 4\n", "seed", "one of"},
       {"property: num_balls\n", "values", "1 to 1000"},
+      {"property: axis_mount_scale\nvalues: [-0.5]\n", "values[0]",
+       "numbers in [0, 5]"},
+      {"property: num_balls\nvalues: [3]\ncompare_offset_model: maybe\n",
+       "compare_offset_model", "true or false"},
   };
   for (const Case& c : cases) {
     ExpectRefusal(std::string(kHead) + c.body, c.key, c.expected);

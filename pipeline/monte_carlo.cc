@@ -57,6 +57,9 @@ fs::path RunFile(const std::string& out_dir, const std::string& stem,
 struct RunOutcome {
   std::string csv;      // the run's rows (no header)
   std::string failure;  // "stage: message" when the chain failed
+  // "without the offset model: stage: message" when that comparison failed
+  // (the run itself is ok): printed with the run's progress line.
+  std::string note;
   double extrinsic_nees = std::nan("");
 };
 
@@ -106,8 +109,20 @@ void Simulate(const SeededRun& run, const fs::path& work) {
   // used as given), scaled; the chain keeps its own sensor model.
   sim.lidar.noise.near_sigma_m *= d.range_noise_scale;
   sim.lidar.noise.far_relative_sigma *= d.range_noise_scale;
-  sim.reference_cloud = false;  // the figures here need no reference
+  // The NEES need no reference; the products' RMSE does.
+  sim.reference_cloud = d.compare_offset_model;
   SimulateDataset(sim);
+}
+
+// A method's products: whether it ran through, the cloud's RMSE against the
+// reference (registered, point to plane) and the wrong-colour share.
+void AddProducts(const std::string& method, const MethodFigures& f,
+                 RowWriter* rows) {
+  const std::string prefix = "products." + method + ".";
+  rows->Add(prefix + "ok", f.ok ? 1 : 0, "");
+  if (!f.ok) return;
+  rows->Add(prefix + "cloud_rmse", f.rmse_m, "m");
+  rows->Add(prefix + "wrong_colour_share", f.wrong_colour_share, "");
 }
 
 RunOutcome RunOne(const SeededRun& run, const SeededRunOptions& o) {
@@ -115,13 +130,14 @@ RunOutcome RunOne(const SeededRun& run, const SeededRunOptions& o) {
   RemoveWork(work);  // a run killed before starts again
   Simulate(run, work);
   DatasetLoadOptions load;
-  load.reference_cloud = false;
+  load.reference_cloud = run.design.compare_offset_model;
   const DatasetInputs inputs = LoadDatasetInputs(work.string(), load);
   CHECK(inputs.truth.has_value()) << work << ": the simulation wrote no truth";
   ChainOptions chain;
   chain.threads = 1;
   chain.progress = false;
   chain.paper_mode_too = false;
+  chain.without_offset_model_too = run.design.compare_offset_model;
   chain.extrinsic.ball_radius_m = inputs.truth->ball_radius_m;
   const ChainResult result = RunChain(inputs, chain);
   if (!o.keep_datasets) fs::remove_all(work);
@@ -149,6 +165,17 @@ RunOutcome RunOne(const SeededRun& run, const SeededRunOptions& o) {
     if (b.block == "extrinsic_left_from_cloud") {
       rows.Add(b.block + ".rotation_error", b.error.head<3>().norm(), "rad");
       rows.Add(b.block + ".translation_error", b.error.tail<3>().norm(), "m");
+    }
+  }
+  if (run.design.compare_offset_model && result.status == 0) {
+    AddProducts("with_offset_model", result.full, &rows);
+  }
+  if (result.without_offset_model_ran) {
+    const MethodFigures& f = result.without_offset_model;
+    AddProducts("without_offset_model", f, &rows);
+    if (!f.ok) {
+      out.note =
+          "without the offset model: " + f.failed_stage + ": " + f.message;
     }
   }
   out.csv = rows.csv();
@@ -298,6 +325,42 @@ BlockSummary Summarise(const std::string& name, const BlockSamples& b) {
   return s;
 }
 
+// Every products.* metric but the .ok flags: mean and its standard error
+// over the runs that have it.
+std::vector<ProductSummary> SummariseProducts(
+    const std::vector<RunRows>& runs) {
+  std::vector<std::pair<std::string, std::vector<double>>> samples;
+  std::map<std::string, std::string> units;
+  for (const RunRows& run : runs) {
+    for (const auto& [metric, value] : run.metrics) {
+      if (metric.rfind("products.", 0) != 0) continue;
+      if (metric.size() >= 3 &&
+          metric.compare(metric.size() - 3, 3, ".ok") == 0)
+        continue;
+      auto it = std::find_if(samples.begin(), samples.end(),
+                             [&](const auto& e) { return e.first == metric; });
+      if (it == samples.end()) {
+        samples.emplace_back(metric, std::vector<double>{});
+        it = samples.end() - 1;
+      }
+      it->second.push_back(value);
+      units[metric] = run.units.at(metric);
+    }
+  }
+  std::vector<ProductSummary> out;
+  for (const auto& [metric, values] : samples) {
+    ProductSummary p;
+    p.metric = metric;
+    p.unit = units[metric];
+    p.runs = static_cast<int>(values.size());
+    double sigma = 0.0;
+    std::tie(p.mean, sigma) = MeanAndSigma(values);
+    p.standard_error = p.runs > 1 ? sigma / std::sqrt(p.runs) : 0.0;
+    out.push_back(p);
+  }
+  return out;
+}
+
 // The summary of run files and the per-block samples it was made from
 // (the plots draw each run's NEES).
 struct SummaryAndSamples {
@@ -324,6 +387,7 @@ SummaryAndSamples SummariseWithSamples(
   for (const auto& [name, samples] : out.blocks) {
     s.blocks.push_back(Summarise(name, samples));
   }
+  s.products = SummariseProducts(runs);
   return out;
 }
 
@@ -505,7 +569,8 @@ void RunSeededRuns(const std::vector<SeededRun>& all,
                         pending.size(), run.stem.c_str(),
                         r.failure.empty() ? "ok" : "failed", r.extrinsic_nees,
                         SecondsSince(t));
-          o.progress(line + (r.failure.empty() ? "" : " (" + r.failure + ")"));
+          o.progress(line + (r.failure.empty() ? "" : " (" + r.failure + ")") +
+                     (r.note.empty() ? "" : "; " + r.note));
         }
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -582,6 +647,18 @@ void EmitMonteCarloSummary(YAML::Emitter* out, const MonteCarloSummary& s) {
       y << YAML::EndMap;
     }
     y << YAML::EndSeq << YAML::EndMap;
+  }
+  y << YAML::EndSeq;
+  if (s.products.empty()) return;
+  y << YAML::Key << "products" << YAML::Value << YAML::BeginSeq;
+  for (const ProductSummary& p : s.products) {
+    y << YAML::Flow << YAML::BeginMap;
+    y << YAML::Key << "metric" << YAML::Value << p.metric;
+    y << YAML::Key << "unit" << YAML::Value << p.unit;
+    y << YAML::Key << "runs" << YAML::Value << p.runs;
+    y << YAML::Key << "mean" << YAML::Value << p.mean;
+    y << YAML::Key << "standard_error" << YAML::Value << p.standard_error;
+    y << YAML::EndMap;
   }
   y << YAML::EndSeq;
 }

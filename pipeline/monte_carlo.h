@@ -53,6 +53,12 @@ struct CaptureDesign {
   // (calib/lidar/lidar_model.h); the calibration keeps its own model.
   double range_noise_scale = 1.0;
   double tape_sigma_m = 0.001;  // the tape measurements' noise
+  // Also simulate the reference cloud and record the products (the cloud's
+  // RMSE against the reference, the wrong-colour share) of the chain with
+  // and without the offset model (ChainOptions::without_offset_model_too):
+  // rows products.<method>.<metric>, <method> with_offset_model or
+  // without_offset_model.
+  bool compare_offset_model = false;
   bool Check(std::string* why) const;
 };
 
@@ -115,13 +121,22 @@ struct BlockSummary {
   std::vector<CoordinateSummary> coordinates;
 };
 
+// One product metric (a products.* row) over the runs that have it.
+struct ProductSummary {
+  std::string metric, unit;  // "products.with_offset_model.cloud_rmse", "m"
+  int runs = 0;
+  double mean = 0.0;
+  double standard_error = 0.0;  // of the mean
+};
+
 struct MonteCarloSummary {
   int requested = 0;                  // seeds of the whole list (every shard)
   int present = 0;                    // runs whose file is in OUT/runs
   int failed = 0;                     // of those, runs whose chain failed
   std::vector<std::string> failures;  // "seed S: stage: message"
   std::vector<BlockSummary> blocks;
-  std::vector<std::string> written;  // files written, relative to OUT
+  std::vector<ProductSummary> products;  // in the runs' row order
+  std::vector<std::string> written;      // files written, relative to OUT
 };
 
 // Runs this shard's missing runs, then summarises every run present and
@@ -160,7 +175,7 @@ std::string PrintedUnit(const std::string& unit);
 
 // The summary's fields (runs_requested, runs_present, runs_failed,
 // failures, blocks: each block's dof, runs, mean_nees, band_95, in_band and
-// coordinates) into an open YAML map.
+// coordinates; products, when there are any) into an open YAML map.
 void EmitMonteCarloSummary(YAML::Emitter* out, const MonteCarloSummary& s);
 
 // The summary as a table (one line a block, then one a coordinate).

@@ -116,6 +116,32 @@ TEST(MonteCarloSummary, FailedRunCountedWithItsReason) {
   EXPECT_EQ(s.blocks[0].runs, 2);  // the failed run has no block
 }
 
+// products.* rows: each metric's mean and the standard error of the mean,
+// the .ok flags left out, a run without the rows not counted.
+TEST(MonteCarloSummary, ProductsMeanAndStandardError) {
+  constexpr double kExact = 1e-15;  // relative: a sum of four
+  std::vector<MonteCarloRunFile> runs = MakeRuns();
+  runs.resize(5);
+  const double rmse_m[4] = {0.010, 0.012, 0.011, 0.013};
+  for (int i = 0; i < 4; ++i) {
+    runs[i].csv +=
+        Row(runs[i].seed, "products.without_offset_model.ok", 1, "") +
+        Row(runs[i].seed, "products.without_offset_model.cloud_rmse", rmse_m[i],
+            "m");
+  }
+  const MonteCarloSummary s = SummariseMonteCarloRuns(runs, 5);
+  ASSERT_EQ(s.products.size(), 1u);
+  const ProductSummary& p = s.products[0];
+  EXPECT_EQ(p.metric, "products.without_offset_model.cloud_rmse");
+  EXPECT_EQ(p.unit, "m");
+  EXPECT_EQ(p.runs, 4);
+  EXPECT_NEAR(p.mean, 0.0115, kExact * 0.0115);
+  // Sample sigma of {10, 12, 11, 13} mm: sqrt(5/3) mm; over sqrt(4).
+  const double se = std::sqrt(5.0 / 3.0) * 1e-3 / 2.0;
+  EXPECT_NEAR(p.standard_error, se, 1e-12 * se);
+  EXPECT_TRUE(SummariseMonteCarloRuns(MakeRuns(), kRuns).products.empty());
+}
+
 TEST(MonteCarloSummary, MalformedRowNamesTheFileAndLine) {
   std::vector<MonteCarloRunFile> runs = MakeRuns();
   runs.resize(1);

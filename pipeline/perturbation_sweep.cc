@@ -396,7 +396,10 @@ class MetricEvaluator {
   RigState calibrated_;
   std::vector<Eigen::Vector3d> calibrated_positions_;  // run_.cloud's
   std::vector<int> sample_;  // RMSE and wrong-colour points
-  std::vector<int> fixed_;   // pixel-shift and colour points
+  // Where each sample point's return truly hit (synthetic datasets): what
+  // the wrong-colour judge compares with (datasets/colour_truth.h).
+  std::vector<std::optional<Eigen::Vector3d>> sample_truly_hit_;
+  std::vector<int> fixed_;  // pixel-shift and colour points
   std::vector<Eigen::Vector2d> fixed_uv_;
   std::vector<Eigen::Vector3d> fixed_colour_;
   std::vector<PixelJacobian> fixed_jacobian_;
@@ -418,6 +421,13 @@ MetricEvaluator::MetricEvaluator(const CalibratedRun& run,
   const int n = static_cast<int>(run.cloud.points.size());
   CHECK_GT(n, 0);
   sample_ = SeededSample(n, spec.rmse_points, spec.seed);
+  if (run.inputs.truth && run.inputs.scene) {
+    for (int i : sample_) {
+      const CloudPoint& p = run.cloud.points[i];
+      sample_truly_hit_.push_back(TrueReturnPoint(
+          run.inputs.scene->scene, *run.inputs.truth, p.alpha_rad, p.beta_rad));
+    }
+  }
   ColorizeOptions colour;
   colour.num_threads = threads;
   const ColourStage stage =
@@ -574,7 +584,8 @@ Metrics MetricEvaluator::Evaluate(const RigState& state) const {
     o.num_threads = threads_;
     m.wrong_colour_share =
         JudgeColours(run_.inputs.scene->scene, *run_.inputs.truth,
-                     state.rig.left, state.left_from_cloud, points, coloured, o)
+                     state.rig.left, state.left_from_cloud, points, coloured, o,
+                     &sample_truly_hit_)
             .WrongShare();
   }
   if (reference_) {

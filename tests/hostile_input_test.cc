@@ -997,6 +997,17 @@ std::vector<Case> DatasetCases() {
                    "kind: design\nscene: s.yaml\nrig: r.yaml\n"
                    "property: num_balls\nvalues: [3, 0]\n");
        }},
+      {"SweepSpecNegativeMountScale",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'values[0]'", "numbers in [0, 5]"},
+       [](const fs::path& d) {
+         WriteText(d / "sweep.yaml",
+                   "kind: design\nscene: s.yaml\nrig: r.yaml\n"
+                   "property: axis_mount_scale\nvalues: [-1]\n"
+                   "compare_offset_model: true\n");
+       }},
       {"SweepSpecMoreBallsThanTheScene",
        "sweep",
        {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
