@@ -253,6 +253,26 @@ inline void WarpBlockJacobian(const Eigen::Vector2d& d_pixel_d_board_z,
   d = d_pixel_d_board_z * warp_basis.transpose();
 }
 
+// What both analytic residuals hold: the observed pixel, the nominal
+// corner and its warp basis.
+struct ObservedCorner {
+  Eigen::Vector2d observed_px;
+  Eigen::Vector3d corner_in_board;
+  Eigen::Vector2d warp_basis;
+
+  // The corner on the board warped by board_warp (metres, board frame).
+  Eigen::Vector3d Warped(const double* board_warp) const {
+    Eigen::Vector3d corner_m;
+    WarpedBoardCorner(corner_in_board, warp_basis, board_warp, corner_m.data());
+    return corner_m;
+  }
+  // Predicted minus observed, pixels.
+  void Residual(const double* pixel_px, double* residuals) const {
+    residuals[0] = pixel_px[0] - observed_px.x();
+    residuals[1] = pixel_px[1] - observed_px.y();
+  }
+};
+
 }  // namespace board_reprojection_internal
 
 // BoardReprojectionError<BrownConradyModel> with analytic Jacobians.
@@ -263,19 +283,14 @@ class BoardReprojectionAnalytic final
   BoardReprojectionAnalytic(const Eigen::Vector2d& observed_px,
                             const Eigen::Vector3d& corner_in_board,
                             const Eigen::Vector2d& warp_basis)
-      : observed_px_(observed_px),
-        corner_in_board_(corner_in_board),
-        warp_basis_(warp_basis) {}
+      : corner_{observed_px, corner_in_board, warp_basis} {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     namespace internal = board_reprojection_internal;
     const double* intrinsics = parameters[0];
     const double* cam_from_board = parameters[1];
-    const double* board_warp = parameters[2];
-    Eigen::Vector3d corner_in_board_m;
-    WarpedBoardCorner(corner_in_board_, warp_basis_, board_warp,
-                      corner_in_board_m.data());
+    const Eigen::Vector3d corner_in_board_m = corner_.Warped(parameters[2]);
     double corner_in_cam_m[3];
     TransformPoint(cam_from_board, corner_in_board_m.data(), corner_in_cam_m);
     const bool pose_or_warp =
@@ -289,8 +304,7 @@ class BoardReprojectionAnalytic final
             pose_or_warp ? &d_pixel_d_cam : nullptr)) {
       return false;
     }
-    residuals[0] = pixel_px[0] - observed_px_.x();
-    residuals[1] = pixel_px[1] - observed_px_.y();
+    corner_.Residual(pixel_px, residuals);
     if (!pose_or_warp) return true;
     if (jacobians[1] != nullptr) {
       internal::PoseBlockJacobian(d_pixel_d_cam, cam_from_board,
@@ -300,16 +314,14 @@ class BoardReprojectionAnalytic final
       // Board z in the camera frame: column 2 of M(q).
       const Eigen::Vector3d board_z_in_cam =
           internal::QuaternionVectorMatrix(cam_from_board).col(2);
-      internal::WarpBlockJacobian(d_pixel_d_cam * board_z_in_cam, warp_basis_,
-                                  jacobians[2]);
+      internal::WarpBlockJacobian(d_pixel_d_cam * board_z_in_cam,
+                                  corner_.warp_basis, jacobians[2]);
     }
     return true;
   }
 
  private:
-  Eigen::Vector2d observed_px_;
-  Eigen::Vector3d corner_in_board_;
-  Eigen::Vector2d warp_basis_;
+  board_reprojection_internal::ObservedCorner corner_;
 };
 
 // ChainedBoardReprojectionError<BrownConradyModel> with analytic Jacobians.
@@ -324,9 +336,7 @@ class ChainedBoardReprojectionAnalytic final
   ChainedBoardReprojectionAnalytic(const Eigen::Vector2d& observed_px,
                                    const Eigen::Vector3d& corner_in_board,
                                    const Eigen::Vector2d& warp_basis)
-      : observed_px_(observed_px),
-        corner_in_board_(corner_in_board),
-        warp_basis_(warp_basis) {}
+      : corner_{observed_px, corner_in_board, warp_basis} {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
@@ -334,10 +344,7 @@ class ChainedBoardReprojectionAnalytic final
     const double* intrinsics = parameters[0];
     const double* second_from_first = parameters[1];
     const double* first_from_board = parameters[2];
-    const double* board_warp = parameters[3];
-    Eigen::Vector3d corner_in_board_m;
-    WarpedBoardCorner(corner_in_board_, warp_basis_, board_warp,
-                      corner_in_board_m.data());
+    const Eigen::Vector3d corner_in_board_m = corner_.Warped(parameters[3]);
     Eigen::Vector3d corner_in_first_m;
     double corner_in_second_m[3];
     TransformPoint(first_from_board, corner_in_board_m.data(),
@@ -356,8 +363,7 @@ class ChainedBoardReprojectionAnalytic final
             poses_or_warp ? &d_pixel_d_second : nullptr)) {
       return false;
     }
-    residuals[0] = pixel_px[0] - observed_px_.x();
-    residuals[1] = pixel_px[1] - observed_px_.y();
+    corner_.Residual(pixel_px, residuals);
     if (!poses_or_warp) return true;
     if (jacobians[1] != nullptr) {
       internal::PoseBlockJacobian(d_pixel_d_second, second_from_first,
@@ -374,15 +380,13 @@ class ChainedBoardReprojectionAnalytic final
       const Eigen::Vector3d board_z_in_first =
           internal::QuaternionVectorMatrix(first_from_board).col(2);
       internal::WarpBlockJacobian(d_pixel_d_first * board_z_in_first,
-                                  warp_basis_, jacobians[3]);
+                                  corner_.warp_basis, jacobians[3]);
     }
     return true;
   }
 
  private:
-  Eigen::Vector2d observed_px_;
-  Eigen::Vector3d corner_in_board_;
-  Eigen::Vector2d warp_basis_;
+  board_reprojection_internal::ObservedCorner corner_;
 };
 
 }  // namespace mmcal
