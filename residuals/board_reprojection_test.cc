@@ -28,19 +28,22 @@ const Eigen::Vector2d kWarpBasis(0.75, 0.36);  // xr = 0.5, yr = 0.8
 
 // No distortion and an identity pose: the corner (0.1, -0.05, 0) of a board
 // 2 m in front projects to u = 500*0.1/2 + 320 = 345, v = 400*(-0.05)/2 + 240
-// = 230.
-TEST(BoardReprojectionError, HandComputedValue) {
+// = 230. `make` builds the cost function from (observed, corner, basis).
+template <typename MakeCost>
+void ExpectHandComputedValue(const MakeCost& make) {
   const double intrinsics[9] = {500, 400, 320, 240, 0, 0, 0, 0, 0};
   const double cam_from_board[7] = {0, 0, 0, 1, 0, 0, 2.0};
-  std::unique_ptr<ceres::CostFunction> cost(
-      BoardReprojectionError<Model>::Create(Eigen::Vector2d(344, 231),
-                                            Eigen::Vector3d(0.1, -0.05, 0),
-                                            kWarpBasis));
+  std::unique_ptr<ceres::CostFunction> cost(make(
+      Eigen::Vector2d(344, 231), Eigen::Vector3d(0.1, -0.05, 0), kWarpBasis));
   const double* params[3] = {intrinsics, cam_from_board, kFlatBoard};
   double residuals[2];
   ASSERT_TRUE(cost->Evaluate(params, residuals, nullptr));
   EXPECT_NEAR(residuals[0], 1.0, kValueTolerancePx);   // 345 - 344
   EXPECT_NEAR(residuals[1], -1.0, kValueTolerancePx);  // 230 - 231
+}
+
+TEST(BoardReprojectionError, HandComputedValue) {
+  ExpectHandComputedValue(&BoardReprojectionError<Model>::Create);
 }
 
 // The same corner on a warped board: w = (0.2, 0.25) m with the basis
@@ -92,17 +95,19 @@ TEST(BoardReprojectionError, BehindTheCameraFailsTheEvaluation) {
   EXPECT_FALSE(cost->Evaluate(params, residuals, nullptr));
 }
 
-// Jacobians of the autodiff functors against numeric differences, with the
-// pose blocks on their manifold and a strongly distorted lens.
-TEST(BoardReprojectionError, GradientCheck) {
+// Jacobians against numeric differences, with a strongly distorted lens:
+// the single camera's on the pose manifolds, the chained one's on the
+// manifolds or (on_manifolds false) in the ambient coordinates. `make`
+// builds the cost function from (observed, corner, basis).
+template <typename MakeCost>
+void ExpectGradientCheck(const MakeCost& make) {
   const double intrinsics[9] = {755.7, 749.4,  671.3,   279.4, -0.25,
                                 0.05,  0.0008, -0.0011, 0.01};
   const Rigid3d cam_from_board = Rigid3d::FromAngleAxis(
       Eigen::Vector3d(0.2, -0.3, 0.1), Eigen::Vector3d(-0.2, 0.1, 1.5));
   const auto pose = cam_from_board.ToParams();
-  std::unique_ptr<ceres::CostFunction> cost(
-      BoardReprojectionError<Model>::Create(
-          Eigen::Vector2d(600, 300), Eigen::Vector3d(0.3, 0.2, 0), kWarpBasis));
+  std::unique_ptr<ceres::CostFunction> cost(make(
+      Eigen::Vector2d(600, 300), Eigen::Vector3d(0.3, 0.2, 0), kWarpBasis));
   ceres::EuclideanManifold<9> intrinsics_manifold;
   ceres::ProductManifold<ceres::EigenQuaternionManifold,
                          ceres::EuclideanManifold<3>>
@@ -111,15 +116,16 @@ TEST(BoardReprojectionError, GradientCheck) {
   const std::vector<const ceres::Manifold*> manifolds = {
       &intrinsics_manifold, &pose_manifold, &warp_manifold};
   const double warp[2] = {0.002, -0.001};
-  ceres::NumericDiffOptions numeric_options;
-  ceres::GradientChecker checker(cost.get(), &manifolds, numeric_options);
+  ceres::GradientChecker checker(cost.get(), &manifolds,
+                                 ceres::NumericDiffOptions());
   ceres::GradientChecker::ProbeResults results;
   const double* params[3] = {intrinsics, pose.data(), warp};
   EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
       << results.error_log;
 }
 
-TEST(ChainedBoardReprojectionError, GradientCheck) {
+template <typename MakeCost>
+void ExpectChainedGradientCheck(const MakeCost& make, bool on_manifolds) {
   const double intrinsics[9] = {737.1, 738.2,  640.0,   360.0, -0.25,
                                 0.05,  0.0008, -0.0011, 0.0};
   const auto second_from_first =
@@ -130,19 +136,33 @@ TEST(ChainedBoardReprojectionError, GradientCheck) {
       Rigid3d::FromAngleAxis(Eigen::Vector3d(-0.4, 0.2, 0.05),
                              Eigen::Vector3d(0.1, -0.1, 2.0))
           .ToParams();
-  std::unique_ptr<ceres::CostFunction> cost(
-      ChainedBoardReprojectionError<Model>::Create(
-          Eigen::Vector2d(500, 400), Eigen::Vector3d(0.1, 0.4, 0), kWarpBasis));
+  std::unique_ptr<ceres::CostFunction> cost(make(
+      Eigen::Vector2d(500, 400), Eigen::Vector3d(0.1, 0.4, 0), kWarpBasis));
+  ceres::EuclideanManifold<9> intrinsics_manifold;
+  ceres::ProductManifold<ceres::EigenQuaternionManifold,
+                         ceres::EuclideanManifold<3>>
+      pose_manifold;
+  ceres::EuclideanManifold<2> warp_manifold;
+  const std::vector<const ceres::Manifold*> manifolds = {
+      &intrinsics_manifold, &pose_manifold, &pose_manifold, &warp_manifold};
   const double warp[2] = {-0.003, 0.0015};
-  ceres::GradientChecker checker(
-      cost.get(),
-      static_cast<const std::vector<const ceres::Manifold*>*>(nullptr),
-      ceres::NumericDiffOptions());
+  ceres::GradientChecker checker(cost.get(),
+                                 on_manifolds ? &manifolds : nullptr,
+                                 ceres::NumericDiffOptions());
   ceres::GradientChecker::ProbeResults results;
   const double* params[4] = {intrinsics, second_from_first.data(),
                              first_from_board.data(), warp};
   EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
       << results.error_log;
+}
+
+TEST(BoardReprojectionError, GradientCheck) {
+  ExpectGradientCheck(&BoardReprojectionError<Model>::Create);
+}
+
+TEST(ChainedBoardReprojectionError, GradientCheck) {
+  ExpectChainedGradientCheck(&ChainedBoardReprojectionError<Model>::Create,
+                             false);
 }
 
 // ------------------------------------------------ analytic Jacobians
@@ -436,73 +456,32 @@ TEST(ChainedBoardReprojectionAnalytic, AtOrBehindTheCameraFailsTheEvaluation) {
   }
 }
 
-// The hand-computed value of BoardReprojectionError.HandComputedValue.
-TEST(BoardReprojectionAnalytic, HandComputedValue) {
-  const double intrinsics[9] = {500, 400, 320, 240, 0, 0, 0, 0, 0};
-  const double cam_from_board[7] = {0, 0, 0, 1, 0, 0, 2.0};
-  const BoardReprojectionAnalytic cost(
-      Eigen::Vector2d(344, 231), Eigen::Vector3d(0.1, -0.05, 0), kWarpBasis);
-  const double* params[3] = {intrinsics, cam_from_board, kFlatBoard};
-  double residuals[2];
-  ASSERT_TRUE(cost.Evaluate(params, residuals, nullptr));
-  EXPECT_NEAR(residuals[0], 1.0, kValueTolerancePx);   // 345 - 344
-  EXPECT_NEAR(residuals[1], -1.0, kValueTolerancePx);  // 230 - 231
+// The hand-computed value and the gradient checks of the functors' tests.
+ceres::CostFunction* MakeAnalytic(const Eigen::Vector2d& observed_px,
+                                  const Eigen::Vector3d& corner_in_board,
+                                  const Eigen::Vector2d& warp_basis) {
+  return new BoardReprojectionAnalytic(observed_px, corner_in_board,
+                                       warp_basis);
 }
 
-// Against numeric differences too, on the pose manifolds (what the solver
-// sees), with the strongly distorted lens of the functor's GradientCheck.
+ceres::CostFunction* MakeChainedAnalytic(const Eigen::Vector2d& observed_px,
+                                         const Eigen::Vector3d& corner_in_board,
+                                         const Eigen::Vector2d& warp_basis) {
+  return new ChainedBoardReprojectionAnalytic(observed_px, corner_in_board,
+                                              warp_basis);
+}
+
+TEST(BoardReprojectionAnalytic, HandComputedValue) {
+  ExpectHandComputedValue(&MakeAnalytic);
+}
+
+// On the pose manifolds (what the solver sees).
 TEST(BoardReprojectionAnalytic, GradientCheck) {
-  const double intrinsics[9] = {755.7, 749.4,  671.3,   279.4, -0.25,
-                                0.05,  0.0008, -0.0011, 0.01};
-  const auto pose = Rigid3d::FromAngleAxis(Eigen::Vector3d(0.2, -0.3, 0.1),
-                                           Eigen::Vector3d(-0.2, 0.1, 1.5))
-                        .ToParams();
-  const BoardReprojectionAnalytic cost(
-      Eigen::Vector2d(600, 300), Eigen::Vector3d(0.3, 0.2, 0), kWarpBasis);
-  ceres::EuclideanManifold<9> intrinsics_manifold;
-  ceres::ProductManifold<ceres::EigenQuaternionManifold,
-                         ceres::EuclideanManifold<3>>
-      pose_manifold;
-  ceres::EuclideanManifold<2> warp_manifold;
-  const std::vector<const ceres::Manifold*> manifolds = {
-      &intrinsics_manifold, &pose_manifold, &warp_manifold};
-  const double warp[2] = {0.002, -0.001};
-  ceres::GradientChecker checker(&cost, &manifolds,
-                                 ceres::NumericDiffOptions());
-  ceres::GradientChecker::ProbeResults results;
-  const double* params[3] = {intrinsics, pose.data(), warp};
-  EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
-      << results.error_log;
+  ExpectGradientCheck(&MakeAnalytic);
 }
 
 TEST(ChainedBoardReprojectionAnalytic, GradientCheck) {
-  const double intrinsics[9] = {737.1, 738.2,  640.0,   360.0, -0.25,
-                                0.05,  0.0008, -0.0011, 0.0};
-  const auto second_from_first =
-      Rigid3d::FromAngleAxis(Eigen::Vector3d(0.0079, 0.0276, -0.0196),
-                             Eigen::Vector3d(-0.12, -0.0003, -0.0008))
-          .ToParams();
-  const auto first_from_board =
-      Rigid3d::FromAngleAxis(Eigen::Vector3d(-0.4, 0.2, 0.05),
-                             Eigen::Vector3d(0.1, -0.1, 2.0))
-          .ToParams();
-  const ChainedBoardReprojectionAnalytic cost(
-      Eigen::Vector2d(500, 400), Eigen::Vector3d(0.1, 0.4, 0), kWarpBasis);
-  ceres::EuclideanManifold<9> intrinsics_manifold;
-  ceres::ProductManifold<ceres::EigenQuaternionManifold,
-                         ceres::EuclideanManifold<3>>
-      pose_manifold;
-  ceres::EuclideanManifold<2> warp_manifold;
-  const std::vector<const ceres::Manifold*> manifolds = {
-      &intrinsics_manifold, &pose_manifold, &pose_manifold, &warp_manifold};
-  const double warp[2] = {-0.003, 0.0015};
-  ceres::GradientChecker checker(&cost, &manifolds,
-                                 ceres::NumericDiffOptions());
-  ceres::GradientChecker::ProbeResults results;
-  const double* params[4] = {intrinsics, second_from_first.data(),
-                             first_from_board.data(), warp};
-  EXPECT_TRUE(checker.Probe(params, kGradientRelativePrecision, &results))
-      << results.error_log;
+  ExpectChainedGradientCheck(&MakeChainedAnalytic, true);
 }
 
 }  // namespace
