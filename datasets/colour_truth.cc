@@ -23,18 +23,34 @@ bool ColourTruthOptions::Check(std::string* why) const {
   return s.str().empty();
 }
 
-std::optional<Eigen::Vector3d> TrueReturnPoint(const Scene& scene,
-                                               const DatasetTruth& truth,
-                                               double alpha_rad,
-                                               double beta_rad) {
+std::optional<Hit> TrueReturnHit(const Scene& scene, const DatasetTruth& truth,
+                                 double alpha_rad, double beta_rad) {
   const Rigid3d world_from_lidar =
       truth.world_from_cloud *
       CloudFromLidar(beta_rad, truth.rig.servo_from_lidar);
-  const std::optional<Hit> hit =
-      Intersect(scene, world_from_lidar.translation,
-                world_from_lidar.rotation * BeamDirectionInLidar(alpha_rad));
-  if (!hit) return std::nullopt;
-  return hit->point_in_world;
+  return Intersect(scene, world_from_lidar.translation,
+                   world_from_lidar.rotation * BeamDirectionInLidar(alpha_rad));
+}
+
+std::vector<std::optional<Eigen::Vector3d>> TrueReturnPoints(
+    const Scene& scene, const DatasetTruth& truth,
+    const std::vector<CloudPoint>& returns, const std::vector<bool>* wanted,
+    int num_threads) {
+  if (wanted != nullptr) CHECK_EQ(wanted->size(), returns.size());
+  std::vector<std::optional<Eigen::Vector3d>> points(returns.size());
+  ParallelChunks(
+      static_cast<int64_t>(returns.size()), ResolveThreadCount(num_threads),
+      [&](int64_t begin, int64_t end) {
+        for (int64_t i = begin; i < end; ++i) {
+          if (wanted != nullptr && !(*wanted)[i]) continue;
+          const CloudPoint& r = returns[i];
+          if (const std::optional<Hit> hit =
+                  TrueReturnHit(scene, truth, r.alpha_rad, r.beta_rad)) {
+            points[i] = hit->point_in_world;
+          }
+        }
+      });
+  return points;
 }
 
 ColourTruthSummary JudgeColours(

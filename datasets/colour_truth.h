@@ -22,6 +22,7 @@
 
 #include "calib/camera/camera_model.h"
 #include "calib/core/rigid.h"
+#include "calib/lidar/lidar_cloud.h"
 #include "datasets/scene.h"
 #include "datasets/truth.h"
 
@@ -44,17 +45,23 @@ struct ColourTruthSummary {
   }
 };
 
-// The first scene point the true beam of a lidar return meets (world
+// The first scene surface the true beam of a lidar return meets (world
 // frame): beam angle alpha_rad, servo angle beta_rad, the scanner under the
 // true mount (truth.rig.servo_from_lidar). nullopt when it meets nothing.
-std::optional<Eigen::Vector3d> TrueReturnPoint(const Scene& scene,
-                                               const DatasetTruth& truth,
-                                               double alpha_rad,
-                                               double beta_rad);
+std::optional<Hit> TrueReturnHit(const Scene& scene, const DatasetTruth& truth,
+                                 double alpha_rad, double beta_rad);
+
+// TrueReturnHit's point of each return (world frame; nullopt where it meets
+// nothing), on `num_threads` threads; where `wanted` is given, only of the
+// returns it marks (the others nullopt).
+std::vector<std::optional<Eigen::Vector3d>> TrueReturnPoints(
+    const Scene& scene, const DatasetTruth& truth,
+    const std::vector<CloudPoint>& returns, const std::vector<bool>* wanted,
+    int num_threads);
 
 // `coloured[i]` says whether point i was coloured (flag 0 of the
 // colouriser); the others are skipped. With `true_points_in_world` (one per
-// point, TrueReturnPoint of its return; nullopt: not judged), a point's own
+// point, TrueReturnPoints of its return; nullopt: not judged), a point's own
 // surface point is where its return truly hit, not the nearest surface to
 // the point: a cloud whose geometry is wrong as a whole (the axis offset
 // ignored, paper mode) but whose colours come from the right surfaces is

@@ -155,7 +155,7 @@ TEST(JudgeColours, DisplacedCloudWithMatchingExtrinsicIsRightAtItsTrueHits) {
   EXPECT_GE(nearest.WrongShare(), kMinWrongShareOfNearestSurface);
 }
 
-// TrueReturnPoint: with the cloud origin 0.5 m in front of the world's
+// TrueReturnHit: with the cloud origin 0.5 m in front of the world's
 // (identity mount), a beam meets the wall x = 3 m at 2.5 m / cos along its
 // direction.
 TEST(JudgeColours, TrueReturnPointIsTheBeamsFirstHit) {
@@ -168,12 +168,11 @@ TEST(JudgeColours, TrueReturnPointIsTheBeamsFirstHit) {
     const Eigen::Vector3d d =
         CloudFromLidar(0.0, Rigid3d()).rotation * BeamDirectionInLidar(alpha);
     ASSERT_GT(d.x(), 0.5) << "a beam towards the wall, alpha " << alpha;
-    const std::optional<Eigen::Vector3d> hit =
-        TrueReturnPoint(scene, truth, alpha, 0.0);
+    const std::optional<Hit> hit = TrueReturnHit(scene, truth, alpha, 0.0);
     ASSERT_TRUE(hit.has_value()) << alpha;
     const Eigen::Vector3d expected =
         truth.world_from_cloud.translation + (2.5 / d.x()) * d;
-    EXPECT_LT((*hit - expected).norm(), kExactM) << alpha;
+    EXPECT_LT((hit->point_in_world - expected).norm(), kExactM) << alpha;
   }
 }
 

@@ -15,7 +15,6 @@
 
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
-#include "calib/core/parallel.h"
 #include "calib/core/stats.h"
 #include "datasets/colour_truth.h"
 #include "pipeline/evaluate_stage.h"
@@ -55,7 +54,7 @@ void Fail(const std::string& stage, const std::string& message,
 
 // The share of coloured points that took another surface's colour
 // (datasets/colour_truth.h), each judged against where its return truly hit
-// (TrueReturnPoint): synthetic datasets with their scene only. `cloud` is
+// (TrueReturnPoints): synthetic datasets with their scene only. `cloud` is
 // `lidar` coloured (the same points in the same order).
 double WrongColourShare(const DatasetInputs& inputs, const StereoRig& rig,
                         const Rigid3d& left_from_cloud, const LidarCloud& lidar,
@@ -67,20 +66,12 @@ double WrongColourShare(const DatasetInputs& inputs, const StereoRig& rig,
   const Scene& scene = inputs.scene->scene;
   std::vector<Eigen::Vector3d> points(cloud.size());
   std::vector<bool> coloured(cloud.size());
-  std::vector<std::optional<Eigen::Vector3d>> truly_hit(cloud.size());
   for (size_t i = 0; i < cloud.size(); ++i) {
     points[i] = cloud.xyz[i].cast<double>();
     coloured[i] = flag->Value(i) == 0;
   }
-  ParallelChunks(static_cast<int64_t>(cloud.size()),
-                 ResolveThreadCount(threads), [&](int64_t begin, int64_t end) {
-                   for (int64_t i = begin; i < end; ++i) {
-                     if (!coloured[i]) continue;
-                     const CloudPoint& p = lidar.points[i];
-                     truly_hit[i] = TrueReturnPoint(scene, *inputs.truth,
-                                                    p.alpha_rad, p.beta_rad);
-                   }
-                 });
+  const std::vector<std::optional<Eigen::Vector3d>> truly_hit =
+      TrueReturnPoints(scene, *inputs.truth, lidar.points, &coloured, threads);
   ColourTruthOptions o;
   o.paper_mode = paper_mode;
   o.num_threads = threads;
@@ -200,6 +191,28 @@ bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
   return true;
 }
 
+// Colours `cloud` with a refined extrinsic and the stereo calibration's
+// covariance carried with it (full mode), and evaluates it
+// (ColourAndEvaluate).
+bool ColourRefinedAndEvaluate(const DatasetInputs& inputs,
+                              const LidarCloud& cloud,
+                              const ExtrinsicPipelineResult& extrinsic,
+                              const ChainResult* r, const ChainOptions& o,
+                              std::unique_ptr<EvaluationReference>* reference,
+                              ColourAndEvaluation* out,
+                              MethodFigures* figures) {
+  std::string note;
+  const std::optional<ProjectionCovariance> covariance =
+      ColourCovariance(extrinsic.result.summary.covariance, "the extrinsic",
+                       &r->stereo.calibration.summary.covariance,
+                       "the stereo calibration", &note);
+  if (o.progress && !note.empty()) std::cerr << "colorize: " << note << "\n";
+  return ColourAndEvaluate(inputs, cloud, r->stereo.calibration.rig,
+                           extrinsic.result.left_from_cloud,
+                           covariance ? &*covariance : nullptr, false, o,
+                           reference, out, figures);
+}
+
 // Stage 3 and 4-5: the image balls (once), the extrinsic, then the
 // calibrated cloud coloured and evaluated.
 bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
@@ -225,16 +238,8 @@ bool RunExtrinsicAndColour(const DatasetInputs& inputs, const ChainOptions& o,
     return false;
   }
   Progress(o, "colour and evaluate", r);
-  std::string note;
-  const std::optional<ProjectionCovariance> covariance =
-      ColourCovariance(r->extrinsic.result.summary.covariance, "the extrinsic",
-                       &r->stereo.calibration.summary.covariance,
-                       "the stereo calibration", &note);
-  if (o.progress && !note.empty()) std::cerr << "colorize: " << note << "\n";
-  if (!ColourAndEvaluate(inputs, r->axis.cloud, rig,
-                         r->extrinsic.result.left_from_cloud,
-                         covariance ? &*covariance : nullptr, false, o,
-                         reference, &r->full_output, &r->full)) {
+  if (!ColourRefinedAndEvaluate(inputs, r->axis.cloud, r->extrinsic, r, o,
+                                reference, &r->full_output, &r->full)) {
     Fail(r->full.failed_stage, r->full.message, r);
     return false;
   }
@@ -292,26 +297,20 @@ void RunWithoutOffsetModel(const DatasetInputs& inputs, const ChainOptions& o,
   r->without_offset_model_ran = true;
   ExtrinsicPipelineOptions pipeline = full;
   pipeline.matching = o.paper_matching;
-  const StereoRig& rig = r->stereo.calibration.rig;
-  const CovarianceReport* stereo = &r->stereo.calibration.summary.covariance;
   ExtrinsicPipelineResult& extrinsic = r->without_offset_model_extrinsic;
-  extrinsic = RunExtrinsicStage(r->axis.prior_cloud, r->image_balls,
-                                inputs.scene_left, inputs.scene_right, rig,
-                                inputs.tape, pipeline, nullptr, stereo);
+  extrinsic = RunExtrinsicStage(
+      r->axis.prior_cloud, r->image_balls, inputs.scene_left,
+      inputs.scene_right, r->stereo.calibration.rig, inputs.tape, pipeline,
+      nullptr, &r->stereo.calibration.summary.covariance);
   MethodFigures& figures = r->without_offset_model;
   if (!extrinsic.ok) {
     figures.failed_stage = "extrinsic (" + extrinsic.stage + ")";
     figures.message = extrinsic.message;
     return;
   }
-  std::string note;
-  const std::optional<ProjectionCovariance> covariance =
-      ColourCovariance(extrinsic.result.summary.covariance, "the extrinsic",
-                       stereo, "the stereo calibration", &note);
-  ColourAndEvaluate(inputs, r->axis.prior_cloud, rig,
-                    extrinsic.result.left_from_cloud,
-                    covariance ? &*covariance : nullptr, false, o, reference,
-                    &r->without_offset_model_output, &figures);
+  ColourRefinedAndEvaluate(inputs, r->axis.prior_cloud, extrinsic, r, o,
+                           reference, &r->without_offset_model_output,
+                           &figures);
 }
 
 // Stage 3 on: the image balls (once, for both methods), then the full

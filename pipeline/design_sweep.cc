@@ -265,6 +265,21 @@ std::string SigmaPlot(const DesignSweepSpec& spec, const DesignSweepResult& r,
   return RenderSvgPlot(p);
 }
 
+// The two methods of compare_offset_model's products.* rows.
+constexpr const char* kProductMethods[2] = {"with_offset_model",
+                                            "without_offset_model"};
+
+// products.<method>.<metric> of a value's summary; null when absent.
+const ProductSummary* FindProduct(const MonteCarloSummary& s,
+                                  const std::string& method,
+                                  const std::string& metric) {
+  const std::string name = "products." + method + "." + metric;
+  for (const ProductSummary& p : s.products) {
+    if (p.metric == name) return &p;
+  }
+  return nullptr;
+}
+
 // The products' metric (cloud_rmse, wrong_colour_share) of each method
 // against the value, with the standard error of each mean.
 std::string ProductPlot(const DesignSweepSpec& spec, const DesignSweepResult& r,
@@ -277,19 +292,17 @@ std::string ProductPlot(const DesignSweepSpec& spec, const DesignSweepResult& r,
   p.x_label = spec.property + " (" + prop->unit + ")";
   p.y_label = share ? "wrong-colour share (%)" : "cloud RMSE (mm)";
   const double k = share ? 100.0 : 1e3;
-  for (const char* method : {"with_offset_model", "without_offset_model"}) {
+  for (const char* method : kProductMethods) {
     SvgSeries series;
-    series.label = std::string(method) == "with_offset_model"
+    series.label = std::string(method) == kProductMethods[0]
                        ? "with the offset model (mmcal)"
                        : "without it (the paper's eq. 2)";
     series.line = true;
-    const std::string name = std::string("products.") + method + "." + metric;
     for (const auto& [value, s] : r.per_value) {
-      for (const ProductSummary& ps : s.products) {
-        if (ps.metric != name) continue;
+      if (const ProductSummary* ps = FindProduct(s, method, metric)) {
         series.x.push_back(value);
-        series.y.push_back(k * ps.mean);
-        series.y_error.push_back(k * ps.standard_error);
+        series.y.push_back(k * ps->mean);
+        series.y_error.push_back(k * ps->standard_error);
       }
     }
     p.series.push_back(series);
@@ -332,8 +345,7 @@ double RmsNorm(const BlockSummary& b, const std::string& unit) {
 
 // The products' table: per value, each method's mean cloud RMSE and
 // wrong-colour share (+- the standard error of the mean).
-std::string FormatProducts(const DesignSweepSpec& spec,
-                           const DesignSweepResult& r) {
+std::string FormatProducts(const DesignSweepResult& r) {
   std::ostringstream out;
   out << "products, mean +- standard error over the runs: cloud RMSE (mm), "
          "wrong-colour share (%)\n";
@@ -343,15 +355,11 @@ std::string FormatProducts(const DesignSweepSpec& spec,
   out << line;
   for (const auto& [value, s] : r.per_value) {
     std::string cells[2];
-    const char* methods[2] = {"with_offset_model", "without_offset_model"};
     for (int m = 0; m < 2; ++m) {
-      const ProductSummary* rmse = nullptr;
-      const ProductSummary* share = nullptr;
-      for (const ProductSummary& p : s.products) {
-        const std::string prefix = std::string("products.") + methods[m] + ".";
-        if (p.metric == prefix + "cloud_rmse") rmse = &p;
-        if (p.metric == prefix + "wrong_colour_share") share = &p;
-      }
+      const ProductSummary* rmse =
+          FindProduct(s, kProductMethods[m], "cloud_rmse");
+      const ProductSummary* share =
+          FindProduct(s, kProductMethods[m], "wrong_colour_share");
       char cell[96] = "-";
       if (rmse != nullptr && share != nullptr) {
         std::snprintf(cell, sizeof(cell), "%.2f +- %.2f, %.2f +- %.2f (%d)",
@@ -593,7 +601,7 @@ std::string FormatDesignSweep(const DesignSweepSpec& spec,
     }
     out << "  " << extrinsic << "\n";
   }
-  if (spec.base.compare_offset_model) out << FormatProducts(spec, r);
+  if (spec.base.compare_offset_model) out << FormatProducts(r);
   return out.str();
 }
 

@@ -421,13 +421,6 @@ MetricEvaluator::MetricEvaluator(const CalibratedRun& run,
   const int n = static_cast<int>(run.cloud.points.size());
   CHECK_GT(n, 0);
   sample_ = SeededSample(n, spec.rmse_points, spec.seed);
-  if (run.inputs.truth && run.inputs.scene) {
-    for (int i : sample_) {
-      const CloudPoint& p = run.cloud.points[i];
-      sample_truly_hit_.push_back(TrueReturnPoint(
-          run.inputs.scene->scene, *run.inputs.truth, p.alpha_rad, p.beta_rad));
-    }
-  }
   ColorizeOptions colour;
   colour.num_threads = threads;
   const ColourStage stage =
@@ -471,7 +464,12 @@ MetricEvaluator::MetricEvaluator(const CalibratedRun& run,
         "ball_reprojection_px: extrinsic.yaml has no measurements block");
   }
   judge_colours_ = run.inputs.truth && run.inputs.scene;
-  if (!judge_colours_) {
+  if (judge_colours_) {
+    std::vector<CloudPoint> sampled;
+    for (int i : sample_) sampled.push_back(run.cloud.points[i]);
+    sample_truly_hit_ = TrueReturnPoints(
+        run.inputs.scene->scene, *run.inputs.truth, sampled, nullptr, threads);
+  } else {
     notes->push_back("wrong_colour_share: the dataset has no truth and scene");
   }
   if (!run.inputs.reference) {

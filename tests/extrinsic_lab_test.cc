@@ -31,6 +31,7 @@
 #include "calib/core/chi_square.h"
 #include "calib/core/eigen_solvers.h"
 #include "calib/lidar/lidar_cloud.h"
+#include "datasets/colour_truth.h"
 #include "datasets/dataset_io.h"
 #include "datasets/rig_config.h"
 #include "datasets/scene.h"
@@ -105,17 +106,6 @@ struct LabSetup {
   std::string effects;
   AxisStudyOverrides axis;
 };
-
-// The first surface the true beam of a return meets (the scene under the
-// true axis, truth.yaml): nullopt when it meets nothing.
-std::optional<Hit> TrueHit(const Scene& scene, const DatasetTruth& truth,
-                           double alpha_rad, double beta_rad) {
-  const Rigid3d world_from_lidar =
-      truth.world_from_cloud *
-      CloudFromLidar(beta_rad, truth.rig.servo_from_lidar);
-  return Intersect(scene, world_from_lidar.translation,
-                   world_from_lidar.rotation * BeamDirectionInLidar(alpha_rad));
-}
 
 // One number a scene primitive, -1 for none.
 int SurfaceKey(const std::optional<Hit>& hit) {
@@ -219,8 +209,8 @@ Lab* MakeLab(uint64_t seed, const LabSetup& setup = {}) {
       for (SweepScan& scan : sweep_for_axis.scans) {
         for (size_t b = 0; b < scan.ranges_m.size(); ++b) {
           const int i = static_cast<int>(b);
-          if (drop(TrueHit(scene, l->truth, scan.BeamAngle(i),
-                           scan.ServoAngleAtBeam(i))))
+          if (drop(TrueReturnHit(scene, l->truth, scan.BeamAngle(i),
+                                 scan.ServoAngleAtBeam(i))))
             scan.ranges_m[b] = ErrorCodeRange(kErrorNoEchoMm);
         }
       }
@@ -809,7 +799,7 @@ TrueReturns CastTrueReturns(const Scene& scene, const Lab& lab) {
   t.error_m.assign(lab.cloud.points.size(), NAN);
   for (size_t i = 0; i < lab.cloud.points.size(); ++i) {
     const CloudPoint& q = lab.cloud.points[i];
-    const auto hit = TrueHit(scene, lab.truth, q.alpha_rad, q.beta_rad);
+    const auto hit = TrueReturnHit(scene, lab.truth, q.alpha_rad, q.beta_rad);
     t.surface[i] = SurfaceKey(hit);
     if (hit) t.error_m[i] = q.range_m - hit->t;
   }
