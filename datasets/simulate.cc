@@ -169,6 +169,24 @@ std::string StepLine(int step, const std::string& what, double seconds) {
   return "[" + std::to_string(step) + "/7] " + what + text;
 }
 
+// The left camera's pose of each board view the simulation renders: the
+// scene's first max_board_views poses (-1: all), none without a board.
+std::vector<Rigid3d> BoardViewsInLeft(const SceneConfig& config,
+                                      const RigConfig& rig,
+                                      int max_board_views) {
+  std::vector<Rigid3d> left_from_board;
+  if (!config.boards || max_board_views == 0) return left_from_board;
+  const Rigid3d left_from_world =
+      rig.left_from_cloud * Inverse(config.world_from_cloud);
+  const std::vector<Rigid3d> world_from_board = BoardPosesInWorld(config, rig);
+  int n = static_cast<int>(world_from_board.size());
+  if (max_board_views >= 0) n = std::min(n, max_board_views);
+  for (int i = 0; i < n; ++i) {
+    left_from_board.push_back(left_from_world * world_from_board[i]);
+  }
+  return left_from_board;
+}
+
 }  // namespace
 
 bool SimulateOptions::Check(std::string* why) const {
@@ -267,17 +285,8 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
   try {
     // 1. Board pairs.
     t0 = Clock::now();
-    std::vector<Rigid3d> left_from_board;
-    if (config.boards && options.max_board_views != 0) {
-      const std::vector<Rigid3d> world_from_board =
-          BoardPosesInWorld(config, rig);
-      int n = static_cast<int>(world_from_board.size());
-      if (options.max_board_views >= 0)
-        n = std::min(n, options.max_board_views);
-      for (int i = 0; i < n; ++i) {
-        left_from_board.push_back(left_from_world * world_from_board[i]);
-      }
-    }
+    const std::vector<Rigid3d> left_from_board =
+        BoardViewsInLeft(config, rig, options.max_board_views);
     const int pairs = static_cast<int>(left_from_board.size());
     if (pairs > 0) {
       EnsureDirectory(path_in(kDatasetBoardsLeftDir));
@@ -493,6 +502,42 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
   }
   tm.total_s = Seconds(start);
   if (timings != nullptr) *timings = tm;
+}
+
+std::string BoardPairsKey(const SimulateOptions& options) {
+  const RigConfig rig = LoadRig(options.rig_path);
+  const SceneConfig config = LoadSceneConfig(options.scene_path, rig);
+  // The rig with only what the board renders read: both cameras, the
+  // camera realism and the print (the lidar, the servo and the mounts
+  // left at their defaults).
+  RigConfig cameras;
+  cameras.stereo = rig.stereo;
+  cameras.camera_realism = rig.camera_realism;
+  cameras.board_print = rig.board_print;
+  const BoardRenderOptions& render = options.board_render;
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::BeginMap;
+  out << YAML::Key << "seed" << YAML::Value << options.seed;
+  out << YAML::Key << "render" << YAML::Value << YAML::Flow << YAML::BeginSeq
+      << render.supersampling << render.black << render.white
+      << render.background << render.noise_sigma << render.first_tag_id
+      << YAML::EndSeq;
+  out << YAML::Key << "cameras" << YAML::Value;
+  EmitRig(out, cameras);
+  out << YAML::Key << "target" << YAML::Value;
+  if (config.boards) {
+    EmitTargetSpec(out, config.boards->target);
+  } else {
+    out << YAML::Null;
+  }
+  out << YAML::Key << "left_from_board" << YAML::Value << YAML::BeginSeq;
+  for (const Rigid3d& pose :
+       BoardViewsInLeft(config, rig, options.max_board_views)) {
+    EmitPose(out, pose);
+  }
+  out << YAML::EndSeq << YAML::EndMap;
+  return out.c_str();
 }
 
 }  // namespace mmcal

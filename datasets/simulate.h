@@ -102,4 +102,15 @@ struct SimulateTimings {
 void SimulateDataset(const SimulateOptions& options,
                      SimulateTimings* timings = nullptr);
 
+// What SimulateDataset(options) renders its board pairs from, as text (a
+// YAML document): the seed, the render options, both cameras with the
+// rig's camera realism and board print, the target and each view's
+// left_from_board. Two options with equal keys give the same board images
+// byte for byte, whatever else of the scene (the balls, the room) or the
+// rig (the lidar, the servo, the mounts) differs: the design sweeps share
+// one stereo calibration among such runs (pipeline/monte_carlo.h). Reads
+// the scene and rig files; throws InputError as SimulateDataset does for
+// them.
+std::string BoardPairsKey(const SimulateOptions& options);
+
 }  // namespace mmcal

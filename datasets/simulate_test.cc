@@ -195,6 +195,70 @@ TEST_F(SimulateTest, AnotherSeedChangesEveryRandomFile) {
   }
 }
 
+// `text` with its one `from` replaced by `to` (a failure if not once).
+std::string Replaced(std::string text, const std::string& from,
+                     const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  EXPECT_EQ(text.find(from, at + 1), std::string::npos) << from;
+  return at == std::string::npos ? text : text.replace(at, from.size(), to);
+}
+
+// BoardPairsKey names what the board pairs are made from and nothing else
+// (the design sweeps share a stereo calibration on it): a scene with a ball
+// fewer and a rig with another lidar mount give the key of "a", its board
+// images byte for byte and other tape distances; another seed, another
+// view count or a blurred lens give another key. (The files are edited as
+// text: a scene or rig written back by SaveScene or SaveRig may round a
+// pose in its last bit, which changes the key, rightly.)
+TEST_F(SimulateTest, BoardPairsKeyNamesWhatTheBoardsAreMadeFrom) {
+  const SimulateOptions a = SmallOptions(*root_ / "a", 7);
+  const fs::path files = *root_ / "key_files";
+  fs::create_directories(files);
+  const std::string scene =
+      Replaced(ReadBytes(a.scene_path), "../targets/", kConfigs + "/targets/");
+  WriteText(files / "scene.yaml",
+            Replaced(scene,
+                     "  - centre_m: [1.70, 1.70, 0.02]\n"
+                     "    radius_m: 0.02\n    material: ball\n",
+                     ""));
+  const std::string rig = ReadBytes(a.rig_path);
+  WriteText(files / "rig.yaml",
+            Replaced(rig, "translation_m: [0.0095, 0.0, -0.0073]",
+                     "translation_m: [0.0135, 0.0, -0.0103]"));
+  WriteText(files / "blurred_rig.yaml",
+            Replaced(rig, "sigma_centre_px: 0.7, sigma_corner_px: 1.2",
+                     "sigma_centre_px: 1.2, sigma_corner_px: 1.7"));
+
+  SimulateOptions d = SmallOptions(*root_ / "d", 7);
+  d.scene_path = (files / "scene.yaml").string();
+  d.rig_path = (files / "rig.yaml").string();
+  EXPECT_EQ(BoardPairsKey(a), BoardPairsKey(d));
+  SimulateDataset(d);
+  const auto in_a = Files(Made("a"));
+  const auto in_d = Files(*root_ / "d");
+  int board_images = 0;
+  for (const auto& [name, bytes] : in_a) {
+    if (name.rfind("boards/", 0) != 0) continue;
+    ++board_images;
+    ASSERT_TRUE(in_d.count(name)) << name;
+    EXPECT_TRUE(bytes == in_d.at(name)) << name << " differs";
+  }
+  EXPECT_EQ(board_images, 4);  // two views
+  EXPECT_FALSE(in_a.at(kDatasetBallDistancesFile) ==
+               in_d.at(kDatasetBallDistancesFile));
+
+  SimulateOptions other = a;
+  other.seed = 8;
+  EXPECT_NE(BoardPairsKey(a), BoardPairsKey(other));
+  other = a;
+  other.max_board_views = 1;
+  EXPECT_NE(BoardPairsKey(a), BoardPairsKey(other));
+  other = a;
+  other.rig_path = (files / "blurred_rig.yaml").string();
+  EXPECT_NE(BoardPairsKey(a), BoardPairsKey(other));
+}
+
 TEST_F(SimulateTest, ReadsBackWithTheTruth) {
   const Dataset d = ReadDatasetLayout(Made("a").string());
   EXPECT_TRUE(d.info.synthetic);

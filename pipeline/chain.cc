@@ -163,16 +163,22 @@ bool ColourAndEvaluate(const DatasetInputs& inputs, const LidarCloud& cloud,
 bool RunStereoAndAxis(const DatasetInputs& inputs, const ChainOptions& o,
                       ChainResult* r) {
   const Dataset& d = inputs.layout;
-  BoardImages images;  // inputs.target checked by RunChain
-  images.target_file = d.target_file;
-  images.target = *inputs.target;
-  images.left_source = (fs::path(d.dir) / kDatasetBoardsLeftDir).string();
-  images.right_source = (fs::path(d.dir) / kDatasetBoardsRightDir).string();
-  images.left = inputs.board_left_images;
-  images.right = inputs.board_right_images;
-  Progress(o, "stereo calibration", r);
-  r->stereo = CalibrateStereoFromImages(images, o.stereo_config,
-                                        o.stereo_solver, o.progress);
+  if (o.given_stereo) {
+    Progress(o, "stereo calibration (given)", r);
+    r->stereo = *o.given_stereo;
+  } else {
+    BoardImages images;  // inputs.target checked by RunChain
+    images.target_file = d.target_file;
+    images.target = *inputs.target;
+    images.left_source = (fs::path(d.dir) / kDatasetBoardsLeftDir).string();
+    images.right_source = (fs::path(d.dir) / kDatasetBoardsRightDir).string();
+    images.left = inputs.board_left_images;
+    images.right = inputs.board_right_images;
+    Progress(o, "stereo calibration", r);
+    r->stereo = CalibrateStereoFromImages(images, o.stereo_config,
+                                          o.stereo_solver, o.progress);
+  }
+  r->stereo_ran = true;
   const StereoCalibrationResult& stereo = r->stereo.calibration;
   if (o.reports && stereo.summary.iterations > 0) {
     std::cout << FormatStereoReport(stereo);
@@ -384,7 +390,7 @@ ChainResult RunChain(const DatasetInputs& inputs, const ChainOptions& options) {
   const ChainOptions o = options.Resolved();
   ChainResult r;
   r.options = o;
-  if (!inputs.target) {
+  if (!inputs.target && !o.given_stereo) {
     throw InputError(inputs.layout.dataset_file, "contents.board_pairs",
                      "board pairs for the stereo calibration", "0");
   }

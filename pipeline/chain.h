@@ -29,6 +29,7 @@
 #pragma once
 
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -58,6 +59,11 @@ struct ChainOptions {
   bool without_offset_model_too = false;
   StereoCalibrationConfig stereo_config;
   StereoCalibrationOptions stereo_solver;
+  // A stereo stage already run on board pairs identical to this dataset's
+  // (by another run of a design sweep: datasets/simulate.h, BoardPairsKey):
+  // used as it is instead of detecting and calibrating again, and the
+  // dataset then needs no board pairs. Null: the chain calibrates.
+  std::shared_ptr<const StereoStage> given_stereo;
   AxisStageOptions axis;
   ExtrinsicStageOptions extrinsic;
   ColorizeOptions colour;
@@ -98,6 +104,7 @@ struct ChainResult {
   // (failed_stage, message). Bad input throws InputError instead.
   int status = 0;
   std::string failed_stage, message;
+  bool stereo_ran = false;  // the stereo stage ran (or was given)
   StereoStage stereo;
   AxisStage axis;
   ImageBalls image_balls;

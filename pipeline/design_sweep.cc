@@ -62,6 +62,77 @@ struct ValueDesign {
   RigConfig rig;
 };
 
+// The wall a ball rests on: the rectangle whose plane lies its radius
+// (within 2 mm) from the centre, with the centre over the rectangle; the
+// nearest to touching when several do; -1 for a ball that rests on none.
+int SupportingWall(const Scene& scene, const Sphere& ball) {
+  constexpr double kTouchToleranceM = 0.002;
+  int best = -1;
+  double best_gap = kTouchToleranceM;
+  for (size_t i = 0; i < scene.rectangles.size(); ++i) {
+    const Rectangle& wall = scene.rectangles[i];
+    const Eigen::Vector3d q = ball.centre_in_world - wall.centre_in_world;
+    const double gap = std::abs(std::abs(q.dot(wall.Normal())) - ball.radius_m);
+    if (gap <= best_gap && std::abs(q.dot(wall.u_axis)) <= wall.half_u_m &&
+        std::abs(q.dot(wall.v_axis)) <= wall.half_v_m) {
+      best = static_cast<int>(i);
+      best_gap = gap;
+    }
+  }
+  return best;
+}
+
+// The unit normal of `wall` on the side of `p`.
+Eigen::Vector3d NormalTowards(const Rectangle& wall, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d n = wall.Normal().normalized();
+  return n.dot(p - wall.centre_in_world) >= 0 ? n : Eigen::Vector3d(-n);
+}
+
+// Every ball given the radius `radius_m`, each still touching the wall it
+// rests on (its centre moved along the wall's normal).
+void SetBallRadius(double radius_m, Scene* scene) {
+  for (Sphere& ball : scene->spheres) {
+    const int wall = SupportingWall(*scene, ball);
+    if (wall >= 0) {
+      ball.centre_in_world +=
+          (radius_m - ball.radius_m) *
+          NormalTowards(scene->rectangles[wall], ball.centre_in_world);
+    }
+    ball.radius_m = radius_m;
+  }
+}
+
+// The balls of each wall spread `scale` times as far from their centroid,
+// in the wall's plane (balls on no wall stay); the wall a ball would leave
+// named in *left_wall.
+void SpreadBalls(double scale, Scene* scene, std::string* left_wall) {
+  std::map<int, std::vector<int>> by_wall;
+  for (size_t i = 0; i < scene->spheres.size(); ++i) {
+    const int wall = SupportingWall(*scene, scene->spheres[i]);
+    if (wall >= 0) by_wall[wall].push_back(static_cast<int>(i));
+  }
+  for (const auto& [w, balls] : by_wall) {
+    const Rectangle& wall = scene->rectangles[w];
+    const Eigen::Vector3d n = wall.Normal().normalized();
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (int i : balls) centroid += scene->spheres[i].centre_in_world;
+    centroid /= static_cast<double>(balls.size());
+    for (int i : balls) {
+      Sphere& ball = scene->spheres[i];
+      Eigen::Vector3d offset = ball.centre_in_world - centroid;
+      const double along_normal = offset.dot(n);
+      offset -= along_normal * n;  // in the plane
+      ball.centre_in_world = centroid + along_normal * n + scale * offset;
+      const Eigen::Vector3d q = ball.centre_in_world - wall.centre_in_world;
+      if (left_wall->empty() &&
+          (std::abs(q.dot(wall.u_axis)) > wall.half_u_m - ball.radius_m ||
+           std::abs(q.dot(wall.v_axis)) > wall.half_v_m - ball.radius_m)) {
+        *left_wall = "spheres[" + std::to_string(i) + "] would leave its wall";
+      }
+    }
+  }
+}
+
 // The scene and rig of `v` changed for its value; throws InputError naming
 // the spec's value when the scene cannot take it.
 void ChangeSceneOrRig(const DesignSweepSpec& spec, const std::string& field,
@@ -98,6 +169,39 @@ void ChangeSceneOrRig(const DesignSweepSpec& spec, const std::string& field,
                              : 1.0;
     r.blur_sigma_centre_px = v->value;
     r.blur_sigma_corner_px = ratio * v->value;
+  } else if (p == "ball_radius_m") {
+    SetBallRadius(v->value, &scene.scene);
+  } else if (p == "ball_spread_scale") {
+    std::string left_wall;
+    SpreadBalls(v->value, &scene.scene, &left_wall);
+    if (!left_wall.empty()) {
+      throw InputError(
+          spec.path, field,
+          "a spread whose balls stay on their walls (" + left_wall + ")",
+          ValueText(v->value));
+    }
+  } else if (p == "image_noise_scale") {
+    // The photon model's noise at every grey level scaled by s: gain s^2
+    // and read noise 1 / s (variance g L + (g r)^2 times s^2), and the full
+    // well 1 / s^2 so that the sensor saturates at the same level.
+    CameraRealism& r = rig.camera_realism;
+    if (r.sensor_noise != SensorNoiseModel::kPhoton) {
+      throw InputError(spec.path, "property",
+                       "a rig with photon sensor noise for image_noise_scale "
+                       "(camera_realism.sensor.model: photon; the rig's: " +
+                           spec.base.rig_path + ")",
+                       "image_noise_scale");
+    }
+    const double s2 = v->value * v->value;
+    r.gain_dn_per_e *= s2;
+    r.read_noise_e /= v->value;
+    r.full_well_e /= s2;
+    std::string why;
+    if (!r.Check(&why)) {
+      throw InputError(spec.path, field,
+                       "a scale the sensor model can take (" + why + ")",
+                       ValueText(v->value));
+    }
   } else if (p == "rig_distance_m") {
     // Back from the corner along the left camera's optical axis.
     const Rigid3d world_from_left =
@@ -399,6 +503,17 @@ const std::vector<DesignProperty>& DesignSweepProperties() {
       {"axis_mount_scale", "x",
        "the true lidar-to-axis mount (offset and tilt) scaled (0: on the axis)",
        0, 5, false},
+      {"ball_radius_m", "m",
+       "every ball's radius, each still touching the wall it rests on", 0.005,
+       0.2, false},
+      {"ball_spread_scale", "x",
+       "the balls of each wall spread that many times as far from their "
+       "centroid, in the wall's plane",
+       0.1, 3, false},
+      {"image_noise_scale", "x",
+       "the cameras' photon noise at every grey level scaled (gain s^2, read "
+       "noise 1/s, full well 1/s^2)",
+       0.1, 10, false},
       {"lens_blur_px", "px",
        "the lens blur's sigma at the image centre (the corner's in "
        "proportion)",
@@ -464,6 +579,15 @@ DesignSweepSpec LoadDesignSweepSpec(const std::string& path) {
   return spec;
 }
 
+DesignFiles DesignFilesOf(const DesignSweepSpec& spec, int index) {
+  ValueDesign v = DesignOf(spec, index, "");
+  if (!v.own_files) {
+    v.rig = LoadRig(spec.base.rig_path);
+    v.scene = LoadSceneConfig(spec.base.scene_path, v.rig);
+  }
+  return {v.scene, v.rig};
+}
+
 bool DesignSweepOptions::Check(std::string* why) const {
   const auto fail = [&](const std::string& m) {
     if (why) *why = m;
@@ -502,6 +626,7 @@ DesignSweepResult RunDesignSweep(const DesignSweepOptions& o) {
   run.out_dir = o.out_dir;
   run.jobs = o.jobs;
   run.keep_datasets = o.keep_datasets;
+  run.share_stereo = o.share_stereo;
   run.progress = o.progress;
   RunSeededRuns(mine, run);
 

@@ -40,6 +40,8 @@
 #include <utility>
 #include <vector>
 
+#include "datasets/rig_config.h"
+#include "datasets/scene_config.h"
 #include "pipeline/monte_carlo.h"
 
 namespace mmcal {
@@ -68,12 +70,27 @@ struct DesignSweepSpec {
 // list, a value beyond the property's limits, seeds outside [1, 10000].
 DesignSweepSpec LoadDesignSweepSpec(const std::string& path);
 
+// The scene and the rig of the spec's value `index`: the base's, changed
+// for the properties that change them (what RunDesignSweep writes in
+// OUT/designs/<property>=<value>/); the base's for those that change the
+// capture's knobs. Throws InputError naming the spec's value when the
+// scene cannot take it, as RunDesignSweep does before any run.
+struct DesignFiles {
+  SceneConfig scene;
+  RigConfig rig;
+};
+DesignFiles DesignFilesOf(const DesignSweepSpec& spec, int index);
+
 struct DesignSweepOptions {
   DesignSweepSpec spec;
   std::string out_dir;  // required
   int jobs = 2;
   int shard_index = 0, shard_count = 1;
   bool keep_datasets = false;
+  // The runs of one seed whose board pairs the property leaves as they
+  // are share one stereo calibration (SeededRunOptions::share_stereo): the
+  // same rows, in about half the time.
+  bool share_stereo = true;
   std::function<void(const std::string&)> progress;
   bool Check(std::string* why) const;
 };

@@ -7,10 +7,13 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include <glog/logging.h>
 #include <yaml-cpp/yaml.h>
@@ -93,7 +96,7 @@ void RemoveWork(const fs::path& work) {
 }
 
 // The simulation of `run` into `work`.
-void Simulate(const SeededRun& run, const fs::path& work) {
+SimulateOptions SimulationOf(const SeededRun& run, const fs::path& work) {
   const CaptureDesign& d = run.design;
   SimulateOptions sim;
   sim.scene_path = d.scene_path;
@@ -111,7 +114,7 @@ void Simulate(const SeededRun& run, const fs::path& work) {
   sim.lidar.noise.far_relative_sigma *= d.range_noise_scale;
   // The NEES need no reference; the products' RMSE does.
   sim.reference_cloud = d.compare_offset_model;
-  SimulateDataset(sim);
+  return sim;
 }
 
 // A method's products: whether it ran through, the cloud's RMSE against the
@@ -125,10 +128,103 @@ void AddProducts(const std::string& method, const MethodFigures& f,
   rows->Add(prefix + "wrong_colour_share", f.wrong_colour_share, "");
 }
 
-RunOutcome RunOne(const SeededRun& run, const SeededRunOptions& o) {
-  const fs::path work = fs::path(o.out_dir) / "work" / run.stem;
+// The stereo stages of the runs by their board pairs' key, for
+// SeededRunOptions::share_stereo; thread-safe. Each key's stage is kept
+// until the last run of that key (Expect, once a run) has ended (Release).
+class SharedStereoStages {
+ public:
+  using Stage = std::shared_ptr<const StereoStage>;
+  void Expect(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++keys_[key].runs_left;
+  }
+  // {the stage of `key`, false}, waiting while the run that computes it
+  // runs (the stage null when that run had none); or {null, true} for the
+  // first run of `key`, which must then Provide.
+  std::pair<Stage, bool> Take(const std::string& key) {
+    std::shared_future<Stage> wait;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      Key& k = keys_.at(key);
+      if (!k.future.valid()) {
+        k.future = k.promise.get_future().share();
+        return {nullptr, true};
+      }
+      wait = k.future;
+    }
+    return {wait.get(), false};
+  }
+  void Provide(const std::string& key, Stage stage) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    keys_.at(key).promise.set_value(std::move(stage));
+  }
+  void Release(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto found = keys_.find(key);
+    if (found != keys_.end() && --found->second.runs_left == 0) {
+      keys_.erase(found);
+    }
+  }
+
+ private:
+  struct Key {
+    int runs_left = 0;
+    std::promise<Stage> promise;
+    std::shared_future<Stage> future;
+  };
+  std::mutex mutex_;
+  std::map<std::string, Key> keys_;
+};
+
+// The run's stereo stage from `shared` when an earlier run of the same
+// board pairs (`key`) has one; the first run of its board pairs provides
+// its own (or none, when its chain stopped before the stereo stage) to the
+// runs that wait for it, also when it throws. No sharing: `shared` null.
+class StereoFromOtherRuns {
+ public:
+  StereoFromOtherRuns(SharedStereoStages* shared, const std::string& key)
+      : shared_(shared), key_(key) {
+    if (shared_ != nullptr) std::tie(stage_, first_) = shared_->Take(key_);
+  }
+  ~StereoFromOtherRuns() {
+    if (shared_ == nullptr) return;
+    if (first_) shared_->Provide(key_, nullptr);
+    shared_->Release(key_);
+  }
+  StereoFromOtherRuns(const StereoFromOtherRuns&) = delete;
+  StereoFromOtherRuns& operator=(const StereoFromOtherRuns&) = delete;
+
+  const SharedStereoStages::Stage& stage() const { return stage_; }
+  void ProvideFrom(const ChainResult& result) {
+    if (!first_) return;
+    first_ = false;
+    shared_->Provide(key_,
+                     result.stereo_ran
+                         ? std::make_shared<const StereoStage>(result.stereo)
+                         : nullptr);
+  }
+
+ private:
+  SharedStereoStages* shared_;
+  std::string key_;
+  SharedStereoStages::Stage stage_;
+  bool first_ = false;
+};
+
+fs::path WorkOf(const SeededRun& run, const SeededRunOptions& o) {
+  return fs::path(o.out_dir) / "work" / run.stem;
+}
+
+RunOutcome RunOne(const SeededRun& run, const SeededRunOptions& o,
+                  SharedStereoStages* shared, const std::string& key) {
+  const fs::path work = WorkOf(run, o);
   RemoveWork(work);  // a run killed before starts again
-  Simulate(run, work);
+  SimulateOptions sim = SimulationOf(run, work);
+  StereoFromOtherRuns stereo(shared, key);
+  // With a stereo stage given, the board pairs are neither rendered nor
+  // read: they would be those the stage was calibrated from.
+  if (stereo.stage()) sim.max_board_views = 0;
+  SimulateDataset(sim);
   DatasetLoadOptions load;
   load.reference_cloud = run.design.compare_offset_model;
   const DatasetInputs inputs = LoadDatasetInputs(work.string(), load);
@@ -139,7 +235,9 @@ RunOutcome RunOne(const SeededRun& run, const SeededRunOptions& o) {
   chain.paper_mode_too = false;
   chain.without_offset_model_too = run.design.compare_offset_model;
   chain.extrinsic.ball_radius_m = inputs.truth->ball_radius_m;
+  chain.given_stereo = stereo.stage();
   const ChainResult result = RunChain(inputs, chain);
+  stereo.ProvideFrom(result);
   if (!o.keep_datasets) fs::remove_all(work);
 
   RunOutcome out;
@@ -539,6 +637,14 @@ void RunSeededRuns(const std::vector<SeededRun>& all,
                std::to_string(all.size() - pending.size()) +
                " already done), " + std::to_string(o.jobs) + " at once");
   }
+  SharedStereoStages shared;
+  SharedStereoStages* share =
+      o.share_stereo && !o.keep_datasets ? &shared : nullptr;
+  std::vector<std::string> keys(pending.size());
+  for (size_t i = 0; share != nullptr && i < pending.size(); ++i) {
+    keys[i] = BoardPairsKey(SimulationOf(*pending[i], WorkOf(*pending[i], o)));
+    shared.Expect(keys[i]);
+  }
   std::atomic<size_t> next{0};
   std::atomic<int> done{0};
   std::mutex mutex;
@@ -552,7 +658,7 @@ void RunSeededRuns(const std::vector<SeededRun>& all,
       const SeededRun& run = *pending[i];
       const SteadyTime t = Now();
       try {
-        const RunOutcome r = RunOne(run, o);
+        const RunOutcome r = RunOne(run, o, share, keys[i]);
         const fs::path failed = RunFile(o.out_dir, run.stem, ".failed");
         if (!r.failure.empty()) {
           WriteFileAtomically(failed.string(), r.failure + "\n");

@@ -74,7 +74,15 @@ struct SeededRun {
 struct SeededRunOptions {
   std::string out_dir;
   int jobs = 2;  // runs at once, one thread each
+  // Kept datasets have their board pairs (no stereo stage shared then).
   bool keep_datasets = false;
+  // Runs whose board pairs would be the same (BoardPairsKey,
+  // datasets/simulate.h: the same seed, cameras and board views, as in a
+  // design sweep of the balls or the lidar) share the first one's stereo
+  // stage: the others neither render nor calibrate the boards. The rows
+  // are the same as without (the stereo stage is deterministic on its one
+  // thread), the runs about twice as fast.
+  bool share_stereo = false;
   std::function<void(const std::string&)> progress;
 };
 

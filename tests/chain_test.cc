@@ -16,7 +16,8 @@
 //  - one run reads the sweep once, builds the lidar cloud once (the
 //    calibrated cloud is the eq. 2 cloud re-projected), reads the reference
 //    once, parses dataset.yaml once and never reads a stereo file back
-//    (calib/core/io_counters.h).
+//    (calib/core/io_counters.h);
+//  - a stereo stage given to the chain stands in for the board pairs.
 // Fixed seeds; the datasets are simulated once for the suite.
 #include "pipeline/chain.h"
 
@@ -25,10 +26,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
 
 #include <gtest/gtest.h>
 
+#include "calib/core/input_error.h"
 #include "calib/core/io_counters.h"
 #include "calib/core/rigid.h"
 #include "datasets/simulate.h"
@@ -273,6 +276,51 @@ TEST_F(ChainTest, InMemoryChainWritesNothing) {
   EXPECT_FALSE(r.paper_ran);
   EXPECT_TRUE(fs::is_empty(probe));
   EXPECT_FALSE(fs::exists(fs::path(dataset) / "stereo"));
+}
+
+// A stereo stage given to the chain (as a design sweep gives the stage of
+// an earlier run with the same board pairs) stands in for the board pairs:
+// on the same seed's dataset simulated without them, the chain on one
+// thread gives the axis, the extrinsic and the products of the chain that
+// calibrated the pair itself, bit for bit; without the stage that dataset
+// is refused, naming contents.board_pairs.
+TEST_F(ChainTest, AGivenStereoStageStandsInForTheBoardPairs) {
+  const std::string with_boards =
+      Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
+  const std::string without_boards =
+      Simulate("small_no_boards", 5, 0, 4, "rig_paper_clean.yaml");
+  ChainOptions o;
+  o.threads = 1;
+  o.progress = false;
+  o.paper_mode_too = false;
+  const ChainResult calibrated = RunChain(LoadDatasetInputs(with_boards), o);
+  ASSERT_EQ(calibrated.status, 0) << calibrated.message;
+  ASSERT_TRUE(calibrated.stereo_ran);
+
+  const DatasetInputs inputs = LoadDatasetInputs(without_boards);
+  EXPECT_FALSE(inputs.target.has_value());
+  try {
+    RunChain(inputs, o);
+    ADD_FAILURE() << "a dataset without board pairs was calibrated";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("contents.board_pairs"),
+              std::string::npos)
+        << e.what();
+  }
+  o.given_stereo = std::make_shared<const StereoStage>(calibrated.stereo);
+  const ChainResult given = RunChain(inputs, o);
+  ASSERT_EQ(given.status, 0) << given.message;
+  EXPECT_TRUE(given.stereo_ran);
+  EXPECT_EQ(given.stereo.calibration.rig.left.params,
+            calibrated.stereo.calibration.rig.left.params);
+  EXPECT_EQ(given.axis.calibration.servo_from_lidar.translation,
+            calibrated.axis.calibration.servo_from_lidar.translation);
+  EXPECT_EQ(given.extrinsic.result.left_from_cloud.rotation.coeffs(),
+            calibrated.extrinsic.result.left_from_cloud.rotation.coeffs());
+  EXPECT_EQ(given.extrinsic.result.left_from_cloud.translation,
+            calibrated.extrinsic.result.left_from_cloud.translation);
+  EXPECT_EQ(given.full.rmse_m, calibrated.full.rmse_m);
+  EXPECT_EQ(given.full.wrong_colour_share, calibrated.full.wrong_colour_share);
 }
 
 // The balls the extrinsic uses are the balls the axis calibration leaves

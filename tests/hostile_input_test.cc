@@ -1008,6 +1008,32 @@ std::vector<Case> DatasetCases() {
                    "property: axis_mount_scale\nvalues: [-1]\n"
                    "compare_offset_model: true\n");
        }},
+      {"SweepSpecNegativeBallRadius",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'values[1]'", "numbers in [0.005, 0.2]"},
+       [](const fs::path& d) {
+         WriteText(d / "sweep.yaml",
+                   "kind: design\nscene: s.yaml\nrig: r.yaml\n"
+                   "property: ball_radius_m\nvalues: [0.02, -0.02]\n");
+       }},
+      {"SweepSpecNoiseScaleWithoutPhotonNoise",
+       "sweep",
+       {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},
+       kExitBadInput,
+       {"{D}/sweep.yaml", "'property'", "a rig with photon sensor noise"},
+       [](const fs::path& d) {
+         WriteText(
+             d / "sweep.yaml",
+             "kind: design\nscene: " +
+                 (fs::path(MMCAL_SOURCE_DIR) / "configs/scenes/lab_static.yaml")
+                     .string() +
+                 "\nrig: " +
+                 (fs::path(MMCAL_SOURCE_DIR) / "configs/rig_paper_clean.yaml")
+                     .string() +
+                 "\nproperty: image_noise_scale\nvalues: [2]\n");
+       }},
       {"SweepSpecMoreBallsThanTheScene",
        "sweep",
        {"--spec", "{D}/sweep.yaml", "--out", "{D}/out/sweep"},

@@ -53,7 +53,11 @@ int RunSweep(int argc, char** argv) {
             "I/N: only the runs at positions I, I + N, ... of the sweep's "
             "list (0 <= I < N); shards share OUT");
   flags.Add("keep_datasets", &o.keep_datasets,
-            "keep each run's dataset in OUT/work/ (design sweeps)");
+            "keep each run's dataset in OUT/work/ (design sweeps; each then "
+            "calibrates its own stereo pair)");
+  flags.Add("share_stereo", &o.share_stereo,
+            "design sweeps: the runs of a seed whose board pairs are the same "
+            "share one stereo calibration (the same results, faster)");
   std::string dataset, calibration;
   flags.Add("dataset", &dataset,
             "perturbation sweeps: the dataset folder (instead of the spec's)");

@@ -263,11 +263,7 @@ TargetSpec LoadTargetSpec(const std::string& path) {
   return target;
 }
 
-void SaveTargetSpec(const TargetSpec& target, const std::string& path) {
-  std::string why;
-  CHECK(target.Check(&why)) << why;
-  YAML::Emitter out;
-  out.SetDoublePrecision(17);
+void EmitTargetSpec(YAML::Emitter& out, const TargetSpec& target) {
   out << YAML::BeginMap;
   out << YAML::Key << "type" << YAML::Value << TargetTypeName(target.type);
   out << YAML::Key << "rows" << YAML::Value << target.rows;
@@ -281,6 +277,14 @@ void SaveTargetSpec(const TargetSpec& target, const std::string& path) {
   }
   out << YAML::Key << "scale_sigma" << YAML::Value << target.scale_sigma;
   out << YAML::EndMap;
+}
+
+void SaveTargetSpec(const TargetSpec& target, const std::string& path) {
+  std::string why;
+  CHECK(target.Check(&why)) << why;
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  EmitTargetSpec(out, target);
   WriteFileAtomically(path, std::string(out.c_str()) + "\n");
 }
 

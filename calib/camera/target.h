@@ -36,6 +36,10 @@
 #include <Eigen/Core>
 #include <Eigen/StdVector>
 
+namespace YAML {
+class Emitter;
+}
+
 namespace mmcal {
 
 enum class TargetType { kChessboard, kAprilGrid };
@@ -131,5 +135,8 @@ class BoardWarpShape {
 // Writes `target` in the format LoadTargetSpec reads. Throws InputError when
 // the file cannot be written; CHECK-fails on a target that fails Check().
 void SaveTargetSpec(const TargetSpec& target, const std::string& path);
+// The map SaveTargetSpec writes, inside another YAML document (set the
+// emitter's precision to 17 for exact round trips).
+void EmitTargetSpec(YAML::Emitter& out, const TargetSpec& target);
 
 }  // namespace mmcal
