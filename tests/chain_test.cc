@@ -17,7 +17,8 @@
 //    calibrated cloud is the eq. 2 cloud re-projected), reads the reference
 //    once, parses dataset.yaml once and never reads a stereo file back
 //    (calib/core/io_counters.h);
-//  - a stereo stage given to the chain stands in for the board pairs.
+//  - the in-memory chain writes nothing, and a stereo stage given to it
+//    stands in for the board pairs.
 // Fixed seeds; the datasets are simulated once for the suite.
 #include "pipeline/chain.h"
 
@@ -259,42 +260,33 @@ TEST_F(ChainTest, WholeChainInProcessAgainstTruthReadingEachInputOnce) {
       1e3 * paper_error.tail<3>().norm(), 1e3 * r.paper.rmse_m);
 }
 
-TEST_F(ChainTest, InMemoryChainWritesNothing) {
-  const std::string dataset =
-      Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
-  const DatasetInputs inputs = LoadDatasetInputs(dataset);
-  const fs::path probe = *root_ / "probe";
-  fs::create_directories(probe);
-  const fs::path cwd = fs::current_path();
-  fs::current_path(probe);
-  ChainOptions o;
-  o.progress = false;
-  o.paper_mode_too = false;
-  const ChainResult r = RunChain(inputs, o);
-  fs::current_path(cwd);
-  EXPECT_EQ(r.status, 0) << r.message;
-  EXPECT_FALSE(r.paper_ran);
-  EXPECT_TRUE(fs::is_empty(probe));
-  EXPECT_FALSE(fs::exists(fs::path(dataset) / "stereo"));
-}
-
-// A stereo stage given to the chain (as a design sweep gives the stage of
-// an earlier run with the same board pairs) stands in for the board pairs:
-// on the same seed's dataset simulated without them, the chain on one
-// thread gives the axis, the extrinsic and the products of the chain that
+// The in-memory chain writes nothing (run from an empty folder). A stereo
+// stage given to the chain (as a design sweep gives the stage of an
+// earlier run with the same board pairs) stands in for the board pairs: on
+// the same seed's dataset simulated without them, the chain on one thread
+// gives the axis, the extrinsic and the products of the chain that
 // calibrated the pair itself, bit for bit; without the stage that dataset
-// is refused, naming contents.board_pairs.
-TEST_F(ChainTest, AGivenStereoStageStandsInForTheBoardPairs) {
+// is refused, naming contents.board_pairs. (One test: the first chain
+// serves both.)
+TEST_F(ChainTest, InMemoryChainWritesNothingAndTakesAGivenStereoStage) {
   const std::string with_boards =
       Simulate("small", 5, 12, 4, "rig_paper_clean.yaml");
   const std::string without_boards =
       Simulate("small_no_boards", 5, 0, 4, "rig_paper_clean.yaml");
+  const fs::path probe = *root_ / "probe";
+  fs::create_directories(probe);
+  const fs::path cwd = fs::current_path();
   ChainOptions o;
   o.threads = 1;
   o.progress = false;
   o.paper_mode_too = false;
+  fs::current_path(probe);
   const ChainResult calibrated = RunChain(LoadDatasetInputs(with_boards), o);
+  fs::current_path(cwd);
   ASSERT_EQ(calibrated.status, 0) << calibrated.message;
+  EXPECT_FALSE(calibrated.paper_ran);
+  EXPECT_TRUE(fs::is_empty(probe));
+  EXPECT_FALSE(fs::exists(fs::path(with_boards) / "stereo"));
   ASSERT_TRUE(calibrated.stereo_ran);
 
   const DatasetInputs inputs = LoadDatasetInputs(without_boards);
