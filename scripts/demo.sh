@@ -6,7 +6,12 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 source scripts/cmake_generator.sh
 cmake_generator_args build
-cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF > build-configure.log 2>&1 \
+# The configuration of scripts/test.sh's Release build (unity batches of 8
+# files; no unit tests or corpus there), so that either script reuses the
+# other's objects in build/.
+cmake -S . -B build "${GENERATOR_ARGS[@]}" -DCMAKE_BUILD_TYPE=Release -DMMCAL_BUILD_BENCH=OFF \
+  -DMMCAL_BUILD_UNIT_TESTS=OFF -DMMCAL_BUILD_CORPUS=OFF \
+  -DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=8 > build-configure.log 2>&1 \
   || { cat build-configure.log >&2; exit 1; }
 rm -f build-configure.log
 cmake --build build -j2 --target mmcal
