@@ -59,7 +59,7 @@ mmcal_add_test(datasets_truth_test SOURCES truth_test.cc LIBS mmcal_datasets)
 # Whole small datasets generated and compared byte for byte; renders
 # 1280 x 720 images, so "system".
 mmcal_add_test(datasets_simulate_test SOURCES simulate_test.cc
-  LIBS mmcal_datasets LABEL system COST 45)
+  LIBS mmcal_datasets LABEL system COST 50)
 
 # Whether each coloured point took its colour from its own surface, for
 # the evaluation of synthetic datasets (docs/evaluation.md, "Colour error").

@@ -125,7 +125,7 @@ add_dependencies(cli_single_camera_test mmcal)
 # The calibration chain as a library (pipeline/chain.h): the whole chain
 # in-process against the truth, what one run reads, and `mmcal calibrate`
 # on the default simulation.
-mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system COST 90)
+mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system COST 135)
 target_compile_definitions(chain_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(chain_test mmcal)
 
