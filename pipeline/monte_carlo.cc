@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -138,21 +139,23 @@ class SharedStereoStages {
     std::lock_guard<std::mutex> lock(mutex_);
     ++keys_[key].runs_left;
   }
-  // {the stage of `key`, false}, waiting while the run that computes it
-  // runs (the stage null when that run had none); or {null, true} for the
-  // first run of `key`, which must then Provide.
+  // {the stage of `key`, false} when a run has computed it (null when that
+  // run had none); {null, false} while a run computes it (the caller
+  // computes its own rather than wait: never slower than no sharing, and
+  // the same stage); {null, true} for the first run of `key`, which must
+  // then Provide.
   std::pair<Stage, bool> Take(const std::string& key) {
-    std::shared_future<Stage> wait;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      Key& k = keys_.at(key);
-      if (!k.future.valid()) {
-        k.future = k.promise.get_future().share();
-        return {nullptr, true};
-      }
-      wait = k.future;
+    std::lock_guard<std::mutex> lock(mutex_);
+    Key& k = keys_.at(key);
+    if (!k.future.valid()) {
+      k.future = k.promise.get_future().share();
+      return {nullptr, true};
     }
-    return {wait.get(), false};
+    if (k.future.wait_for(std::chrono::seconds(0)) !=
+        std::future_status::ready) {
+      return {nullptr, false};
+    }
+    return {k.future.get(), false};
   }
   void Provide(const std::string& key, Stage stage) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -177,9 +180,10 @@ class SharedStereoStages {
 };
 
 // The run's stereo stage from `shared` when an earlier run of the same
-// board pairs (`key`) has one; the first run of its board pairs provides
-// its own (or none, when its chain stopped before the stereo stage) to the
-// runs that wait for it, also when it throws. No sharing: `shared` null.
+// board pairs (`key`) has finished one; the first run of its board pairs
+// provides its own (or none, when its chain stopped before the stereo
+// stage) to the runs after it, also when it throws. No sharing: `shared`
+// null.
 class StereoFromOtherRuns {
  public:
   StereoFromOtherRuns(SharedStereoStages* shared, const std::string& key)

@@ -79,9 +79,10 @@ struct SeededRunOptions {
   // Runs whose board pairs would be the same (BoardPairsKey,
   // datasets/simulate.h: the same seed, cameras and board views, as in a
   // design sweep of the balls or the lidar) share the first one's stereo
-  // stage: the others neither render nor calibrate the boards. The rows
-  // are the same as without (the stereo stage is deterministic on its one
-  // thread), the runs about twice as fast.
+  // stage: the runs that start after it has ended neither render nor
+  // calibrate the boards (those that start while it runs calibrate their
+  // own). The rows are the same as without (the stereo stage is
+  // deterministic on its one thread), the runs about twice as fast.
   bool share_stereo = false;
   std::function<void(const std::string&)> progress;
 };
