@@ -274,6 +274,15 @@ std::vector<std::string> SimulateArgs(std::vector<std::string> extra = {}) {
   return a;
 }
 
+// A design-sweep spec on the repository's default lab scene and the rig
+// configs/<rig_file>, then `rest` (the property and its values).
+std::string LabSweepSpec(const std::string& rig_file, const std::string& rest) {
+  const fs::path configs = fs::path(MMCAL_SOURCE_DIR) / "configs";
+  return "kind: design\nscene: " +
+         (configs / "scenes/lab_static.yaml").string() +
+         "\nrig: " + (configs / rig_file).string() + "\n" + rest;
+}
+
 // A flag case: `command args` plus `flag value` must exit 2 naming the flag
 // and the allowed range.
 Case FlagCase(const std::string& name, const std::string& command,
@@ -1024,15 +1033,9 @@ std::vector<Case> DatasetCases() {
        kExitBadInput,
        {"{D}/sweep.yaml", "'property'", "a rig with photon sensor noise"},
        [](const fs::path& d) {
-         WriteText(
-             d / "sweep.yaml",
-             "kind: design\nscene: " +
-                 (fs::path(MMCAL_SOURCE_DIR) / "configs/scenes/lab_static.yaml")
-                     .string() +
-                 "\nrig: " +
-                 (fs::path(MMCAL_SOURCE_DIR) / "configs/rig_paper_clean.yaml")
-                     .string() +
-                 "\nproperty: image_noise_scale\nvalues: [2]\n");
+         WriteText(d / "sweep.yaml",
+                   LabSweepSpec("rig_paper_clean.yaml",
+                                "property: image_noise_scale\nvalues: [2]\n"));
        }},
       {"SweepSpecMoreBallsThanTheScene",
        "sweep",
@@ -1040,15 +1043,9 @@ std::vector<Case> DatasetCases() {
        kExitBadInput,
        {"{D}/sweep.yaml", "'values[0]'", "at most 8 balls"},
        [](const fs::path& d) {
-         WriteText(
-             d / "sweep.yaml",
-             "kind: design\nscene: " +
-                 (fs::path(MMCAL_SOURCE_DIR) / "configs/scenes/lab_static.yaml")
-                     .string() +
-                 "\nrig: " +
-                 (fs::path(MMCAL_SOURCE_DIR) / "configs/rig_paper.yaml")
-                     .string() +
-                 "\nproperty: num_balls\nvalues: [9]\n");
+         WriteText(d / "sweep.yaml",
+                   LabSweepSpec("rig_paper.yaml",
+                                "property: num_balls\nvalues: [9]\n"));
        }},
       {"SimulateRigIsAScalarForAMap",
        "simulate",
