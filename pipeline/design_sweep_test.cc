@@ -1,7 +1,8 @@
 // Design sweep specs (pipeline/design_sweep.h): a good spec read with its
 // paths beside it, every kind of bad spec refused with the file, the key
-// and what was expected, and the designs of the ball and image-noise
-// properties against what they promise (DesignFilesOf).
+// and what was expected, the designs of the ball and image-noise
+// properties against what they promise (DesignFilesOf), and every example
+// spec of configs/sweeps/ read.
 #include "pipeline/design_sweep.h"
 
 #include <unistd.h>
@@ -14,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "calib/core/input_error.h"
+#include "pipeline/perturbation_sweep.h"
 #include "tests/spec_file_test.h"
 
 namespace mmcal {
@@ -90,6 +92,24 @@ TEST_F(DesignSweepSpecTest, BadSpecsNameTheFileTheKeyAndWhatWasExpected) {
       Refusal("kind: perturbation\nproperty: num_balls\nvalues: [3]\n");
   EXPECT_NE(kind.find("'kind'"), std::string::npos) << kind;
   EXPECT_NE(kind.find("design"), std::string::npos) << kind;
+}
+
+// Every design spec of configs/sweeps/ (the examples docs/sensitivity.md
+// names) is read: its property known, its values within the property's
+// limits.
+TEST(DesignSweepExamples, EveryExampleSpecIsRead) {
+  int design_specs = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(MMCAL_SOURCE_DIR) /
+                                                  "configs" / "sweeps")) {
+    const std::string path = entry.path().string();
+    if (entry.path().extension() != ".yaml") continue;
+    if (SweepSpecKind(path) != "design") continue;
+    ++design_specs;
+    EXPECT_NO_THROW(LoadDesignSweepSpec(path)) << path;
+  }
+  // num_balls, axis_offset, offset_model, rig_distance, ball_radius,
+  // ball_spread, image_noise.
+  EXPECT_GE(design_specs, 7);
 }
 
 // The distance from a ball's centre to the nearest room rectangle's plane
