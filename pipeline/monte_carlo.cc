@@ -2,13 +2,11 @@
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <fstream>
-#include <future>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -139,27 +137,25 @@ class SharedStereoStages {
     std::lock_guard<std::mutex> lock(mutex_);
     ++keys_[key].runs_left;
   }
-  // {the stage of `key`, false} when a run has computed it (null when that
-  // run had none); {null, false} while a run computes it (the caller
-  // computes its own rather than wait: never slower than no sharing, and
-  // the same stage); {null, true} for the first run of `key`, which must
-  // then Provide.
+  // {the stage of `key`, false} when a run has provided it (null when that
+  // run had none); {null, false} while that run still computes it (the
+  // caller computes its own rather than wait: never slower than no
+  // sharing, and the same stage); {null, true} for the first run of
+  // `key`, which must then Provide.
   std::pair<Stage, bool> Take(const std::string& key) {
     std::lock_guard<std::mutex> lock(mutex_);
     Key& k = keys_.at(key);
-    if (!k.future.valid()) {
-      k.future = k.promise.get_future().share();
+    if (!k.claimed) {
+      k.claimed = true;
       return {nullptr, true};
     }
-    if (k.future.wait_for(std::chrono::seconds(0)) !=
-        std::future_status::ready) {
-      return {nullptr, false};
-    }
-    return {k.future.get(), false};
+    return {k.provided ? k.stage : nullptr, false};
   }
   void Provide(const std::string& key, Stage stage) {
     std::lock_guard<std::mutex> lock(mutex_);
-    keys_.at(key).promise.set_value(std::move(stage));
+    Key& k = keys_.at(key);
+    k.stage = std::move(stage);
+    k.provided = true;
   }
   void Release(const std::string& key) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -172,8 +168,9 @@ class SharedStereoStages {
  private:
   struct Key {
     int runs_left = 0;
-    std::promise<Stage> promise;
-    std::shared_future<Stage> future;
+    bool claimed = false;   // a run computes or has computed the stage
+    bool provided = false;  // and has ended its stereo stage
+    Stage stage;
   };
   std::mutex mutex_;
   std::map<std::string, Key> keys_;
