@@ -504,9 +504,12 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
   if (timings != nullptr) *timings = tm;
 }
 
-std::string BoardPairsKey(const SimulateOptions& options) {
+std::vector<std::string> BoardPairsKeys(const SimulateOptions& options,
+                                        const std::vector<uint64_t>& seeds) {
   const RigConfig rig = LoadRig(options.rig_path);
   const SceneConfig config = LoadSceneConfig(options.scene_path, rig);
+  const std::vector<Rigid3d> left_from_board =
+      BoardViewsInLeft(config, rig, options.max_board_views);
   // The rig with only what the board renders read: both cameras, the
   // camera realism and the print (the lidar, the servo and the mounts
   // left at their defaults).
@@ -515,29 +518,34 @@ std::string BoardPairsKey(const SimulateOptions& options) {
   cameras.camera_realism = rig.camera_realism;
   cameras.board_print = rig.board_print;
   const BoardRenderOptions& render = options.board_render;
-  YAML::Emitter out;
-  out.SetDoublePrecision(17);
-  out << YAML::BeginMap;
-  out << YAML::Key << "seed" << YAML::Value << options.seed;
-  out << YAML::Key << "render" << YAML::Value << YAML::Flow << YAML::BeginSeq
-      << render.supersampling << render.black << render.white
-      << render.background << render.noise_sigma << render.first_tag_id
-      << YAML::EndSeq;
-  out << YAML::Key << "cameras" << YAML::Value;
-  EmitRig(out, cameras);
-  out << YAML::Key << "target" << YAML::Value;
-  if (config.boards) {
-    EmitTargetSpec(out, config.boards->target);
-  } else {
-    out << YAML::Null;
+  std::vector<std::string> keys;
+  for (uint64_t seed : seeds) {
+    YAML::Emitter out;
+    out.SetDoublePrecision(17);
+    out << YAML::BeginMap;
+    out << YAML::Key << "seed" << YAML::Value << seed;
+    out << YAML::Key << "render" << YAML::Value << YAML::Flow << YAML::BeginSeq
+        << render.supersampling << render.black << render.white
+        << render.background << render.noise_sigma << render.first_tag_id
+        << YAML::EndSeq;
+    out << YAML::Key << "cameras" << YAML::Value;
+    EmitRig(out, cameras);
+    out << YAML::Key << "target" << YAML::Value;
+    if (config.boards) {
+      EmitTargetSpec(out, config.boards->target);
+    } else {
+      out << YAML::Null;
+    }
+    out << YAML::Key << "left_from_board" << YAML::Value << YAML::BeginSeq;
+    for (const Rigid3d& pose : left_from_board) EmitPose(out, pose);
+    out << YAML::EndSeq << YAML::EndMap;
+    keys.push_back(out.c_str());
   }
-  out << YAML::Key << "left_from_board" << YAML::Value << YAML::BeginSeq;
-  for (const Rigid3d& pose :
-       BoardViewsInLeft(config, rig, options.max_board_views)) {
-    EmitPose(out, pose);
-  }
-  out << YAML::EndSeq << YAML::EndMap;
-  return out.c_str();
+  return keys;
+}
+
+std::string BoardPairsKey(const SimulateOptions& options) {
+  return BoardPairsKeys(options, {options.seed}).front();
 }
 
 }  // namespace mmcal

@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "calib/core/rigid.h"
 #include "datasets/board_renderer.h"
@@ -112,5 +113,9 @@ void SimulateDataset(const SimulateOptions& options,
 // the scene and rig files; throws InputError as SimulateDataset does for
 // them.
 std::string BoardPairsKey(const SimulateOptions& options);
+// BoardPairsKey for each of `seeds` in place of options.seed, the files
+// read and the views placed once (a sweep's runs of one design).
+std::vector<std::string> BoardPairsKeys(const SimulateOptions& options,
+                                        const std::vector<uint64_t>& seeds);
 
 }  // namespace mmcal

@@ -642,9 +642,27 @@ void RunSeededRuns(const std::vector<SeededRun>& all,
   SharedStereoStages* share =
       o.share_stereo && !o.keep_datasets ? &shared : nullptr;
   std::vector<std::string> keys(pending.size());
-  for (size_t i = 0; share != nullptr && i < pending.size(); ++i) {
-    keys[i] = BoardPairsKey(SimulationOf(*pending[i], WorkOf(*pending[i], o)));
-    shared.Expect(keys[i]);
+  if (share != nullptr) {
+    // The keys of each design's runs at once: a key reads the scene and
+    // rig files and places the boards (a quarter of a second), and the
+    // runs of one design differ in their seed alone as far as the boards
+    // go (SimulationOf sets no other board option).
+    std::map<std::tuple<std::string, std::string, int>, std::vector<size_t>>
+        by_design;
+    for (size_t i = 0; i < pending.size(); ++i) {
+      const CaptureDesign& d = pending[i]->design;
+      by_design[{d.scene_path, d.rig_path, d.max_board_views}].push_back(i);
+    }
+    for (const auto& [design, runs] : by_design) {
+      std::vector<uint64_t> seeds;
+      for (size_t i : runs) seeds.push_back(pending[i]->seed);
+      const std::vector<std::string> design_keys = BoardPairsKeys(
+          SimulationOf(*pending[runs[0]], WorkOf(*pending[runs[0]], o)), seeds);
+      for (size_t k = 0; k < runs.size(); ++k) {
+        keys[runs[k]] = design_keys[k];
+        shared.Expect(keys[runs[k]]);
+      }
+    }
   }
   std::atomic<size_t> next{0};
   std::atomic<int> done{0};
