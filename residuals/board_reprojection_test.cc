@@ -95,6 +95,16 @@ TEST(BoardReprojectionError, BehindTheCameraFailsTheEvaluation) {
   EXPECT_FALSE(cost->Evaluate(params, residuals, nullptr));
 }
 
+// The manifolds of a board residual's parameter blocks: the intrinsics, a
+// pose (quaternion and translation) and the warp.
+struct BoardManifolds {
+  ceres::EuclideanManifold<9> intrinsics;
+  ceres::ProductManifold<ceres::EigenQuaternionManifold,
+                         ceres::EuclideanManifold<3>>
+      pose;
+  ceres::EuclideanManifold<2> warp;
+};
+
 // Jacobians against numeric differences, with a strongly distorted lens:
 // the single camera's on the pose manifolds, the chained one's on the
 // manifolds or (on_manifolds false) in the ambient coordinates. `make`
@@ -108,13 +118,9 @@ void ExpectGradientCheck(const MakeCost& make) {
   const auto pose = cam_from_board.ToParams();
   std::unique_ptr<ceres::CostFunction> cost(make(
       Eigen::Vector2d(600, 300), Eigen::Vector3d(0.3, 0.2, 0), kWarpBasis));
-  ceres::EuclideanManifold<9> intrinsics_manifold;
-  ceres::ProductManifold<ceres::EigenQuaternionManifold,
-                         ceres::EuclideanManifold<3>>
-      pose_manifold;
-  ceres::EuclideanManifold<2> warp_manifold;
-  const std::vector<const ceres::Manifold*> manifolds = {
-      &intrinsics_manifold, &pose_manifold, &warp_manifold};
+  const BoardManifolds m;
+  const std::vector<const ceres::Manifold*> manifolds = {&m.intrinsics, &m.pose,
+                                                         &m.warp};
   const double warp[2] = {0.002, -0.001};
   ceres::GradientChecker checker(cost.get(), &manifolds,
                                  ceres::NumericDiffOptions());
@@ -138,13 +144,9 @@ void ExpectChainedGradientCheck(const MakeCost& make, bool on_manifolds) {
           .ToParams();
   std::unique_ptr<ceres::CostFunction> cost(make(
       Eigen::Vector2d(500, 400), Eigen::Vector3d(0.1, 0.4, 0), kWarpBasis));
-  ceres::EuclideanManifold<9> intrinsics_manifold;
-  ceres::ProductManifold<ceres::EigenQuaternionManifold,
-                         ceres::EuclideanManifold<3>>
-      pose_manifold;
-  ceres::EuclideanManifold<2> warp_manifold;
-  const std::vector<const ceres::Manifold*> manifolds = {
-      &intrinsics_manifold, &pose_manifold, &pose_manifold, &warp_manifold};
+  const BoardManifolds m;
+  const std::vector<const ceres::Manifold*> manifolds = {&m.intrinsics, &m.pose,
+                                                         &m.pose, &m.warp};
   const double warp[2] = {-0.003, 0.0015};
   ceres::GradientChecker checker(cost.get(),
                                  on_manifolds ? &manifolds : nullptr,
