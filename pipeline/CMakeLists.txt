@@ -13,10 +13,12 @@ add_library(mmcal_pipeline
   lidar_stage.cc
   monte_carlo.cc
   perturbation_sweep.cc
+  run_summary.cc
   stereo_stage.cc
   truth_errors.cc
 )
-target_link_libraries(mmcal_pipeline PUBLIC mmcal_solvers mmcal_datasets)
+target_link_libraries(mmcal_pipeline PUBLIC mmcal_solvers mmcal_datasets
+                      mmcal_report)
 
 mmcal_add_test(pipeline_monte_carlo_test SOURCES monte_carlo_test.cc
   LIBS mmcal_pipeline)
@@ -24,3 +26,5 @@ mmcal_add_test(pipeline_design_sweep_test SOURCES design_sweep_test.cc
   LIBS mmcal_pipeline)
 mmcal_add_test(pipeline_perturbation_sweep_test
   SOURCES perturbation_sweep_test.cc LIBS mmcal_pipeline)
+mmcal_add_test(pipeline_run_summary_test SOURCES run_summary_test.cc
+  LIBS mmcal_pipeline)

@@ -19,6 +19,8 @@
 #include "datasets/colour_truth.h"
 #include "pipeline/evaluate_stage.h"
 #include "pipeline/image_file.h"
+#include "pipeline/run_summary.h"
+#include "report/run_report.h"
 #include "solvers/axis_report.h"
 #include "solvers/extrinsic_report.h"
 #include "solvers/stereo_report.h"
@@ -467,6 +469,8 @@ std::string WriteChainOutputs(const ChainResult& r, const DatasetInputs& inputs,
       write_colour(r.paper_output, "paper");
     }
   }
+  WriteFileAtomically(in_out("run.yaml"), RunSummaryYaml(r, inputs.layout.dir));
+  written << ", run.yaml";
   written << " in " << out;
   if (r.status != 0) {
     written << "\nnot written: the stages after " << r.failed_stage
@@ -502,6 +506,18 @@ int RunCalibrateJob(const CalibrateJobOptions& options, ChainResult* result,
     ChainResult r = RunChain(inputs, chain);
     const std::string written = WriteChainOutputs(r, inputs, options.out);
     std::cout << "\n" << written << "\n";
+    if (options.report && r.stereo.calibration.summary.usable) {
+      // The report reads what was just written; a report that cannot be
+      // made is said, and the calibration's files and exit code stand.
+      try {
+        RunReportOptions report;
+        report.run_dir = options.out;
+        if (options.progress) std::cerr << "== report\n";
+        std::cout << "report: " << WriteRunReport(report).message << "\n";
+      } catch (const std::exception& e) {
+        std::cerr << "mmcal: no report written: " << e.what() << "\n";
+      }
+    }
     if (options.progress) {
       std::cerr << "stage times:";
       for (const auto& [name, seconds] : r.stage_times_s) {

@@ -149,6 +149,8 @@ struct CalibrateJobOptions {
   int threads = 2;
   bool progress = true;
   double ball_radius_m = 0.02;  // the balls' radius (extrinsic and axis)
+  // Also write OUT/report.html (report/run_report.h) from the files written.
+  bool report = true;
 };
 
 // `mmcal calibrate`: loads the dataset, runs the chain, prints each stage's

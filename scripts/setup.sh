@@ -3,7 +3,8 @@
 # Used by scripts/demo.sh and scripts/test.sh; safe to run again.
 #   scripts/setup.sh          what the build and `mmcal demo` need
 #   scripts/setup.sh --tests  also what the tests need (Open3D's Python
-#                             reader, the independent check of our PLY/PCD)
+#                             reader, the independent check of our PLY/PCD;
+#                             Chromium, which opens the HTML report)
 #   scripts/setup.sh --fuzz   also clang and its runtime libraries, libFuzzer
 #                             among them (scripts/fuzz.sh, docs/testing.md)
 set -euo pipefail
@@ -15,9 +16,10 @@ PACKAGES=(
   libopencv-dev libapriltag-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libnanoflann-dev
+  libjs-three
 )
 if [ "${1:-}" = "--tests" ]; then
-  PACKAGES+=(python3-open3d)
+  PACKAGES+=(python3-open3d chromium)
 fi
 if [ "${1:-}" = "--fuzz" ]; then
   # libclang-rt-14-dev holds libclang_rt.fuzzer (Debian's libfuzzer-14-dev

@@ -18,7 +18,7 @@ clang-format --dry-run --Werror $files
 
 phase "function lengths"
 # No function over 150 lines in the libraries (docs/architecture.md).
-python3 scripts/function_lengths.py --max 150 --top 5 calib solvers pipeline
+python3 scripts/function_lengths.py --max 150 --top 5 calib solvers pipeline report
 
 phase "Release build"
 # The tool and the system tests. The benchmarks are measurement programs,

@@ -3,6 +3,8 @@
 //  - `mmcal calibrate` on the default `mmcal simulate` output (the lab, the
 //    paper's rig, 1 scan a servo stop) succeeds and writes every stage's
 //    files; a paper-mode comparison that fails there is reported, not fatal;
+//    its HTML report opens in headless Chromium with every plot and the 3D
+//    view drawn (scripts/report_browser_check.py);
 //    a perturbation sweep of the extrinsic's yaw on that run
 //    (pipeline/perturbation_sweep.h) finds the cloud RMSE's minimum where
 //    the truth is, and the pixel shift the analytic Jacobian predicts;
@@ -25,8 +27,11 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
 #include <string>
 
@@ -38,6 +43,8 @@
 #include "datasets/simulate.h"
 #include "pipeline/perturbation_sweep.h"
 #include "tests/cli_support.h"
+
+#include <sys/wait.h>
 
 namespace mmcal {
 namespace {
@@ -68,6 +75,16 @@ constexpr double kPaperTranslationM = 0.05;
 // calibration's own uncertainty.
 constexpr double kSensitivityTolerance = 0.10;
 constexpr double kRmseMinimumFromTruthSigmas = 0.5;
+
+// The report of a full run: the stereo section's 10 plots (correlation,
+// 2 projection-uncertainty maps, 2 residual histograms, RMS per view, and
+// each camera's residual vectors and coverage), the axis's 2, the
+// extrinsic's 2 and the colour section's error histogram.
+constexpr int kDefaultRunPlots = 15;
+// Issue 16's bound on the default demo's report.
+constexpr std::uintmax_t kMaxReportBytes = 25'000'000;
+// scripts/report_browser_check.py's exit code without Chromium.
+constexpr int kBrowserCheckSkipped = 77;
 
 double RotationDeg(const Eigen::Matrix<double, 6, 1>& e) {
   return e.head<3>().norm() * 180.0 / M_PI;
@@ -117,8 +134,29 @@ TEST_F(ChainTest, CalibrateSucceedsOnTheDefaultSimulation) {
   ASSERT_EQ(run.exit_code, 0) << run.output;
   for (const char* file :
        {"stereo/stereo.yaml", "axis.yaml", "cloud.ply", "extrinsic.yaml",
-        "extrinsic_overlays/left.png", "coloured.ply", "evaluation.yaml"}) {
+        "extrinsic_overlays/left.png", "coloured.ply", "evaluation.yaml",
+        "run.yaml", "report.html"}) {
     EXPECT_TRUE(fs::is_regular_file(out / file)) << file;
+  }
+  // The report opens in headless Chromium without a console error, and
+  // every plot and the 3D view drew something (report/run_report.h; the
+  // checker looks at a full-page screenshot's pixels).
+  EXPECT_LE(fs::file_size(out / "report.html"), kMaxReportBytes);
+  const std::string check =
+      "python3 " + std::string(MMCAL_SOURCE_DIR) +
+      "/scripts/report_browser_check.py " + (out / "report.html").string() +
+      " --expect-plots " + std::to_string(kDefaultRunPlots) +
+      " --expect-views 1 > " + (*root_ / "browser_check.txt").string() +
+      " 2>&1";
+  const int status = std::system(check.c_str());
+  std::ifstream check_file(*root_ / "browser_check.txt");
+  const std::string checked((std::istreambuf_iterator<char>(check_file)),
+                            std::istreambuf_iterator<char>());
+  ASSERT_TRUE(WIFEXITED(status)) << checked;
+  if (WEXITSTATUS(status) == kBrowserCheckSkipped) {
+    std::printf("report not opened in a browser: %s\n", checked.c_str());
+  } else {
+    EXPECT_EQ(WEXITSTATUS(status), 0) << checked;
   }
   // Paper mode on a single pass may not find the balls; either it wrote
   // OUT/paper or the run said why not.

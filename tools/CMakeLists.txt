@@ -8,6 +8,7 @@ add_executable(mmcal
   calibrate_extrinsic.cc
   colorize.cc
   evaluate.cc
+  report.cc
   calibrate.cc
   demo.cc
   montecarlo.cc

@@ -18,7 +18,8 @@ int RunCalibrate(int argc, char** argv) {
       "a reference cloud, evaluate (OUT/evaluation.yaml); then the paper's "
       "method on\n"
       "the same data into OUT/paper/ (eq. 2 cloud, Horn extrinsic, paper-mode "
-      "colouring).");
+      "colouring),\n"
+      "then OUT/run.yaml (each stage's status and time) and OUT/report.html.");
   flags.Add("dataset", &o.dataset,
             "dataset directory (docs/dataset-format.md)");
   flags.Add("out", &o.out, "output directory (created if missing)");
@@ -31,6 +32,8 @@ int RunCalibrate(int argc, char** argv) {
   flags.Add("threads", &o.threads, "threads of every stage",
             FlagRange::Between(0, kMaxFlagThreads));
   flags.Add("progress", &o.progress, "print a line per stage on stderr");
+  flags.Add("report", &o.report,
+            "also write OUT/report.html, the run's HTML report (mmcal report)");
   int code = 0;
   if (!flags.Parse(argc, argv, 2, &code)) return code;
   if (o.dataset.empty() || o.out.empty()) {

@@ -14,6 +14,7 @@ int RunCloud(int argc, char** argv);
 int RunColorize(int argc, char** argv);
 int RunEvaluate(int argc, char** argv);
 int RunDemo(int argc, char** argv);
+int RunReport(int argc, char** argv);
 int RunMonteCarlo(int argc, char** argv);
 int RunSimulate(int argc, char** argv);
 int RunSweep(int argc, char** argv);

@@ -55,6 +55,9 @@ constexpr Command kCommands[] = {
      "build the 3D cloud of a sweep, paper mode or with axis.yaml (PLY/PCD)"},
     {"colorize", mmcal::RunColorize,
      "colour a cloud from the left image with the calibrations (PLY/PCD)"},
+    {"report", mmcal::RunReport,
+     "one self-contained HTML report of a run folder (calibrate, demo, "
+     "sweep, montecarlo)"},
     {"evaluate", mmcal::RunEvaluate,
      "register a cloud to a reference and report RMSE, MAE, STD, density"},
 };

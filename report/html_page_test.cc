@@ -1,0 +1,119 @@
+// The report's building blocks and the page of a run folder without the
+// pipeline: escaping, base64, numbers, plots and what a folder with only
+// a stereo calibration gives.
+#include "report/html_page.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "calib/core/input_error.h"
+#include "report/report_plots.h"
+#include "report/run_report.h"
+
+namespace mmcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+int Count(const std::string& text, const std::string& needle) {
+  int n = 0;
+  for (std::size_t at = text.find(needle); at != std::string::npos;
+       at = text.find(needle, at + needle.size())) {
+    ++n;
+  }
+  return n;
+}
+
+TEST(HtmlPage, EscapesAndEncodes) {
+  EXPECT_EQ(HtmlEscape("a<b & \"c\">"), "a&lt;b &amp; &quot;c&quot;&gt;");
+  // RFC 4648's test vectors.
+  EXPECT_EQ(Base64("", 0), "");
+  EXPECT_EQ(Base64("f", 1), "Zg==");
+  EXPECT_EQ(Base64("fo", 2), "Zm8=");
+  EXPECT_EQ(Base64("foo", 3), "Zm9v");
+  EXPECT_EQ(Base64("foobar", 6), "Zm9vYmFy");
+  EXPECT_EQ(FormatNumber(0.123456, 3), "0.123");
+  EXPECT_EQ(FormatNumber(1234.5, 4), "1234");  // round half to even
+  EXPECT_EQ(FormatNumber(std::nan("")), "-");
+  EXPECT_EQ(FormatNumber(2.5e-6, 2), "2.5e-06");
+}
+
+TEST(HtmlPage, InlinedScriptsCloseOnceAndPlotsAreCounted) {
+  ReportPage page;
+  page.title = "t <1>";
+  page.sections.push_back(
+      {"S", AsPlot(HistogramSvg("h", "x (m)", {1, 2, 2, 3}, 3, true))});
+  page.sections.push_back(
+      {"T", AsPlot(BarsSvg("b", "y (mm)", {"a", "b"}, {{"one", {1.0, 2.0}}}))});
+  EXPECT_EQ(CountPlots(page.sections[0].html + page.sections[1].html), 2);
+  const std::string html = page.Render();
+  EXPECT_NE(html.find("<title>t &lt;1&gt;</title>"), std::string::npos);
+  // The inlined report.js keeps no "</script" of its own text; without a
+  // cloud view three.js is not inlined.
+  EXPECT_EQ(html.find("THREE.OrbitControls"), std::string::npos);
+  page.has_cloud_view = true;
+  const std::string with_view = page.Render();
+  EXPECT_NE(with_view.find("OrbitControls"), std::string::npos);
+  // Every <script> opened is closed once, by its own end tag (the inlined
+  // files' own "</script" text is written "<\/script"): report.js,
+  // three.js, OrbitControls and viewer.js.
+  EXPECT_EQ(Count(with_view, "<script>"), 4);
+  EXPECT_EQ(Count(with_view, "</script>"), 4);
+}
+
+TEST(ReportPlots, HistogramBarsSumToTheValues) {
+  const std::vector<double> values = {0, 0.1, 0.2, 0.2, 0.9, 1.0, std::nan("")};
+  const std::string svg = HistogramSvg("h", "x (px)", values, 4, false);
+  // 4 bins of width 0.25 over [0, 1]: 4, 0, 0, 2 -> 2 bars drawn.
+  EXPECT_EQ(Count(svg, "fill-opacity=\"0.55\""), 2);
+  EXPECT_NE(svg.find("x (px)"), std::string::npos);
+  EXPECT_NE(svg.find(">count<"), std::string::npos);
+}
+
+// A folder with only stereo/stereo.yaml: the stereo section is drawn, the
+// others say their files are missing, and the page still renders.
+TEST(RunReport, AFolderWithOnlyAStereoCalibrationStillRenders) {
+  const fs::path dir = fs::temp_directory_path() /
+                       ("mmcal_report_test_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "stereo");
+  std::ofstream(dir / "stereo/stereo.yaml")
+      << "format: mmcal-stereo\nformat_version: 1\n"
+         "cameras:\n  left: {image_width: 64, image_height: 48, intrinsics: "
+         "[50, 50, 32, 24, 0, 0, 0, 0, 0]}\n"
+         "  right: {image_width: 64, image_height: 48, intrinsics: "
+         "[50, 50, 32, 24, 0, 0, 0, 0, 0]}\n"
+         "right_from_left: {rotation_vector_rad: [0, 0, 0], translation_m: "
+         "[-0.1, 0, 0]}\n"
+         "solve: {usable: true, message: ok}\n";
+  std::ofstream(dir / "stereo/corner_residuals.csv")
+      << "view,camera,corner_id,u_px,v_px,du_px,dv_px,inlier\n"
+         "v0,left,0,10,10,0.1,-0.1,1\nv0,right,0,12,10,0.2,0.1,1\n"
+         "v1,left,1,20,30,2.0,1.0,0\nbad row\n";
+  RunReportOptions o;
+  o.run_dir = dir.string();
+  RunReportSummary s;
+  const std::string html = RunReportHtml(o, &s);
+  EXPECT_EQ(s.num_views, 0);
+  // u and v histograms, RMS per view, vectors and coverage per camera.
+  EXPECT_EQ(s.num_plots, 7);
+  EXPECT_NE(html.find("1 rows of corner_residuals.csv"), std::string::npos);
+  bool axis_missing = false;
+  for (const std::string& m : s.missing) {
+    axis_missing |= m.find("axis.yaml not found") != std::string::npos;
+  }
+  EXPECT_TRUE(axis_missing);
+  EXPECT_NE(html.find("coloured.ply not found"), std::string::npos);
+  fs::remove_all(dir);
+  o.run_dir = (dir / "nothing").string();
+  EXPECT_THROW(RunReportHtml(o, &s), InputError);
+}
+
+}  // namespace
+}  // namespace mmcal
