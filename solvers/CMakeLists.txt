@@ -32,10 +32,11 @@ mmcal_add_test(solvers_axis_report_test SOURCES axis_report_test.cc
 
 # spherelidar: Ceres refinement of lidar spheres and balls on walls.
 target_sources(mmcal_solvers PRIVATE sphere_fit.cc)
-# FitBallWithWall.UnbiasedWithOneScanAStopOnAnObliqueWall takes 63 s under
-# the sanitizers: started first (COST).
-mmcal_add_test(solvers_sphere_fit_test SOURCES sphere_fit_test.cc LIBS mmcal_solvers
-  COST 500)
+mmcal_add_test(solvers_sphere_fit_test SOURCES sphere_fit_test.cc LIBS mmcal_solvers)
+# The 200-seed study of the ball-with-wall fit took 64 s under the
+# sanitizers; in the Release build it takes seconds (docs/testing.md).
+mmcal_add_test(solvers_sphere_fit_statistics_test
+  SOURCES sphere_fit_statistics_test.cc LIBS mmcal_solvers LABEL system)
 
 # The extrinsic pipeline: detection in both sensors, matching, Horn, walls,
 # the solve (solvers/extrinsic_pipeline.h).
