@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 
+#include "calib/io/svg_plot.h"
 #include "report/report_assets.h"
 
 namespace mmcal {
@@ -38,29 +39,9 @@ void AppendScript(std::string_view js, std::string* out) {
 
 }  // namespace
 
-std::string HtmlEscape(const std::string& text) {
-  std::string out;
-  out.reserve(text.size());
-  for (const char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
+// XML's escaping is HTML's: & < > " ' as entities, and the control
+// characters XML forbids dropped.
+std::string HtmlEscape(const std::string& text) { return SvgEscape(text); }
 
 std::string Base64(const void* data, std::size_t bytes) {
   static constexpr char kAlphabet[] =

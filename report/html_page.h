@@ -11,8 +11,8 @@
 
 namespace mmcal {
 
-// `text` with & < > " written as entities: safe in element content and
-// in attribute values.
+// `text` with & < > " ' written as entities (and the control characters
+// XML forbids dropped): safe in element content and in attribute values.
 std::string HtmlEscape(const std::string& text);
 
 // Standard base64 (RFC 4648, with padding) of `bytes` bytes at `data`.

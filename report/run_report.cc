@@ -197,6 +197,32 @@ Uncertainty ReadUncertainty(const YAML::Node& n) {
   return u;
 }
 
+// A pose map's rotation vector (deg) and translation (mm) as parameter
+// rows `prefix`rx .. `prefix`tz, with the sigmas of `u` under those names.
+std::vector<ParameterRow> PoseParameters(const YAML::Node& pose,
+                                         const std::string& prefix,
+                                         const Uncertainty& u) {
+  std::vector<ParameterRow> rows;
+  const Eigen::Vector3d rv = Vec3(At(pose, "rotation_vector_rad"));
+  const Eigen::Vector3d t = Vec3(At(pose, "translation_m"));
+  const char* axes = "xyz";
+  for (const bool rotation : {true, false}) {
+    for (int k = 0; k < 3; ++k) {
+      ParameterRow r;
+      r.name = prefix + (rotation ? "r" : "t") + axes[k];
+      const double scale = rotation ? kRadToDeg : 1e3;
+      r.value = scale * (rotation ? rv(k) : t(k));
+      r.unit = rotation ? "deg" : "mm";
+      const int i = u.IndexOf(r.name);
+      if (i >= 0 && i < static_cast<int>(u.sigma.size())) {
+        r.sigma = scale * u.sigma[i];
+      }
+      rows.push_back(r);
+    }
+  }
+  return rows;
+}
+
 // --- Summary: run.yaml (pipeline/run_summary.h), or what the folder holds.
 
 Status StageStatus(const std::string& s) {
@@ -351,26 +377,9 @@ std::vector<ParameterRow> StereoParameters(const YAML::Node& stereo,
       rows.push_back(r);
     }
   }
-  const Eigen::Vector3d rv =
-      Vec3(At(At(stereo, "right_from_left"), "rotation_vector_rad"));
-  const Eigen::Vector3d t =
-      Vec3(At(At(stereo, "right_from_left"), "translation_m"));
-  const char* axes = "xyz";
-  for (const bool rotation : {true, false}) {
-    for (int k = 0; k < 3; ++k) {
-      ParameterRow r;
-      r.name =
-          std::string("right_from_left_") + (rotation ? "r" : "t") + axes[k];
-      const double scale = rotation ? kRadToDeg : 1e3;
-      r.value = scale * (rotation ? rv(k) : t(k));
-      r.unit = rotation ? "deg" : "mm";
-      const int i = u.IndexOf(r.name);
-      if (i >= 0 && i < static_cast<int>(u.sigma.size())) {
-        r.sigma = scale * u.sigma[i];
-      }
-      rows.push_back(r);
-    }
-  }
+  const std::vector<ParameterRow> pose =
+      PoseParameters(At(stereo, "right_from_left"), "right_from_left_", u);
+  rows.insert(rows.end(), pose.begin(), pose.end());
   return rows;
 }
 
@@ -675,31 +684,6 @@ std::string ImageHtml(const fs::path& path, const std::string& alt) {
          "\">";
 }
 
-std::vector<ParameterRow> ExtrinsicParameters(const YAML::Node& e,
-                                              const Uncertainty& u) {
-  std::vector<ParameterRow> rows;
-  const Eigen::Vector3d rv =
-      Vec3(At(At(e, "left_from_cloud"), "rotation_vector_rad"));
-  const Eigen::Vector3d t = Vec3(At(At(e, "left_from_cloud"), "translation_m"));
-  const char* axes = "xyz";
-  for (const bool rotation : {true, false}) {
-    for (int k = 0; k < 3; ++k) {
-      ParameterRow r;
-      r.name =
-          std::string("left_from_cloud_") + (rotation ? "r" : "t") + axes[k];
-      const double scale = rotation ? kRadToDeg : 1e3;
-      r.value = scale * (rotation ? rv(k) : t(k));
-      r.unit = rotation ? "deg" : "mm";
-      const int i = u.IndexOf(r.name);
-      if (i >= 0 && i < static_cast<int>(u.sigma.size())) {
-        r.sigma = scale * u.sigma[i];
-      }
-      rows.push_back(r);
-    }
-  }
-  return rows;
-}
-
 std::string BallsTable(const YAML::Node& balls) {
   HtmlTable t;
   t.caption = "Each matched ball as the two sensors found it.";
@@ -800,7 +784,7 @@ std::string ExtrinsicSection(const RunFiles& run, RunReportSummary* out) {
           " " + HtmlEscape(Str(At(solve, "message"))) + "</p>\n";
   const Uncertainty u = ReadUncertainty(At(e, "uncertainty"));
   html += ParameterTable(
-      ExtrinsicParameters(e, u),
+      PoseParameters(At(e, "left_from_cloud"), "left_from_cloud_", u),
       "left_from_cloud (p_in_left = R p_in_cloud + t) with its 1-sigma" +
           std::string(u.ok ? " (the axis's and the stereo pair's shares "
                              "carried when measurements say so)."
