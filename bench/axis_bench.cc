@@ -19,6 +19,7 @@
 #include <map>
 #include <string>
 
+#include "bench/machine_info.h"
 #include "calib/lidar/lidar_cloud.h"
 #include "datasets/lidar_simulator.h"
 #include "datasets/rig_config.h"
@@ -41,6 +42,7 @@ double Since(std::chrono::steady_clock::time_point t) {
 }
 
 int Main(int argc, char** argv) {
+  mmcal::bench::PrintMachineInfo("axis_bench");
   int step = 1, scans_per_stop = 1, threads = 2, runs = 1, max_points = -1;
   uint64_t seed = 1;
   bool average = true, clean = false, verbose_planes = false, noise = true,

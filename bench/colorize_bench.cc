@@ -42,6 +42,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
+#include "bench/machine_info.h"
 #include "calib/cloud/colorizer.h"
 #include "calib/core/input_error.h"
 #include "calib/core/parallel.h"
@@ -111,6 +112,7 @@ void RunAlternative(const std::vector<float>& xyz, const cv::Mat& image,
 }  // namespace
 
 int main(int argc, char** argv) {
+  mmcal::bench::PrintMachineInfo("colorize_bench");
   int runs = 9;
   int64_t num_points = 2000000;
   int threads = 0;

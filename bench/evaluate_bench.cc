@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/machine_info.h"
 #include "calib/cloud/cloud_evaluation.h"
 #include "calib/cloud/point_cloud_io.h"
 #include "calib/cloud/registration.h"
@@ -125,6 +126,7 @@ int ArgInt(int argc, char** argv, const char* name, int fallback) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  mmcal::bench::PrintMachineInfo("evaluate_bench");
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--help") == 0) {
       std::printf(

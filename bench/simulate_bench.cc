@@ -22,6 +22,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "bench/machine_info.h"
 #include "calib/core/input_error.h"
 #include "datasets/dataset_io.h"
 #include "datasets/reference_cloud.h"
@@ -89,6 +90,7 @@ void PrintPlaneSpacing(const char* name, const std::vector<Eigen::Vector3d>& p,
 }  // namespace
 
 int main(int argc, char** argv) {
+  mmcal::bench::PrintMachineInfo("simulate_bench");
   int runs = 1;
   int threads = 2;
   uint64_t seed = 1;

@@ -48,6 +48,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include "bench/machine_info.h"
 #include "calib/camera/stereo_rig.h"
 #include "calib/core/rigid.h"
 #include "datasets/synthetic_boards.h"
@@ -621,6 +622,7 @@ void PrintSummary(const CapturingReporter& rep, int pairs) {
 }  // namespace mmcal
 
 int main(int argc, char** argv) {
+  mmcal::bench::PrintMachineInfo("stereo_bench");
   cv::setNumThreads(2);
   // Default to 10 repetitions, randomly interleaved across the benchmarks
   // (the machine is shared: interleaving spreads load changes over all of

@@ -115,5 +115,30 @@ TEST(RunReport, AFolderWithOnlyAStereoCalibrationStillRenders) {
   EXPECT_THROW(RunReportHtml(o, &s), InputError);
 }
 
+// A sweep's folder: its summary and its plots, each plot once.
+TEST(RunReport, ASweepFolderGetsItsPlots) {
+  const fs::path dir = fs::temp_directory_path() / ("mmcal_report_sweep_test_" +
+                                                    std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "summary.yaml") << "kind: design\n";
+  std::ofstream(dir / "sweep.csv") << "property,value\n";
+  for (const char* name : {"a_deg.svg", "b_nees.svg"}) {
+    std::ofstream(dir / name)
+        << "<?xml version=\"1.0\"?>\n"
+        << BarsSvg(name, "y (deg)", {"1", "2"}, {{"s", {1.0, 2.0}}});
+  }
+  RunReportOptions o;
+  o.run_dir = dir.string();
+  RunReportSummary s;
+  const std::string html = RunReportHtml(o, &s);
+  fs::remove_all(dir);
+  EXPECT_EQ(s.num_plots, 2);
+  EXPECT_EQ(s.num_views, 0);
+  EXPECT_EQ(html.find("<?xml"), std::string::npos);
+  EXPECT_NE(html.find("a_deg.svg"), std::string::npos);
+  EXPECT_EQ(s.sections, std::vector<std::string>{"Study"});
+}
+
 }  // namespace
 }  // namespace mmcal

@@ -243,6 +243,33 @@ std::string HistogramSvg(const std::string& title, const std::string& x_label,
   return Annotated(RenderSvgPlot(plot), bars);
 }
 
+std::string BinnedHistogramSvg(const std::string& title,
+                               const std::string& x_label, double lo,
+                               double bin_width,
+                               const std::vector<BinnedSeries>& series) {
+  SvgPlot plot;
+  plot.title = title;
+  plot.x_label = x_label;
+  plot.y_label = "count";
+  plot.width_px = 560;
+  plot.height_px = 280;
+  for (std::size_t i = 0; i < series.size(); ++i) {
+    // Each bin as a flat step: (left, c), (right, c), then the next bin.
+    SvgSeries s;
+    s.label = series[i].label;
+    s.line = true;
+    s.markers = false;
+    s.colour = kBarColours[i % kNumBarColours];
+    for (std::size_t k = 0; k < series[i].counts.size(); ++k) {
+      const double left = lo + k * bin_width;
+      s.x.insert(s.x.end(), {left, left + bin_width});
+      s.y.insert(s.y.end(), 2, static_cast<double>(series[i].counts[k]));
+    }
+    plot.series.push_back(s);
+  }
+  return RenderSvgPlot(plot);
+}
+
 std::string BarsSvg(const std::string& title, const std::string& y_label,
                     const std::vector<std::string>& categories,
                     const std::vector<BarSeries>& series) {

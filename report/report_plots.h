@@ -22,6 +22,17 @@ std::string HistogramSvg(const std::string& title, const std::string& x_label,
                          const std::vector<double>& values, int num_bins,
                          bool fit_normal);
 
+// Histograms already binned: `counts` per series over bins of `bin_width`
+// from `lo`, drawn as outlined steps (one colour a series).
+struct BinnedSeries {
+  std::string label;
+  std::vector<int> counts;
+};
+std::string BinnedHistogramSvg(const std::string& title,
+                               const std::string& x_label, double lo,
+                               double bin_width,
+                               const std::vector<BinnedSeries>& series);
+
 // Grouped bars: one group per category, one bar per series in it.
 struct BarSeries {
   std::string label;

@@ -640,6 +640,30 @@ std::string AxisSection(const RunFiles& run, RunReportSummary* out) {
         "RMS; 'after' well above it is a plane that is not flat or a mount "
         "the model does not hold.");
   }
+  // Each plane's distances before and after (axis.yaml's per-plane
+  // histograms, when the file has them).
+  int k = 0;
+  for (const YAML::Node& p : At(planarity, "planes")) {
+    const YAML::Node h = At(p, "residual_histogram");
+    const double lo_m = Num(At(h, "lo_m")), bin_m = Num(At(h, "bin_m"));
+    ++k;
+    if (!h || !std::isfinite(lo_m) || !(bin_m > 0)) continue;
+    const auto counts = [&](const char* key) {
+      std::vector<int> c;
+      for (const double v : Nums(At(h, key))) c.push_back(static_cast<int>(v));
+      return c;
+    };
+    html += FigureHtml(
+        AsPlot(BinnedHistogramSvg(
+            "Plane " + std::to_string(k - 1) + ": distances to the plane",
+            "signed distance (mm)", 1e3 * lo_m, 1e3 * bin_m,
+            {{"before (eq. 2 cloud)", counts("before")},
+             {"after (calibrated)", counts("after")}})),
+        "The plane's returns' signed distances before and after the axis "
+        "calibration: good is 'after' one narrow bell centred on 0; a "
+        "bell that is wide, skewed or split before and not after is the "
+        "mount's error the calibration removed.");
+  }
   const std::vector<double> eigenvalues =
       Nums(At(At(axis, "observability"), "eigenvalues_per_m2"));
   if (!eigenvalues.empty()) {

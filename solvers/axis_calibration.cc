@@ -836,6 +836,31 @@ std::vector<std::vector<int>> PlanePointIndices(const std::vector<int>& order,
   return out;
 }
 
+// The plane's signed distances before (the points under the prior against
+// their own plane `before`) and after, binned over +-4 times the larger
+// RMS (AxisPlaneStatistics::residuals_before, residuals_after).
+void ResidualHistograms(const LidarCloud& sub,
+                        const std::vector<Eigen::Vector3d>& nominal,
+                        const std::vector<int>& members, const Plane3d& before,
+                        AxisPlaneStatistics* st) {
+  const double half_m =
+      4.0 * std::max({st->rms_before_m, st->rms_after_m, 1e-6});
+  st->residual_lo_m = -half_m;
+  st->residual_bin_m = 2.0 * half_m / kAxisResidualBins;
+  st->residuals_before.assign(kAxisResidualBins, 0);
+  st->residuals_after.assign(kAxisResidualBins, 0);
+  const auto bin = [&](double d) {
+    const int k = static_cast<int>(
+        std::floor((d - st->residual_lo_m) / st->residual_bin_m));
+    return std::clamp(k, 0, kAxisResidualBins - 1);
+  };
+  for (const int i : members) {
+    ++st->residuals_before[bin(before.SignedDistance(nominal[i]))];
+    ++st->residuals_after[bin(
+        st->plane.SignedDistance(sub.points[i].p_in_cloud))];
+  }
+}
+
 // Planarity per plane and pooled: the points under the prior against their
 // own least-squares plane (before), under the estimate against the
 // estimated plane (after), the modelled distance sigmas and the whitened
@@ -873,6 +898,7 @@ void PlanarityStatistics(const LidarCloud& sub,
     st.rms_after_m = std::sqrt(a2 / n);
     st.expected_rms_m = std::sqrt(e2 / n);
     st.whitened_rms = std::sqrt(w2 / n);
+    ResidualHistograms(sub, nominal, m, before, &st);
     sum_before += b2;
     sum_after += a2;
     sum_expected += e2;

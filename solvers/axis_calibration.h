@@ -168,7 +168,15 @@ struct AxisPlaneStatistics {
   // incidence): what rms_after_m is when only range noise remains.
   double expected_rms_m = 0.0;
   double whitened_rms = 0.0;  // RMS of distance / sigma after (1 if honest)
+  // The signed distances before and after as histograms of
+  // kAxisResidualBins bins of residual_bin_m from residual_lo_m (the bins
+  // span +-4 times the larger RMS; farther distances are counted in the
+  // end bins), for the report's per-plane histograms.
+  double residual_lo_m = 0.0;
+  double residual_bin_m = 0.0;
+  std::vector<int> residuals_before, residuals_after;
 };
+inline constexpr int kAxisResidualBins = 40;
 
 // One of the six components of servo_from_lidar.
 struct AxisParameterEstimate {

@@ -143,6 +143,14 @@ void EmitPlanarity(YAML::Emitter& out, const AxisCalibrationSummary& s) {
     out << YAML::Key << "rms_after_m" << YAML::Value << p.rms_after_m;
     out << YAML::Key << "expected_rms_m" << YAML::Value << p.expected_rms_m;
     out << YAML::Key << "whitened_rms" << YAML::Value << p.whitened_rms;
+    if (!p.residuals_before.empty()) {
+      out << YAML::Key << "residual_histogram" << YAML::Value << YAML::BeginMap
+          << YAML::Key << "lo_m" << YAML::Value << p.residual_lo_m << YAML::Key
+          << "bin_m" << YAML::Value << p.residual_bin_m << YAML::Key << "before"
+          << YAML::Value << YAML::Flow << p.residuals_before << YAML::Key
+          << "after" << YAML::Value << YAML::Flow << p.residuals_after
+          << YAML::EndMap;
+    }
     out << YAML::EndMap;
   }
   out << YAML::EndSeq;

@@ -36,6 +36,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include "calib/core/input_error.h"
 #include "calib/core/io_counters.h"
@@ -78,9 +79,10 @@ constexpr double kRmseMinimumFromTruthSigmas = 0.5;
 
 // The report of a full run: the stereo section's 10 plots (correlation,
 // 2 projection-uncertainty maps, 2 residual histograms, RMS per view, and
-// each camera's residual vectors and coverage), the axis's 2, the
-// extrinsic's 2 and the colour section's error histogram.
-constexpr int kDefaultRunPlots = 15;
+// each camera's residual vectors and coverage), the axis's 2 (planarity,
+// spectrum) and one histogram per plane, the extrinsic's 2 and the colour
+// section's error histogram.
+constexpr int kFullRunPlotsBesidesPlanes = 15;
 // Issue 16's bound on the default demo's report.
 constexpr std::uintmax_t kMaxReportBytes = 25'000'000;
 // scripts/report_browser_check.py's exit code without Chromium.
@@ -145,7 +147,11 @@ TEST_F(ChainTest, CalibrateSucceedsOnTheDefaultSimulation) {
   const std::string check =
       "python3 " + std::string(MMCAL_SOURCE_DIR) +
       "/scripts/report_browser_check.py " + (out / "report.html").string() +
-      " --expect-plots " + std::to_string(kDefaultRunPlots) +
+      " --expect-plots " +
+      std::to_string(
+          kFullRunPlotsBesidesPlanes +
+          YAML::LoadFile((out / "axis.yaml").string())["planarity"]["planes"]
+              .size()) +
       " --expect-views 1 > " + (*root_ / "browser_check.txt").string() +
       " 2>&1";
   const int status = std::system(check.c_str());
@@ -206,6 +212,9 @@ TEST_F(ChainTest, WholeChainInProcessAgainstTruthReadingEachInputOnce) {
   job.dataset = dataset;
   job.out = (*root_ / "small_out").string();
   job.progress = false;
+  // The chain's own reads; the report, made afterwards from the written
+  // files, reads coloured.ply and the reference again (docs/report.md).
+  job.report = false;
   ChainResult r;
   DatasetInputs inputs;
   ASSERT_EQ(RunCalibrateJob(job, &r, &inputs), 0) << r.message;
