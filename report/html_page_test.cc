@@ -50,7 +50,8 @@ TEST(HtmlPage, InlinedScriptsCloseOnceAndPlotsAreCounted) {
   page.sections.push_back(
       {"S", AsPlot(HistogramSvg("h", "x (m)", {1, 2, 2, 3}, 3, true))});
   page.sections.push_back(
-      {"T", AsPlot(BarsSvg("b", "y (mm)", {"a", "b"}, {{"one", {1.0, 2.0}}}))});
+      {"T", AsPlot(BarsSvg("b", "category", "y (mm)", {"a", "b"},
+                           {{"one", {1.0, 2.0}}}))});
   EXPECT_EQ(CountPlots(page.sections[0].html + page.sections[1].html), 2);
   const std::string html = page.Render();
   EXPECT_NE(html.find("<title>t &lt;1&gt;</title>"), std::string::npos);
@@ -126,7 +127,7 @@ TEST(RunReport, ASweepFolderGetsItsPlots) {
   for (const char* name : {"a_deg.svg", "b_nees.svg"}) {
     std::ofstream(dir / name)
         << "<?xml version=\"1.0\"?>\n"
-        << BarsSvg(name, "y (deg)", {"1", "2"}, {{"s", {1.0, 2.0}}});
+        << BarsSvg(name, "value", "y (deg)", {"1", "2"}, {{"s", {1.0, 2.0}}});
   }
   RunReportOptions o;
   o.run_dir = dir.string();

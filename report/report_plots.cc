@@ -270,11 +270,13 @@ std::string BinnedHistogramSvg(const std::string& title,
   return RenderSvgPlot(plot);
 }
 
-std::string BarsSvg(const std::string& title, const std::string& y_label,
+std::string BarsSvg(const std::string& title, const std::string& x_label,
+                    const std::string& y_label,
                     const std::vector<std::string>& categories,
                     const std::vector<BarSeries>& series) {
   SvgPlot plot;
   plot.title = title;
+  plot.x_label = x_label;
   plot.y_label = y_label;
   plot.x_tick_labels = categories;
   plot.width_px = 720;
@@ -356,6 +358,8 @@ std::string CorrelationHeatmapSvg(const std::string& title,
     const double c = 1 - 2.0 * k / 39;
     body += Rect(bx, y0 + k * bh / 40, 14, bh / 40 + 0.5, Diverging(c));
   }
+  body += Text(x0 + size / 2, y0 - 8, "parameter (columns; rows the same)",
+               kTickFontPx, "middle");
   body += Text(bx + 18, y0 + 10, "+1", kTickFontPx, "start");
   body += Text(bx + 18, y0 + bh / 2 + 4, "0", kTickFontPx, "start");
   body += Text(bx + 18, y0 + bh, "-1", kTickFontPx, "start");

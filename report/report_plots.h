@@ -33,12 +33,14 @@ std::string BinnedHistogramSvg(const std::string& title,
                                double bin_width,
                                const std::vector<BinnedSeries>& series);
 
-// Grouped bars: one group per category, one bar per series in it.
+// Grouped bars: one group per category (named along x under `x_label`,
+// the categories' kind: "board view", "ball"), one bar per series in it.
 struct BarSeries {
   std::string label;
   std::vector<double> values;  // one per category; NaN: no bar
 };
-std::string BarsSvg(const std::string& title, const std::string& y_label,
+std::string BarsSvg(const std::string& title, const std::string& x_label,
+                    const std::string& y_label,
                     const std::vector<std::string>& categories,
                     const std::vector<BarSeries>& series);
 

@@ -463,8 +463,8 @@ std::string StereoResidualPlots(const std::vector<CornerRow>& corners,
     }
   }
   html += FigureHtml(
-      AsPlot(BarsSvg("RMS residual per view", "RMS per point (px)", views,
-                     series)),
+      AsPlot(BarsSvg("RMS residual per view", "board view (left image name)",
+                     "RMS per point (px)", views, series)),
       "Each board view's RMS per point in each camera: good is every bar of "
       "about the same height; one tall bar is a view to look at (blur, a "
       "bent board, a wrong detection).");
@@ -633,8 +633,8 @@ std::string AxisSection(const RunFiles& run, RunReportSummary* out) {
       series[2].values.push_back(1e3 * Num(At(p, "expected_rms_m")));
     }
     html += FigureHtml(
-        AsPlot(BarsSvg("Planarity of the room's planes", "RMS distance (mm)",
-                       names, series)),
+        AsPlot(BarsSvg("Planarity of the room's planes", "plane (its returns)",
+                       "RMS distance (mm)", names, series)),
         "Each plane's RMS distance of its returns before and after the axis "
         "calibration: good is 'after' down at the range noise's expected "
         "RMS; 'after' well above it is a plane that is not flat or a mount "
@@ -669,7 +669,10 @@ std::string AxisSection(const RunFiles& run, RunReportSummary* out) {
   if (!eigenvalues.empty()) {
     SvgPlot plot;
     plot.title = "Information spectrum of the axis parameters";
-    plot.x_label = "eigenvector (ascending)";
+    plot.x_label = "eigenvector (by ascending eigenvalue)";
+    for (std::size_t k = 0; k < eigenvalues.size(); ++k) {
+      plot.x_tick_labels.push_back(std::to_string(k + 1));
+    }
     plot.y_label = "eigenvalue (1/m^2, log)";
     plot.log_y = true;
     plot.width_px = 640;
@@ -765,8 +768,8 @@ std::string ExtrinsicPlots(const YAML::Node& e) {
   }
   if (!names.empty()) {
     html += FigureHtml(
-        AsPlot(BarsSvg("Alignment residual per ball", "distance (mm)", names,
-                       series)),
+        AsPlot(BarsSvg("Alignment residual per ball", "ball", "distance (mm)",
+                       names, series)),
         "How far each ball's lidar centre is from where the solve (and "
         "Horn's closed form) puts it: good is every bar within a few mm and "
         "none standing out; one tall bar is a bad detection or a wrong "
@@ -783,8 +786,8 @@ std::string ExtrinsicPlots(const YAML::Node& e) {
       residual.values.push_back(1e3 * std::abs(Num(At(t, "residual_m"))));
     }
     html += FigureHtml(
-        AsPlot(BarsSvg("Tape residuals (ball pairs)", "residual (mm)", pairs,
-                       {residual})),
+        AsPlot(BarsSvg("Tape residuals (ball pairs)", "ball pair (tape ids)",
+                       "residual (mm)", pairs, {residual})),
         "Each tape-measured ball distance against the solve's: good is "
         "within the tape's 1 mm; more is a misread tape or a wrong ball "
         "label.");
