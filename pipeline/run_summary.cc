@@ -120,7 +120,9 @@ std::string RunSummaryYaml(const ChainResult& r,
   out << YAML::Key << "total_time_s" << YAML::Value << r.total_s;
   EmitStages(out, r);
   out << YAML::Key << "results" << YAML::Value << YAML::BeginSeq;
-  if (r.stereo_ran && r.axis.calibration.summary.usable) {
+  // A method's row when its colouring and evaluation ran (the stage list
+  // says why the others did not).
+  if (r.full.ok || !r.full.failed_stage.empty()) {
     EmitFigures(out, "mmcal (full method)", r.full);
   }
   if (r.paper_ran) EmitFigures(out, "paper mode (eq. 2, Horn)", r.paper);

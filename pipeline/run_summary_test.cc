@@ -46,6 +46,8 @@ TEST(RunSummaryYaml, NamesTheFailedStageAndSkipsTheRest) {
   EXPECT_EQ(y["stages"][3]["name"].as<std::string>(), "colour and evaluate");
   EXPECT_EQ(y["stages"][3]["status"].as<std::string>(), "skipped");
   EXPECT_EQ(y["stages"][4]["message"].as<std::string>(), "not asked");
+  // No method got to its colouring: no results row.
+  EXPECT_EQ(y["results"].size(), 0u);
 }
 
 TEST(RunSummaryYaml, TheReportOfAFailedRunSaysWhichAndWhy) {

@@ -169,6 +169,18 @@ std::string ClippedToFrame(const ImageFrame& f, const std::string& content) {
          "\" overflow=\"hidden\">\n" + content + "</svg>\n";
 }
 
+// A histogram's axes: counts on y.
+SvgPlot CountPlot(const std::string& title, const std::string& x_label,
+                  int width_px, int height_px) {
+  SvgPlot plot;
+  plot.title = title;
+  plot.x_label = x_label;
+  plot.y_label = "count";
+  plot.width_px = width_px;
+  plot.height_px = height_px;
+  return plot;
+}
+
 }  // namespace
 
 std::string HistogramSvg(const std::string& title, const std::string& x_label,
@@ -179,12 +191,7 @@ std::string HistogramSvg(const std::string& title, const std::string& x_label,
     if (std::isfinite(x)) v.push_back(x);
   }
   num_bins = std::max(num_bins, 1);
-  SvgPlot plot;
-  plot.title = title;
-  plot.x_label = x_label;
-  plot.y_label = "count";
-  plot.width_px = 640;
-  plot.height_px = 320;
+  SvgPlot plot = CountPlot(title, x_label, 640, 320);
   if (v.empty()) {
     plot.title = title + " (no values)";
     return RenderSvgPlot(plot);
@@ -247,12 +254,7 @@ std::string BinnedHistogramSvg(const std::string& title,
                                const std::string& x_label, double lo,
                                double bin_width,
                                const std::vector<BinnedSeries>& series) {
-  SvgPlot plot;
-  plot.title = title;
-  plot.x_label = x_label;
-  plot.y_label = "count";
-  plot.width_px = 560;
-  plot.height_px = 280;
+  SvgPlot plot = CountPlot(title, x_label, 560, 280);
   for (std::size_t i = 0; i < series.size(); ++i) {
     // Each bin as a flat step: (left, c), (right, c), then the next bin.
     SvgSeries s;
