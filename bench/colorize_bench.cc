@@ -342,10 +342,15 @@ int main(int argc, char** argv) {
       "alternative on %.4f %% of the points\n",
       100.0 * agree / n);
 
-  const bool pass = speed >= 20.0 && Median(t_alt) / Median(t_full) >= 10.0;
+  // Issue 20's targets: >= 100 M points/s warm on 2 cores with the
+  // occlusion test, and >= 10x the alternative (medians).
+  constexpr double kTargetMPointsPerS = 100.0, kTargetRatio = 10.0;
+  const double median_ratio = Median(t_alt) / Median(t_full);
+  const bool pass = speed >= kTargetMPointsPerS && median_ratio >= kTargetRatio;
   std::printf(
-      "targets (>= 20 M points/s, >= 10x): %s (warm %.1f M points/s, "
-      "one-shot %.1f M points/s)\n",
-      pass ? "met" : "NOT met", speed, cold_speed);
+      "targets (>= %.0f M points/s warm, >= %.0fx): %s (warm %.1f M "
+      "points/s, %.1fx; one-shot %.1f M points/s)\n",
+      kTargetMPointsPerS, kTargetRatio, pass ? "met" : "NOT met", speed,
+      median_ratio, cold_speed);
   return 0;
 }
