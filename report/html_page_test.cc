@@ -116,6 +116,47 @@ TEST(RunReport, AFolderWithOnlyAStereoCalibrationStillRenders) {
   EXPECT_THROW(RunReportHtml(o, &s), InputError);
 }
 
+// A run folder whose files another tool or a damaged disk wrote: sizes
+// and counts out of any range, NaN, strings for numbers, a matrix of the
+// wrong size, a map key that is a sequence, a cloud that is not a PLY.
+// The page is still made, and says what it could not read.
+TEST(RunReport, HostileFilesGiveAPageNotACrash) {
+  const fs::path dir = fs::temp_directory_path() /
+                       ("mmcal_report_hostile_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "stereo");
+  std::ofstream(dir / "stereo/stereo.yaml")
+      << "cameras:\n  left: {image_width: 1e30, image_height: -7, "
+         "intrinsics: [a, .nan, 1e308]}\n  right: 5\n"
+         "uncertainty: {ok: true, names: [left_fx, left_fy], sigma: [1], "
+         "covariance_row_major: [1, 2, 3], correlation_row_major: [1]}\n"
+         "solve: [not, a, map]\n";
+  std::ofstream(dir / "stereo/corner_residuals.csv")
+      << "view,camera,corner_id,u_px,v_px,du_px,dv_px,inlier\n"
+         "v,left,0,1e400,nan,inf,-inf,1\n";
+  std::ofstream(dir / "axis.yaml")
+      << "planarity: {planes: [{points: 1e40, residual_histogram: {lo_m: "
+         "-1, bin_m: 1e-300, before: [1e20, -5, .nan, x], after: 3}}]}\n"
+         "observability: {eigenvalues_per_m2: [0, -1, .inf]}\n";
+  std::ofstream(dir / "evaluation.yaml")
+      << "? [a, b]\n: {rmse_m: 1}\ninputs: {reference: "
+      << (dir / "ref.ply").string()
+      << "}\nref_from_cloud: {rotation_vector_rad: [0, 0, 0], translation_m: "
+         "[0, 0, 0]}\n";
+  std::ofstream(dir / "ref.ply") << "ply\nformat nonsense\n";
+  std::ofstream(dir / "coloured.ply") << "not a cloud";
+  std::ofstream(dir / "run.yaml") << "stages: 3\nresults: {a: 1}\n";
+  RunReportOptions o;
+  o.run_dir = dir.string();
+  RunReportSummary s;
+  std::string html;
+  EXPECT_NO_THROW(html = RunReportHtml(o, &s));
+  fs::remove_all(dir);
+  EXPECT_EQ(s.num_views, 0);
+  EXPECT_NE(html.find("coloured.ply could not be read"), std::string::npos);
+  EXPECT_NE(html.find("</html>"), std::string::npos);
+}
+
 // A sweep's folder: its summary and its plots, each plot once.
 TEST(RunReport, ASweepFolderGetsItsPlots) {
   const fs::path dir = fs::temp_directory_path() / ("mmcal_report_sweep_test_" +

@@ -34,6 +34,9 @@ namespace {
 constexpr double kRadToDeg = 180.0 / M_PI;
 // The projection-uncertainty map's grid (cells across and down the image).
 constexpr int kUncertaintyCellsU = 32, kUncertaintyCellsV = 20;
+// The largest image side and histogram count a run's file is taken at.
+constexpr int kMaxImageSidePx = 100000;
+constexpr int kMaxBinCount = 1000000000;
 // Overlay images wider than this are shrunk for the page (px).
 constexpr int kMaxOverlayWidthPx = 1280;
 
@@ -86,6 +89,15 @@ double Num(const YAML::Node& n, double fallback = std::nan("")) {
   } catch (const YAML::Exception&) {
     return fallback;
   }
+}
+
+// A count or size read from a run's file: a number rounded down into
+// [0, max]; 0 for a missing, non-numeric or NaN value (a file another
+// tool or a damaged disk wrote cannot overflow the conversion).
+int Count(const YAML::Node& n, int max) {
+  const double v = Num(n, 0.0);
+  if (!(v > 0)) return 0;
+  return v >= max ? max : static_cast<int>(v);
 }
 
 std::string Str(const YAML::Node& n, const std::string& fallback = "") {
@@ -350,8 +362,8 @@ std::vector<CornerRow> ReadCornerResiduals(const fs::path& path,
 
 CameraIntrinsics ReadCamera(const YAML::Node& n) {
   CameraIntrinsics c;
-  c.width = static_cast<int>(Num(At(n, "image_width"), 0));
-  c.height = static_cast<int>(Num(At(n, "image_height"), 0));
+  c.width = Count(At(n, "image_width"), kMaxImageSidePx);
+  c.height = Count(At(n, "image_height"), kMaxImageSidePx);
   const std::vector<double> p = Nums(At(n, "intrinsics"));
   for (std::size_t k = 0; k < p.size() && k < c.params.size(); ++k) {
     c.params[k] = p[k];
@@ -650,7 +662,8 @@ std::string AxisSection(const RunFiles& run, RunReportSummary* out) {
     if (!h || !std::isfinite(lo_m) || !(bin_m > 0)) continue;
     const auto counts = [&](const char* key) {
       std::vector<int> c;
-      for (const double v : Nums(At(h, key))) c.push_back(static_cast<int>(v));
+      for (const YAML::Node& v : At(h, key))
+        c.push_back(Count(v, kMaxBinCount));
       return c;
     };
     html += FigureHtml(
@@ -882,7 +895,13 @@ std::vector<float> ReferenceDistances(
   const Eigen::Matrix3d r =
       rv.norm() > 0 ? Eigen::AngleAxisd(rv.norm(), rv.normalized()).matrix()
                     : Eigen::Matrix3d::Identity();
-  const PointCloud ref = ReadPointCloud(reference);
+  PointCloud ref;
+  try {
+    ref = ReadPointCloud(reference);
+  } catch (const InputError& e) {
+    *note = std::string("the reference could not be read: ") + e.what();
+    return {};
+  }
   const KdTree3d tree(ref.PointsAsDouble());
   std::vector<float> out(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) {
@@ -910,7 +929,7 @@ std::string EvaluationTable(const YAML::Node& evaluation) {
   for (const auto& kv : evaluation) {
     const YAML::Node d = kv.second;
     if (!d.IsMap() || !At(d, "rmse_m")) continue;
-    t.rows.push_back({HtmlEscape(kv.first.as<std::string>()),
+    t.rows.push_back({HtmlEscape(Str(kv.first, "?")),
                       HtmlEscape(Str(At(d, "count"))),
                       FormatNumber(1e3 * Num(At(d, "rmse_m"))),
                       FormatNumber(1e3 * Num(At(d, "mae_m"))),
@@ -933,7 +952,7 @@ std::string EvaluationTable(const YAML::Node& evaluation) {
     for (const auto& kv : density) {
       const YAML::Node d = kv.second;
       if (!d.IsMap() || !At(d, "median_points_per_m2")) continue;
-      dt.rows.push_back({HtmlEscape(kv.first.as<std::string>()),
+      dt.rows.push_back({HtmlEscape(Str(kv.first, "?")),
                          FormatNumber(Num(At(d, "median_points_per_m2")), 5),
                          FormatNumber(Num(At(d, "p10_points_per_m2")), 5),
                          FormatNumber(Num(At(d, "p90_points_per_m2")), 5),
@@ -950,7 +969,13 @@ std::string ColourSection(const RunFiles& run, const RunReportOptions& options,
     out->missing.push_back("colour: coloured.ply not found");
     return Missing("coloured.ply not found: the colour stage did not run.");
   }
-  const PointCloud cloud = ReadPointCloud(run.Path("coloured.ply").string());
+  PointCloud cloud;
+  try {
+    cloud = ReadPointCloud(run.Path("coloured.ply").string());
+  } catch (const InputError& e) {
+    out->missing.push_back(std::string("colour: ") + e.what());
+    return Missing(std::string("coloured.ply could not be read: ") + e.what());
+  }
   // The view shows the points the camera coloured (flag 0; every point of
   // a cloud without the colouriser's flag), a regular subsample of them.
   const std::size_t n = cloud.size();
