@@ -147,6 +147,14 @@ std::string Missing(const std::string& why) {
          " " + HtmlEscape(why) + "</p>\n";
 }
 
+// A stage's verdict from the map holding its `usable` and `message` (the
+// shared summary head, solvers/solve_summary.h): a badge and the message.
+std::string VerdictLine(const YAML::Node& summary) {
+  const bool usable = Bool(At(summary, "usable"));
+  return "<p>" + BadgeHtml(usable ? Status::kOk : Status::kFailed) + " " +
+         HtmlEscape(Str(At(summary, "message"))) + "</p>\n";
+}
+
 std::string Para(const std::string& text) {
   return "<p>" + HtmlEscape(text) + "</p>\n";
 }
@@ -274,8 +282,7 @@ std::string ResultsTable(const YAML::Node& results) {
   return t.Render();
 }
 
-std::string SummarySection(const RunFiles& run, const YAML::Node& summary,
-                           RunReportSummary* out) {
+std::string SummarySection(const YAML::Node& summary, RunReportSummary* out) {
   std::string html;
   if (!summary) {
     out->missing.push_back("summary: run.yaml not found");
@@ -319,7 +326,6 @@ std::string SummarySection(const RunFiles& run, const YAML::Node& summary,
                        Str(At(summary, "message"))) +
             "</p>\n";
   }
-  (void)run;
   return html;
 }
 
@@ -513,9 +519,7 @@ std::string StereoSection(const RunFiles& run, RunReportSummary* out) {
   }
   std::string html;
   const YAML::Node solve = At(stereo, "solve");
-  const bool usable = Bool(At(solve, "usable"));
-  html += "<p>" + BadgeHtml(usable ? Status::kOk : Status::kFailed) + " " +
-          HtmlEscape(Str(At(solve, "message"))) + "</p>\n";
+  html += VerdictLine(solve);
   HtmlTable figures;
   figures.headers = {"figure", "value", "unit"};
   figures.numeric = {false, true, false};
@@ -613,9 +617,7 @@ std::string AxisSection(const RunFiles& run, RunReportSummary* out) {
     return Missing(why + ": the axis stage did not run or did not finish.");
   }
   std::string html;
-  const bool usable = Bool(At(axis, "usable"));
-  html += "<p>" + BadgeHtml(usable ? Status::kOk : Status::kFailed) + " " +
-          HtmlEscape(Str(At(axis, "message"))) + "</p>\n";
+  html += VerdictLine(axis);
   std::vector<ParameterRow> rows;
   for (const YAML::Node& p : At(axis, "estimated")) {
     rows.push_back({Str(At(p, "name")), Num(At(p, "display_value")),
@@ -819,9 +821,7 @@ std::string ExtrinsicSection(const RunFiles& run, RunReportSummary* out) {
   }
   std::string html;
   const YAML::Node solve = At(e, "solve");
-  html += "<p>" +
-          BadgeHtml(Bool(At(solve, "usable")) ? Status::kOk : Status::kFailed) +
-          " " + HtmlEscape(Str(At(solve, "message"))) + "</p>\n";
+  html += VerdictLine(solve);
   const Uncertainty u = ReadUncertainty(At(e, "uncertainty"));
   html += ParameterTable(
       PoseParameters(At(e, "left_from_cloud"), "left_from_cloud_", u),
@@ -1148,8 +1148,7 @@ std::string RunReportHtml(const RunReportOptions& options,
                : BadgeHtml(Status::kFailed,
                            "failed: " + Str(At(run_yaml, "failed_stage")))});
     }
-    page.sections.push_back(
-        {"Summary", SummarySection(run, run_yaml, summary)});
+    page.sections.push_back({"Summary", SummarySection(run_yaml, summary)});
     page.sections.push_back(
         {"Stereo calibration", StereoSection(run, summary)});
     page.sections.push_back({"Axis offset", AxisSection(run, summary)});
