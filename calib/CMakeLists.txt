@@ -4,6 +4,7 @@
 #   core  <-  io  <-  camera  <-  spheres
 #   core  <-  lidar  <---------'
 #   core, camera  <-  cloud
+#   core  <-  bag (the ROS bag containers and messages)
 # A unit test may reach up the layers (to datasets/ for rendered scenes);
 # the libraries themselves never do.
 add_subdirectory(core)
@@ -12,3 +13,4 @@ add_subdirectory(camera)
 add_subdirectory(lidar)
 add_subdirectory(spheres)
 add_subdirectory(cloud)
+add_subdirectory(bag)

@@ -4,7 +4,9 @@
 #   scripts/setup.sh          what the build and `mmcal demo` need
 #   scripts/setup.sh --tests  also what the tests need (Open3D's Python
 #                             reader, the independent check of our PLY/PCD;
-#                             Chromium, which opens the HTML report)
+#                             Chromium, which opens the HTML report;
+#                             python3-rosbag and python3-sensor-msgs, the
+#                             independent writer and reader of ROS 1 bags)
 #   scripts/setup.sh --fuzz   also clang and its runtime libraries, libFuzzer
 #                             among them (scripts/fuzz.sh, docs/testing.md)
 set -euo pipefail
@@ -17,9 +19,10 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libnanoflann-dev
   libjs-three
+  libsqlite3-dev libzstd-dev liblz4-dev libbz2-dev
 )
 if [ "${1:-}" = "--tests" ]; then
-  PACKAGES+=(python3-open3d chromium)
+  PACKAGES+=(python3-open3d chromium python3-rosbag python3-sensor-msgs)
 fi
 if [ "${1:-}" = "--fuzz" ]; then
   # libclang-rt-14-dev holds libclang_rt.fuzzer (Debian's libfuzzer-14-dev
