@@ -16,6 +16,7 @@
 #include "calib/core/atomic_file.h"
 #include "calib/core/input_error.h"
 #include "calib/core/stats.h"
+#include "calib/io/ros_export.h"
 #include "datasets/colour_truth.h"
 #include "pipeline/evaluate_stage.h"
 #include "pipeline/image_file.h"
@@ -361,6 +362,39 @@ void RunExtrinsicOn(const DatasetInputs& inputs, const ChainOptions& o,
   }
 }
 
+// The ROS forms of the calibrations that succeeded (calib/io/ros_export.h),
+// each named by its file in OUT.
+RosRigTransforms RosTransformsOf(const ChainResult& r) {
+  RosRigTransforms t;
+  if (r.stereo.calibration.summary.usable) {
+    t.right_from_left = r.stereo.calibration.rig.right_from_left;
+    t.right_from_left_source = "stereo/stereo.yaml: right_from_left";
+  }
+  if (r.axis.calibration.summary.usable) {
+    t.servo_from_lidar = r.axis.calibration.servo_from_lidar;
+    t.servo_from_lidar_source = "axis.yaml: servo_from_lidar";
+  }
+  if (r.extrinsic.ok) {
+    t.left_from_cloud = r.extrinsic.result.left_from_cloud;
+    t.left_from_cloud_source = "extrinsic.yaml: left_from_cloud";
+  }
+  return t;
+}
+
+// Writes OUT/ros/ (static_transforms.sh, and rig.urdf with the extrinsic)
+// and returns ", ros/NAME" for each file written.
+std::string WriteRosFiles(const ChainResult& r, const fs::path& dir) {
+  const auto files = RosExportFiles(RosTransformsOf(r), (dir / "ros").string());
+  if (files.empty()) return "";
+  EnsureDirectory((dir / "ros").string());
+  WriteFilesAtomically(files);
+  std::string written;
+  for (const auto& file : files) {
+    written += ", ros/" + fs::path(file.first).filename().string();
+  }
+  return written;
+}
+
 }  // namespace
 
 SphereMatchingOptions ChainOptions::PaperMatching() {
@@ -422,6 +456,8 @@ std::string WriteChainOutputs(const ChainResult& r, const DatasetInputs& inputs,
   EnsureDirectory(out);
   WriteStereoOutputs(stereo.calibration, stereo.inputs, in_out("stereo"));
   written << "wrote " << in_out("stereo") << "/";
+  // The ROS forms of every stage that succeeded (r is complete here).
+  written << WriteRosFiles(r, dir);
   if (!r.axis.calibration.summary.usable) return written.str();
   WriteAxisCalibrationYaml(in_out("axis.yaml"), r.axis.calibration,
                            r.axis.inputs);

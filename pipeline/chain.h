@@ -22,6 +22,9 @@
 //   OUT/extrinsic.yaml    calibrate-extrinsic (+ extrinsic_overlays/)
 //   OUT/coloured.ply      colorize
 //   OUT/evaluation.yaml   evaluate against the dataset's reference cloud
+//   OUT/ros/              static_transforms.sh (tf2_ros, ROS 1 and 2) and,
+//                         with the extrinsic, rig.urdf: the calibrations
+//                         that succeeded (calib/io/ros_export.h)
 //   OUT/paper/            cloud.ply, extrinsic.yaml (Horn), coloured.ply,
 //                         evaluation.yaml
 // A paper-mode comparison that fails does not fail the run: the message says

@@ -14,6 +14,7 @@
 #include "calib/core/input_error.h"
 #include "calib/core/stats.h"
 #include "calib/core/text.h"
+#include "calib/io/ros_export.h"
 #include "datasets/dataset_io.h"
 #include "pipeline/image_file.h"
 #include "pipeline/lidar_stage.h"
@@ -23,7 +24,28 @@
 #include "solvers/stereo_report.h"
 
 namespace mmcal {
-namespace {}  // namespace
+namespace {
+
+// The ROS forms of the job's calibrations (calib/io/ros_export.h) for
+// `ros_dir`: the stereo file's right_from_left, the axis file's mount (the
+// identity without one: the cloud was then built with the scanner on the
+// axis, paper mode) and the estimate.
+std::vector<std::pair<std::string, std::string>> RosFilesOf(
+    const ExtrinsicJobOptions& o, const StereoRig& rig,
+    const std::optional<AxisCalibrationFile>& axis,
+    const Rigid3d& left_from_cloud, const std::string& ros_dir) {
+  RosRigTransforms t;
+  t.right_from_left = rig.right_from_left;
+  t.right_from_left_source = o.stereo;
+  t.servo_from_lidar = axis ? axis->servo_from_lidar : Rigid3d();
+  t.servo_from_lidar_source =
+      axis ? o.axis : "no axis calibration: the identity, paper mode";
+  t.left_from_cloud = left_from_cloud;
+  t.left_from_cloud_source = o.out;
+  return RosExportFiles(t, ros_dir);
+}
+
+}  // namespace
 
 std::string FormatPipeline(const ExtrinsicPipelineResult& r) {
   std::ostringstream s;
@@ -257,8 +279,11 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
             ? (fs::path(options.out).parent_path() / "extrinsic_overlays")
                   .string()
             : options.overlay_dir;
+    const std::string ros_dir =
+        (fs::path(options.out).parent_path() / "ros").string();
     RequireOutputFilePath(options.out);
     RequireOutputDirectoryPath(overlay_dir);
+    RequireOutputDirectoryPath(ros_dir);
     if (!options.horn_out.empty()) RequireOutputFilePath(options.horn_out);
     const SteadyTime start = Now();
     const Dataset dataset = ReadDatasetLayout(options.dataset);
@@ -319,17 +344,23 @@ int RunExtrinsicJob(const ExtrinsicJobOptions& options,
       return 3;
     }
     std::cout << FormatExtrinsicReport(r.result, r.stages);
-    const auto files = ExtrinsicFiles(
-        r, left, right, rig, {options.dataset, options.stereo, options.axis},
-        options.out, overlay_dir, options.horn_out);
+    auto files = ExtrinsicFiles(r, left, right, rig,
+                                {options.dataset, options.stereo, options.axis},
+                                options.out, overlay_dir, options.horn_out);
+    for (auto& file : RosFilesOf(options, rig, axis_file,
+                                 r.result.left_from_cloud, ros_dir)) {
+      files.push_back(std::move(file));
+    }
     EnsureParentDirectory(options.out);
     if (!options.horn_out.empty()) EnsureParentDirectory(options.horn_out);
     EnsureDirectory(overlay_dir);
+    EnsureDirectory(ros_dir);
     WriteFilesAtomically(files);
     char seconds[32];
     std::snprintf(seconds, sizeof(seconds), "%.1f", SecondsSince(start));
-    std::cout << "\nwrote " << options.out << " and " << overlay_dir
-              << "/{left.png, right.png} in " << seconds << " s\n";
+    std::cout << "\nwrote " << options.out << ", " << overlay_dir
+              << "/{left.png, right.png} and " << ros_dir
+              << "/{static_transforms.sh, rig.urdf} in " << seconds << " s\n";
     if (result_out) *result_out = std::move(r);
     return 0;
   } catch (const InputError& e) {

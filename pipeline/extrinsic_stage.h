@@ -4,8 +4,9 @@
 // and the overlay pictures (the detected ball outlines, their centres, and
 // the lidar's ball points projected through the estimate); and the file form
 // behind `mmcal calibrate-extrinsic` (read the dataset's scene pair, sweep
-// and tape distances, the stereo and axis files; write extrinsic.yaml and
-// the overlays atomically and only when the solve is usable).
+// and tape distances, the stereo and axis files; write extrinsic.yaml, the
+// overlays and, beside extrinsic.yaml, ros/ (calib/io/ros_export.h)
+// atomically and only when the solve is usable).
 //
 //   in memory:  LidarCloud + ImageBalls + images + StereoRig + BallTape
 //               --RunExtrinsicStage--> ExtrinsicPipelineResult
