@@ -689,6 +689,8 @@ TEST(StereoPlanesLab, DISABLED_RealismBiasStudy) {
     options.photometric.vignetting_ratio = std::atoi(v) != 0;
   if (const char* v = std::getenv("MMCAL_STUDY_NATIVE_BLUR"))
     options.photometric.native_blur_sigma_px = std::atof(v);
+  if (const char* v = std::getenv("MMCAL_STUDY_INSTRUMENT_RING"))
+    options.photometric.brightness_instrument_ring_px = std::atoi(v);
   const char* const names[5] = {"a1", "a2", "offset", "sigma", "roll"};
   for (const std::string& set : sets) {
     const CameraRealism realism = Effects(set);
@@ -713,6 +715,11 @@ TEST(StereoPlanesLab, DISABLED_RealismBiasStudy) {
           continue;
         }
         errors[w].push_back(WallErrorFigures(m, walls.in_left[w]));
+        const auto& e = errors[w].back();
+        std::printf(
+            "%s texture %d wall %zu: a1 %+.4f a2 %+.4f deg offset "
+            "%+.3f mm roll %+.4f deg gain %.5f\n",
+            set.c_str(), k, w, e(0), e(1), e(2), e(4), m.gain);
       }
     }
     for (size_t w = 0; w < errors.size(); ++w) {

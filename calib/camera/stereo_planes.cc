@@ -1022,7 +1022,10 @@ struct WallPixel {
   Eigen::Vector3d ray;  // (x, y, 1), undistorted normalised
   Eigen::Vector2d left_px;
   Eigen::Vector2d left_gradient;  // of the smoothed left image, grey / px
-  float left_ring_mean;           // mean of the 8 neighbours, grey
+  // The brightness terms' instrument, grey: BrightnessInstrument of the
+  // raw left image (or the presmoothed image's 8 neighbours' mean at
+  // PhotometricPlaneOptions::brightness_instrument_ring_px 0).
+  float left_ring_mean;
   Eigen::Matrix<double, 3, 2> ray_per_px;  // d ray / d (u, v)
   int tile = -1;  // PhotometricImages::tiles index, -1: the whole image
   // The brightness model's terms of this pixel: GainFieldBasis and the
@@ -1036,10 +1039,11 @@ struct WallPixel {
 bool PhotometricPlaneOptions::Check(std::string* why) const {
   std::ostringstream s;
   if (max_iterations < 1 || pixel_stride < 1 || erode_px < 0 ||
-      min_pixels < 10 || correlation_radius_px < 0 || footprint_tile_px < 0) {
+      min_pixels < 10 || correlation_radius_px < 0 || footprint_tile_px < 0 ||
+      brightness_instrument_ring_px < 0) {
     s << "max_iterations >= 1, pixel_stride >= 1, erode_px >= 0, "
-         "correlation_radius_px >= 0, footprint_tile_px >= 0 and min_pixels "
-         ">= 10";
+         "correlation_radius_px >= 0, footprint_tile_px >= 0, "
+         "brightness_instrument_ring_px >= 0 and min_pixels >= 10";
   } else if (!(huber_k > 0) || !(inlier_sigmas > 0)) {
     s << "huber_k and inlier_sigmas must be positive";
   } else if (gain_field_degree < 0 || gain_field_degree > 2) {
@@ -1090,8 +1094,9 @@ struct RightTile {
 // tile TileOf(u, v) when its image is set; else `right`.
 struct PhotometricImages {
   cv::Mat left, right;
-  cv::Mat mask;    // never the caller's mask eroded in place
-  cv::Mat smooth;  // a new buffer when smoothed: left itself stays as it is
+  cv::Mat raw_left;  // the left image before the presmoothing
+  cv::Mat mask;      // never the caller's mask eroded in place
+  cv::Mat smooth;    // a new buffer when smoothed: left itself stays as it is
   std::vector<RightTile> tiles;
   int tile_px = 0;  // 0: one tile (index 0) when tiles is not empty
   int tiles_per_row = 1;
@@ -1276,6 +1281,7 @@ PhotometricImages PreparePhotometricImages(
     const PhotometricPlaneOptions& options) {
   PhotometricImages images;
   images.left = FloatGrey(left_image, rig.left, "left_image");
+  images.raw_left = images.left.clone();
   images.right = FloatGrey(right_image, rig.right, "right_image");
   CHECK(pixel_mask.type() == CV_8UC1 && pixel_mask.size() == images.left.size())
       << "pixel_mask must be CV_8UC1 of the left image's size";
@@ -1311,9 +1317,62 @@ PhotometricImages PreparePhotometricImages(
   return images;
 }
 
+// The mean of `image` over the square ring at Chebyshev distance `radius`
+// about (u, v), indices clamped to the image.
+double RingMean(const cv::Mat& image, int u, int v, int radius) {
+  const auto at = [&](int x, int y) {
+    return static_cast<double>(image.at<float>(
+        std::clamp(y, 0, image.rows - 1), std::clamp(x, 0, image.cols - 1)));
+  };
+  double sum = 0.0;
+  for (int d = -radius; d < radius; ++d) {
+    sum += at(u + d, v - radius) + at(u + radius, v + d) +
+           at(u - d, v + radius) + at(u - radius, v - d);
+  }
+  return sum / (8.0 * radius);
+}
+
+// The brightness instrument's kernel on the raw left image: centre_weight
+// on the pixel plus (1 - centre_weight) on the mean of its ring at
+// Chebyshev distance ring_px, with the centre's weight chosen so that the
+// kernel is orthogonal to the presmoothing's (its output uncorrelated with
+// the presmoothed pixel's noise when the raw noise is white) at a DC gain
+// of 1: w0 c + w_ring (1 - c) = 0, w0 the presmoothing kernel's centre and
+// w_ring its mean over the ring (OpenCV's discrete kernel, as
+// cv::GaussianBlur takes it).
+struct InstrumentKernel {
+  int ring_px = 1;
+  double centre_weight = 0.0;
+};
+
+InstrumentKernel BrightnessInstrumentKernel(
+    const PhotometricPlaneOptions& options) {
+  InstrumentKernel kernel;
+  kernel.ring_px = options.brightness_instrument_ring_px;
+  const double sigma = options.presmooth_sigma_px;
+  if (!(sigma > 0) || kernel.ring_px <= 0) return kernel;
+  const int taps = cvRound(sigma * 8 + 1) | 1;  // OpenCV's for float images
+  const cv::Mat g = cv::getGaussianKernel(taps, sigma, CV_64F);
+  const int c = taps / 2;
+  const auto w = [&](int du, int dv) {
+    const int a = std::abs(du), b = std::abs(dv);
+    return a > c || b > c ? 0.0 : g.at<double>(c + a) * g.at<double>(c + b);
+  };
+  const int r = kernel.ring_px;
+  double ring = 0.0;
+  for (int d = -r; d < r; ++d) {
+    ring += w(d, -r) + w(r, d) + w(-d, r) + w(-r, -d);
+  }
+  ring /= 8.0 * r;
+  const double w0 = w(0, 0);
+  kernel.centre_weight = -ring / (w0 - ring);
+  return kernel;
+}
+
 // The wall pixel at (u, v), its ray xy (undistorted normalised).
 WallPixel MakeWallPixel(const StereoRig& rig, const PhotometricImages& images,
-                        int u, int v, const Eigen::Vector2d& xy) {
+                        int u, int v, const Eigen::Vector2d& xy,
+                        const InstrumentKernel& instrument) {
   const cv::Mat& left = images.left;
   const cv::Mat& smooth = images.smooth;
   WallPixel pixel;
@@ -1321,19 +1380,23 @@ WallPixel MakeWallPixel(const StereoRig& rig, const PhotometricImages& images,
   pixel.ray = Eigen::Vector3d(xy.x(), xy.y(), 1.0);
   pixel.left_px = Eigen::Vector2d(u, v);
   // Central differences of the symmetric blur: the pixel's own value has
-  // weight zero, so the gradient is independent of its residual's noise.
-  // The ring mean (the 8 neighbours) likewise.
+  // weight zero, and the antisymmetric difference is uncorrelated with
+  // the pixel's presmoothed noise, so the gradient is independent of its
+  // residual's noise.
   pixel.left_gradient =
       0.5 *
       Eigen::Vector2d(smooth.at<float>(v, u + 1) - smooth.at<float>(v, u - 1),
                       smooth.at<float>(v + 1, u) - smooth.at<float>(v - 1, u));
-  double ring = 0.0;
-  for (int dv = -1; dv <= 1; ++dv) {
-    for (int du = -1; du <= 1; ++du) {
-      if (du != 0 || dv != 0) ring += left.at<float>(v + dv, u + du);
-    }
-  }
-  pixel.left_ring_mean = static_cast<float>(ring / 8.0);
+  // The brightness instrument (BrightnessInstrumentKernel): a symmetric
+  // mean of the presmoothed image is correlated with the pixel's
+  // presmoothed noise, so it is taken on the raw image with a kernel
+  // orthogonal to the presmoothing's.
+  pixel.left_ring_mean = static_cast<float>(
+      instrument.ring_px > 0
+          ? instrument.centre_weight * images.raw_left.at<float>(v, u) +
+                (1.0 - instrument.centre_weight) *
+                    RingMean(images.raw_left, u, v, instrument.ring_px)
+          : RingMean(left, u, v, 1));
   pixel.ray_per_px.setZero();
   pixel.ray_per_px.topRows<2>() =
       PixelPerNormalised(rig.left, xy.x(), xy.y()).inverse();
@@ -1349,6 +1412,7 @@ std::vector<WallPixel> CollectWallPixels(
     const PhotometricPlaneOptions& options) {
   const cv::Mat& mask = images.mask;
   const double fold = FoldRadius(rig.left);
+  const InstrumentKernel instrument = BrightnessInstrumentKernel(options);
   std::vector<WallPixel> pixels;
   for (int v = 1; v + 1 < mask.rows; v += options.pixel_stride) {
     const uint8_t* mrow = mask.ptr<uint8_t>(v);
@@ -1366,7 +1430,7 @@ std::vector<WallPixel> CollectWallPixels(
       const std::optional<Eigen::Vector2d> xy =
           rig.left.Unproject(Eigen::Vector2d(u, v), fold);
       if (!xy) continue;
-      pixels.push_back(MakeWallPixel(rig, images, u, v, *xy));
+      pixels.push_back(MakeWallPixel(rig, images, u, v, *xy, instrument));
       WallPixel& pixel = pixels.back();
       pixel.tile = images.TileOf(u, v);
       pixel.gain_basis = GainFieldBasis(pixel.left_px, rig.left);

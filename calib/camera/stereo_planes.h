@@ -331,6 +331,22 @@ struct PhotometricPlaneOptions {
   // estimating equation (noise in it costs precision, not accuracy; the
   // lab's ambient-lit wall has gradients near the noise level). 0: none.
   double jacobian_smoothing_px = 1.0;
+  // The brightness terms' (gain, bias, vignetting, gain field) instrument
+  // in the estimating equation: an estimate of the pixel's intensity whose
+  // noise is uncorrelated with the pixel's presmoothed noise, which the
+  // residual carries. A mean of the presmoothed image's neighbours shares
+  // most of it (0.6-0.8 at 1 px for presmooth_sigma_px 1), which biases
+  // the gain, most on a dark, low-contrast wall, and the gain's error
+  // turns the plane wherever the wall's brightness has a trend. So the
+  // estimate is taken on the raw left image: c I(x) + (1 - c) (the mean of
+  // the ring at this Chebyshev distance, px), c chosen so that the kernel
+  // is orthogonal to the presmoothing kernel (c = -0.95 at 1 px for
+  // presmooth_sigma_px 1): uncorrelated for white sensor noise. Noise
+  // correlated between neighbouring raw pixels (a demosaiced colour
+  // sensor) needs a ring beyond that correlation. 0: the 8 neighbours of
+  // the presmoothed image (before 2026-12-25; docs/stereo-planes.md, "The
+  // brightness instrument").
+  int brightness_instrument_ring_px = 1;
   int pixel_stride = 1;  // use every k-th left pixel in u and v
   // Gaussian low-pass of both images before matching (px, 0: none).
   double presmooth_sigma_px = 1.0;

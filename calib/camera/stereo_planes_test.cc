@@ -328,10 +328,12 @@ double Texture(const Eigen::Vector2d& q) {
 }
 
 // The plane seen by `camera` at cam_from_left, 2 x 2 samples a pixel,
-// before the sensor (CV_64F grey levels).
+// before the sensor (CV_64F grey levels), painted with `texture` (grey at
+// the plane's tangent coordinates, m).
 cv::Mat CleanPlaneImage(const CameraIntrinsics& camera,
                         const Rigid3d& cam_from_left,
-                        const Plane& plane_in_left) {
+                        const Plane& plane_in_left,
+                        double (*texture)(const Eigen::Vector2d&) = Texture) {
   const Rigid3d left_from_cam = Inverse(cam_from_left);
   const Eigen::Vector3d n = plane_in_left.normal;
   Eigen::Vector3d e1, e2;
@@ -351,7 +353,7 @@ cv::Mat CleanPlaneImage(const CameraIntrinsics& camera,
             left_from_cam.rotation * Eigen::Vector3d(xy->x(), xy->y(), 1.0);
         const double t = -(n.dot(origin) + plane_in_left.offset_m) / n.dot(dir);
         const Eigen::Vector3d hit = origin + t * dir;
-        sum += Texture(Eigen::Vector2d(e1.dot(hit), e2.dot(hit)));
+        sum += texture(Eigen::Vector2d(e1.dot(hit), e2.dot(hit)));
       }
       image.at<double>(v, u) = sum / 4;
     }
@@ -612,6 +614,78 @@ TEST(RefinePlanePhotometric, VignettingRatioTakesTheCamerasFalloff) {
   // The constant gain's mean NEES is beyond the band's top: its error is
   // a bias, not noise.
   EXPECT_GT(nees_sum[1] / kSeeds, 3 * 1.90);
+}
+
+// A dim, low-contrast wall lit from one side: Texture's pattern at a
+// quarter of its contrast on a dark level, times a brightness trend across
+// the wall (a factor of about 2.2 over a metre), as on the lab's unlit
+// east wall.
+double DimLitFromOneSide(const Eigen::Vector2d& q) {
+  return (60.0 + 0.25 * (Texture(q) - 128.0)) * std::exp(0.8 * (q.x() + q.y()));
+}
+
+// The brightness terms' instrument (PhotometricPlaneOptions::
+// brightness_instrument_ring_px): with the presmoothed image's 8
+// neighbours, which share most of the pixel's presmoothed noise, the gain
+// comes out high by about that shared part of the noise variance over the
+// texture's, and on a wall with a brightness trend the plane turns with
+// it; with the raw image's ring beyond the presmoothing's reach (the
+// default) both are unbiased. Over kDraws noise draws of one dim wall
+// (same exposure in both cameras: true gain 1), the default's mean gain
+// and plane errors are within kMeanStandardErrors of 0; the old
+// instrument's gain bias is beyond it.
+TEST(RefinePlanePhotometric, BrightnessInstrumentIsUnbiasedOnADimWall) {
+  const StereoRig rig = SmallRig();
+  const SlantedCase c = MakeSlantedCase();
+  const cv::Mat clean_left =
+      CleanPlaneImage(rig.left, Rigid3d(), c.truth, DimLitFromOneSide);
+  const cv::Mat clean_right = CleanPlaneImage(rig.right, rig.right_from_left,
+                                              c.truth, DimLitFromOneSide);
+  cv::Scalar mean_grey, sd_grey;
+  cv::meanStdDev(clean_left, mean_grey, sd_grey, c.mask);
+  std::printf("dim wall: mean %.1f grey, sd %.1f grey\n", mean_grey[0],
+              sd_grey[0]);
+  PhotometricPlaneOptions shipped;
+  shipped.correlation_patch_px = 1.0;
+  PhotometricPlaneOptions old = shipped;
+  old.brightness_instrument_ring_px = 0;
+  constexpr int kDraws = 8;
+  constexpr double kMeanStandardErrors = 3.0;
+  // [variant] rows: gain - 1, a1 (rad), a2 (rad), offset (m)
+  std::vector<Eigen::Vector4d> errors[2];
+  for (int draw = 0; draw < kDraws; ++draw) {
+    const cv::Mat left = WithNoise(clean_left, 1.5, 40 + 2 * draw);
+    const cv::Mat right = WithNoise(clean_right, 1.5, 41 + 2 * draw);
+    for (int k = 0; k < 2; ++k) {
+      const PlaneMeasurement m = RefinePlanePhotometric(
+          rig, left, right, c.initial, c.mask, {}, k == 0 ? shipped : old);
+      ASSERT_TRUE(m.ok) << m.message;
+      Eigen::Vector4d e;
+      e << m.gain - 1.0, Whitened(m, c.truth);
+      errors[k].push_back(e);
+    }
+  }
+  Eigen::Vector4d mean[2], standard_error[2];
+  for (int k = 0; k < 2; ++k) {
+    mean[k].setZero();
+    for (const Eigen::Vector4d& e : errors[k]) mean[k] += e / kDraws;
+    Eigen::Vector4d var = Eigen::Vector4d::Zero();
+    for (const Eigen::Vector4d& e : errors[k])
+      var += (e - mean[k]).cwiseAbs2() / (kDraws - 1);
+    standard_error[k] = (var / kDraws).cwiseSqrt();
+    std::printf(
+        "%s instrument: gain %+.5f (%.5f), a1 %+.4f (%.4f) a2 %+.4f "
+        "(%.4f) deg, offset %+.3f (%.3f) mm\n",
+        k == 0 ? "ring" : "8-neighbour", mean[k](0), standard_error[k](0),
+        mean[k](1) * 180 / M_PI, standard_error[k](1) * 180 / M_PI,
+        mean[k](2) * 180 / M_PI, standard_error[k](2) * 180 / M_PI,
+        1e3 * mean[k](3), 1e3 * standard_error[k](3));
+  }
+  for (int j = 0; j < 4; ++j) {
+    EXPECT_LT(std::abs(mean[0](j)), kMeanStandardErrors * standard_error[0](j))
+        << "component " << j;
+  }
+  EXPECT_GT(mean[1](0), kMeanStandardErrors * standard_error[1](0));
 }
 
 // Scaling the baseline by (1 + eps) scales every stereo point by (1 + eps):
