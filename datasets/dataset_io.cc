@@ -2,6 +2,8 @@
 // (dataset_io.h, docs/dataset-format.md "Directory layout").
 #include "datasets/dataset_io.h"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -24,18 +26,25 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Checks the `format` and `format_version` fields of a document.
-void CheckFormat(const YamlMapReader& doc, const std::string& format,
-                 int version) {
+// Checks the `format` and `format_version` fields of a document; returns
+// the version, one of min_version .. version.
+int CheckFormat(const YamlMapReader& doc, const std::string& format,
+                int version, int min_version = -1) {
+  if (min_version < 0) min_version = version;
   const std::string format_expected = "'" + format + "'";
   const std::string got = doc.Get<std::string>("format", format_expected);
   if (got != format) doc.Fail("format", format_expected, "'" + got + "'");
-  const std::string version_expected =
-      "format version " + StreamText(version, 17);
-  if (doc.Get<int>("format_version", version_expected) != version) {
+  std::string version_expected = "format version " + StreamText(version, 17);
+  if (min_version != version) {
+    version_expected = "format version " + StreamText(min_version, 17) +
+                       " to " + StreamText(version, 17);
+  }
+  const int found = doc.Get<int>("format_version", version_expected);
+  if (found < min_version || found > version) {
     doc.Fail("format_version", version_expected,
              doc.Node("format_version").Scalar());
   }
+  return found;
 }
 
 std::string Join(const std::string& dir, const std::string& relative) {
@@ -57,6 +66,115 @@ void RequireFile(const std::string& path, const std::string& field,
   if (!fs::is_regular_file(status)) {
     throw InputError(path, field, what, "not a regular file");
   }
+}
+
+// provenance: (dataset.yaml, format version 2).
+void EmitProvenance(YAML::Emitter& out, const DatasetProvenance& p) {
+  out << YAML::Key << "provenance" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "tool" << YAML::Value << p.tool;
+  out << YAML::Key << "bags" << YAML::Value << YAML::BeginSeq;
+  for (const ProvenanceBag& bag : p.bags) {
+    out << YAML::Flow << YAML::BeginMap;
+    out << YAML::Key << "path" << YAML::Value << bag.path;
+    out << YAML::Key << "format" << YAML::Value << bag.format;
+    out << YAML::Key << "bytes" << YAML::Value << bag.bytes;
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+  out << YAML::Key << "bags_start_ns" << YAML::Value << p.bags_start_ns;
+  out << YAML::Key << "sweep_time_origin_ns" << YAML::Value
+      << p.sweep_time_origin_ns;
+  out << YAML::Key << "time_source" << YAML::Value << p.time_source;
+  out << YAML::Key << "topics" << YAML::Value << YAML::BeginMap;
+  for (const auto& [role, topic] : p.topics) {
+    out << YAML::Key << role << YAML::Value << topic;
+  }
+  out << YAML::EndMap;
+  out << YAML::Key << "servo" << YAML::Value << YAML::BeginMap;
+  for (const auto& [key, value] : p.servo) {
+    out << YAML::Key << key << YAML::Value << value;
+  }
+  out << YAML::EndMap;
+  out << YAML::Key << "windows_s" << YAML::Value << YAML::BeginMap;
+  for (const auto& [name, window] : p.windows_s) {
+    out << YAML::Key << name << YAML::Value << YAML::Flow << YAML::BeginSeq
+        << window.first << window.second << YAML::EndSeq;
+  }
+  out << YAML::EndMap;
+  out << YAML::Key << "scene_time_s" << YAML::Value << p.scene_time_s;
+  out << YAML::Key << "counts" << YAML::Value << YAML::BeginMap;
+  for (const auto& [name, count] : p.counts) {
+    CHECK_GE(count, 0) << name;
+    out << YAML::Key << name << YAML::Value << count;
+  }
+  out << YAML::EndMap;
+  out << YAML::EndMap;
+}
+
+// Every key of `map` with its scalar value read by `read`.
+template <typename Read>
+void ForEachScalar(const YamlMapReader& map, const std::string& expected,
+                   Read read) {
+  for (const auto& item : map.node()) {
+    const std::string key = item.first.as<std::string>();
+    if (!item.second.IsScalar()) {
+      map.Fail(key, expected, YamlDescribe(item.second));
+    }
+    read(key);
+  }
+}
+
+DatasetProvenance ReadProvenance(const YamlMapReader& doc) {
+  doc.RejectUnknownKeys({"tool", "bags", "bags_start_ns",
+                         "sweep_time_origin_ns", "time_source", "topics",
+                         "servo", "windows_s", "scene_time_s", "counts"});
+  DatasetProvenance p;
+  p.tool = doc.Get<std::string>("tool", "the program that made the dataset");
+  for (const YamlMapReader& bag :
+       doc.MapList("bags", /*required=*/true, "a list of the bags read",
+                   "a map {path, format, bytes}")) {
+    bag.RejectUnknownKeys({"path", "format", "bytes"});
+    ProvenanceBag b;
+    b.path = bag.Get<std::string>("path", "the bag's path");
+    b.format = bag.Get<std::string>("format", "the bag's format");
+    b.bytes = bag.Get<uint64_t>("bytes", "the bag's size in bytes");
+    p.bags.push_back(b);
+  }
+  p.bags_start_ns = doc.Get<int64_t>(
+      "bags_start_ns", "the bags' first receive time, ns since the epoch");
+  p.sweep_time_origin_ns = doc.Get<int64_t>(
+      "sweep_time_origin_ns",
+      "the time the sweep's timestamps count from, ns since the epoch");
+  p.time_source = doc.Get<std::string>("time_source", "'header' or 'receive'");
+  if (p.time_source != "header" && p.time_source != "receive") {
+    doc.Fail("time_source", "'header' or 'receive'", "'" + p.time_source + "'");
+  }
+  const YamlMapReader topics = doc.Map("topics", "a map of role: topic");
+  ForEachScalar(topics, "a topic name", [&](const std::string& role) {
+    p.topics[role] = topics.Get<std::string>(role, "a topic name");
+  });
+  const YamlMapReader servo = doc.Map("servo", "a map of the servo settings");
+  ForEachScalar(servo, "a value", [&](const std::string& key) {
+    p.servo[key] = servo.Get<std::string>(key, "a value");
+  });
+  const YamlMapReader windows =
+      doc.Map("windows_s", "a map of name: [start_s, end_s]");
+  for (const auto& item : windows.node()) {
+    const std::string name = item.first.as<std::string>();
+    const std::vector<double> w = windows.GetDoubles(
+        name, 2, 2, "[start_s, end_s], seconds after bags_start_ns");
+    p.windows_s[name] = {w[0], w[1]};
+  }
+  p.scene_time_s = doc.Get<double>(
+      "scene_time_s", "the scene pair's time, seconds after bags_start_ns");
+  const YamlMapReader counts = doc.Map("counts", "a map of name: count");
+  const std::string count_expected = "a non-negative integer count";
+  ForEachScalar(counts, count_expected, [&](const std::string& name) {
+    const int64_t n = counts.Get<int64_t>(name, count_expected);
+    if (n < 0) counts.Fail(name, count_expected, StreamText(n, 17));
+    p.counts[name] = n;
+  });
+  return p;
 }
 
 }  // namespace
@@ -91,7 +209,9 @@ std::string SerializeDatasetInfo(const DatasetInfo& info) {
   YAML::Emitter out;
   out << YAML::BeginMap;
   out << YAML::Key << "format" << YAML::Value << kDatasetFormat;
-  out << YAML::Key << "format_version" << YAML::Value << kDatasetFormatVersion;
+  out << YAML::Key << "format_version" << YAML::Value
+      << (info.provenance ? kDatasetFormatVersion
+                          : kDatasetFormatVersionWithoutProvenance);
   out << YAML::Key << "synthetic" << YAML::Value << info.synthetic;
   if (info.synthetic) out << YAML::Key << "seed" << YAML::Value << info.seed;
   const bool sources = !info.scene_file.empty() || !info.rig_file.empty();
@@ -111,6 +231,7 @@ std::string SerializeDatasetInfo(const DatasetInfo& info) {
   out << YAML::Key << "reference_cloud" << YAML::Value << info.reference_cloud;
   out << YAML::Key << "truth" << YAML::Value << info.truth;
   out << YAML::EndMap;
+  if (info.provenance) EmitProvenance(out, *info.provenance);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
 }
@@ -120,9 +241,15 @@ DatasetInfo ReadDatasetInfo(const std::string& path) {
   const YamlMapReader doc(path, root, "",
                           "a map of dataset fields (format, format_version, "
                           "synthetic, contents)");
-  doc.RejectUnknownKeys(
-      {"format", "format_version", "synthetic", "seed", "sources", "contents"});
-  CheckFormat(doc, kDatasetFormat, kDatasetFormatVersion);
+  const int version = CheckFormat(doc, kDatasetFormat, kDatasetFormatVersion,
+                                  kDatasetFormatVersionWithoutProvenance);
+  if (version >= 2) {
+    doc.RejectUnknownKeys({"format", "format_version", "synthetic", "seed",
+                           "sources", "contents", "provenance"});
+  } else {
+    doc.RejectUnknownKeys({"format", "format_version", "synthetic", "seed",
+                           "sources", "contents"});
+  }
   DatasetInfo info;
   info.synthetic = doc.Get<bool>("synthetic", "true or false");
   if (doc.Has("seed")) {
@@ -149,6 +276,10 @@ DatasetInfo ReadDatasetInfo(const std::string& path) {
   }
   info.reference_cloud = contents.Get<bool>("reference_cloud", "true or false");
   info.truth = contents.Get<bool>("truth", "true or false");
+  if (doc.Has("provenance")) {
+    info.provenance = ReadProvenance(doc.Map(
+        "provenance", "a map of where the capture came from (mmcal import)"));
+  }
   return info;
 }
 
@@ -336,6 +467,87 @@ BallTape ReadBallDistances(const std::string& path) {
 
 void WriteBallDistances(const std::string& path, const BallTape& d) {
   WriteFileAtomically(path, SerializeBallDistances(d));
+}
+
+namespace {
+
+enum class OutState { kAbsent, kEmpty, kDataset };
+
+// What is at `out` now; throws when it may not be replaced.
+OutState InspectOutput(const fs::path& out) {
+  std::error_code ec;
+  const fs::file_status status = fs::status(out, ec);
+  if (status.type() == fs::file_type::not_found) return OutState::kAbsent;
+  if (ec) {
+    throw InputError(out.string() +
+                     ": cannot use as output directory: " + ec.message());
+  }
+  if (!fs::is_directory(status)) {
+    throw InputError(out.string() +
+                     ": cannot use as output directory: it exists and is not "
+                     "a directory");
+  }
+  if (fs::is_empty(out, ec)) return OutState::kEmpty;
+  if (fs::is_regular_file(out / kDatasetFile, ec)) return OutState::kDataset;
+  throw InputError(out.string() +
+                   ": cannot use as output directory: it holds files and no "
+                   "dataset.yaml, so it is not a dataset to replace (choose "
+                   "an empty or new directory)");
+}
+
+}  // namespace
+
+void RequireDatasetOutputDirectory(const std::string& out) {
+  InspectOutput(out);
+}
+
+std::string MakeDatasetStagingDirectory(const std::string& out) {
+  const fs::path out_path(out);
+  if (!out_path.parent_path().empty()) {
+    EnsureDirectory(out_path.parent_path().string());
+  }
+  const std::string staging = out + ".tmp." + std::to_string(::getpid());
+  std::error_code ec;
+  fs::remove_all(staging, ec);
+  EnsureDirectory(staging);
+  return staging;
+}
+
+void MoveDatasetIntoPlace(const std::string& staging_dir,
+                          const std::string& out_dir) {
+  const fs::path staging(staging_dir), out(out_dir);
+  const OutState state = InspectOutput(out);
+  std::error_code ec;
+  if (state != OutState::kDataset) {
+    // rename(2) replaces an empty directory.
+    fs::rename(staging, out, ec);
+    if (ec) {
+      throw InputError(out.string() +
+                       ": cannot move the dataset into place "
+                       "from '" +
+                       staging.string() + "': " + ec.message());
+    }
+    return;
+  }
+  const fs::path old = out.string() + ".old." + std::to_string(::getpid());
+  fs::remove_all(old, ec);
+  fs::rename(out, old, ec);
+  if (ec) {
+    throw InputError(out.string() +
+                     ": cannot move the previous dataset "
+                     "aside: " +
+                     ec.message());
+  }
+  fs::rename(staging, out, ec);
+  if (ec) {
+    std::error_code back;
+    fs::rename(old, out, back);
+    throw InputError(out.string() +
+                     ": cannot move the dataset into place "
+                     "from '" +
+                     staging.string() + "': " + ec.message());
+  }
+  fs::remove_all(old, ec);  // best effort: the new dataset is in place
 }
 
 }  // namespace mmcal

@@ -21,7 +21,10 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "calib/spheres/ball_tape.h"
@@ -29,7 +32,11 @@
 namespace mmcal {
 
 inline constexpr char kDatasetFormat[] = "mmcal-dataset";
-inline constexpr int kDatasetFormatVersion = 1;
+// Version 2 adds the optional `provenance` block of an imported capture
+// (DatasetProvenance); a dataset without one is written as version 1, so
+// that an older mmcal still reads it. The reader accepts both.
+inline constexpr int kDatasetFormatVersion = 2;
+inline constexpr int kDatasetFormatVersionWithoutProvenance = 1;
 inline constexpr char kBallDistancesFormat[] = "mmcal-ball-distances";
 inline constexpr int kBallDistancesFormatVersion = 1;
 
@@ -48,6 +55,40 @@ inline constexpr char kDatasetTruthFile[] = "truth.yaml";
 // "board_007.png": the file name of board pair `index` (both sides).
 std::string BoardImageName(int index);
 
+// One bag an imported capture was read from.
+struct ProvenanceBag {
+  std::string path;    // as given to `mmcal import`
+  std::string format;  // "ros1", "mcap", "rosbag2-sqlite3" (BagFormatName)
+  uint64_t bytes = 0;  // its size (a rosbag2 directory: its files')
+};
+
+// Where an imported capture came from (`mmcal import`, pipeline/bag_import.h;
+// docs/dataset-format.md, "Provenance"): the bags, the topic of each role,
+// how times and servo angles were read, the time windows and what was
+// counted. Recorded for the reader; the chain does not use it.
+struct DatasetProvenance {
+  std::string tool;  // "mmcal import 0.1.0"
+  std::vector<ProvenanceBag> bags;
+  // Receive time of the bags' first message, ns since the epoch: the
+  // windows are seconds after it.
+  int64_t bags_start_ns = 0;
+  // The sweep file's timestamps are seconds after this, ns since the epoch.
+  int64_t sweep_time_origin_ns = 0;
+  std::string time_source;  // "header" (the message stamp) or "receive"
+  // role ("scan", "servo", "left", ...) -> topic
+  std::map<std::string, std::string> topics;
+  // The servo's reading and conversion: joint, sign, zero, units,
+  // counts_per_turn, stamp_offset_s, as text.
+  std::map<std::string, std::string> servo;
+  // name ("boards", "scene", "sweep") -> [start, end], seconds after
+  // bags_start_ns.
+  std::map<std::string, std::pair<double, double>> windows_s;
+  // The scene pair's time, seconds after bags_start_ns.
+  double scene_time_s = 0.0;
+  // What the import counted ("scans_read", "scans_kept", ...), >= 0.
+  std::map<std::string, int64_t> counts;
+};
+
 // dataset.yaml: what the directory holds and where it came from.
 struct DatasetInfo {
   bool synthetic = false;  // made by `mmcal simulate` (then truth is present)
@@ -63,13 +104,17 @@ struct DatasetInfo {
   int board_pairs = 0;
   bool reference_cloud = false;
   bool truth = false;
+  // An imported capture's origin (format version 2); absent otherwise.
+  std::optional<DatasetProvenance> provenance;
 };
 
 // The YAML text of dataset.yaml (format, format_version, synthetic, seed,
-// sources, contents).
+// sources, contents, provenance): format version 2 with a provenance block,
+// 1 without.
 std::string SerializeDatasetInfo(const DatasetInfo& info);
-// Parses dataset.yaml; InputError (file, field, expected) for a missing or
-// unknown field, another format or version, or a negative board count.
+// Parses dataset.yaml (format version 1 or 2; provenance only in 2);
+// InputError (file, field, expected) for a missing or unknown field, another
+// format or version, or a negative board count or count.
 DatasetInfo ReadDatasetInfo(const std::string& path);
 
 // A dataset directory's files as absolute-or-as-given paths (dir joined
@@ -115,5 +160,19 @@ void WriteBallDistances(const std::string& path, const BallTape& d);
 
 // "fnv1a64:<16 hex digits>" of a file's bytes; InputError when unreadable.
 std::string FileHashFnv1a64(const std::string& path);
+
+// Writing a whole dataset all or nothing (mmcal simulate, mmcal import):
+// everything goes into a staging directory beside the output, which is then
+// renamed into place. An existing output is replaced only when it is empty
+// or holds a dataset (a dataset.yaml).
+//
+// Throws InputError naming `out` unless it is absent, an empty directory or
+// a dataset directory: checked before any work.
+void RequireDatasetOutputDirectory(const std::string& out);
+// `<out>.tmp.<pid>`, emptied and created (with out's parents).
+std::string MakeDatasetStagingDirectory(const std::string& out);
+// Renames `staging` to `out`, replacing an empty directory or a dataset (the
+// old one is moved aside, then deleted). Throws InputError when it cannot.
+void MoveDatasetIntoPlace(const std::string& staging, const std::string& out);
 
 }  // namespace mmcal

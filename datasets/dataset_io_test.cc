@@ -127,7 +127,7 @@ TEST_F(DatasetIoTest, DatasetInfoErrors) {
   EXPECT_THAT(ErrorOf([&] {
                 ReadDatasetInfo(Write("v.yaml",
                                       "format: mmcal-dataset\nformat_version: "
-                                      "2\nsynthetic: false\ncontents: "
+                                      "3\nsynthetic: false\ncontents: "
                                       "{board_pairs: 3, reference_cloud: "
                                       "false, truth: false}\n"));
               }),
@@ -146,6 +146,60 @@ TEST_F(DatasetIoTest, DatasetInfoErrors) {
   EXPECT_THAT(
       ErrorOf([&] { ReadDatasetInfo(Write("f.yaml", "format: something\n")); }),
       AllOf(HasSubstr("f.yaml"), HasSubstr("'format'")));
+}
+
+TEST_F(DatasetIoTest, ProvenanceRoundTripsInFormatVersion2) {
+  DatasetInfo info;
+  info.board_pairs = 4;
+  DatasetProvenance p;
+  p.tool = "mmcal import 0.1.0";
+  p.bags = {{"a.bag", "ros1", 2046316892ULL}, {"b_dir", "rosbag2-sqlite3", 7}};
+  p.bags_start_ns = 1700000000015000000LL;
+  p.sweep_time_origin_ns = 1700000006000000000LL;
+  p.time_source = "header";
+  p.topics = {{"scan", "/scan"}, {"servo", "/tilt_controller/state"}};
+  p.servo = {{"sign", "1"}, {"units", "rad"}, {"joint", ""}};
+  p.windows_s = {{"boards", {0.0, 95.5}}, {"sweep", {110.25, 400.0}}};
+  p.scene_time_s = 102.5;
+  p.counts = {{"scans_kept", 1025}, {"ranges_nan", 0}};
+  info.provenance = p;
+  const std::string text = SerializeDatasetInfo(info);
+  EXPECT_THAT(text, HasSubstr("format_version: 2"));
+  const DatasetInfo back = ReadDatasetInfo(Write("p.yaml", text));
+  ASSERT_TRUE(back.provenance.has_value());
+  const DatasetProvenance& q = *back.provenance;
+  EXPECT_EQ(q.tool, p.tool);
+  ASSERT_EQ(q.bags.size(), 2u);
+  EXPECT_EQ(q.bags[0].path, "a.bag");
+  EXPECT_EQ(q.bags[0].bytes, 2046316892ULL);
+  EXPECT_EQ(q.bags[1].format, "rosbag2-sqlite3");
+  EXPECT_EQ(q.bags_start_ns, p.bags_start_ns);
+  EXPECT_EQ(q.sweep_time_origin_ns, p.sweep_time_origin_ns);
+  EXPECT_EQ(q.topics, p.topics);
+  EXPECT_EQ(q.servo, p.servo);
+  EXPECT_EQ(q.windows_s, p.windows_s);
+  EXPECT_EQ(q.scene_time_s, 102.5);
+  EXPECT_EQ(q.counts, p.counts);
+  EXPECT_EQ(SerializeDatasetInfo(back), text);
+
+  // Without provenance: version 1, as before.
+  info.provenance.reset();
+  EXPECT_THAT(SerializeDatasetInfo(info), HasSubstr("format_version: 1"));
+  // A provenance block needs version 2; its keys are checked.
+  std::string v1 = text;
+  v1.replace(v1.find("format_version: 2"), 17, "format_version: 1");
+  EXPECT_THAT(ErrorOf([&] { ReadDatasetInfo(Write("v1.yaml", v1)); }),
+              AllOf(HasSubstr("v1.yaml"), HasSubstr("'provenance'")));
+  std::string bad = text;
+  bad.replace(bad.find("time_source: header"), 19, "time_source: clock");
+  EXPECT_THAT(
+      ErrorOf([&] { ReadDatasetInfo(Write("t.yaml", bad)); }),
+      AllOf(HasSubstr("t.yaml"), HasSubstr("'provenance.time_source'")));
+  bad = text;
+  bad.replace(bad.find("scans_kept: 1025"), 16, "scans_kept: -3");
+  EXPECT_THAT(
+      ErrorOf([&] { ReadDatasetInfo(Write("c.yaml", bad)); }),
+      AllOf(HasSubstr("c.yaml"), HasSubstr("'provenance.counts.scans_kept'")));
 }
 
 TEST_F(DatasetIoTest, LayoutWithEveryPart) {

@@ -2,8 +2,6 @@
 // staging directory that replaces the output at the end (simulate.h).
 #include "datasets/simulate.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -71,66 +69,6 @@ int64_t WritePng(const std::string& path, const cv::Mat& image) {
   }
   WriteFileAtomically(path, std::string(bytes.begin(), bytes.end()));
   return static_cast<int64_t>(bytes.size());
-}
-
-enum class OutState { kAbsent, kEmpty, kDataset };
-
-// What is at `out` now; throws when it may not be replaced.
-OutState InspectOutput(const fs::path& out) {
-  std::error_code ec;
-  const fs::file_status status = fs::status(out, ec);
-  if (status.type() == fs::file_type::not_found) return OutState::kAbsent;
-  if (ec) {
-    throw InputError(out.string() +
-                     ": cannot use as output directory: " + ec.message());
-  }
-  if (!fs::is_directory(status)) {
-    throw InputError(out.string() +
-                     ": cannot use as output directory: it exists and is not "
-                     "a directory");
-  }
-  if (fs::is_empty(out, ec)) return OutState::kEmpty;
-  if (fs::is_regular_file(out / kDatasetFile, ec)) return OutState::kDataset;
-  throw InputError(out.string() +
-                   ": cannot use as output directory: it holds files and no "
-                   "dataset.yaml, so it is not a dataset to replace (choose "
-                   "an empty or new directory)");
-}
-
-// Renames `staging` to `out`, replacing an empty directory or a dataset.
-void ReplaceDirectory(const fs::path& staging, const fs::path& out) {
-  const OutState state = InspectOutput(out);
-  std::error_code ec;
-  if (state != OutState::kDataset) {
-    // rename(2) replaces an empty directory.
-    fs::rename(staging, out, ec);
-    if (ec) {
-      throw InputError(out.string() +
-                       ": cannot move the dataset into place "
-                       "from '" +
-                       staging.string() + "': " + ec.message());
-    }
-    return;
-  }
-  const fs::path old = out.string() + ".old." + std::to_string(::getpid());
-  fs::remove_all(old, ec);
-  fs::rename(out, old, ec);
-  if (ec) {
-    throw InputError(out.string() +
-                     ": cannot move the previous dataset "
-                     "aside: " +
-                     ec.message());
-  }
-  fs::rename(staging, out, ec);
-  if (ec) {
-    std::error_code back;
-    fs::rename(old, out, back);
-    throw InputError(out.string() +
-                     ": cannot move the dataset into place "
-                     "from '" +
-                     staging.string() + "': " + ec.message());
-  }
-  fs::remove_all(old, ec);  // best effort: the new dataset is in place
 }
 
 int64_t DirectoryBytes(const fs::path& dir) {
@@ -239,7 +177,7 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
                      ": cannot use as output directory: expected a named "
                      "directory (not '.' or '..')");
   }
-  InspectOutput(out);
+  RequireDatasetOutputDirectory(out.string());
 
   // Load.
   Clock::time_point t0 = Clock::now();
@@ -273,11 +211,8 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
   const Rigid3d left_from_world = rig.left_from_cloud * cloud_from_world;
   const Rigid3d right_from_world = rig.stereo.right_from_left * left_from_world;
 
-  if (!out.parent_path().empty()) EnsureDirectory(out.parent_path().string());
-  const fs::path staging = out.string() + ".tmp." + std::to_string(::getpid());
+  const fs::path staging = MakeDatasetStagingDirectory(out.string());
   std::error_code ec;
-  fs::remove_all(staging, ec);
-  EnsureDirectory(staging.string());
   auto path_in = [&](const std::string& relative) {
     return (staging / relative).string();
   };
@@ -490,7 +425,7 @@ void SimulateDataset(const SimulateOptions& options, SimulateTimings* timings) {
     info.truth = true;
     WriteFileAtomically(path_in(kDatasetFile), SerializeDatasetInfo(info));
     tm.bytes_written = DirectoryBytes(staging);
-    ReplaceDirectory(staging, out);
+    MoveDatasetIntoPlace(staging.string(), out.string());
     tm.finish_s = Seconds(t0);
     report(StepLine(7,
                     "dataset.yaml, target.yaml; " +

@@ -15,6 +15,18 @@ calib/bag/rosbag_python_test.cc (docs/bags.md, "Tests").
       message definition (and, for std_msgs and sensor_msgs, against Debian's
       generated classes), every type, and every message's values.
 
+  rosbag_fixture.py capture OUT.bag {urg,hokuyo}
+      writes a small capture of the rig as the drivers publish it, the
+      independent input of pipeline/bag_import_test.cc: /scan as urg_node
+      (the URG-04LX's 682 beams from step 44 to 725, error returns as NaN
+      and as 1-19 mm codes) or hokuyo_node (+inf, -inf and NaN) gives it,
+      /tilt_controller/state (dynamixel_msgs/JointState, dynamixel_motor)
+      at 50 Hz over a stop-and-go sweep of 5 stops of 2 scans,
+      /mynteye/{left,right}/image_mono (mono8, three board poses each moving
+      in for a frame, then held three) and image_color (bgr8, the scene),
+      /mynteye/left/camera_info. The C++ test checks what mmcal imports from
+      it against the values here (CAPTURE_* below).
+
 Exits 0 when done, 1 on a mismatch (printed), 77 when python3-rosbag or
 python3-sensor-msgs is not installed.
 """
@@ -188,7 +200,136 @@ def check(path):
     return 1 if problems else 0
 
 
+# The capture (pipeline/bag_import_test.cc, RosbagPythonCapture, holds the
+# same numbers).
+CAPTURE_BEAMS = 682  # URG-04LX through urg_node: SCIP steps 44..725
+CAPTURE_STOPS = 5
+CAPTURE_SCANS_PER_STOP = 2
+CAPTURE_SWEEP_START_S = 3.0
+CAPTURE_STOP_PERIOD_S = 0.6
+
+
+def capture_stop_angle(j):
+    return -0.2 + 0.1 * j
+
+
+def capture_beta(t):
+    """The servo: at stop j for 0.3 s from its first scan, then moving."""
+    j = int(math.floor((t - CAPTURE_SWEEP_START_S) / CAPTURE_STOP_PERIOD_S))
+    j = max(-1, min(CAPTURE_STOPS - 1, j))
+    if j < 0:
+        return capture_stop_angle(0)
+    into = t - (CAPTURE_SWEEP_START_S + CAPTURE_STOP_PERIOD_S * j)
+    if j + 1 >= CAPTURE_STOPS or into <= 0.3:
+        return capture_stop_angle(j)
+    w = min(1.0, (into - 0.3) / 0.15)
+    return capture_stop_angle(j) + w * 0.1
+
+
+def capture_ranges(driver, k):
+    ranges = [1.5 + 0.001 * (i % 100) + 0.01 * k for i in range(CAPTURE_BEAMS)]
+    for i in range(CAPTURE_BEAMS):
+        if driver == "urg":
+            if i % 50 == 0:
+                ranges[i] = float("nan")
+            elif i % 50 == 1:
+                ranges[i] = 0.019
+        else:
+            if i % 50 == 0:
+                ranges[i] = float("inf")
+            elif i % 50 == 1:
+                ranges[i] = float("-inf")
+            elif i % 50 == 2:
+                ranges[i] = float("nan")
+    return ranges
+
+
+def checker(width, height, x0, channels):
+    data = bytearray()
+    for y in range(height):
+        for x in range(width):
+            v = 128
+            if x0 <= x < x0 + 16 and 12 <= y < 28:
+                v = 230 if ((x - x0) // 4 + (y - 12) // 4) % 2 else 30
+            data.extend([v] * channels)
+    return bytes(data)
+
+
+def at(t):
+    return genpy.Time(FIRST_S) + genpy.Duration.from_sec(t)
+
+
+def capture(path, driver):
+    dynamixel = dynamixel_class()
+    messages = []  # (receive time s, topic, message)
+    frame = 0
+    t = 0.0
+    for p in range(3):
+        for f in range(-1, 3):
+            x0 = 6 + 14 * p + (8 if f < 0 else 0)
+            for side, shift in (("left", 0), ("right", -3)):
+                messages.append((t + 0.01, "/mynteye/%s/image_mono" % side,
+                                 sensor_msgs.msg.Image(
+                                     header=std_msgs.msg.Header(
+                                         seq=frame, stamp=at(t),
+                                         frame_id="mynteye_%s_frame" % side),
+                                     height=48, width=64, encoding="mono8",
+                                     is_bigendian=0, step=64,
+                                     data=checker(64, 48, x0 + shift, 1))))
+            frame += 1
+            t += 0.1
+    for f in range(3):
+        t = 2.0 + 0.1 * f
+        for side, x0 in (("left", 20), ("right", 16)):
+            messages.append((t + 0.01, "/mynteye/%s/image_color" % side,
+                             sensor_msgs.msg.Image(
+                                 header=std_msgs.msg.Header(
+                                     seq=f, stamp=at(t),
+                                     frame_id="mynteye_%s_frame" % side),
+                                 height=48, width=64, encoding="bgr8",
+                                 is_bigendian=0, step=192,
+                                 data=checker(64, 48, x0, 3))))
+        messages.append((t + 0.01, "/mynteye/left/camera_info",
+                         sensor_msgs.msg.CameraInfo(
+                             header=std_msgs.msg.Header(seq=f, stamp=at(t)),
+                             height=48, width=64, distortion_model="plumb_bob",
+                             D=[0.0] * 5, K=[50, 0, 32, 0, 50, 24, 0, 0, 1],
+                             R=[1, 0, 0, 0, 1, 0, 0, 0, 1],
+                             P=[50, 0, 32, 0, 0, 50, 24, 0, 0, 0, 1, 0])))
+    two_pi = 2 * math.pi
+    k = 0
+    for j in range(CAPTURE_STOPS):
+        for r in range(CAPTURE_SCANS_PER_STOP):
+            t = CAPTURE_SWEEP_START_S + CAPTURE_STOP_PERIOD_S * j + 0.1 * r
+            messages.append((t + 0.07, "/scan", sensor_msgs.msg.LaserScan(
+                header=std_msgs.msg.Header(seq=k, stamp=at(t), frame_id="laser"),
+                angle_min=(44 - 384) * two_pi / 1024,
+                angle_max=(725 - 384) * two_pi / 1024,
+                angle_increment=two_pi / 1024, time_increment=0.1 / 1024,
+                scan_time=0.1, range_min=0.02, range_max=5.6,
+                ranges=capture_ranges(driver, k), intensities=[])))
+            k += 1
+    i = 0
+    while 2.8 + 0.02 * i <= 6.1:
+        t = 2.8 + 0.02 * i
+        beta = capture_beta(t)
+        messages.append((t + 0.002, "/tilt_controller/state", dynamixel(
+            header=std_msgs.msg.Header(seq=i, stamp=at(t)), name="tilt_joint",
+            motor_ids=[1], motor_temps=[40], goal_pos=beta, current_pos=beta,
+            error=0.0, velocity=0.0, load=0.0, is_moving=False)))
+        i += 1
+    messages.sort(key=lambda m: m[0])
+    with rosbag.Bag(path, "w", compression="lz4") as bag:
+        for receive, topic, msg in messages:
+            bag.write(topic, msg, at(receive))
+    print("wrote %s (%s, %d messages)" % (path, driver, len(messages)))
+    return 0
+
+
 if __name__ == "__main__":
+    if (len(sys.argv) == 4 and sys.argv[1] == "capture" and
+            sys.argv[3] in ("urg", "hokuyo")):
+        sys.exit(capture(sys.argv[2], sys.argv[3]))
     if len(sys.argv) == 4 and sys.argv[1] == "write":
         sys.exit(write(sys.argv[2], sys.argv[3]))
     if len(sys.argv) == 3 and sys.argv[1] == "check":

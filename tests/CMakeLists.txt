@@ -126,6 +126,15 @@ add_dependencies(cli_single_camera_test mmcal)
 # in-process against the truth, what one run reads, and `mmcal calibrate`
 # on the default simulation.
 mmcal_add_test(chain_test SOURCES chain_test.cc LIBS mmcal_pipeline LABEL system COST 135)
+# ROS bags (docs/bags.md, "Importing a capture"): simulate -> bag ->
+# import -> calibrate on a reduced lab, stop-and-go in every container and
+# continuous with a servo clock offset, against the direct dataset in
+# sigmas; bad bags through `mmcal import` (exit 1, nothing written);
+# DISABLED_ studies of the default lab and of a 2 GB bag's memory.
+mmcal_add_test(bag_round_trip_test SOURCES bag_round_trip_test.cc
+  LIBS mmcal_pipeline LABEL system COST 60)
+target_compile_definitions(bag_round_trip_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
+add_dependencies(bag_round_trip_test mmcal)
 target_compile_definitions(chain_test PRIVATE MMCAL_BINARY="$<TARGET_FILE:mmcal>")
 add_dependencies(chain_test mmcal)
 

@@ -15,6 +15,9 @@ add_executable(mmcal
   sweep.cc
   simulate.cc
   calibrate_single.cc
+  bag_info.cc
+  import.cc
+  export_bag.cc
 )
 target_link_libraries(mmcal PRIVATE mmcal_pipeline)
 # Default config paths (configs/...) resolve against the working directory,

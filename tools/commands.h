@@ -5,6 +5,7 @@
 
 namespace mmcal {
 
+int RunBagInfo(int argc, char** argv);
 int RunCalibrate(int argc, char** argv);
 int RunCalibrateAxis(int argc, char** argv);
 int RunCalibrateExtrinsic(int argc, char** argv);
@@ -13,6 +14,8 @@ int RunCalibrateStereo(int argc, char** argv);
 int RunCloud(int argc, char** argv);
 int RunColorize(int argc, char** argv);
 int RunEvaluate(int argc, char** argv);
+int RunExportBag(int argc, char** argv);
+int RunImport(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunReport(int argc, char** argv);
 int RunMonteCarlo(int argc, char** argv);

@@ -27,13 +27,16 @@ std::string FindConfig(const std::string& path) {
 namespace {
 
 std::string DefaultText(
-    const std::variant<std::string*, double*, int*, uint64_t*, bool*>& t) {
+    const std::variant<std::string*, double*, int*, uint64_t*, bool*,
+                       std::vector<std::string>*>& t) {
   std::ostringstream s;
   std::visit(
       [&](auto* p) {
         using T = std::decay_t<decltype(*p)>;
         if constexpr (std::is_same_v<T, std::string>) {
           s << '"' << *p << '"';
+        } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+          s << "none; repeatable";
         } else if constexpr (std::is_same_v<T, bool>) {
           s << (*p ? "true" : "false");
         } else {
@@ -85,6 +88,10 @@ std::string FlagRange::Text() const {
 void FlagSet::Add(const std::string& n, bool* v, const std::string& h) {
   flags_.push_back({n, v, h, DefaultText(v), std::nullopt});
 }
+void FlagSet::Add(const std::string& n, std::vector<std::string>* v,
+                  const std::string& h) {
+  flags_.push_back({n, v, h, DefaultText(v), std::nullopt});
+}
 
 std::string FlagSet::Help() const {
   std::ostringstream s;
@@ -108,6 +115,9 @@ bool FlagSet::Set(const Flag& flag, const std::string& value,
         errno = 0;
         if constexpr (std::is_same_v<T, std::string>) {
           *p = value;
+          return true;
+        } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+          p->push_back(value);
           return true;
         } else if constexpr (std::is_same_v<T, bool>) {
           if (value == "true" || value == "1" || value == "yes")
@@ -157,8 +167,9 @@ bool FlagSet::Set(const Flag& flag, const std::string& value,
     }
   }
   if (!ok) {
-    const char* kinds[] = {"a string", "a finite number", "an integer",
-                           "a non-negative integer", "true or false"};
+    const char* kinds[] = {"a string",      "a finite number",
+                           "an integer",    "a non-negative integer",
+                           "true or false", "a string"};
     *error = "flag --" + flag.name + ": expected " +
              kinds[flag.target.index()] + ", got '" + value + "'";
   }

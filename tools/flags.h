@@ -86,6 +86,9 @@ class FlagSet {
   void Add(const std::string& name, uint64_t* value, const std::string& help,
            std::optional<FlagRange> range = std::nullopt);
   void Add(const std::string& name, bool* value, const std::string& help);
+  // A repeatable flag: each `--name VALUE` appends VALUE.
+  void Add(const std::string& name, std::vector<std::string>* values,
+           const std::string& help);
 
   // Parses argv[first..argc). Returns false after printing the help
   // (--help) or an error to stderr; *exit_code is then 0 or 2.
@@ -95,7 +98,9 @@ class FlagSet {
  private:
   struct Flag {
     std::string name;
-    std::variant<std::string*, double*, int*, uint64_t*, bool*> target;
+    std::variant<std::string*, double*, int*, uint64_t*, bool*,
+                 std::vector<std::string>*>
+        target;
     std::string help;
     std::string default_text;
     std::optional<FlagRange> range;

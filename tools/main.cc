@@ -36,6 +36,15 @@ constexpr Command kCommands[] = {
     {"simulate", mmcal::RunSimulate,
      "simulate a synthetic dataset (images, lidar sweep, reference cloud, "
      "truth)"},
+    {"bag-info", mmcal::RunBagInfo,
+     "list a ROS bag's topics, types, counts, rates, span and the role each "
+     "could play"},
+    {"import", mmcal::RunImport,
+     "a capture recorded as ROS bags to a dataset (sweep, board pairs, "
+     "scene pair)"},
+    {"export-bag", mmcal::RunExportBag,
+     "a dataset as a ROS bag (ROS 1, MCAP, rosbag2 sqlite3) with the rig's "
+     "topics"},
     {"calibrate", mmcal::RunCalibrate,
      "every stage in order on one dataset: stereo, axis, extrinsic, colour, "
      "evaluate"},
