@@ -654,7 +654,9 @@ TEST_F(BagRoundTripStudy, DISABLED_TheDefaultLabInEveryFormatAndContinuous) {
     const double worst =
         PrintDifferences("default lab, continuous, servo 10 ms ahead, " + out,
                          Differences(direct_c, r, *inputs_c.truth));
-    if (offset != 0.0) EXPECT_LE(worst, kContinuousSigmas);
+    if (offset != 0.0) {
+      EXPECT_LE(worst, kContinuousSigmas);
+    }
   }
 }
 
