@@ -38,21 +38,9 @@ void WriteAll(const std::string& path, const std::string& bytes) {
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
 }
 
-class BagTest : public ::testing::Test {
+class BagTest : public rig_test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("mmcal_bag_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const {
-    return (dir_ / name).string();
-  }
-
-  fs::path dir_;
+  BagTest() : ScratchDirTest("mmcal_bag_test_") {}
 };
 
 BagWriteOptions Options(BagFormat format, const std::string& compression,

@@ -11,7 +11,6 @@
 #include <unistd.h>
 
 #include <cstdlib>
-#include <filesystem>
 #include <fstream>
 
 #include <gmock/gmock.h>
@@ -25,26 +24,14 @@
 namespace mmcal {
 namespace {
 
-namespace fs = std::filesystem;
-
 const std::string kPython = "/usr/bin/python3";
 const std::string kScript =
     std::string(MMCAL_SOURCE_DIR) + "/scripts/rosbag_fixture.py";
 constexpr int kSkip = 77;
 
-class RosbagPython : public ::testing::Test {
+class RosbagPython : public rig_test::ScratchDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("mmcal_rosbag_python_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const {
-    return (dir_ / name).string();
-  }
+  RosbagPython() : ScratchDirTest("mmcal_rosbag_python_") {}
 
   // Runs the script; returns its exit status and fills *output.
   int RunScript(const std::string& args, std::string* output) const {
@@ -60,8 +47,6 @@ class RosbagPython : public ::testing::Test {
     *output = std::string(std::istreambuf_iterator<char>(in), {});
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
-
-  fs::path dir_;
 };
 
 TEST_F(RosbagPython, BagsRosbagWritesReadInMmcal) {
