@@ -1280,13 +1280,14 @@ PhotometricImages PreparePhotometricImages(
     const cv::Mat& pixel_mask, const PlaneMeasurement& initial,
     const PhotometricPlaneOptions& options) {
   PhotometricImages images;
-  images.left = FloatGrey(left_image, rig.left, "left_image");
-  images.raw_left = images.left.clone();
+  images.raw_left = FloatGrey(left_image, rig.left, "left_image");
+  images.left = images.raw_left;  // the presmoothing writes a new buffer
   images.right = FloatGrey(right_image, rig.right, "right_image");
   CHECK(pixel_mask.type() == CV_8UC1 && pixel_mask.size() == images.left.size())
       << "pixel_mask must be CV_8UC1 of the left image's size";
   if (options.presmooth_sigma_px > 0) {
-    cv::GaussianBlur(images.left, images.left, cv::Size(),
+    images.left = cv::Mat();
+    cv::GaussianBlur(images.raw_left, images.left, cv::Size(),
                      options.presmooth_sigma_px);
   }
   const cv::Mat filled =
